@@ -1,0 +1,21 @@
+//! The core of facecap: landmark shapes and their file formats, landmark schemes,
+//! Procrustes analysis, principal component analysis and piecewise-affine warping.
+//!
+//! Every other facecap crate stands on this one; it depends on no other facecap crate
+//! and knows nothing of cameras, GPUs or command lines.
+//!
+//! ```
+//! use facecap_core::shape::{Coordinates, Shape2};
+//! use nalgebra::Vector2;
+//!
+//! let s = Shape2::from_points(
+//!     vec![Vector2::new(0.25, 0.5), Vector2::new(0.75, 0.5)],
+//!     Coordinates::Relative,
+//! );
+//! let px = s.to_pixels(640, 480).unwrap();
+//! assert_eq!(px.points[0], Vector2::new(160.0, 240.0));
+//! ```
+
+pub mod shape;
+
+pub use shape::{Coordinates, PointInfo, PointType, Shape, Shape2, Shape3, ShapeError};
