@@ -16,6 +16,14 @@
 //! assert_eq!(px.points[0], Vector2::new(160.0, 240.0));
 //! ```
 
+pub mod formats;
+pub mod fsutil;
+pub mod imageops;
+pub mod pca;
+pub mod procrustes;
+pub mod scheme;
 pub mod shape;
+pub mod triangulation;
+pub mod warp;
 
 pub use shape::{Coordinates, PointInfo, PointType, Shape, Shape2, Shape3, ShapeError};

@@ -1,0 +1,1 @@
+//! Shape file formats (in progress)
