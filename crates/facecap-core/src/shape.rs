@@ -182,9 +182,11 @@ impl<const D: usize> Shape<D> {
     /// Axis-aligned bounding box as (min, max). `None` for an empty shape.
     pub fn bounds(&self) -> Option<(SVector<f64, D>, SVector<f64, D>)> {
         let first = *self.points.first()?;
-        Some(self.points.iter().fold((first, first), |(lo, hi), p| {
-            (lo.inf(p), hi.sup(p))
-        }))
+        Some(
+            self.points
+                .iter()
+                .fold((first, first), |(lo, hi), p| (lo.inf(p), hi.sup(p))),
+        )
     }
 
     /// The positions as one flat vector `[x0, y0, (z0,) x1, y1, ...]`.
