@@ -257,13 +257,13 @@ impl<const D: usize> Shape<D> {
 impl Shape2 {
     /// The flat shape as a 3D shape with the given depths (or zero depth).
     pub fn lift(&self, z: Option<&[f64]>) -> Result<Shape3, ShapeError> {
-        if let Some(z) = z {
-            if z.len() != self.len() {
-                return Err(ShapeError::PointCount {
-                    expected: self.len(),
-                    found: z.len(),
-                });
-            }
+        if let Some(z) = z
+            && z.len() != self.len()
+        {
+            return Err(ShapeError::PointCount {
+                expected: self.len(),
+                found: z.len(),
+            });
         }
         let points = self
             .points
