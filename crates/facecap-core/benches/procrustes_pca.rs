@@ -1,0 +1,130 @@
+//! Benchmarks of Procrustes alignment, generalised Procrustes analysis and PCA.
+//!
+//! Targets: GPA of 240 shapes of 73 points (2D) under 5 ms; PCA of 100 samples of
+//! 30 000 dimensions under 1 s.
+
+use std::hint::black_box;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use facecap_core::pca::{Pca, PcaOptions};
+use facecap_core::procrustes::{
+    align_with, generalized_procrustes, FitKind, GpaOptions, Similarity,
+};
+use facecap_core::shape::{Coordinates, Shape};
+use nalgebra::{DMatrix, Quaternion, SVector, UnitQuaternion, Vector2, Vector3};
+
+/// SplitMix64 with a Box–Muller normal: deterministic data without extra dependencies.
+struct Rng(u64);
+
+impl Rng {
+    fn uniform(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn normal(&mut self) -> f64 {
+        let u1 = self.uniform().max(1e-300);
+        let u2 = self.uniform();
+        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    }
+}
+
+/// `count` noisy, randomly placed copies of one random shape of `n` points.
+fn shape_set<const D: usize>(
+    rng: &mut Rng,
+    n: usize,
+    count: usize,
+    transform: impl Fn(&mut Rng) -> Similarity<D>,
+) -> Vec<Shape<D>> {
+    let base: Vec<SVector<f64, D>> = (0..n)
+        .map(|_| SVector::from_fn(|_, _| rng.normal() * 50.0))
+        .collect();
+    (0..count)
+        .map(|_| {
+            let pts = base
+                .iter()
+                .map(|p| p + SVector::<f64, D>::from_fn(|_, _| rng.normal() * 2.0))
+                .collect();
+            transform(rng).apply(&Shape::from_points(pts, Coordinates::Pixels))
+        })
+        .collect()
+}
+
+fn sim2(rng: &mut Rng) -> Similarity<2> {
+    Similarity::from_angle(
+        0.5 + 1.5 * rng.uniform(),
+        rng.normal(),
+        Vector2::new(rng.normal(), rng.normal()) * 100.0,
+    )
+}
+
+fn sim3(rng: &mut Rng) -> Similarity<3> {
+    let q = Quaternion::new(rng.normal(), rng.normal(), rng.normal(), rng.normal());
+    Similarity::new(
+        0.5 + 1.5 * rng.uniform(),
+        *UnitQuaternion::from_quaternion(q)
+            .to_rotation_matrix()
+            .matrix(),
+        Vector3::new(rng.normal(), rng.normal(), rng.normal()) * 100.0,
+    )
+}
+
+fn procrustes(c: &mut Criterion) {
+    let mut rng = Rng(1);
+    let shapes2 = shape_set(&mut rng, 73, 240, sim2);
+    let shapes3 = shape_set(&mut rng, 73, 240, sim3);
+    let opts = GpaOptions::default();
+    c.bench_function("align_2d_73", |b| {
+        b.iter(|| {
+            align_with(
+                black_box(&shapes2[0]),
+                black_box(&shapes2[1]),
+                FitKind::Similarity,
+            )
+        })
+    });
+    c.bench_function("align_3d_73", |b| {
+        b.iter(|| {
+            align_with(
+                black_box(&shapes3[0]),
+                black_box(&shapes3[1]),
+                FitKind::Similarity,
+            )
+        })
+    });
+    c.bench_function("gpa_2d_240x73", |b| {
+        b.iter(|| generalized_procrustes(black_box(&shapes2), &opts))
+    });
+    let tangent = GpaOptions {
+        tangent_projection: true,
+        ..opts
+    };
+    c.bench_function("gpa_2d_240x73_tangent", |b| {
+        b.iter(|| generalized_procrustes(black_box(&shapes2), &tangent))
+    });
+    c.bench_function("gpa_3d_240x73", |b| {
+        b.iter(|| generalized_procrustes(black_box(&shapes3), &opts))
+    });
+}
+
+fn pca(c: &mut Criterion) {
+    let mut rng = Rng(2);
+    let (d, n, rank) = (30_000, 100, 20);
+    // Low-rank structure plus noise, like texture vectors.
+    let basis = DMatrix::from_fn(d, rank, |_, _| rng.normal());
+    let coeffs = DMatrix::from_fn(rank, n, |i, _| rng.normal() * (rank - i) as f64);
+    let noise = DMatrix::from_fn(d, n, |_, _| rng.normal() * 0.1);
+    let x = basis * coeffs + noise;
+    let opts = PcaOptions::default();
+    let mut group = c.benchmark_group("pca");
+    group.sample_size(10);
+    group.bench_function("pca_100x30000_gram", |b| {
+        b.iter(|| Pca::from_columns_with(black_box(&x), &opts))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, procrustes, pca);
+criterion_main!(benches);
