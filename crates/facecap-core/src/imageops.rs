@@ -1,1 +1,835 @@
-//! (in progress)
+//! Image helpers: a float grey image, bilinear sampling, gradients, Gaussian blur and
+//! image pyramids, and loading and saving with errors that name the file.
+//!
+//! # Conventions
+//! * Pixel coordinates are those of [`crate::shape`]: the centre of the top-left pixel is
+//!   at (0, 0), x to the right, y down; pixel `(x, y)` is stored at `data[y * width + x]`.
+//! * Intensities keep the 8-bit scale: an [`ImageF32`] made from an 8-bit image holds
+//!   values in 0..=255 (16-bit images are divided by 257, float images multiplied by 255).
+//! * Colour is turned into grey with the Rec. 601 luma weights
+//!   `Y = 0.299 R + 0.587 G + 0.114 B` (the weights of classic video and of most AAM
+//!   literature; note that the `image` crate's own `to_luma8` uses Rec. 709 weights).
+//! * [`ImageF32::sample`] interpolates bilinearly and clamps to the edge: a position
+//!   outside the image takes the value at the nearest point of the rectangle spanned by
+//!   the pixel centres, `[0, width - 1] × [0, height - 1]`.
+//!
+//! # Gradients
+//! [`ImageF32::gradients`] offers central differences, Sobel and Scharr. All three are
+//! normalised to intensity units per pixel, so the gradient of a linear ramp
+//! `I = a x + b y + c` is `(a, b)` exactly, borders included: across the derivative
+//! direction the image is extended linearly beyond the border (so a central difference
+//! there becomes the one-sided difference), along the smoothing direction it is extended
+//! by repeating the edge pixel.
+//!
+//! # Blur and pyramids
+//! [`ImageF32::gaussian_blur`] is a separable convolution with a sampled, normalised
+//! Gaussian of radius `ceil(3 σ)`; beyond the border the image is mirrored about the edge
+//! of the outermost pixel (`… c b a | a b c …`), which keeps the mean of the image exactly.
+//!
+//! [`ImageF32::downsample2`] averages 2×2 blocks: output pixel `(x, y)` is the mean of
+//! input pixels `(2x, 2y)`, `(2x+1, 2y)`, `(2x, 2y+1)`, `(2x+1, 2y+1)` (an odd last row
+//! or column is dropped). Its centre lies at input position `(2x + 0.5, 2y + 0.5)`, so
+//! coordinates map between levels as
+//!
+//! ```text
+//! x_{l+1} = (x_l - 0.5) / 2        x_l = 2 x_{l+1} + 0.5
+//! ```
+//!
+//! and in general `x_l + 0.5 = (x_0 + 0.5) / 2^l` ([`Pyramid::map_point`]). A
+//! [`Pyramid`] level is the previous level blurred (σ = 1 pixel by default) and then
+//! downsampled this way.
+
+use std::path::{Path, PathBuf};
+
+use image::{DynamicImage, GrayImage, RgbImage};
+use nalgebra::Vector2;
+
+/// Rec. 601 luma weight of red.
+pub const LUMA_R: f32 = 0.299;
+/// Rec. 601 luma weight of green.
+pub const LUMA_G: f32 = 0.587;
+/// Rec. 601 luma weight of blue.
+pub const LUMA_B: f32 = 0.114;
+
+/// Errors of the image helpers.
+#[derive(Debug, thiserror::Error)]
+pub enum ImageOpsError {
+    /// The pixel buffer does not match the image size.
+    #[error("image {width}x{height} needs {expected} values, got {found}")]
+    BufferSize {
+        /// Width in pixels.
+        width: usize,
+        /// Height in pixels.
+        height: usize,
+        /// `width * height`.
+        expected: usize,
+        /// The buffer's length.
+        found: usize,
+    },
+    /// The image is too small for the operation.
+    #[error("image {width}x{height} is too small: {what}")]
+    TooSmall {
+        /// Width in pixels.
+        width: usize,
+        /// Height in pixels.
+        height: usize,
+        /// The operation and what it needs.
+        what: String,
+    },
+    /// A parameter is out of range (e.g. a negative or NaN blur σ).
+    #[error("invalid parameter: {0}")]
+    InvalidParameter(String),
+    /// An image file could not be opened or decoded.
+    #[error("cannot load image {}: {source}", path.display())]
+    Load {
+        /// The file.
+        path: PathBuf,
+        /// The underlying error.
+        #[source]
+        source: image::ImageError,
+    },
+    /// An image file could not be encoded or written.
+    #[error("cannot save image {}: {message}", path.display())]
+    Save {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
+}
+
+/// The derivative filter of [`ImageF32::gradients`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum GradientKernel {
+    /// `(I(x+1) - I(x-1)) / 2`.
+    #[default]
+    Central,
+    /// Sobel, `[1 2 1]ᵀ [-1 0 1] / 8`.
+    Sobel,
+    /// Scharr, `[3 10 3]ᵀ [-1 0 1] / 32`.
+    Scharr,
+}
+
+/// An owned single-channel float image, row-major (see the module documentation).
+///
+/// The buffer always holds exactly `width * height` values.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ImageF32 {
+    width: usize,
+    height: usize,
+    data: Vec<f32>,
+}
+
+/// Mirror index for `i` in `0..n` (half-sample symmetric, period `2n`). `n` must be > 0.
+#[inline]
+fn reflect(i: isize, n: usize) -> usize {
+    let period = 2 * n as isize;
+    let m = i.rem_euclid(period);
+    if m >= n as isize {
+        (period - 1 - m) as usize
+    } else {
+        m as usize
+    }
+}
+
+/// Clamp index for `i` in `0..n`. `n` must be > 0.
+#[inline]
+fn clamp_index(i: isize, n: usize) -> usize {
+    i.clamp(0, n as isize - 1) as usize
+}
+
+impl ImageF32 {
+    /// A black (all zero) image.
+    pub fn new(width: usize, height: usize) -> Self {
+        Self::filled(width, height, 0.0)
+    }
+
+    /// An image with every pixel set to `value`.
+    pub fn filled(width: usize, height: usize, value: f32) -> Self {
+        ImageF32 {
+            width,
+            height,
+            data: vec![value; width * height],
+        }
+    }
+
+    /// An image from a row-major buffer of exactly `width * height` values.
+    pub fn from_vec(width: usize, height: usize, data: Vec<f32>) -> Result<Self, ImageOpsError> {
+        if data.len() != width * height {
+            return Err(ImageOpsError::BufferSize {
+                width,
+                height,
+                expected: width * height,
+                found: data.len(),
+            });
+        }
+        Ok(ImageF32 {
+            width,
+            height,
+            data,
+        })
+    }
+
+    /// An image with pixel `(x, y)` set to `f(x, y)`.
+    pub fn from_fn<F>(width: usize, height: usize, mut f: F) -> Self
+    where
+        F: FnMut(usize, usize) -> f32,
+    {
+        let mut data = Vec::with_capacity(width * height);
+        for y in 0..height {
+            for x in 0..width {
+                data.push(f(x, y));
+            }
+        }
+        ImageF32 {
+            width,
+            height,
+            data,
+        }
+    }
+
+    /// Width in pixels.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Height in pixels.
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// True when the image has no pixels.
+    pub fn is_empty(&self) -> bool {
+        self.data.is_empty()
+    }
+
+    /// The row-major pixel values.
+    pub fn data(&self) -> &[f32] {
+        &self.data
+    }
+
+    /// The row-major pixel values, mutable (the length cannot change).
+    pub fn data_mut(&mut self) -> &mut [f32] {
+        &mut self.data
+    }
+
+    /// The pixel buffer.
+    pub fn into_vec(self) -> Vec<f32> {
+        self.data
+    }
+
+    /// Pixel `(x, y)`, or `None` outside the image.
+    pub fn get(&self, x: usize, y: usize) -> Option<f32> {
+        if x < self.width && y < self.height {
+            self.data.get(y * self.width + x).copied()
+        } else {
+            None
+        }
+    }
+
+    /// Mutable pixel `(x, y)`, or `None` outside the image.
+    pub fn get_mut(&mut self, x: usize, y: usize) -> Option<&mut f32> {
+        if x < self.width && y < self.height {
+            self.data.get_mut(y * self.width + x)
+        } else {
+            None
+        }
+    }
+
+    /// Pixel `(x, y)` with the coordinates clamped into the image; 0 for an empty image.
+    pub fn get_clamped(&self, x: isize, y: isize) -> f32 {
+        if self.is_empty() {
+            return 0.0;
+        }
+        let x = clamp_index(x, self.width);
+        let y = clamp_index(y, self.height);
+        self.data[y * self.width + x]
+    }
+
+    /// Bilinear interpolation at `(x, y)`, clamped to the edge (see the module
+    /// documentation); 0 for an empty image, and NaN for a NaN coordinate.
+    pub fn sample(&self, x: f64, y: f64) -> f32 {
+        if self.is_empty() {
+            return 0.0;
+        }
+        if x.is_nan() || y.is_nan() {
+            return f32::NAN;
+        }
+        let xc = x.clamp(0.0, (self.width - 1) as f64);
+        let yc = y.clamp(0.0, (self.height - 1) as f64);
+        let x0 = xc as usize; // xc >= 0: truncation is floor
+        let y0 = yc as usize;
+        let fx = (xc - x0 as f64) as f32;
+        let fy = (yc - y0 as f64) as f32;
+        let x1 = (x0 + 1).min(self.width - 1);
+        let y1 = (y0 + 1).min(self.height - 1);
+        let r0 = y0 * self.width;
+        let r1 = y1 * self.width;
+        let top = self.data[r0 + x0] + fx * (self.data[r0 + x1] - self.data[r0 + x0]);
+        let bottom = self.data[r1 + x0] + fx * (self.data[r1 + x1] - self.data[r1 + x0]);
+        top + fy * (bottom - top)
+    }
+
+    /// The mean intensity (0 for an empty image).
+    pub fn mean(&self) -> f64 {
+        if self.data.is_empty() {
+            return 0.0;
+        }
+        self.data.iter().map(|&v| v as f64).sum::<f64>() / self.data.len() as f64
+    }
+
+    /// An 8-bit grey image as floats in 0..=255.
+    pub fn from_gray(img: &GrayImage) -> Self {
+        let (w, h) = (img.width() as usize, img.height() as usize);
+        let data = img.as_raw()[..w * h].iter().map(|&v| v as f32).collect();
+        ImageF32 {
+            width: w,
+            height: h,
+            data,
+        }
+    }
+
+    /// The Rec. 601 luma of an 8-bit colour image, in 0..=255 (not rounded).
+    pub fn from_rgb(img: &RgbImage) -> Self {
+        let (w, h) = (img.width() as usize, img.height() as usize);
+        let data = img.as_raw()[..w * h * 3]
+            .chunks_exact(3)
+            .map(|p| LUMA_R * p[0] as f32 + LUMA_G * p[1] as f32 + LUMA_B * p[2] as f32)
+            .collect();
+        ImageF32 {
+            width: w,
+            height: h,
+            data,
+        }
+    }
+
+    /// The grey (Rec. 601 luma) version of any decoded image, on the 8-bit scale
+    /// (alpha is ignored).
+    pub fn from_dynamic(img: &DynamicImage) -> Self {
+        match img {
+            DynamicImage::ImageLuma8(g) => Self::from_gray(g),
+            DynamicImage::ImageRgb8(c) => Self::from_rgb(c),
+            DynamicImage::ImageLumaA8(g) => {
+                let (w, h) = (g.width() as usize, g.height() as usize);
+                let data = g.as_raw()[..w * h * 2]
+                    .chunks_exact(2)
+                    .map(|p| p[0] as f32)
+                    .collect();
+                ImageF32 {
+                    width: w,
+                    height: h,
+                    data,
+                }
+            }
+            other => {
+                let c = other.to_rgb32f();
+                let (w, h) = (c.width() as usize, c.height() as usize);
+                let data = c.as_raw()[..w * h * 3]
+                    .chunks_exact(3)
+                    .map(|p| 255.0 * (LUMA_R * p[0] + LUMA_G * p[1] + LUMA_B * p[2]))
+                    .collect();
+                ImageF32 {
+                    width: w,
+                    height: h,
+                    data,
+                }
+            }
+        }
+    }
+
+    /// The image as 8 bits: values rounded and clamped to 0..=255 (NaN becomes 0).
+    pub fn to_gray(&self) -> GrayImage {
+        let raw: Vec<u8> = self.data.iter().map(|&v| to_u8(v)).collect();
+        GrayImage::from_raw(self.width as u32, self.height as u32, raw)
+            .unwrap_or_else(|| GrayImage::new(self.width as u32, self.height as u32))
+    }
+
+    /// The image as 8-bit grey after a linear stretch of `[lo, hi]` to `[0, 255]`
+    /// (for looking at gradients or model textures with arbitrary range).
+    pub fn to_gray_stretched(&self, lo: f32, hi: f32) -> GrayImage {
+        let scale = if hi > lo { 255.0 / (hi - lo) } else { 0.0 };
+        let raw: Vec<u8> = self.data.iter().map(|&v| to_u8((v - lo) * scale)).collect();
+        GrayImage::from_raw(self.width as u32, self.height as u32, raw)
+            .unwrap_or_else(|| GrayImage::new(self.width as u32, self.height as u32))
+    }
+
+    /// The x and y derivatives, in intensity units per pixel (see the module
+    /// documentation for normalisation and borders).
+    pub fn gradients(&self, kernel: GradientKernel) -> (ImageF32, ImageF32) {
+        (self.gradient_x(kernel), self.gradient_y(kernel))
+    }
+
+    /// The x derivative (see [`ImageF32::gradients`]).
+    pub fn gradient_x(&self, kernel: GradientKernel) -> ImageF32 {
+        let (w, h) = (self.width, self.height);
+        let mut out = ImageF32::new(w, h);
+        if w < 2 {
+            return out;
+        }
+        // Derivative along x with linear extrapolation at the borders.
+        let mut d = vec![0.0f32; w * h];
+        for y in 0..h {
+            let row = &self.data[y * w..(y + 1) * w];
+            let dr = &mut d[y * w..(y + 1) * w];
+            dr[0] = row[1] - row[0];
+            dr[w - 1] = row[w - 1] - row[w - 2];
+            for x in 1..w - 1 {
+                dr[x] = 0.5 * (row[x + 1] - row[x - 1]);
+            }
+        }
+        smooth_y(&d, w, h, kernel, &mut out.data);
+        out
+    }
+
+    /// The y derivative (see [`ImageF32::gradients`]).
+    pub fn gradient_y(&self, kernel: GradientKernel) -> ImageF32 {
+        let (w, h) = (self.width, self.height);
+        let mut out = ImageF32::new(w, h);
+        if h < 2 {
+            return out;
+        }
+        let mut d = vec![0.0f32; w * h];
+        for y in 0..h {
+            let (up, down, scale) = if y == 0 {
+                (0, 1, 1.0)
+            } else if y == h - 1 {
+                (h - 2, h - 1, 1.0)
+            } else {
+                (y - 1, y + 1, 0.5)
+            };
+            for x in 0..w {
+                d[y * w + x] = scale * (self.data[down * w + x] - self.data[up * w + x]);
+            }
+        }
+        smooth_x(&d, w, h, kernel, &mut out.data);
+        out
+    }
+
+    /// Separable Gaussian blur with standard deviation `sigma` pixels (mirrored borders,
+    /// see the module documentation). `sigma == 0` copies the image; a negative or
+    /// non-finite `sigma` is an error.
+    pub fn gaussian_blur(&self, sigma: f64) -> Result<ImageF32, ImageOpsError> {
+        if !(sigma.is_finite() && sigma >= 0.0) {
+            return Err(ImageOpsError::InvalidParameter(format!(
+                "blur sigma must be finite and non-negative, got {sigma}"
+            )));
+        }
+        if sigma == 0.0 || self.is_empty() {
+            return Ok(self.clone());
+        }
+        let kernel = gaussian_kernel(sigma);
+        let r = (kernel.len() / 2) as isize;
+        let (w, h) = (self.width, self.height);
+        // Horizontal pass through a mirrored, padded row.
+        let mut tmp = vec![0.0f32; w * h];
+        let mut padded = vec![0.0f32; w + 2 * r as usize];
+        for y in 0..h {
+            let row = &self.data[y * w..(y + 1) * w];
+            for (i, p) in padded.iter_mut().enumerate() {
+                *p = row[reflect(i as isize - r, w)];
+            }
+            for x in 0..w {
+                let window = &padded[x..x + kernel.len()];
+                tmp[y * w + x] = window.iter().zip(&kernel).map(|(a, k)| a * k).sum();
+            }
+        }
+        // Vertical pass, row by row.
+        let mut out = ImageF32::new(w, h);
+        for y in 0..h {
+            let dst = &mut out.data[y * w..(y + 1) * w];
+            for (k, &wk) in kernel.iter().enumerate() {
+                let sy = reflect(y as isize + k as isize - r, h);
+                let src = &tmp[sy * w..(sy + 1) * w];
+                for (d, s) in dst.iter_mut().zip(src) {
+                    *d += wk * s;
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// Halves the image by averaging 2×2 blocks (see the module documentation for the
+    /// coordinate mapping). Needs at least 2×2 pixels.
+    pub fn downsample2(&self) -> Result<ImageF32, ImageOpsError> {
+        let (w, h) = (self.width, self.height);
+        if w < 2 || h < 2 {
+            return Err(ImageOpsError::TooSmall {
+                width: w,
+                height: h,
+                what: "downsampling by 2 needs at least 2x2 pixels".into(),
+            });
+        }
+        let (ow, oh) = (w / 2, h / 2);
+        let out = ImageF32::from_fn(ow, oh, |x, y| {
+            let i = 2 * y * w + 2 * x;
+            0.25 * (self.data[i] + self.data[i + 1] + self.data[i + w] + self.data[i + w + 1])
+        });
+        Ok(out)
+    }
+}
+
+/// Rounds and clamps to 0..=255 (NaN to 0).
+fn to_u8(v: f32) -> u8 {
+    if v.is_nan() {
+        0
+    } else {
+        v.round().clamp(0.0, 255.0) as u8
+    }
+}
+
+/// A sampled Gaussian of radius `ceil(3 sigma)`, normalised to sum 1.
+fn gaussian_kernel(sigma: f64) -> Vec<f32> {
+    let r = (3.0 * sigma).ceil().max(1.0) as isize;
+    let w: Vec<f64> = (-r..=r)
+        .map(|k| (-(k * k) as f64 / (2.0 * sigma * sigma)).exp())
+        .collect();
+    let sum: f64 = w.iter().sum();
+    w.iter().map(|v| (v / sum) as f32).collect()
+}
+
+/// The 3-tap smoothing weights of a gradient kernel (perpendicular to the derivative).
+fn smoothing(kernel: GradientKernel) -> Option<[f32; 3]> {
+    match kernel {
+        GradientKernel::Central => None,
+        GradientKernel::Sobel => Some([0.25, 0.5, 0.25]),
+        GradientKernel::Scharr => Some([3.0 / 16.0, 10.0 / 16.0, 3.0 / 16.0]),
+    }
+}
+
+/// Smooths `src` along y with the kernel's smoothing weights (edge repeated).
+fn smooth_y(src: &[f32], w: usize, h: usize, kernel: GradientKernel, dst: &mut [f32]) {
+    let Some(k) = smoothing(kernel) else {
+        dst.copy_from_slice(src);
+        return;
+    };
+    for y in 0..h {
+        let up = clamp_index(y as isize - 1, h);
+        let down = clamp_index(y as isize + 1, h);
+        for x in 0..w {
+            dst[y * w + x] =
+                k[0] * src[up * w + x] + k[1] * src[y * w + x] + k[2] * src[down * w + x];
+        }
+    }
+}
+
+/// Smooths `src` along x with the kernel's smoothing weights (edge repeated).
+fn smooth_x(src: &[f32], w: usize, h: usize, kernel: GradientKernel, dst: &mut [f32]) {
+    let Some(k) = smoothing(kernel) else {
+        dst.copy_from_slice(src);
+        return;
+    };
+    for y in 0..h {
+        let row = &src[y * w..(y + 1) * w];
+        for x in 0..w {
+            let l = row[clamp_index(x as isize - 1, w)];
+            let r = row[clamp_index(x as isize + 1, w)];
+            dst[y * w + x] = k[0] * l + k[1] * row[x] + k[2] * r;
+        }
+    }
+}
+
+/// A Gaussian image pyramid: level 0 is the image itself, each further level is the one
+/// before blurred and halved (see the module documentation for the coordinate mapping).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pyramid {
+    levels: Vec<ImageF32>,
+}
+
+impl Pyramid {
+    /// The blur applied before each halving, in pixels of the finer level.
+    pub const DEFAULT_SIGMA: f64 = 1.0;
+
+    /// A pyramid of `levels` levels (at least 1) with the default blur.
+    ///
+    /// Fails if a level would be smaller than 1×1 pixel.
+    pub fn new(image: ImageF32, levels: usize) -> Result<Self, ImageOpsError> {
+        Self::with_sigma(image, levels, Self::DEFAULT_SIGMA)
+    }
+
+    /// A pyramid with blur `sigma` (pixels of the finer level) before each halving.
+    pub fn with_sigma(image: ImageF32, levels: usize, sigma: f64) -> Result<Self, ImageOpsError> {
+        if levels == 0 {
+            return Err(ImageOpsError::InvalidParameter(
+                "a pyramid needs at least one level".into(),
+            ));
+        }
+        if image.is_empty() {
+            return Err(ImageOpsError::TooSmall {
+                width: image.width,
+                height: image.height,
+                what: "a pyramid needs a non-empty image".into(),
+            });
+        }
+        let mut out = Vec::with_capacity(levels);
+        out.push(image);
+        while out.len() < levels {
+            let prev = &out[out.len() - 1];
+            let next =
+                prev.gaussian_blur(sigma)?
+                    .downsample2()
+                    .map_err(|_| ImageOpsError::TooSmall {
+                        width: out[0].width,
+                        height: out[0].height,
+                        what: format!("cannot build {levels} pyramid levels"),
+                    })?;
+            out.push(next);
+        }
+        Ok(Pyramid { levels: out })
+    }
+
+    /// Number of levels.
+    pub fn len(&self) -> usize {
+        self.levels.len()
+    }
+
+    /// Always false: a pyramid has at least one level.
+    pub fn is_empty(&self) -> bool {
+        self.levels.is_empty()
+    }
+
+    /// Level `l` (0 is the full-resolution image).
+    pub fn level(&self, l: usize) -> Option<&ImageF32> {
+        self.levels.get(l)
+    }
+
+    /// All levels, finest first.
+    pub fn levels(&self) -> &[ImageF32] {
+        &self.levels
+    }
+
+    /// Maps a pixel position from level `from` to level `to`:
+    /// `p_to + 0.5 = (p_from + 0.5) · 2^(from - to)`.
+    pub fn map_point(p: Vector2<f64>, from: usize, to: usize) -> Vector2<f64> {
+        let s = 2f64.powi(from as i32 - to as i32);
+        p.map(|v| (v + 0.5) * s - 0.5)
+    }
+}
+
+/// Loads and decodes an image file.
+pub fn load_dynamic(path: &Path) -> Result<DynamicImage, ImageOpsError> {
+    image::open(path).map_err(|source| ImageOpsError::Load {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// Loads an image file as grey floats (Rec. 601 luma, 8-bit scale).
+pub fn load_gray(path: &Path) -> Result<ImageF32, ImageOpsError> {
+    Ok(ImageF32::from_dynamic(&load_dynamic(path)?))
+}
+
+/// Loads an image file as 8-bit grey (Rec. 601 luma, rounded).
+pub fn load_gray8(path: &Path) -> Result<GrayImage, ImageOpsError> {
+    let img = load_dynamic(path)?;
+    match img {
+        DynamicImage::ImageLuma8(g) => Ok(g),
+        other => Ok(ImageF32::from_dynamic(&other).to_gray()),
+    }
+}
+
+/// Loads an image file as 8-bit RGB (alpha dropped).
+pub fn load_rgb(path: &Path) -> Result<RgbImage, ImageOpsError> {
+    Ok(load_dynamic(path)?.into_rgb8())
+}
+
+/// Saves an image atomically; the format follows the file extension.
+pub fn save_dynamic(img: &DynamicImage, path: &Path) -> Result<(), ImageOpsError> {
+    let err = |message: String| ImageOpsError::Save {
+        path: path.to_path_buf(),
+        message,
+    };
+    let format = image::ImageFormat::from_path(path).map_err(|e| err(e.to_string()))?;
+    let mut bytes = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut bytes, format)
+        .map_err(|e| err(e.to_string()))?;
+    crate::fsutil::write_atomic(path, bytes.get_ref()).map_err(|e| err(e.to_string()))
+}
+
+/// Saves a float grey image as 8 bits (rounded and clamped, see [`ImageF32::to_gray`]).
+pub fn save_gray(img: &ImageF32, path: &Path) -> Result<(), ImageOpsError> {
+    save_dynamic(&DynamicImage::ImageLuma8(img.to_gray()), path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ramp(w: usize, h: usize, a: f32, b: f32, c: f32) -> ImageF32 {
+        ImageF32::from_fn(w, h, |x, y| a * x as f32 + b * y as f32 + c)
+    }
+
+    #[test]
+    fn buffer_size_checked() {
+        assert!(ImageF32::from_vec(3, 2, vec![0.0; 6]).is_ok());
+        assert!(matches!(
+            ImageF32::from_vec(3, 2, vec![0.0; 5]),
+            Err(ImageOpsError::BufferSize { expected: 6, .. })
+        ));
+    }
+
+    #[test]
+    fn get_and_sample() {
+        let img = ramp(4, 3, 2.0, 10.0, 1.0);
+        assert_eq!(img.get(3, 2), Some(27.0));
+        assert_eq!(img.get(4, 0), None);
+        assert_eq!(img.get_clamped(-5, 7), img.get(0, 2).unwrap());
+        // Bilinear is exact on a linear ramp inside the pixel-centre rectangle.
+        assert!((img.sample(1.25, 0.5) - (2.0 * 1.25 + 5.0 + 1.0)).abs() < 1e-5);
+        assert_eq!(img.sample(2.0, 1.0), img.get(2, 1).unwrap());
+        // Clamped outside.
+        assert_eq!(img.sample(-3.0, -1.0), img.get(0, 0).unwrap());
+        assert_eq!(img.sample(100.0, 1.0), img.get(3, 1).unwrap());
+        assert!((img.sample(1.5, 9.0) - (2.0 * 1.5 + 20.0 + 1.0)).abs() < 1e-5);
+        assert_eq!(ImageF32::new(0, 0).sample(1.0, 1.0), 0.0);
+        assert!(img.sample(f64::NAN, 0.0).is_nan());
+        let one = ImageF32::filled(1, 1, 7.0);
+        assert_eq!(one.sample(0.3, -2.0), 7.0);
+    }
+
+    #[test]
+    fn gradient_of_ramp_is_slope() {
+        let img = ramp(7, 5, 1.5, -2.25, 40.0);
+        for k in [
+            GradientKernel::Central,
+            GradientKernel::Sobel,
+            GradientKernel::Scharr,
+        ] {
+            let (gx, gy) = img.gradients(k);
+            for v in gx.data() {
+                assert!((v - 1.5).abs() < 1e-4, "{k:?} gx {v}");
+            }
+            for v in gy.data() {
+                assert!((v + 2.25).abs() < 1e-4, "{k:?} gy {v}");
+            }
+        }
+    }
+
+    #[test]
+    fn gradient_of_quadratic_centre() {
+        // Central difference is exact for a quadratic at interior pixels: d/dx x^2 = 2x.
+        let img = ImageF32::from_fn(6, 3, |x, _| (x * x) as f32);
+        let gx = img.gradient_x(GradientKernel::Central);
+        assert_eq!(gx.get(3, 1), Some(6.0));
+        assert_eq!(gx.get(0, 1), Some(1.0)); // one-sided at the border
+    }
+
+    #[test]
+    fn blur_preserves_mean_and_constants() {
+        let img = ImageF32::from_fn(23, 17, |x, y| ((x * 7 + y * 13) % 11) as f32 * 20.0);
+        for sigma in [0.5, 1.0, 2.5, 9.0] {
+            let b = img.gaussian_blur(sigma).unwrap();
+            assert!(
+                (b.mean() - img.mean()).abs() < 1e-3 * img.mean(),
+                "sigma {sigma}: {} vs {}",
+                b.mean(),
+                img.mean()
+            );
+        }
+        let c = ImageF32::filled(5, 4, 3.0).gaussian_blur(2.0).unwrap();
+        assert!(c.data().iter().all(|v| (v - 3.0).abs() < 1e-5));
+        // Blur reduces variance of noise-like content.
+        let b = img.gaussian_blur(1.0).unwrap();
+        let var = |i: &ImageF32| {
+            let m = i.mean();
+            i.data()
+                .iter()
+                .map(|&v| (v as f64 - m).powi(2))
+                .sum::<f64>()
+        };
+        assert!(var(&b) < 0.5 * var(&img));
+        assert!(img.gaussian_blur(-1.0).is_err());
+        assert!(img.gaussian_blur(f64::NAN).is_err());
+        assert_eq!(img.gaussian_blur(0.0).unwrap(), img);
+    }
+
+    #[test]
+    fn downsample_and_pyramid_sizes() {
+        let img = ramp(9, 6, 1.0, 0.0, 0.0);
+        let d = img.downsample2().unwrap();
+        assert_eq!((d.width(), d.height()), (4, 3));
+        // A ramp in x: output x holds the mean of input 2x and 2x+1 = 2x + 0.5.
+        assert_eq!(d.get(1, 0), Some(2.5));
+        let p = Pyramid::new(ImageF32::new(64, 48), 4).unwrap();
+        let sizes: Vec<_> = p.levels().iter().map(|l| (l.width(), l.height())).collect();
+        assert_eq!(sizes, vec![(64, 48), (32, 24), (16, 12), (8, 6)]);
+        assert!(Pyramid::new(ImageF32::new(4, 4), 4).is_err());
+        assert!(Pyramid::new(ImageF32::new(4, 4), 0).is_err());
+        assert!(ImageF32::new(1, 5).downsample2().is_err());
+    }
+
+    #[test]
+    fn pyramid_coordinate_mapping() {
+        // A Gaussian blob at a known sub-pixel position in level 0 ...
+        let (cx, cy) = (27.3, 19.8);
+        let img = ImageF32::from_fn(64, 48, |x, y| {
+            let d2 = (x as f64 - cx).powi(2) + (y as f64 - cy).powi(2);
+            (200.0 * (-d2 / (2.0 * 3.0f64.powi(2))).exp()) as f32
+        });
+        let p = Pyramid::new(img, 3).unwrap();
+        for l in 1..3 {
+            let lev = p.level(l).unwrap();
+            let (mut sx, mut sy, mut sw) = (0.0, 0.0, 0.0);
+            for y in 0..lev.height() {
+                for x in 0..lev.width() {
+                    let v = lev.get(x, y).unwrap() as f64;
+                    sx += v * x as f64;
+                    sy += v * y as f64;
+                    sw += v;
+                }
+            }
+            let found = Vector2::new(sx / sw, sy / sw);
+            // ... appears where x_{l} + 0.5 = (x_0 + 0.5) / 2^l predicts.
+            let predicted = Pyramid::map_point(Vector2::new(cx, cy), 0, l);
+            assert!(
+                (found - predicted).norm() < 0.02,
+                "level {l}: found {found:?}, predicted {predicted:?}"
+            );
+            let back = Pyramid::map_point(predicted, l, 0);
+            assert!((back - Vector2::new(cx, cy)).norm() < 1e-12);
+        }
+        let one = Pyramid::map_point(Vector2::new(10.0, 4.0), 0, 1);
+        assert_eq!(one, Vector2::new(4.75, 1.75));
+    }
+
+    #[test]
+    fn conversions() {
+        let rgb = RgbImage::from_fn(3, 2, |x, y| {
+            image::Rgb([(x * 100) as u8, (y * 200) as u8, 50])
+        });
+        let g = ImageF32::from_rgb(&rgb);
+        let expect = LUMA_R * 200.0 + LUMA_G * 200.0 + LUMA_B * 50.0;
+        assert!((g.get(2, 1).unwrap() - expect).abs() < 1e-4);
+        let dynamic = DynamicImage::ImageRgb8(rgb.clone());
+        assert_eq!(ImageF32::from_dynamic(&dynamic), g);
+        let d16 = DynamicImage::ImageRgb8(rgb).to_rgba16();
+        let g16 = ImageF32::from_dynamic(&DynamicImage::ImageRgba16(d16));
+        for (a, b) in g16.data().iter().zip(g.data()) {
+            assert!((a - b).abs() < 1e-3);
+        }
+        let gray = GrayImage::from_fn(4, 2, |x, y| image::Luma([(x + 10 * y) as u8]));
+        let f = ImageF32::from_gray(&gray);
+        assert_eq!(f.get(3, 1), Some(13.0));
+        assert_eq!(f.to_gray(), gray);
+        let odd = ImageF32::from_vec(2, 1, vec![-4.0, 300.0])
+            .unwrap()
+            .to_gray();
+        assert_eq!(odd.as_raw(), &vec![0u8, 255]);
+    }
+
+    #[test]
+    fn load_save_round_trip_and_errors() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("g.png");
+        let img = ImageF32::from_fn(5, 4, |x, y| (x * 40 + y) as f32);
+        save_gray(&img, &path).unwrap();
+        assert_eq!(load_gray(&path).unwrap(), img);
+        assert_eq!(load_gray8(&path).unwrap(), img.to_gray());
+        let rgb = load_rgb(&path).unwrap();
+        assert_eq!(rgb.get_pixel(4, 3).0, [163, 163, 163]);
+        let missing = dir.path().join("missing.png");
+        let e = load_gray(&missing).unwrap_err();
+        assert!(e.to_string().contains("missing.png"), "{e}");
+        let e = save_gray(&img, &dir.path().join("x.unknownext")).unwrap_err();
+        assert!(e.to_string().contains("x.unknownext"));
+    }
+}
