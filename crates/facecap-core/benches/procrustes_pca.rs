@@ -5,10 +5,10 @@
 
 use std::hint::black_box;
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{Criterion, criterion_group, criterion_main};
 use facecap_core::pca::{Pca, PcaOptions};
 use facecap_core::procrustes::{
-    align_with, generalized_procrustes, FitKind, GpaOptions, Similarity,
+    FitKind, GpaOptions, Similarity, align_with, generalized_procrustes,
 };
 use facecap_core::shape::{Coordinates, Shape};
 use nalgebra::{DMatrix, Quaternion, SVector, UnitQuaternion, Vector2, Vector3};

@@ -213,3 +213,25 @@ proptest! {
         let _ = pts::parse_pts(&text);
     }
 }
+
+proptest! {
+    #[test]
+    fn scheme_and_triangulation_parsers_never_panic(
+        bytes in prop::collection::vec(any::<u8>(), 0..400),
+        lines in prop::collection::vec(
+            prop::sample::select(vec![
+                "name = \"x\"", "points = 3", "points = -1", "normalisation = [0, 1]",
+                "normalisation = [0, 0]", "[groups]", "jaw = [0, 1, 2]", "jaw = [9]",
+                "names = [\"a\"]", "0 1 2", "0 1", "5 6 7", "-1 0 1", "x y z", "",
+            ]),
+            0..10,
+        ),
+    ) {
+        let text = String::from_utf8_lossy(&bytes);
+        let _ = facecap_core::scheme::Scheme::from_toml_str(&text, "random");
+        let _ = facecap_core::triangulation::parse_triangulation(&text, Path::new("random.txt"), Some(3));
+        let joined = lines.join("\n");
+        let _ = facecap_core::scheme::Scheme::from_toml_str(&joined, "near-valid");
+        let _ = facecap_core::triangulation::parse_triangulation(&joined, Path::new("near.txt"), Some(3));
+    }
+}

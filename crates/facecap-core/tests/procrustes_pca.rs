@@ -2,8 +2,8 @@
 
 use facecap_core::pca::{CovarianceNorm, Pca, PcaError, PcaMethod, PcaOptions, Truncation};
 use facecap_core::procrustes::{
-    align, align_points, align_with, centroid_size, generalized_procrustes, procrustes_distance,
-    FitKind, GpaOptions, ProcrustesError, Similarity,
+    FitKind, GpaOptions, ProcrustesError, Similarity, align, align_points, align_with,
+    centroid_size, generalized_procrustes, procrustes_distance,
 };
 use facecap_core::shape::{Coordinates, Shape, Shape2, Shape3};
 use nalgebra::{
