@@ -1,0 +1,144 @@
+//! Command-line arguments of `aam-build`.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, ValueEnum};
+
+/// Build options shared by `aam-build` and `aam-build eval`. Every option overrides the
+/// `--config` file, which overrides the defaults (see `--print-config`).
+#[derive(Debug, Clone, Args)]
+pub struct BuildOpts {
+    /// TOML file with build settings (the role of AAM-API's .acf; see --print-config).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Pyramid levels, one model each [default 3].
+    #[arg(long)]
+    pub levels: Option<usize>,
+    /// Level-0 reference frame width in pixels [default 120].
+    #[arg(long, value_name = "PX")]
+    pub reference_width: Option<usize>,
+    /// Fraction of shape variance kept [default 0.95].
+    #[arg(long, value_name = "F")]
+    pub shape_variance: Option<f64>,
+    /// Fraction of texture variance kept [default 0.95].
+    #[arg(long, value_name = "F")]
+    pub texture_variance: Option<f64>,
+    /// Fraction of combined variance kept [default 0.95].
+    #[arg(long, value_name = "F")]
+    pub combined_variance: Option<f64>,
+    /// Parameter prediction [default jacobian].
+    #[arg(long, value_enum)]
+    pub prediction: Option<Prediction>,
+    /// Texture region [default shape].
+    #[arg(long, value_enum)]
+    pub region: Option<Region>,
+    /// Photometric normalisation [default standardise].
+    #[arg(long, value_enum)]
+    pub normalisation: Option<Normalisation>,
+    /// Triangulation file (0-based triangles, one per line) instead of Delaunay.
+    #[arg(long, value_name = "FILE")]
+    pub triangulation: Option<PathBuf>,
+    /// Landmark scheme (imm-73, cootes-58, facecap-sparse, ibug-68 or a TOML file).
+    #[arg(long)]
+    pub scheme: Option<String>,
+    /// Use at most this many images for the displacement experiments (0 = all).
+    #[arg(long, value_name = "N")]
+    pub max_experiment_images: Option<usize>,
+}
+
+/// `--prediction`.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum Prediction {
+    /// Mean Jacobian, R = (GᵀG)⁻¹Gᵀ.
+    Jacobian,
+    /// Least-squares regression of displacements on texture differences.
+    Regression,
+}
+
+/// `--region`.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum Region {
+    /// Delaunay triangles minus holes.
+    Shape,
+    /// The convex hull.
+    ConvexHull,
+}
+
+/// `--normalisation`.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum Normalisation {
+    /// Zero mean, unit variance.
+    Standardise,
+    /// Aligned to the mean texture (AAM-API).
+    AlignToMean,
+}
+
+/// aam-build [OPTIONS] <TRAINING>... -o model.amf
+///
+/// Also: `aam-build describe model.amf` and `aam-build eval ...` (see their --help).
+#[derive(Debug, Parser)]
+#[command(name = "aam-build", version, about)]
+pub struct BuildCli {
+    /// Training shapes: folders, .asf/.asf3d/.pts files or globs; each names its host image.
+    #[arg(required_unless_present = "print_config")]
+    pub training: Vec<String>,
+    /// The model file to write.
+    #[arg(
+        short,
+        long,
+        value_name = "MODEL.amf",
+        required_unless_present = "print_config"
+    )]
+    pub output: Option<PathBuf>,
+    #[command(flatten)]
+    pub build: BuildOpts,
+    /// Print the effective settings as TOML and exit.
+    #[arg(long)]
+    pub print_config: bool,
+    /// No progress bar.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// aam-build describe model.amf: a readable summary of a model.
+#[derive(Debug, Parser)]
+#[command(name = "aam-build describe")]
+pub struct DescribeCli {
+    /// The model.
+    pub model: PathBuf,
+}
+
+/// aam-build eval: cross-validation of model building and fitting on annotated images.
+#[derive(Debug, Parser)]
+#[command(name = "aam-build eval")]
+pub struct EvalCli {
+    /// Annotated images (folders, files or globs of shape files).
+    #[arg(required = true)]
+    pub training: Vec<String>,
+    /// Output folder: table.md, fits.csv, ced.svg, ced-normalised.svg.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Leave groups out: group = file stem before this separator (IMM: "_" gives persons).
+    #[arg(long, value_name = "SEP", conflicts_with = "leave_one_out")]
+    pub groups_before: Option<String>,
+    /// Leave one image out (the default when no --groups-before is given).
+    #[arg(long)]
+    pub leave_one_out: bool,
+    /// Also fit from the automatic initialiser.
+    #[arg(long)]
+    pub auto: bool,
+    /// Do not fit from the perturbed starts (use with --auto).
+    #[arg(long)]
+    pub no_perturbed: bool,
+    /// Maximum search iterations per level.
+    #[arg(long, default_value_t = 30)]
+    pub max_iterations: usize,
+    /// Table title.
+    #[arg(long, default_value = "evaluation")]
+    pub title: String,
+    #[command(flatten)]
+    pub build: BuildOpts,
+    /// No progress bar.
+    #[arg(long, short)]
+    pub quiet: bool,
+}

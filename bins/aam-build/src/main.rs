@@ -1,0 +1,212 @@
+//! `aam-build`: argument parsing and wiring; the algorithms are in `facecap-aam`.
+//!
+//! ```text
+//! aam-build [OPTIONS] <TRAINING>... -o model.amf
+//! aam-build describe model.amf
+//! aam-build eval [OPTIONS] <TRAINING>... --out DIR [--groups-before _ | --leave-one-out]
+//! ```
+
+mod args;
+
+use std::process::ExitCode;
+
+use anyhow::{Context, Result};
+use clap::Parser;
+use facecap_aam::eval::{EvalOptions, Folds, Start, evaluate};
+use facecap_aam::settings::{BuildSettings, PredictionMethod, TextureRegion};
+use facecap_aam::texture::TextureNormalisation;
+use facecap_aam::training::expand_inputs;
+use facecap_aam::{AamModel, FitSettings, TrainingSet};
+use facecap_core::fsutil::write_atomic;
+use facecap_core::scheme::Scheme;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use args::{BuildCli, BuildOpts, DescribeCli, EvalCli, Normalisation, Prediction, Region};
+
+fn main() -> ExitCode {
+    let argv: Vec<String> = std::env::args().collect();
+    let r = match argv.get(1).map(String::as_str) {
+        Some("describe") => describe(&DescribeCli::parse_from(
+            std::iter::once("aam-build describe".to_string()).chain(argv[2..].iter().cloned()),
+        )),
+        Some("eval") => eval(&EvalCli::parse_from(
+            std::iter::once("aam-build eval".to_string()).chain(argv[2..].iter().cloned()),
+        )),
+        _ => build(&BuildCli::parse()),
+    };
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("aam-build: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn settings(o: &BuildOpts) -> Result<BuildSettings> {
+    let mut s = match &o.config {
+        Some(p) => BuildSettings::from_file(p)?,
+        None => BuildSettings::default(),
+    };
+    if let Some(v) = o.levels {
+        s.levels = v;
+    }
+    if let Some(v) = o.reference_width {
+        s.reference_width = v;
+    }
+    if let Some(v) = o.shape_variance {
+        s.shape_variance = v;
+    }
+    if let Some(v) = o.texture_variance {
+        s.texture_variance = v;
+    }
+    if let Some(v) = o.combined_variance {
+        s.combined_variance = v;
+    }
+    if let Some(v) = o.prediction {
+        s.prediction = match v {
+            Prediction::Jacobian => PredictionMethod::Jacobian,
+            Prediction::Regression => PredictionMethod::Regression,
+        };
+    }
+    if let Some(v) = o.region {
+        s.region = match v {
+            Region::Shape => TextureRegion::Shape,
+            Region::ConvexHull => TextureRegion::ConvexHull,
+        };
+    }
+    if let Some(v) = o.normalisation {
+        s.normalisation = match v {
+            Normalisation::Standardise => TextureNormalisation::Standardise,
+            Normalisation::AlignToMean => TextureNormalisation::AlignToMean,
+        };
+    }
+    if let Some(v) = &o.triangulation {
+        s.triangulation = Some(v.clone());
+    }
+    if let Some(v) = &o.scheme {
+        s.scheme = Some(v.clone());
+    }
+    if let Some(v) = o.max_experiment_images {
+        s.max_experiment_images = v;
+    }
+    s.validate()?;
+    Ok(s)
+}
+
+fn bar(quiet: bool, len: u64) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let b = ProgressBar::new(len);
+    if let Ok(style) =
+        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} {msg}")
+    {
+        b.set_style(style.progress_chars("=> "));
+    }
+    b
+}
+
+fn load_set(
+    inputs: &[String],
+    s: &BuildSettings,
+    quiet: bool,
+) -> Result<(TrainingSet, Option<Scheme>)> {
+    let scheme = s
+        .scheme
+        .as_deref()
+        .map(Scheme::builtin_or_file)
+        .transpose()?;
+    let files = expand_inputs(inputs)?;
+    let b = bar(quiet, files.len() as u64);
+    b.set_message("loading training images");
+    let set = TrainingSet::load_with(&files, s.levels, scheme.as_ref(), &mut |done, _| {
+        b.set_position(done as u64)
+    })?;
+    b.finish_and_clear();
+    Ok((set, scheme))
+}
+
+fn build(cli: &BuildCli) -> Result<()> {
+    let s = settings(&cli.build)?;
+    if cli.print_config {
+        print!("{}", s.to_toml());
+        return Ok(());
+    }
+    let out = cli.output.clone().context("-o model.amf is required")?;
+    let (set, _) = load_set(&cli.training, &s, cli.quiet)?;
+    let b = bar(cli.quiet, s.levels as u64);
+    let t0 = std::time::Instant::now();
+    let model = AamModel::build(&set, &s, &mut |msg, done, _| {
+        b.set_position(done as u64);
+        b.set_message(msg.to_string());
+    })?;
+    b.finish_and_clear();
+    model.save(&out)?;
+    if !cli.quiet {
+        eprintln!(
+            "aam-build: {} images -> {} in {:.1} s ({} shape modes; level 0: {} samples, {} combined modes)",
+            set.len(),
+            out.display(),
+            t0.elapsed().as_secs_f64(),
+            model.shape.n_modes(),
+            model.levels[0].n_samples(),
+            model.levels[0].n_c()
+        );
+    }
+    Ok(())
+}
+
+fn describe(cli: &DescribeCli) -> Result<()> {
+    let m = AamModel::load(&cli.model)?;
+    println!("{}: {}", cli.model.display(), m.describe());
+    Ok(())
+}
+
+fn eval(cli: &EvalCli) -> Result<()> {
+    let s = settings(&cli.build)?;
+    let (set, scheme) = load_set(&cli.training, &s, cli.quiet)?;
+    let mut starts = Vec::new();
+    if !cli.no_perturbed {
+        starts.extend(Start::aam_api_set());
+    }
+    if cli.auto {
+        starts.push(Start::Automatic);
+    }
+    let folds = match &cli.groups_before {
+        Some(sep) => Folds::GroupsBefore(sep.clone()),
+        None => Folds::LeaveOneOut,
+    };
+    let options = EvalOptions {
+        folds,
+        starts,
+        build: s,
+        fit: FitSettings {
+            max_iterations: cli.max_iterations,
+            ..FitSettings::default()
+        },
+        auto: Default::default(),
+        scheme,
+    };
+    let b = bar(cli.quiet, 1);
+    let report = evaluate(&set, &options, &mut |msg, done, total| {
+        b.set_length(total as u64);
+        b.set_position(done as u64);
+        b.set_message(msg.to_string());
+    })?;
+    b.finish_and_clear();
+    std::fs::create_dir_all(&cli.out).with_context(|| format!("{}", cli.out.display()))?;
+    let table = report.table(&cli.title);
+    let w = |name: &str, text: &str| -> Result<()> {
+        let p = cli.out.join(name);
+        write_atomic(&p, text.as_bytes()).with_context(|| format!("{}", p.display()))
+    };
+    w("table.md", &table)?;
+    w("fits.csv", &report.csv())?;
+    w("ced.svg", &report.ced_svg(false))?;
+    if options.scheme.is_some() {
+        w("ced-normalised.svg", &report.ced_svg(true))?;
+    }
+    print!("{table}");
+    Ok(())
+}

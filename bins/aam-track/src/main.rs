@@ -1,0 +1,160 @@
+//! `aam-track`: argument parsing and wiring; the algorithms are in `facecap-aam`.
+//!
+//! ```text
+//! aam-track <model.amf> [--init SHAPE|x,y,w,h] --out DIR <FRAMES>...
+//! ```
+//!
+//! Writes `DIR/<frame>.asf3d` per frame (x, y relative to the frame, z in pixel scale),
+//! `DIR/summary.csv` (frame, iterations, error, status, milliseconds), optional overlay
+//! PNGs, and with `--stdout` one stream line per frame (format: `facecap_aam::track`).
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result};
+use clap::Parser;
+use facecap_aam::init::read_init;
+use facecap_aam::track::{
+    FrameSource, ImageFolderSource, TrackSettings, Tracker, draw_overlay, stream_line,
+};
+use facecap_aam::{AamModel, FitSettings};
+use facecap_core::formats::write_shape;
+use facecap_core::fsutil::write_atomic;
+use indicatif::{ProgressBar, ProgressStyle};
+
+/// aam-track <model.amf> [--init SHAPE] --out DIR <FRAMES>...
+#[derive(Debug, Parser)]
+#[command(name = "aam-track", version, about)]
+struct Cli {
+    /// The model (.amf from aam-build).
+    model: PathBuf,
+    /// Frames: image folders, files or globs, fitted in sorted order.
+    #[arg(required = true)]
+    frames: Vec<String>,
+    /// Output folder for one .asf3d per frame and summary.csv.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Start of the first frame: a shape file (.asf/.asf3d/.pts) or a box x,y,w,h in
+    /// pixels; without it, the automatic initialiser finds the face.
+    #[arg(long, value_name = "SHAPE|BOX")]
+    init: Option<String>,
+    /// Also write overlay PNGs (mesh and landmarks on the frame) into this folder.
+    #[arg(long, value_name = "DIR")]
+    overlay: Option<PathBuf>,
+    /// Write one stream line per frame to standard output (see facecap_aam::track).
+    #[arg(long)]
+    stdout: bool,
+    /// Maximum search iterations per level.
+    #[arg(long, default_value_t = 30)]
+    max_iterations: usize,
+    /// Coarsest pyramid level when starting from the previous frame (default: all).
+    #[arg(long, value_name = "L")]
+    track_start_level: Option<usize>,
+    /// A frame is lost when its error exceeds this multiple of the training error.
+    #[arg(long, default_value_t = 4.0)]
+    lost_factor: f64,
+    /// Write .asf instead of .asf3d.
+    #[arg(long)]
+    flat: bool,
+    /// No progress bar.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+fn main() -> ExitCode {
+    match run(&Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("aam-track: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run(cli: &Cli) -> Result<()> {
+    let model = AamModel::load(&cli.model)?;
+    let mut source = ImageFolderSource::new(&cli.frames)?;
+    std::fs::create_dir_all(&cli.out).with_context(|| format!("{}", cli.out.display()))?;
+    if let Some(o) = &cli.overlay {
+        std::fs::create_dir_all(o).with_context(|| format!("{}", o.display()))?;
+    }
+    let settings = TrackSettings {
+        fit: FitSettings {
+            max_iterations: cli.max_iterations,
+            ..FitSettings::default()
+        },
+        track_start_level: cli.track_start_level,
+        lost_factor: cli.lost_factor,
+        ..TrackSettings::default()
+    };
+    let mut tracker = Tracker::new(&model, settings);
+    let bar = if cli.quiet {
+        ProgressBar::hidden()
+    } else {
+        let b = ProgressBar::new(source.len_hint().unwrap_or(0) as u64);
+        if let Ok(s) =
+            ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} {msg}")
+        {
+            b.set_style(s.progress_chars("=> "));
+        }
+        b
+    };
+    let mut csv = String::from("frame,iterations,error,status,milliseconds\n");
+    let stdout = std::io::stdout();
+    let mut out = stdout.lock();
+    if cli.stdout {
+        writeln!(
+            out,
+            "# facecap aam-track stream v1: frame<TAB>name<TAB>status<TAB>error<TAB>n<TAB>x y z ..."
+        )?;
+    }
+    let mut first = true;
+    for frame in source.by_ref() {
+        let frame = frame?;
+        let (w, h) = (frame.image.width(), frame.image.height());
+        if first {
+            if let Some(arg) = &cli.init {
+                tracker.init = Some(read_init(arg, tracker.fitter(), w, h)?);
+            }
+            first = false;
+        }
+        let (result, status) = tracker
+            .track(&frame)
+            .with_context(|| format!("frame {}", frame.name))?;
+        let mut rel = result
+            .shape
+            .to_relative(w as u32, h as u32)
+            .map_err(|e| anyhow::anyhow!("frame {}: {e}", frame.name))?;
+        rel.host_image = frame.path.clone();
+        let ext = if cli.flat { "asf" } else { "asf3d" };
+        write_shape(&cli.out.join(format!("{}.{ext}", frame.name)), &rel)?;
+        if let Some(o) = &cli.overlay {
+            let img = draw_overlay(&frame.image, &result.shape, &model.shape.triangulation);
+            let p = o.join(format!("{}.png", frame.name));
+            facecap_core::imageops::save_dynamic(&img.into(), &p)?;
+        }
+        csv.push_str(&format!(
+            "{},{},{},{},{:.3}\n",
+            frame.name,
+            result.iterations,
+            result.error,
+            status.as_str(),
+            result.seconds * 1000.0
+        ));
+        if cli.stdout {
+            writeln!(
+                out,
+                "{}",
+                stream_line(&frame.name, status, result.error, &rel)?
+            )?;
+            out.flush()?;
+        }
+        bar.inc(1);
+        bar.set_message(format!("{} {}", frame.name, status.as_str()));
+    }
+    bar.finish_and_clear();
+    let p = cli.out.join("summary.csv");
+    write_atomic(&p, csv.as_bytes()).with_context(|| format!("{}", p.display()))?;
+    Ok(())
+}

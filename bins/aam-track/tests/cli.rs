@@ -1,0 +1,105 @@
+//! Runs the real `aam-track` binary in a fresh folder on synthetic frames.
+
+use std::process::Command;
+
+use facecap_aam::AamModel;
+use facecap_aam::settings::BuildSettings;
+use facecap_aam::synthetic::{SyntheticSpec, make_training_set, write_training_folder};
+use facecap_aam::track::parse_stream_line;
+use facecap_core::formats::read_shape;
+
+#[test]
+fn tracks_frames_and_streams() {
+    let d = tempfile::tempdir().unwrap();
+    let spec = SyntheticSpec {
+        images: 10,
+        levels: 2,
+        ..SyntheticSpec::default()
+    };
+    let set = make_training_set(&spec).unwrap();
+    let model = AamModel::build(
+        &set,
+        &BuildSettings {
+            levels: 2,
+            reference_width: 60,
+            ..BuildSettings::default()
+        },
+        &mut |_, _, _| {},
+    )
+    .unwrap();
+    let mp = d.path().join("m.amf");
+    model.save(&mp).unwrap();
+    // Frames: a second synthetic set (other seed) written as images + truth shapes.
+    let frames = d.path().join("frames");
+    let truth_files = write_training_folder(
+        &SyntheticSpec {
+            images: 4,
+            seed: 99,
+            ..spec.clone()
+        },
+        &frames,
+        false,
+    )
+    .unwrap();
+    let out_dir = d.path().join("out");
+    let overlay = d.path().join("ov");
+    let out = Command::new(env!("CARGO_BIN_EXE_aam-track"))
+        .args([
+            mp.to_str().unwrap(),
+            &format!("{}/*.png", frames.display()),
+            "--out",
+            out_dir.to_str().unwrap(),
+            "--overlay",
+            overlay.to_str().unwrap(),
+            "--stdout",
+            "-q",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    let frames_out: Vec<_> = text
+        .lines()
+        .enumerate()
+        .filter_map(|(i, l)| parse_stream_line(l, i + 1).unwrap())
+        .collect();
+    assert_eq!(frames_out.len(), 4);
+    for (k, t) in truth_files.iter().enumerate() {
+        let name = format!("{k:03}");
+        let fitted = read_shape(&out_dir.join(format!("{name}.asf3d"))).unwrap();
+        let truth = read_shape(t).unwrap();
+        let err: f64 = fitted
+            .points
+            .iter()
+            .zip(&truth.points)
+            .map(|(a, b)| ((a.x - b.x) * 160.0).hypot((a.y - b.y) * 120.0))
+            .sum::<f64>()
+            / truth.len() as f64;
+        assert!(
+            err < 1.5,
+            "frame {name}: {err:.2} px from the truth (automatic initialisation)"
+        );
+        assert!(overlay.join(format!("{name}.png")).is_file());
+        assert_eq!(frames_out[k].name, name);
+    }
+    let csv = std::fs::read_to_string(out_dir.join("summary.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 5);
+    assert!(csv.starts_with("frame,iterations,error,status,milliseconds"));
+    // A missing model is a clear error.
+    let out = Command::new(env!("CARGO_BIN_EXE_aam-track"))
+        .args([
+            "missing.amf",
+            frames.to_str().unwrap(),
+            "--out",
+            out_dir.to_str().unwrap(),
+        ])
+        .current_dir(d.path())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("missing.amf"));
+}

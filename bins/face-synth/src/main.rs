@@ -1,0 +1,131 @@
+//! `face-synth`: argument parsing and wiring; the generator is `facecap_synth::database`.
+
+mod args;
+
+use std::collections::BTreeMap;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use clap::Parser;
+use facecap_synth::database::{BackgroundChoice, DatabaseConfig, HeadChoice, generate};
+use facecap_synth::expression::Expression;
+use facecap_synth::head::Subject;
+use facecap_synth::procedural::ProceduralHead;
+use facecap_synth::rig::RigKind;
+
+use args::{Args, BackgroundArg, HeadArg, RigArg};
+
+fn config(a: &Args) -> Result<DatabaseConfig> {
+    let mut expressions = Vec::new();
+    for e in &a.expressions {
+        let e = e.trim();
+        if e == "all" {
+            expressions.extend(Expression::ALL);
+        } else {
+            match Expression::from_name(e) {
+                Some(x) => expressions.push(x),
+                None => bail!(
+                    "unknown expression '{e}' (expected neutral, happiness, sadness, fear, anger, surprise, disgust or all)"
+                ),
+            }
+        }
+    }
+    if !(a.strength.is_finite() && a.strength >= 0.0) {
+        bail!("--strength {} must be a non-negative number", a.strength);
+    }
+    let head = match a.head {
+        HeadArg::Procedural => HeadChoice::Procedural,
+        HeadArg::Ict => {
+            let obj = a.ict_dir.join("generic_neutral_mesh.obj");
+            if !obj.is_file() {
+                bail!(
+                    "--head ict: {} not found; point --ict-dir at the ICT-FaceKit folder (default ../shared/data/ict-facekit)",
+                    obj.display()
+                );
+            }
+            HeadChoice::Ict { dir: a.ict_dir.clone() }
+        }
+    };
+    Ok(DatabaseConfig {
+        seed: a.seed,
+        head,
+        subjects: a.subjects,
+        expressions,
+        strength: a.strength,
+        mixtures: a.mixtures,
+        rig: match a.rig {
+            RigArg::Rectified => RigKind::Rectified,
+            RigArg::Unrectified => RigKind::Unrectified,
+        },
+        supersampling: a.supersampling,
+        colour: a.colour,
+        background: match a.background {
+            BackgroundArg::Plain => BackgroundChoice::Plain,
+            BackgroundArg::Textured => BackgroundChoice::Textured,
+        },
+        sequence_frames: a.sequence,
+        chessboards: a.chessboards,
+        corner_target: a.corner_target,
+        no_faces: a.no_faces,
+        scheme: "facecap-sparse".into(),
+    })
+}
+
+fn run(a: Args) -> Result<()> {
+    if let Some(n) = a.threads {
+        rayon_threads(n)?;
+    }
+    let cfg = config(&a)?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
+    if let Some(path) = &a.export_obj {
+        let head = ProceduralHead::new(Subject::generate(a.seed, 0).shape);
+        let mesh = head.to_trimesh(&BTreeMap::new())?;
+        mesh.write_obj(path).with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    let bar = if a.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        let b = indicatif::ProgressBar::new(0);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} {elapsed}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b
+    };
+    let progress = |stage: &str, done: usize, total: usize| {
+        bar.set_message(stage.to_string());
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    };
+    let m = generate(&cfg, &a.out, &progress)?;
+    bar.finish_and_clear();
+    if !a.quiet {
+        eprintln!(
+            "face-synth: {} face pairs, {} sequence frames, {} chessboard scenes, {} files in {}",
+            m.faces.len(),
+            m.sequence.len(),
+            m.chessboards.len(),
+            m.files.len() + 1,
+            a.out.display()
+        );
+    }
+    Ok(())
+}
+
+fn rayon_threads(n: usize) -> Result<()> {
+    if n == 0 {
+        bail!("--threads must be at least 1");
+    }
+    facecap_synth::set_threads(n).map_err(|e| anyhow::anyhow!("cannot set {n} threads: {e}"))
+}
+
+fn main() -> ExitCode {
+    let a = Args::parse();
+    match run(a) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("face-synth: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,283 @@
+//! `puppet-render`: digital puppetry of a 3D face mesh (thesis chapter 11).
+//!
+//! ```text
+//! puppet-render --puppet head.obj --strings head.strings --out DIR FRAMES...
+//! puppet-render --puppet head.obj --strings head.strings --stdin --out DIR < stream
+//! ```
+//!
+//! Reads the puppet (`.obj`) and its strings file (format: `facecap_puppet::strings`),
+//! binds a deformer (`--deform rbf`, the default chosen by the ICT blendshape comparison,
+//! or `--deform idw`, the thesis's Shepard weights with the mouth split), takes the first
+//! frame (or `--base FILE`) as the neutral control shape, and for every control shape
+//! (`.asf3d` files, or with `--stdin` the `aam-track --stdout` stream) writes the posed
+//! puppet rendered offscreen as `DIR/<frame name>.png` (headless: Mesa's lavapipe is
+//! enough). `--pc2 take.pc2` also writes the animated vertices as a Blender PC2 point
+//! cache for the same `.obj`. `--window` (interactive playback) is not built yet.
+//!
+//! Control shapes have x and y relative to an image of `--image-size` (default 640x480)
+//! and z in pixels growing away from the camera (`.asf3d`); they are brought into the
+//! puppet's axes (x right, y up, z towards the viewer) before alignment.
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, ValueEnum};
+use facecap_core::scheme::Scheme;
+use facecap_core::shape::{Coordinates, Shape3};
+use facecap_mesh::TriMesh;
+use facecap_puppet::{
+    Animator, DeformKind, IdwOptions, Puppet, RbfOptions, Strings, open_mouth, pc2,
+    to_puppet_axes,
+};
+use facecap_render::{Camera, Overlay, RenderOptions, Renderer};
+use nalgebra::Vector3;
+use std::io::BufRead;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum Deform {
+    /// Radial basis functions (default).
+    Rbf,
+    /// Shepard inverse-distance weights over the 4 nearest landmarks (the thesis).
+    Idw,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum View {
+    /// From the front (thesis Figure 12.5).
+    Frontal,
+    /// 60 degrees to the side (thesis Figure 12.6).
+    NearProfile,
+    /// Free orbit: --yaw and --pitch.
+    Orbit,
+}
+
+/// Drive a 3D face mesh with captured control shapes and render it.
+#[derive(Debug, Parser)]
+#[command(version, about)]
+struct Cli {
+    /// The puppet mesh (.obj).
+    #[arg(long)]
+    puppet: PathBuf,
+    /// The strings file tying landmarks to puppet vertices.
+    #[arg(long)]
+    strings: PathBuf,
+    /// Landmark scheme (built-in name or .toml); default: the one the strings name.
+    #[arg(long)]
+    scheme: Option<String>,
+    /// Deformer.
+    #[arg(long, value_enum, default_value_t = Deform::Rbf)]
+    deform: Deform,
+    /// Power of the inverse distance for --deform idw.
+    #[arg(long, default_value_t = 2.0)]
+    idw_power: f64,
+    /// Neutral base control shape (default: the first frame).
+    #[arg(long)]
+    base: Option<PathBuf>,
+    /// Remove the triangles that close the mouth (all corners on the scheme's inner lips).
+    #[arg(long)]
+    open_mouth: bool,
+    /// Output folder for the PNG frames.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Read the aam-track stream from standard input instead of FRAMES.
+    #[arg(long)]
+    stdin: bool,
+    /// Play in a window (not built yet).
+    #[arg(long)]
+    window: bool,
+    /// Frame rate of the input (PC2 sampling, window playback).
+    #[arg(long, default_value_t = 25.0)]
+    fps: f64,
+    /// Write the animated vertices as a Blender PC2 point cache.
+    #[arg(long)]
+    pc2: Option<PathBuf>,
+    /// Image size the control shapes' relative coordinates refer to, WxH.
+    #[arg(long, default_value = "640x480")]
+    image_size: String,
+    /// Rendered frame size, WxH.
+    #[arg(long, default_value = "640x480")]
+    size: String,
+    /// Camera.
+    #[arg(long, value_enum, default_value_t = View::Frontal)]
+    camera: View,
+    /// Orbit yaw in degrees (--camera orbit).
+    #[arg(long, default_value_t = 30.0)]
+    yaw: f64,
+    /// Orbit pitch in degrees (--camera orbit).
+    #[arg(long, default_value_t = 0.0)]
+    pitch: f64,
+    /// Draw the mesh edges.
+    #[arg(long)]
+    wireframe: bool,
+    /// Draw landmark markers and the eyebrow lines.
+    #[arg(long)]
+    markers: bool,
+    /// Control shapes (.asf3d), in playback order.
+    frames: Vec<PathBuf>,
+}
+
+fn parse_size(s: &str, what: &str) -> Result<(u32, u32)> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .with_context(|| format!("{what}: '{s}' is not WxH"))?;
+    let w: u32 = w.trim().parse().with_context(|| format!("{what}: bad width '{w}'"))?;
+    let h: u32 = h.trim().parse().with_context(|| format!("{what}: bad height '{h}'"))?;
+    if w == 0 || h == 0 {
+        bail!("{what}: {s} has a zero side");
+    }
+    Ok((w, h))
+}
+
+/// One `aam-track --stdout` line: `frame<TAB>name<TAB>status<TAB>error<TAB>n<TAB>x y z ...`
+/// (relative x, y; z in pixels). `None` for comments and blank lines.
+fn parse_stream_line(line: &str, no: usize) -> Result<Option<(String, Shape3)>> {
+    let t = line.trim_end();
+    if t.is_empty() || t.starts_with('#') {
+        return Ok(None);
+    }
+    let f: Vec<&str> = t.split('\t').collect();
+    if f.len() != 6 || f[0] != "frame" {
+        bail!("stdin line {no}: expected 'frame<TAB>name<TAB>status<TAB>error<TAB>n<TAB>x y z ...'");
+    }
+    let n: usize = f[4].parse().with_context(|| format!("stdin line {no}: bad point count '{}'", f[4]))?;
+    let nums: Vec<f64> = f[5]
+        .split_whitespace()
+        .map(|x| x.parse::<f64>())
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("stdin line {no}: bad coordinate"))?;
+    if nums.len() != 3 * n {
+        bail!("stdin line {no}: {} numbers for {n} points", nums.len());
+    }
+    let pts = nums.chunks_exact(3).map(|c| Vector3::new(c[0], c[1], c[2])).collect();
+    Ok(Some((f[1].to_string(), Shape3::from_points(pts, Coordinates::Relative))))
+}
+
+fn read_frame(path: &Path) -> Result<Shape3> {
+    facecap_core::formats::read_shape(path).with_context(|| format!("cannot read control shape {}", path.display()))
+}
+
+fn main() {
+    if let Err(e) = run(Cli::parse()) {
+        eprintln!("puppet-render: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    if cli.window {
+        bail!("--window is not built yet; render PNGs with --out DIR");
+    }
+    if cli.out.is_none() && cli.pc2.is_none() {
+        bail!("nothing to do: give --out DIR and/or --pc2 FILE");
+    }
+    if !cli.stdin && cli.frames.is_empty() {
+        bail!("no control shapes: give FRAMES... or --stdin");
+    }
+    if !(cli.fps.is_finite() && cli.fps > 0.0) {
+        bail!("--fps must be positive");
+    }
+    let (iw, ih) = parse_size(&cli.image_size, "--image-size")?;
+    let (rw, rh) = parse_size(&cli.size, "--size")?;
+    let mut mesh = TriMesh::load_obj(&cli.puppet).with_context(|| format!("cannot load puppet {}", cli.puppet.display()))?;
+    let strings = Strings::read(&cli.strings).with_context(|| format!("cannot read strings {}", cli.strings.display()))?;
+    strings.check_mesh(&mesh).with_context(|| format!("{} does not fit {}", cli.strings.display(), cli.puppet.display()))?;
+    let scheme_name = cli.scheme.clone().unwrap_or_else(|| strings.scheme.clone());
+    let scheme = Scheme::builtin_or_file(&scheme_name).ok();
+    if let Some(s) = &scheme
+        && s.points() != strings.len()
+    {
+        bail!("scheme '{}' has {} points but {} has {}", s.name(), s.points(), cli.strings.display(), strings.len());
+    }
+    if cli.open_mouth {
+        let s = scheme.as_ref().with_context(|| format!("--open-mouth needs the scheme '{scheme_name}'"))?;
+        let inner = s.group("inner_lips").with_context(|| format!("scheme '{}' has no inner_lips group", s.name()))?;
+        let verts: Vec<u32> = inner.iter().map(|&i| strings.vertices[i]).collect();
+        let n = open_mouth(&mut mesh, &verts);
+        eprintln!("puppet-render: removed {n} mouth triangles");
+    }
+    let kind = match cli.deform {
+        Deform::Rbf => DeformKind::Rbf(RbfOptions::default()),
+        Deform::Idw => DeformKind::Idw(IdwOptions { power: cli.idw_power, ..Default::default() }),
+    };
+    let puppet = Puppet::bind(mesh, strings, scheme.as_ref(), kind).context("cannot bind the puppet")?;
+
+    // Frames: (name, shape) in order.
+    let mut frames: Vec<(String, Shape3)> = Vec::new();
+    if cli.stdin {
+        for (i, line) in std::io::stdin().lock().lines().enumerate() {
+            let line = line.context("cannot read standard input")?;
+            if let Some(f) = parse_stream_line(&line, i + 1)? {
+                frames.push(f);
+            }
+        }
+    } else {
+        for p in &cli.frames {
+            let name = p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| format!("frame{}", frames.len()));
+            frames.push((name, read_frame(p)?));
+        }
+    }
+    if frames.is_empty() {
+        bail!("no frames");
+    }
+    let (w, h) = (iw as f64, ih as f64);
+    let base = match &cli.base {
+        Some(p) => read_frame(p)?,
+        None => frames[0].1.clone(),
+    };
+    let base_what = cli.base.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| format!("the first frame ({})", frames[0].0));
+    let animator = Animator::new(&puppet.l_base, &to_puppet_axes(&base, w, h)).with_context(|| format!("base control shape {base_what}"))?;
+
+    let mut renderer = match &cli.out {
+        Some(dir) => {
+            std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+            let mut r = Renderer::new_offscreen(rw, rh)?;
+            r.set_mesh(&puppet.mesh);
+            eprintln!("puppet-render: rendering on {}", r.adapter_info());
+            Some(r)
+        }
+        None => None,
+    };
+    let lb = facecap_mesh::Aabb::of_points(&puppet.l_base).context("no landmarks")?;
+    let radius = 0.75 * lb.diagonal();
+    let center = lb.center() + Vector3::new(0.0, 0.0, 0.0);
+    let camera = match cli.camera {
+        View::Frontal => Camera::frontal(center, radius),
+        View::NearProfile => Camera::near_profile(center, radius),
+        View::Orbit => Camera::orbit(center, radius, cli.yaw, cli.pitch),
+    };
+    let brows: Vec<Vec<usize>> = scheme
+        .as_ref()
+        .map(|s| ["right_eyebrow", "left_eyebrow"].iter().filter_map(|g| s.group(g).map(|x| x.to_vec())).collect())
+        .unwrap_or_default();
+    let mut cache: Vec<Vec<[f32; 3]>> = Vec::new();
+    let mut posed = Vec::new();
+    for (i, (name, shape)) in frames.iter().enumerate() {
+        let t = animator.translations(&to_puppet_axes(shape, w, h)).with_context(|| format!("frame {i} ({name})"))?;
+        puppet.pose_into(&t, &mut posed)?;
+        let p32: Vec<[f32; 3]> = posed.iter().map(|p| [p.x, p.y, p.z]).collect();
+        if let (Some(r), Some(dir)) = (renderer.as_mut(), &cli.out) {
+            r.set_positions(&p32)?;
+            let mut overlay = Overlay::default();
+            if cli.markers {
+                let lm: Vec<Vector3<f64>> = puppet.strings.vertices.iter().map(|&v| posed[v as usize].cast()).collect();
+                overlay.polylines = brows.iter().map(|g| g.iter().map(|&k| lm[k]).collect()).collect();
+                overlay.markers = lm;
+                overlay.marker_colour = [1.0, 0.2, 0.1];
+                overlay.line_colour = [0.1, 0.9, 0.2];
+            }
+            let opts = RenderOptions { wireframe: cli.wireframe, ..Default::default() };
+            let img = r.render(&camera, &opts, &overlay)?;
+            let out = dir.join(format!("{name}.png"));
+            let mut bytes = Vec::new();
+            img.write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)?;
+            facecap_core::fsutil::write_atomic(&out, &bytes).with_context(|| format!("cannot write {}", out.display()))?;
+        }
+        if cli.pc2.is_some() {
+            cache.push(p32);
+        }
+    }
+    if let Some(p) = &cli.pc2 {
+        pc2::write_pc2(p, puppet.mesh.vertex_count(), 0.0, 1.0, &cache)?;
+    }
+    eprintln!("puppet-render: {} frames", frames.len());
+    Ok(())
+}

@@ -1,0 +1,119 @@
+//! The puppet-render command line: bad input gives clear errors, a take gives PNGs and a
+//! PC2 cache whose frames are the posed puppet.
+
+use facecap_core::shape::{Coordinates, Shape3};
+use nalgebra::Vector3;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_puppet-render"))
+}
+
+/// A 6 x 6 curved grid puppet with 4 strings; returns (obj, strings, landmark positions).
+fn setup(dir: &Path) -> (PathBuf, PathBuf, Vec<Vector3<f64>>) {
+    let mut obj = String::new();
+    let mut pos = Vec::new();
+    for y in 0..6 {
+        for x in 0..6 {
+            let p = Vector3::new(x as f64, y as f64, 0.2 * ((x * y) as f64).sqrt());
+            obj.push_str(&format!("v {} {} {}\n", p.x, p.y, p.z));
+            pos.push(p);
+        }
+    }
+    for y in 0..5 {
+        for x in 0..5 {
+            let v = y * 6 + x + 1;
+            obj.push_str(&format!("f {} {} {} {}\n", v, v + 1, v + 7, v + 6));
+        }
+    }
+    let o = dir.join("grid.obj");
+    std::fs::write(&o, obj).unwrap();
+    let s = dir.join("grid.strings");
+    std::fs::write(&s, "facecap-strings 1\nscheme grid-4\nlandmarks 4\n0 0\n1 5\n2 30\n3 21\n").unwrap();
+    let lm = [0usize, 5, 30, 21].iter().map(|&v| pos[v]).collect();
+    (o, s, lm)
+}
+
+/// A control shape in .asf3d conventions (x, y relative to 640x480, y down, z away).
+fn write_frame(path: &Path, lm: &[Vector3<f64>]) {
+    let pts = lm.iter().map(|p| Vector3::new((100.0 + 20.0 * p.x) / 640.0, (300.0 - 20.0 * p.y) / 480.0, -20.0 * p.z)).collect();
+    facecap_core::formats::write_shape(path, &Shape3::from_points(pts, Coordinates::Relative)).unwrap();
+}
+
+fn stderr_of(cmd: &mut Command) -> String {
+    let out = cmd.output().unwrap();
+    assert!(!out.status.success(), "expected failure");
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+#[test]
+fn bad_input_is_reported_clearly() {
+    let d = tempfile::tempdir().unwrap();
+    let (obj, strings, lm) = setup(d.path());
+    let f0 = d.path().join("f0.asf3d");
+    write_frame(&f0, &lm);
+    // An .obj without faces.
+    let pts = d.path().join("points.obj");
+    std::fs::write(&pts, "v 0 0 0\nv 1 0 0\nv 0 1 0\n").unwrap();
+    let e = stderr_of(bin().args(["--puppet", pts.to_str().unwrap(), "--strings", strings.to_str().unwrap(), "--pc2", "x.pc2", f0.to_str().unwrap()]));
+    assert!(e.contains("points.obj") && e.contains("no faces"), "{e}");
+    // Strings naming vertices the mesh lacks.
+    let bad = d.path().join("bad.strings");
+    std::fs::write(&bad, "facecap-strings 1\nscheme grid-4\nlandmarks 4\n0 0\n1 5\n2 300\n3 21\n").unwrap();
+    let e = stderr_of(bin().args(["--puppet", obj.to_str().unwrap(), "--strings", bad.to_str().unwrap(), "--pc2", "x.pc2", f0.to_str().unwrap()]));
+    assert!(e.contains("bad.strings") && e.contains("landmark 2 is tied to vertex 300 but the mesh has only 36 vertices"), "{e}");
+    // Control shapes with a different landmark count.
+    let f3 = d.path().join("three.asf3d");
+    write_frame(&f3, &lm[..3]);
+    let e = stderr_of(bin().args(["--puppet", obj.to_str().unwrap(), "--strings", strings.to_str().unwrap(), "--pc2", "x.pc2", f0.to_str().unwrap(), f3.to_str().unwrap()]));
+    assert!(e.contains("frame 1 (three)") && e.contains("3 landmarks") && e.contains("have 4"), "{e}");
+}
+
+#[test]
+fn a_take_gives_a_pc2_cache_and_pngs() {
+    let d = tempfile::tempdir().unwrap();
+    let (obj, strings, lm) = setup(d.path());
+    let mut frames = Vec::new();
+    for k in 0..3 {
+        let mut l = lm.clone();
+        l[3].z += 0.5 * k as f64; // landmark 3 (vertex 21) comes towards the viewer
+        let f = d.path().join(format!("f{k}.asf3d"));
+        write_frame(&f, &l);
+        frames.push(f);
+    }
+    let pc2 = d.path().join("take.pc2");
+    let out_dir = d.path().join("png");
+    let mut args: Vec<String> = vec!["--puppet".into(), obj.display().to_string(), "--strings".into(), strings.display().to_string(),
+        "--pc2".into(), pc2.display().to_string(), "--deform".into(), "idw".into()];
+    let render = std::env::var_os("PUPPET_RENDER_NO_GPU").is_none();
+    if render {
+        args.extend(["--out".into(), out_dir.display().to_string(), "--markers".into()]);
+    }
+    args.extend(frames.iter().map(|f| f.display().to_string()));
+    let out = bin().args(&args).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    if !out.status.success() && err.contains("no graphics adapter") {
+        eprintln!("skipping the rendering part: {err}");
+        return;
+    }
+    assert!(out.status.success(), "{err}");
+    let cache = facecap_puppet::pc2::read_pc2(&pc2).unwrap();
+    assert_eq!(cache.frames.len(), 3);
+    assert_eq!(cache.vertex_count, 36);
+    // Frame 0 is the base: the neutral puppet. Later frames move vertex 21 towards +z,
+    // but (a little less than, after alignment) the 0.5 per frame, and others less.
+    let z = |f: usize, v: usize| cache.frames[f][v][2] as f64;
+    assert!((z(0, 21) - lm[3].z).abs() < 1e-4);
+    let dz1 = z(1, 21) - z(0, 21);
+    let dz2 = z(2, 21) - z(0, 21);
+    assert!(dz1 > 0.2 && dz1 < 0.55 && (dz2 - 2.0 * dz1).abs() < 0.1, "{dz1} {dz2}");
+    if render {
+        for k in 0..3 {
+            let p = out_dir.join(format!("f{k}.png"));
+            let img = image::open(&p).unwrap().to_rgba8();
+            assert_eq!(img.dimensions(), (640, 480));
+            assert!(img.pixels().filter(|q| q.0[0] > 100).count() > 1000, "{} looks empty", p.display());
+        }
+    }
+}

@@ -1,0 +1,95 @@
+//! Command-line arguments.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+/// Stereo annotation: landmarks clicked in the left images of calibrated stereo pairs
+/// become 3D training shapes (.asf3d), thesis chapter 9.
+#[derive(Debug, Parser)]
+#[command(name = "stereo-annotate", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Match, triangulate and write one .asf3d per stereo pair.
+    Batch(BatchArgs),
+    /// The thesis's test of the aspect-ratio assumption (section 12.4, Table 12.6):
+    /// Mahalanobis distance of each 2D shape's height/width ratio to the 3D shapes'.
+    AspectTest(PairsArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct PairsArgs {
+    /// Calibration file: Videre SVS .ini or OpenCV FileStorage .yml/.yaml.
+    #[arg(long)]
+    pub calib: PathBuf,
+
+    /// Left-image landmark files (.asf or .pts), globs (quote them) or folders.
+    #[arg(long = "left-landmarks", required = true, num_args = 1..)]
+    pub left_landmarks: Vec<String>,
+
+    /// How right image names follow from left ones, LEFT:RIGHT (repeatable; default
+    /// tries -L:-R, _L:_R, -l:-r, _l:_r, left:right, Left:Right, LEFT:RIGHT).
+    #[arg(long = "naming")]
+    pub naming: Vec<String>,
+
+    /// Matching window side in pixels (odd).
+    #[arg(long, default_value_t = 21)]
+    pub window: usize,
+
+    /// Depth range searched, NEAR:FAR in mm (sets the disparity range).
+    #[arg(long, value_name = "NEAR:FAR", conflicts_with_all = ["min_disparity", "max_disparity"])]
+    pub depth_range: Option<String>,
+
+    /// Smallest disparity searched (pixels; default 0).
+    #[arg(long, allow_hyphen_values = true)]
+    pub min_disparity: Option<i32>,
+
+    /// Largest disparity searched (pixels; default 64).
+    #[arg(long, allow_hyphen_values = true)]
+    pub max_disparity: Option<i32>,
+
+    /// Points below this confidence (0..1) are rejected and fail their pair.
+    #[arg(long, default_value_t = 0.1)]
+    pub min_confidence: f64,
+
+    /// Window comparison.
+    #[arg(long, value_enum, default_value_t = Cost::Gradient)]
+    pub cost: Cost,
+
+    /// Ignore the calibration file's rectification and compute Bouguet's.
+    #[arg(long)]
+    pub recompute_rectification: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct BatchArgs {
+    #[command(flatten)]
+    pub pairs: PairsArgs,
+
+    /// Output folder (default: beside each landmark file).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+
+    /// Write the per-pair, per-point results as JSON to this file instead of printing them.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+
+    /// Print only the summary and failures.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Cost {
+    /// SSD of x and y gradients (the thesis's choice).
+    Gradient,
+    /// SSD of grey values.
+    Grey,
+    /// 1 - ZNCC of the gradients (tolerates a gain difference between the cameras).
+    Zncc,
+}

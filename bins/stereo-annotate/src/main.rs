@@ -1,0 +1,217 @@
+//! `stereo-annotate`: argument parsing and wiring; the algorithms are in `facecap-stereo`.
+
+mod args;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use clap::Parser;
+use facecap_stereo::annotate::{AnnotateOptions, StereoAnnotator};
+use facecap_stereo::aspect::aspect_test;
+use facecap_stereo::batch::{NamingRule, PairReport, run_pair};
+use facecap_stereo::matching::{MatchCost, MatchParams};
+use facecap_stereo::read_calibration;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use args::{BatchArgs, Cli, Command, Cost, PairsArgs};
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let r = match cli.command {
+        Command::Batch(a) => batch(&a),
+        Command::AspectTest(a) => aspect(&a),
+    };
+    match r {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("stereo-annotate: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// Expands files, globs and folders into landmark files, sorted, without duplicates.
+fn expand_inputs(inputs: &[String]) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for s in inputs {
+        let p = Path::new(s);
+        if p.is_dir() {
+            let mut v: Vec<PathBuf> = std::fs::read_dir(p)
+                .with_context(|| format!("{}", p.display()))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|f| {
+                    f.extension()
+                        .is_some_and(|e| e.eq_ignore_ascii_case("asf") || e.eq_ignore_ascii_case("pts"))
+                })
+                .collect();
+            v.sort();
+            out.extend(v);
+        } else if s.contains(['*', '?', '[']) {
+            let mut v: Vec<PathBuf> = glob::glob(s)
+                .with_context(|| format!("bad glob '{s}'"))?
+                .filter_map(|e| e.ok())
+                .collect();
+            if v.is_empty() {
+                bail!("'{s}' matches no file");
+            }
+            v.sort();
+            out.extend(v);
+        } else {
+            if !p.is_file() {
+                bail!("{}: no such landmark file", p.display());
+            }
+            out.push(p.to_path_buf());
+        }
+    }
+    let mut seen = std::collections::HashSet::new();
+    out.retain(|p| seen.insert(p.clone()));
+    if out.is_empty() {
+        bail!("no landmark files");
+    }
+    Ok(out)
+}
+
+fn annotator(a: &PairsArgs) -> Result<StereoAnnotator> {
+    let calib = read_calibration(&a.calib).with_context(|| format!("{}", a.calib.display()))?;
+    if a.window < 3 || a.window % 2 == 0 {
+        bail!("--window must be odd and at least 3, got {}", a.window);
+    }
+    if !(0.0..=1.0).contains(&a.min_confidence) {
+        bail!("--min-confidence must be in 0..1");
+    }
+    let defaults = MatchParams::default();
+    let matching = MatchParams {
+        window: a.window,
+        min_disparity: a.min_disparity.unwrap_or(defaults.min_disparity),
+        max_disparity: a.max_disparity.unwrap_or(defaults.max_disparity),
+        min_confidence: a.min_confidence,
+        cost: match a.cost {
+            Cost::Gradient => MatchCost::GradientSsd,
+            Cost::Grey => MatchCost::GreySsd,
+            Cost::Zncc => MatchCost::GradientZncc,
+        },
+        ..defaults
+    };
+    let depth_range = match &a.depth_range {
+        None => None,
+        Some(s) => {
+            let (n, f) = s
+                .split_once(':')
+                .and_then(|(n, f)| Some((n.trim().parse::<f64>().ok()?, f.trim().parse::<f64>().ok()?)))
+                .with_context(|| format!("--depth-range '{s}' must be NEAR:FAR in mm"))?;
+            if !(n > 0.0 && f > n) {
+                bail!("--depth-range needs 0 < NEAR < FAR, got {s}");
+            }
+            Some((n, f))
+        }
+    };
+    let options = AnnotateOptions {
+        matching,
+        depth_range,
+        ..Default::default()
+    };
+    if options.depth_range.is_none() && matching.max_disparity < matching.min_disparity + 2 {
+        bail!("the disparity range {}..{} is too small", matching.min_disparity, matching.max_disparity);
+    }
+    let rect = if a.recompute_rectification { None } else { calib.rectification };
+    Ok(StereoAnnotator::new(calib.rig, rect, options)?)
+}
+
+fn rules(a: &PairsArgs) -> Result<Vec<NamingRule>> {
+    if a.naming.is_empty() {
+        return Ok(NamingRule::defaults());
+    }
+    a.naming.iter().map(|s| NamingRule::parse(s).map_err(anyhow::Error::msg)).collect()
+}
+
+/// Runs every pair, with a progress bar that names the folder being worked on.
+fn run_all(a: &PairsArgs, out: Option<&Path>, write: bool) -> Result<Vec<PairReport>> {
+    let files = expand_inputs(&a.left_landmarks)?;
+    let ann = annotator(a)?;
+    let rules = rules(a)?;
+    if let Some(o) = out {
+        std::fs::create_dir_all(o).with_context(|| format!("cannot create {}", o.display()))?;
+    }
+    let mut by_folder: BTreeMap<PathBuf, Vec<PathBuf>> = BTreeMap::new();
+    for f in files {
+        by_folder.entry(f.parent().unwrap_or(Path::new("")).to_path_buf()).or_default().push(f);
+    }
+    let total: usize = by_folder.values().map(Vec::len).sum();
+    let bar = ProgressBar::new(total as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:30} {pos}/{len} pairs  folder {prefix} {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let nfolders = by_folder.len();
+    let mut reports = Vec::with_capacity(total);
+    for (k, (folder, files)) in by_folder.iter().enumerate() {
+        bar.set_prefix(format!("{}/{nfolders}", k + 1));
+        bar.set_message(folder.display().to_string());
+        for f in files {
+            reports.push(run_pair(&ann, f, &rules, out, write));
+            bar.inc(1);
+        }
+    }
+    bar.finish_and_clear();
+    Ok(reports)
+}
+
+fn fmt_opt2(v: Option<[f64; 2]>) -> String {
+    v.map_or("-".into(), |v| format!("{:.3} {:.3}", v[0], v[1]))
+}
+
+fn batch(a: &BatchArgs) -> Result<ExitCode> {
+    let reports = run_all(&a.pairs, a.out.as_deref(), true)?;
+    if let Some(j) = &a.json {
+        let text = serde_json::to_string_pretty(&reports)?;
+        facecap_core::fsutil::write_atomic(j, text.as_bytes()).with_context(|| format!("{}", j.display()))?;
+    } else if !a.quiet {
+        for r in &reports {
+            println!("# {}", r.landmarks.display());
+            if let Some(o) = &r.output {
+                println!("# wrote {}", o.display());
+            }
+            if !r.points.is_empty() {
+                println!("# point  left_x left_y  disparity  confidence  status  right_x right_y  X Y Z (mm)");
+            }
+            for p in &r.points {
+                let xyz = p.xyz_mm.map_or("-".into(), |v| format!("{:.3} {:.3} {:.3}", v[0], v[1], v[2]));
+                println!(
+                    "{:3}  {:.3} {:.3}  {:.3}  {:.3}  {:?}  {}  {}",
+                    p.index, p.left[0], p.left[1], p.disparity, p.confidence, p.status, fmt_opt2(p.right), xyz
+                );
+            }
+        }
+    }
+    let failed: Vec<&PairReport> = reports.iter().filter(|r| !r.ok()).collect();
+    for r in &failed {
+        eprintln!("failed: {}: {}", r.landmarks.display(), r.error.as_deref().unwrap_or(""));
+    }
+    println!("{} of {} pairs written, {} failed", reports.len() - failed.len(), reports.len(), failed.len());
+    Ok(if failed.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+fn aspect(a: &PairsArgs) -> Result<ExitCode> {
+    let reports = run_all(a, None, false)?;
+    let mut s3 = Vec::new();
+    let mut s2 = Vec::new();
+    let mut failed = 0;
+    for r in &reports {
+        match r.points_mm() {
+            Some(p) if r.ok() => {
+                s3.push(p);
+                let name = r.landmarks.file_stem().unwrap_or_default().to_string_lossy().into_owned();
+                s2.push((name, r.points.iter().map(|p| nalgebra::Vector2::new(p.left[0], p.left[1])).collect()));
+            }
+            _ => {
+                failed += 1;
+                eprintln!("failed: {}: {}", r.landmarks.display(), r.error.as_deref().unwrap_or("no 3D points"));
+            }
+        }
+    }
+    let t = aspect_test(&s3, &s2)?;
+    print!("{t}");
+    Ok(if failed == 0 { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}

@@ -1,0 +1,136 @@
+//! `stereo-calibrate`: argument parsing and wiring only; the work is `facecap-calib`'s.
+
+mod args;
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use clap::Parser;
+use facecap_calib::gray::GrayF32;
+use facecap_calib::pipeline::{ImagePair, RigOptions, calibrate_detections, check_sizes, detect_pairs, rectified_pair_image};
+use facecap_stereo::{CalibrationFile, write_calibration};
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+
+use args::Args;
+
+/// Expands glob patterns (or plain file names) to a sorted list of files.
+fn expand(patterns: &[String], what: &str) -> Result<Vec<PathBuf>> {
+    let mut files = Vec::new();
+    for p in patterns {
+        let mut n = 0;
+        for entry in glob::glob(p).with_context(|| format!("bad {what} pattern `{p}`"))? {
+            let path = entry.with_context(|| format!("reading {what} pattern `{p}`"))?;
+            if path.is_file() {
+                files.push(path);
+                n += 1;
+            }
+        }
+        if n == 0 {
+            bail!("no {what} images match `{p}`");
+        }
+    }
+    files.sort();
+    files.dedup();
+    Ok(files)
+}
+
+fn load(path: &Path) -> Result<GrayF32> {
+    let img = image::open(path).with_context(|| format!("cannot read image `{}`", path.display()))?;
+    Ok(GrayF32::from_dynamic(&img))
+}
+
+fn bar(n: usize, msg: &'static str, quiet: bool) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let b = ProgressBar::new(n as u64);
+    b.set_style(ProgressStyle::with_template("{msg:>10} [{bar:30}] {pos}/{len}").unwrap().progress_chars("=> "));
+    b.set_message(msg);
+    b
+}
+
+fn run(args: Args) -> Result<()> {
+    let left = expand(&args.left, "left")?;
+    let right = expand(&args.right, "right")?;
+    if left.len() != right.len() {
+        bail!("{} left images but {} right images: they are paired in sorted order", left.len(), right.len());
+    }
+    let pb = bar(left.len(), "loading", args.quiet);
+    let pairs: Vec<ImagePair> = left
+        .par_iter()
+        .zip(right.par_iter())
+        .map(|(l, r)| {
+            let pair = ImagePair {
+                left_name: l.display().to_string(),
+                right_name: r.display().to_string(),
+                left: load(l)?,
+                right: load(r)?,
+            };
+            pb.inc(1);
+            Ok(pair)
+        })
+        .collect::<Result<_>>()?;
+    pb.finish_and_clear();
+    let size = check_sizes(&pairs)?;
+
+    let mut opts = RigOptions::new(args.board, args.square);
+    opts.detector.subpix.half_window = args.subpix_window.max(1);
+    opts.stereo.fix_intrinsics = !args.refine_intrinsics;
+    opts.stereo.mono.fit_skew = args.skew;
+    opts.stereo.mono.fit_k3 = !args.no_k3;
+    opts.stereo.mono.fit_tangential = !args.no_tangential;
+
+    let pb = bar(pairs.len(), "detecting", args.quiet);
+    let detections = detect_pairs(&pairs, args.board, &opts.detector, &|| pb.inc(1));
+    pb.finish_and_clear();
+    for d in &detections {
+        for (name, r) in [(&d.left_name, &d.left), (&d.right_name, &d.right)] {
+            if let Err(e) = r {
+                eprintln!("rejected {name}: {e}");
+            }
+        }
+    }
+    let calib = calibrate_detections(detections, size, &opts)?;
+    print!("{}", calib.text_report());
+
+    let file = CalibrationFile { rig: *calib.rig(), rectification: Some(calib.rectification) };
+    write_calibration(&args.out, &file).with_context(|| format!("writing `{}`", args.out.display()))?;
+    println!("wrote {}", args.out.display());
+    if let Some(y) = &args.yaml {
+        write_calibration(y, &file).with_context(|| format!("writing `{}`", y.display()))?;
+        println!("wrote {}", y.display());
+    }
+    if let Some(j) = &args.json {
+        let text = serde_json::to_string_pretty(&calib.report())?;
+        std::fs::write(j, text + "\n").with_context(|| format!("writing `{}`", j.display()))?;
+        println!("wrote {}", j.display());
+    }
+    if let Some(dir) = &args.rectify_dir {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating `{}`", dir.display()))?;
+        let pb = bar(calib.used.len(), "rectifying", args.quiet);
+        calib.used.par_iter().try_for_each(|&i| -> Result<()> {
+            let img = rectified_pair_image(&calib, &pairs[i].left, &pairs[i].right, 32);
+            let stem = Path::new(&pairs[i].left_name).file_stem().map(|s| s.to_string_lossy().into_owned());
+            let out = dir.join(format!("{}_rectified.png", stem.unwrap_or_else(|| format!("pair{i:03}"))));
+            img.save(&out).with_context(|| format!("writing `{}`", out.display()))?;
+            pb.inc(1);
+            Ok(())
+        })?;
+        pb.finish_and_clear();
+        println!("wrote {} rectified pairs to {}", calib.used.len(), dir.display());
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    match run(args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("stereo-calibrate: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

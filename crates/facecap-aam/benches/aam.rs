@@ -1,0 +1,134 @@
+//! Benchmarks of facecap-aam: one fit on a 640x480 frame with a model of about 10,000
+//! texture samples (from a perturbed start, and in tracking: level 0 only, from a nearby
+//! previous answer), and building the IMM model from 100 images.
+//!
+//! Real data come from `../shared/data` (or `FACECAP_SHARED`); without it the fits run
+//! on a synthetic 640x480 set and the IMM build is skipped with a message.
+
+use std::hint::black_box;
+use std::path::PathBuf;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use facecap_aam::eval::{Start, perturbed_state};
+use facecap_aam::settings::BuildSettings;
+use facecap_aam::synthetic::{SyntheticSpec, make_training_set};
+use facecap_aam::training::expand_inputs;
+use facecap_aam::{AamModel, FitSettings, Fitter, TrainingSet};
+use facecap_core::scheme::Scheme;
+use nalgebra::Vector2;
+
+fn shared() -> PathBuf {
+    std::env::var_os("FACECAP_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"))
+        })
+}
+
+/// A 640x480 training set and a model of about 10,000 samples.
+fn frame_model() -> (TrainingSet, AamModel, &'static str) {
+    let cootes = shared().join("icaam-cootes");
+    if cootes.is_dir() {
+        let files = expand_inputs(&[cootes.to_string_lossy().into_owned()]).unwrap();
+        let scheme = Scheme::builtin("cootes-58").unwrap();
+        let set = TrainingSet::load(&files, 3, Some(&scheme)).unwrap();
+        let s = BuildSettings {
+            reference_width: 136,
+            triangulation: Some(cootes.join("triangulation.txt")),
+            ..BuildSettings::default()
+        };
+        let m = AamModel::build(&set, &s, &mut |_, _, _| {}).unwrap();
+        (set, m, "icaam-cootes 640x480")
+    } else {
+        eprintln!(
+            "bench: {} missing; using a synthetic 640x480 set",
+            cootes.display()
+        );
+        let spec = SyntheticSpec {
+            width: 640,
+            height: 480,
+            face_width: 220.0,
+            images: 16,
+            levels: 3,
+            ..SyntheticSpec::default()
+        };
+        let set = make_training_set(&spec).unwrap();
+        let s = BuildSettings {
+            reference_width: 116,
+            ..BuildSettings::default()
+        };
+        let m = AamModel::build(&set, &s, &mut |_, _, _| {}).unwrap();
+        (set, m, "synthetic 640x480")
+    }
+}
+
+fn fits(c: &mut Criterion) {
+    let (set, model, what) = frame_model();
+    eprintln!(
+        "bench: {what}: level 0 has {} texture samples, {} combined modes",
+        model.levels[0].n_samples(),
+        model.levels[0].n_c()
+    );
+    let ex = &set.examples[set.len() / 2];
+    let truth = ex.shape.xy();
+    let mut fitter = Fitter::new(&model, FitSettings::default());
+    let start = perturbed_state(&fitter, &truth, &Start::aam_api_set()[0], true).unwrap();
+    c.bench_function("fit: perturbed start (x +10%), all levels, 640x480", |b| {
+        b.iter(|| black_box(fitter.fit(&ex.pyramid, &start).unwrap().error))
+    });
+    // Tracking: the previous frame's answer, 2 px away, level 0 only.
+    let answer = fitter.fit(&ex.pyramid, &start).unwrap();
+    let mut prev = answer.state.clone();
+    prev.pose.tx += 2.0;
+    prev.pose.ty -= 1.0;
+    let mut tracking = Fitter::new(
+        &model,
+        FitSettings {
+            start_level: Some(0),
+            ..FitSettings::default()
+        },
+    );
+    c.bench_function(
+        "fit: tracking from the previous answer, level 0, 640x480",
+        |b| b.iter(|| black_box(tracking.fit(&ex.pyramid, &prev).unwrap().error)),
+    );
+    // Tracking including the pyramid of the new frame (what aam-track does per frame).
+    let img = ex.pyramid.level(0).unwrap().clone();
+    c.bench_function("fit: tracking incl. pyramid of the frame, 640x480", |b| {
+        b.iter(|| {
+            let p = tracking.pyramid(img.clone()).unwrap();
+            black_box(tracking.fit(&p, &prev).unwrap().error)
+        })
+    });
+    let _ = Vector2::<f64>::zeros();
+}
+
+fn build_imm(c: &mut Criterion) {
+    let imm = shared().join("imm-frontal");
+    if !imm.is_dir() {
+        eprintln!(
+            "bench: {} missing; skipping the IMM build benchmark",
+            imm.display()
+        );
+        return;
+    }
+    let files = expand_inputs(&[imm.to_string_lossy().into_owned()]).unwrap();
+    let set = TrainingSet::load(&files, 3, None).unwrap();
+    let s = BuildSettings::default();
+    let mut g = c.benchmark_group("build");
+    g.sample_size(10);
+    g.bench_function("IMM model from 100 images (3 levels)", |b| {
+        b.iter(|| {
+            black_box(
+                AamModel::build(&set, &s, &mut |_, _, _| {})
+                    .unwrap()
+                    .levels
+                    .len(),
+            )
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, fits, build_imm);
+criterion_main!(benches);

@@ -1,0 +1,706 @@
+//! Evaluation: error measures, their statistics, the cumulative error distribution and
+//! cross-validation of model building and fitting.
+//!
+//! # Measures (as in AAM-API's evaluation and the facial-landmark literature)
+//! * **point to point**: the mean Euclidean distance between corresponding landmarks of
+//!   the fit and the ground truth, in pixels ([`point_to_point`]);
+//! * **point to curve**: the mean distance from each fitted landmark to the ground-truth
+//!   *curve* of its path, the polyline through the path's points following their
+//!   `connects_to` links ([`point_to_curve`]); it forgives sliding along an outline;
+//! * **normalised**: point-to-point divided by the ground truth's distance between the
+//!   scheme's normalisation points, the outer eye corners ([`normalised_error`]).
+//!
+//! # Cross-validation
+//! [`evaluate`] splits a training set into folds (leave one out, or leave groups out
+//! where the group is the part of the file name before a separator, e.g. the person
+//! `01` of IMM's `01_05`), builds a model on the rest and fits every held-out image
+//! from perturbed starts: the mean shape aligned to the truth and then displaced as in
+//! AAM-API's evaluation (x and y by ±10% of the shape's width and height, rotation ±5°,
+//! scale 0.95 and 1.05, one displacement per start), and optionally from the automatic
+//! initialiser.
+
+use std::fmt::Write as _;
+use std::time::Instant;
+
+use facecap_core::scheme::Scheme;
+use facecap_core::shape::Shape2;
+use nalgebra::Vector2;
+
+use crate::error::{AamError, Result};
+use crate::fit::{FitSettings, FitState, Fitter};
+use crate::init::{AutoInitSettings, auto_init};
+use crate::model::{AamModel, Pose};
+use crate::settings::BuildSettings;
+use crate::training::{TrainingExample, TrainingSet};
+
+fn same_len(a: &Shape2, b: &Shape2) -> Result<()> {
+    if a.len() != b.len() || a.is_empty() {
+        return Err(AamError::Eval(format!(
+            "shapes have {} and {} points",
+            a.len(),
+            b.len()
+        )));
+    }
+    Ok(())
+}
+
+/// Mean point-to-point distance (both shapes in the same coordinates, usually pixels).
+pub fn point_to_point(fit: &Shape2, truth: &Shape2) -> Result<f64> {
+    same_len(fit, truth)?;
+    Ok(fit
+        .points
+        .iter()
+        .zip(&truth.points)
+        .map(|(a, b)| (a - b).norm())
+        .sum::<f64>()
+        / fit.len() as f64)
+}
+
+fn point_segment(p: &Vector2<f64>, a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
+    let d = b - a;
+    let l2 = d.norm_squared();
+    if l2 == 0.0 {
+        return (p - a).norm();
+    }
+    let t = ((p - a).dot(&d) / l2).clamp(0.0, 1.0);
+    (p - (a + d * t)).norm()
+}
+
+/// Mean point-to-curve distance: each fitted point to the ground truth's polyline of the
+/// point's path (its segments `j → connects_to(j)` for every point `j` on the path).
+/// A point alone on its path is measured to that point.
+pub fn point_to_curve(fit: &Shape2, truth: &Shape2) -> Result<f64> {
+    same_len(fit, truth)?;
+    let n = truth.len();
+    let mut total = 0.0;
+    for (i, p) in fit.points.iter().enumerate() {
+        let path = truth.info.get(i).map_or(0, |x| x.path);
+        let mut best = (p - truth.points[i]).norm();
+        for j in 0..n {
+            let Some(info) = truth.info.get(j) else {
+                continue;
+            };
+            if info.path != path || info.connects_to == j || info.connects_to >= n {
+                continue;
+            }
+            best = best.min(point_segment(
+                p,
+                &truth.points[j],
+                &truth.points[info.connects_to],
+            ));
+        }
+        total += best;
+    }
+    Ok(total / n as f64)
+}
+
+/// Point-to-point error divided by the truth's normalisation distance (the scheme's
+/// outer eye corners).
+pub fn normalised_error(fit: &Shape2, truth: &Shape2, scheme: &Scheme) -> Result<f64> {
+    let d = scheme.normalisation_distance(truth)?;
+    Ok(point_to_point(fit, truth)? / d)
+}
+
+/// Summary statistics of a list of errors.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Stats {
+    /// Number of values.
+    pub n: usize,
+    /// Mean.
+    pub mean: f64,
+    /// Median.
+    pub median: f64,
+    /// Standard deviation (population).
+    pub sd: f64,
+    /// Minimum.
+    pub min: f64,
+    /// Maximum.
+    pub max: f64,
+}
+
+/// Statistics of finite values (non-finite ones are ignored).
+pub fn stats(values: &[f64]) -> Stats {
+    let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return Stats::default();
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    let mean = v.iter().sum::<f64>() / n as f64;
+    let median = if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    };
+    let sd = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
+    Stats {
+        n,
+        mean,
+        median,
+        sd,
+        min: v[0],
+        max: v[n - 1],
+    }
+}
+
+/// The fraction of values at most `threshold`.
+pub fn fraction_below(values: &[f64], threshold: f64) -> f64 {
+    if values.is_empty() {
+        return 0.0;
+    }
+    values.iter().filter(|&&v| v <= threshold).count() as f64 / values.len() as f64
+}
+
+/// A cumulative error distribution plot as SVG: for each named series, the fraction of
+/// values at most `x`, for `x` from 0 to `x_max`.
+pub fn ced_svg(series: &[(&str, &[f64])], x_label: &str, x_max: f64) -> String {
+    let (w, h, ml, mb, mt, mr) = (640.0, 420.0, 60.0, 50.0, 20.0, 20.0);
+    let pw = w - ml - mr;
+    let ph = h - mt - mb;
+    let x_max = if x_max > 0.0 { x_max } else { 1.0 };
+    let colours = [
+        "#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b",
+    ];
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" viewBox=\"0 0 {w} {h}\" font-family=\"sans-serif\" font-size=\"12\">"
+    );
+    let _ = writeln!(s, "<rect width=\"{w}\" height=\"{h}\" fill=\"white\"/>");
+    for k in 0..=10 {
+        let fx = ml + pw * k as f64 / 10.0;
+        let fy = mt + ph * (1.0 - k as f64 / 10.0);
+        let _ = writeln!(
+            s,
+            "<line x1=\"{fx:.1}\" y1=\"{mt}\" x2=\"{fx:.1}\" y2=\"{:.1}\" stroke=\"#ddd\"/><line x1=\"{ml}\" y1=\"{fy:.1}\" x2=\"{:.1}\" y2=\"{fy:.1}\" stroke=\"#ddd\"/>",
+            mt + ph,
+            ml + pw
+        );
+        let _ = writeln!(
+            s,
+            "<text x=\"{fx:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{:.3}</text><text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">{:.1}</text>",
+            mt + ph + 16.0,
+            x_max * k as f64 / 10.0,
+            ml - 6.0,
+            fy + 4.0,
+            k as f64 / 10.0
+        );
+    }
+    let _ = writeln!(
+        s,
+        "<rect x=\"{ml}\" y=\"{mt}\" width=\"{pw}\" height=\"{ph}\" fill=\"none\" stroke=\"black\"/>"
+    );
+    let _ = writeln!(
+        s,
+        "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{}</text>",
+        ml + pw / 2.0,
+        h - 10.0,
+        xml_escape(x_label)
+    );
+    let _ = writeln!(
+        s,
+        "<text transform=\"translate(16 {:.1}) rotate(-90)\" text-anchor=\"middle\">fraction of fits</text>",
+        mt + ph / 2.0
+    );
+    for (k, (name, values)) in series.iter().enumerate() {
+        let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+        v.sort_by(f64::total_cmp);
+        let n = v.len().max(1) as f64;
+        let mut pts = vec![format!("{ml:.1},{:.1}", mt + ph)];
+        for (i, &x) in v.iter().enumerate() {
+            let xc = (x / x_max).min(1.0);
+            let px = ml + pw * xc;
+            let y0 = mt + ph * (1.0 - i as f64 / n);
+            let y1 = mt + ph * (1.0 - (i + 1) as f64 / n);
+            pts.push(format!("{px:.1},{y0:.1}"));
+            pts.push(format!("{px:.1},{y1:.1}"));
+            if x > x_max {
+                break;
+            }
+        }
+        if v.last().is_some_and(|&x| x <= x_max) {
+            pts.push(format!("{:.1},{:.1}", ml + pw, mt));
+        }
+        let c = colours[k % colours.len()];
+        let _ = writeln!(
+            s,
+            "<polyline fill=\"none\" stroke=\"{c}\" stroke-width=\"2\" points=\"{}\"/>",
+            pts.join(" ")
+        );
+        let ly = mt + 16.0 + 16.0 * k as f64;
+        let _ = writeln!(
+            s,
+            "<line x1=\"{:.1}\" y1=\"{ly:.1}\" x2=\"{:.1}\" y2=\"{ly:.1}\" stroke=\"{c}\" stroke-width=\"2\"/><text x=\"{:.1}\" y=\"{:.1}\">{}</text>",
+            ml + pw - 200.0,
+            ml + pw - 180.0,
+            ml + pw - 175.0,
+            ly + 4.0,
+            xml_escape(name)
+        );
+    }
+    s.push_str("</svg>\n");
+    s
+}
+
+fn xml_escape(t: &str) -> String {
+    t.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+}
+
+/// How to split a set into folds.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Folds {
+    /// Every image is its own fold.
+    LeaveOneOut,
+    /// Group by the part of the file stem before the first occurrence of this string.
+    GroupsBefore(String),
+}
+
+/// Where a fit starts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Start {
+    /// The mean shape aligned to the truth, then displaced: `(dx, dy)` as fractions of
+    /// the truth's width and height, rotation in degrees, scale factor.
+    Perturbed {
+        /// x displacement, fraction of the shape width.
+        dx: f64,
+        /// y displacement, fraction of the shape height.
+        dy: f64,
+        /// Rotation, degrees.
+        rot_deg: f64,
+        /// Scale factor.
+        scale: f64,
+    },
+    /// The automatic initialiser.
+    Automatic,
+}
+
+impl Start {
+    /// AAM-API's evaluation displacements: x ±10%, y ±10%, rotation ±5°, scale 0.95, 1.05.
+    pub fn aam_api_set() -> Vec<Start> {
+        let p = |dx, dy, rot_deg, scale| Start::Perturbed {
+            dx,
+            dy,
+            rot_deg,
+            scale,
+        };
+        vec![
+            p(0.1, 0.0, 0.0, 1.0),
+            p(-0.1, 0.0, 0.0, 1.0),
+            p(0.0, 0.1, 0.0, 1.0),
+            p(0.0, -0.1, 0.0, 1.0),
+            p(0.0, 0.0, 5.0, 1.0),
+            p(0.0, 0.0, -5.0, 1.0),
+            p(0.0, 0.0, 0.0, 0.95),
+            p(0.0, 0.0, 0.0, 1.05),
+        ]
+    }
+
+    /// A short label.
+    pub fn label(&self) -> String {
+        match self {
+            Start::Automatic => "auto".into(),
+            Start::Perturbed {
+                dx,
+                dy,
+                rot_deg,
+                scale,
+            } => format!("dx{dx:+} dy{dy:+} r{rot_deg:+} s{scale}"),
+        }
+    }
+}
+
+/// The start state for a perturbed start: the mean shape aligned to the truth (or, with
+/// `from_mean = false`, the model's best fit to the truth shape), then displaced in the
+/// image about the truth's centroid.
+pub fn perturbed_state(
+    fitter: &Fitter,
+    truth: &Shape2,
+    start: &Start,
+    from_mean: bool,
+) -> Result<FitState> {
+    let Start::Perturbed {
+        dx,
+        dy,
+        rot_deg,
+        scale,
+    } = *start
+    else {
+        return Err(AamError::Eval("not a perturbed start".into()));
+    };
+    let aligned = fitter.state_from_xy(&truth.points)?;
+    let mut st = if from_mean {
+        fitter.mean_state(aligned.pose)
+    } else {
+        aligned
+    };
+    let (lo, hi) = truth
+        .bounds()
+        .ok_or_else(|| AamError::Eval("empty truth shape".into()))?;
+    let c = truth
+        .centroid()
+        .ok_or_else(|| AamError::Eval("empty truth shape".into()))?;
+    // P(x) = c + s R (x - c) + (dx w, dy h)
+    let r = Pose::new(scale, rot_deg.to_radians(), 0.0, 0.0);
+    let rc = r.apply(c.x, c.y);
+    let p = Pose {
+        a: r.a,
+        b: r.b,
+        tx: c.x - rc.x + dx * (hi.x - lo.x),
+        ty: c.y - rc.y + dy * (hi.y - lo.y),
+    };
+    st.pose = p.compose(&st.pose);
+    Ok(st)
+}
+
+/// One fit of an evaluation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitRecord {
+    /// The held-out image (shape file stem).
+    pub image: String,
+    /// The fold.
+    pub fold: String,
+    /// The start.
+    pub start: String,
+    /// Point-to-point error at the start, pixels.
+    pub initial_pt_pt: f64,
+    /// Point-to-point error, pixels.
+    pub pt_pt: f64,
+    /// Point-to-curve error, pixels.
+    pub pt_crv: f64,
+    /// Normalised point-to-point error (NaN without a scheme).
+    pub normalised: f64,
+    /// Iterations.
+    pub iterations: usize,
+    /// Fit time, seconds.
+    pub seconds: f64,
+    /// Whether the search converged.
+    pub converged: bool,
+}
+
+/// Options of [`evaluate`].
+#[derive(Debug, Clone)]
+pub struct EvalOptions {
+    /// Fold split.
+    pub folds: Folds,
+    /// Starts per held-out image.
+    pub starts: Vec<Start>,
+    /// Build settings for every fold.
+    pub build: BuildSettings,
+    /// Search settings.
+    pub fit: FitSettings,
+    /// Automatic initialiser settings (for [`Start::Automatic`]).
+    pub auto: AutoInitSettings,
+    /// The landmark scheme for the normalised error.
+    pub scheme: Option<Scheme>,
+}
+
+/// The result of an evaluation.
+#[derive(Debug, Clone, Default)]
+pub struct EvalReport {
+    /// Every fit.
+    pub records: Vec<FitRecord>,
+    /// Model build time per fold, seconds.
+    pub build_seconds: Vec<f64>,
+}
+
+/// The fold key of an example.
+pub fn fold_key(e: &TrainingExample, folds: &Folds) -> String {
+    let stem = e.stem();
+    match folds {
+        Folds::LeaveOneOut => stem,
+        Folds::GroupsBefore(sep) => stem.split(sep.as_str()).next().unwrap_or(&stem).to_string(),
+    }
+}
+
+/// Runs a cross-validation (see the module documentation). `progress` gets
+/// (message, done, total) per fold.
+pub fn evaluate(
+    set: &TrainingSet,
+    options: &EvalOptions,
+    progress: &mut dyn FnMut(&str, usize, usize),
+) -> Result<EvalReport> {
+    let mut keys: Vec<String> = set
+        .examples
+        .iter()
+        .map(|e| fold_key(e, &options.folds))
+        .collect();
+    keys.sort();
+    keys.dedup();
+    if keys.len() < 2 {
+        return Err(AamError::Eval(format!(
+            "the split gives {} fold(s); cross-validation needs at least 2",
+            keys.len()
+        )));
+    }
+    if options.starts.is_empty() {
+        return Err(AamError::Eval("no start kinds given".into()));
+    }
+    let mut report = EvalReport::default();
+    for (k, key) in keys.iter().enumerate() {
+        progress(&format!("fold {key}"), k, keys.len());
+        let (test, train): (Vec<&TrainingExample>, Vec<&TrainingExample>) = set
+            .examples
+            .iter()
+            .partition(|e| &fold_key(e, &options.folds) == key);
+        let t0 = Instant::now();
+        let model = AamModel::build_from(&train, &options.build, &mut |_, _, _| {})?;
+        report.build_seconds.push(t0.elapsed().as_secs_f64());
+        report
+            .records
+            .extend(evaluate_model(&model, &test, key, options)?);
+    }
+    progress("done", keys.len(), keys.len());
+    Ok(report)
+}
+
+/// Fits held-out examples with a model from every start of `options`.
+pub fn evaluate_model(
+    model: &AamModel,
+    test: &[&TrainingExample],
+    fold: &str,
+    options: &EvalOptions,
+) -> Result<Vec<FitRecord>> {
+    let mut out = Vec::new();
+    let mut fitter = Fitter::new(model, options.fit.clone());
+    for e in test {
+        let truth = e.shape.xy();
+        for start in &options.starts {
+            let t0 = Instant::now();
+            let (result, initial) = match start {
+                Start::Automatic => {
+                    let r = auto_init(&mut fitter, &e.pyramid, &options.auto)?;
+                    (r, f64::NAN)
+                }
+                Start::Perturbed { .. } => {
+                    let st = perturbed_state(&fitter, &truth, start, true)?;
+                    let inst = model.shape.instance(&st.b_s)?;
+                    let init_pts: Vec<Vector2<f64>> = inst
+                        .as_slice()
+                        .chunks_exact(3)
+                        .map(|p| st.pose.apply(p[0], p[1]))
+                        .collect();
+                    let init_shape = truth
+                        .with_points(init_pts)
+                        .map_err(|e| AamError::Eval(e.to_string()))?;
+                    let initial = point_to_point(&init_shape, &truth)?;
+                    (fitter.fit(&e.pyramid, &st)?, initial)
+                }
+            };
+            let seconds = t0.elapsed().as_secs_f64();
+            let fit = truth
+                .with_points(result.shape.xy().points)
+                .map_err(|e| AamError::Eval(e.to_string()))?;
+            let normalised = match &options.scheme {
+                Some(s) => normalised_error(&fit, &truth, s)?,
+                None => f64::NAN,
+            };
+            out.push(FitRecord {
+                image: e.stem(),
+                fold: fold.to_string(),
+                start: start.label(),
+                initial_pt_pt: initial,
+                pt_pt: point_to_point(&fit, &truth)?,
+                pt_crv: point_to_curve(&fit, &truth)?,
+                normalised,
+                iterations: result.iterations,
+                seconds,
+                converged: result.converged,
+            });
+        }
+    }
+    Ok(out)
+}
+
+impl EvalReport {
+    /// A markdown table of the statistics, one row per start kind ("perturbed" pools the
+    /// perturbed starts) and measure.
+    pub fn table(&self, title: &str) -> String {
+        let mut s = String::new();
+        let _ = writeln!(s, "| {title} | fits | mean | median | sd | max |");
+        let _ = writeln!(s, "|---|---|---|---|---|---|");
+        for (group, recs) in self.groups() {
+            let col =
+                |f: &dyn Fn(&FitRecord) -> f64| -> Vec<f64> { recs.iter().map(|r| f(r)).collect() };
+            let rows: [(&str, Vec<f64>); 5] = [
+                ("initial pt-pt (px)", col(&|r| r.initial_pt_pt)),
+                ("pt-pt (px)", col(&|r| r.pt_pt)),
+                ("pt-crv (px)", col(&|r| r.pt_crv)),
+                ("normalised pt-pt", col(&|r| r.normalised)),
+                ("iterations", col(&|r| r.iterations as f64)),
+            ];
+            for (name, v) in rows {
+                let st = stats(&v);
+                if st.n == 0 {
+                    continue;
+                }
+                let _ = writeln!(
+                    s,
+                    "| {group}: {name} | {} | {:.3} | {:.3} | {:.3} | {:.3} |",
+                    st.n, st.mean, st.median, st.sd, st.max
+                );
+            }
+            let norm = col(&|r| r.normalised);
+            if norm.iter().any(|v| v.is_finite()) {
+                let _ = writeln!(
+                    s,
+                    "| {group}: fraction under 0.05 / 0.08 normalised | {} | {:.3} / {:.3} | | | |",
+                    norm.len(),
+                    fraction_below(&norm, 0.05),
+                    fraction_below(&norm, 0.08)
+                );
+            }
+            let t = stats(&col(&|r| r.seconds * 1000.0));
+            let _ = writeln!(
+                s,
+                "| {group}: time per fit (ms) | {} | {:.2} | {:.2} | {:.2} | {:.2} |",
+                t.n, t.mean, t.median, t.sd, t.max
+            );
+        }
+        let b = stats(&self.build_seconds);
+        if b.n > 0 {
+            let _ = writeln!(
+                s,
+                "| model build per fold (s) | {} | {:.2} | {:.2} | {:.2} | {:.2} |",
+                b.n, b.mean, b.median, b.sd, b.max
+            );
+        }
+        s
+    }
+
+    /// Records grouped as "perturbed" and "auto".
+    pub fn groups(&self) -> Vec<(String, Vec<&FitRecord>)> {
+        let pert: Vec<&FitRecord> = self.records.iter().filter(|r| r.start != "auto").collect();
+        let auto: Vec<&FitRecord> = self.records.iter().filter(|r| r.start == "auto").collect();
+        let mut out = Vec::new();
+        if !pert.is_empty() {
+            out.push(("perturbed".to_string(), pert));
+        }
+        if !auto.is_empty() {
+            out.push(("auto".to_string(), auto));
+        }
+        out
+    }
+
+    /// The records as CSV.
+    pub fn csv(&self) -> String {
+        let mut s = String::from(
+            "image,fold,start,initial_pt_pt,pt_pt,pt_crv,normalised,iterations,seconds,converged\n",
+        );
+        for r in &self.records {
+            let _ = writeln!(
+                s,
+                "{},{},{},{},{},{},{},{},{},{}",
+                r.image,
+                r.fold,
+                r.start,
+                r.initial_pt_pt,
+                r.pt_pt,
+                r.pt_crv,
+                r.normalised,
+                r.iterations,
+                r.seconds,
+                r.converged
+            );
+        }
+        s
+    }
+
+    /// The cumulative error distribution of the point-to-point error per group, as SVG.
+    pub fn ced_svg(&self, normalised: bool) -> String {
+        let groups = self.groups();
+        let data: Vec<(String, Vec<f64>)> = groups
+            .iter()
+            .map(|(g, recs)| {
+                (
+                    g.clone(),
+                    recs.iter()
+                        .map(|r| if normalised { r.normalised } else { r.pt_pt })
+                        .collect(),
+                )
+            })
+            .collect();
+        let series: Vec<(&str, &[f64])> = data
+            .iter()
+            .map(|(g, v)| (g.as_str(), v.as_slice()))
+            .collect();
+        if normalised {
+            ced_svg(
+                &series,
+                "point-to-point error / outer eye corner distance",
+                0.15,
+            )
+        } else {
+            ced_svg(&series, "point-to-point error (pixels)", 20.0)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use facecap_core::shape::Coordinates;
+
+    fn square(offset: f64) -> Shape2 {
+        Shape2::from_points(
+            vec![
+                Vector2::new(0.0 + offset, 0.0),
+                Vector2::new(10.0 + offset, 0.0),
+                Vector2::new(10.0 + offset, 10.0),
+                Vector2::new(0.0 + offset, 10.0),
+            ],
+            Coordinates::Pixels,
+        )
+    }
+
+    #[test]
+    fn point_errors() {
+        let t = square(0.0);
+        assert_eq!(point_to_point(&square(3.0), &t).unwrap(), 3.0);
+        // Sliding along the outline costs nothing point-to-curve: shift every point 2 px
+        // along its edge direction.
+        let slid = t
+            .with_points(vec![
+                Vector2::new(2.0, 0.0),
+                Vector2::new(10.0, 2.0),
+                Vector2::new(8.0, 10.0),
+                Vector2::new(0.0, 8.0),
+            ])
+            .unwrap();
+        assert!((point_to_point(&slid, &t).unwrap() - 2.0).abs() < 1e-12);
+        assert!(point_to_curve(&slid, &t).unwrap().abs() < 1e-12);
+        // Moving off the curve counts.
+        let out = t
+            .with_points(vec![
+                Vector2::new(5.0, -1.0),
+                Vector2::new(11.0, 5.0),
+                Vector2::new(5.0, 11.0),
+                Vector2::new(-1.0, 5.0),
+            ])
+            .unwrap();
+        assert!((point_to_curve(&out, &t).unwrap() - 1.0).abs() < 1e-12);
+        assert!(
+            point_to_point(
+                &square(0.0),
+                &Shape2::from_points(vec![], Coordinates::Pixels)
+            )
+            .is_err()
+        );
+    }
+
+    #[test]
+    fn statistics_and_ced() {
+        let s = stats(&[1.0, 2.0, 3.0, 10.0, f64::NAN]);
+        assert_eq!(s.n, 4);
+        assert_eq!(s.median, 2.5);
+        assert_eq!(s.mean, 4.0);
+        assert_eq!(fraction_below(&[0.01, 0.06, 0.09], 0.08), 2.0 / 3.0);
+        let svg = ced_svg(&[("a", &[1.0, 2.0]), ("b<", &[3.0])], "err", 5.0);
+        assert!(
+            svg.starts_with("<svg")
+                && svg.contains("b&lt;")
+                && svg.matches("<polyline").count() == 2
+        );
+    }
+}

@@ -1,0 +1,303 @@
+//! Fitting a model to an image: the AAM search of thesis section 10.4, coarse to fine.
+//!
+//! At each pyramid level, from the current parameters `(c, T)`:
+//! 1. make the model shape (3D, reference units) and texture from `c`;
+//! 2. project the shape's xy to the image by the pose `T` and sample the image texture
+//!    under it; normalise it photometrically;
+//! 3. the residual `r = g_image − g_model` and the error `E = |r|² / n`;
+//! 4. predict the parameter error `δp = R r`;
+//! 5. try the damped steps `k = 1, 0.5, 0.25` (configurable): `c' = c − k δc` (clamped to
+//!    ±3 standard deviations), `T' = T ∘ D(k δpose)⁻¹`; accept the first step that lowers
+//!    `E`;
+//! 6. stop when no step lowers the error (converged), when the relative improvement is
+//!    below a tolerance (converged), or after a maximum of iterations.
+//!
+//! The level-independent state between levels is `(b_s, T)`: shape parameters and pose.
+//! On entering a level its combined parameters are estimated from `b_s` and the image
+//! texture under the current shape ([`crate::model::LevelModel::c_from`]); on leaving, `b_s`
+//! is read back from `c`.
+//!
+//! The inner loop allocates nothing: a [`Fitter`] keeps its buffers between fits.
+
+use std::time::Instant;
+
+use facecap_core::imageops::Pyramid;
+use facecap_core::shape::Shape3;
+use nalgebra::{DVector, Vector2};
+
+use crate::error::{AamError, Result};
+use crate::model::{AamModel, Pose, Workspace};
+use crate::predict::apply_update;
+
+/// Settings of the search.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitSettings {
+    /// Maximum iterations per level. Default 30.
+    pub max_iterations: usize,
+    /// Damped step factors, tried in order. Default `[1, 0.5, 0.25]`.
+    pub steps: Vec<f64>,
+    /// Combined parameters are clamped to ± this many standard deviations. Default 3.
+    pub clamp_sd: f64,
+    /// Stop when an accepted step improves the error by less than this fraction.
+    /// Default 1e-4.
+    pub tolerance: f64,
+    /// The coarsest level to fit (`None` = the model's coarsest). Tracking from the
+    /// previous frame can start finer.
+    pub start_level: Option<usize>,
+}
+
+impl Default for FitSettings {
+    fn default() -> Self {
+        FitSettings {
+            max_iterations: 30,
+            steps: vec![1.0, 0.5, 0.25],
+            clamp_sd: 3.0,
+            tolerance: 1e-4,
+            start_level: None,
+        }
+    }
+}
+
+/// The level-independent fit state: shape parameters and pose.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitState {
+    /// Shape parameters (one per shape mode).
+    pub b_s: DVector<f64>,
+    /// Pose (reference units to level-0 pixels).
+    pub pose: Pose,
+}
+
+/// The result of one fit.
+#[derive(Debug, Clone)]
+pub struct FitResult {
+    /// The fitted 3D shape in level-0 pixels (z in the same scale, see
+    /// [`AamModel::output_points`]).
+    pub shape: Shape3,
+    /// The final state (start of the next frame in tracking).
+    pub state: FitState,
+    /// The combined parameters at level 0.
+    pub c: Vec<f64>,
+    /// Final fit error at level 0 (mean squared normalised texture residual).
+    pub error: f64,
+    /// Iterations, all levels together.
+    pub iterations: usize,
+    /// Whether the finest level stopped because nothing improved (not at the maximum).
+    pub converged: bool,
+    /// Wall time of the fit.
+    pub seconds: f64,
+}
+
+/// A fitter bound to a model, with reusable buffers.
+#[derive(Debug, Clone)]
+pub struct Fitter<'m> {
+    model: &'m AamModel,
+    /// The search settings.
+    pub settings: FitSettings,
+    ws: Workspace,
+    delta: Vec<f32>,
+    c: Vec<f64>,
+    c_try: Vec<f64>,
+    texture: Vec<f32>,
+}
+
+impl<'m> Fitter<'m> {
+    /// A fitter with the given settings.
+    pub fn new(model: &'m AamModel, settings: FitSettings) -> Self {
+        Fitter {
+            model,
+            settings,
+            ws: Workspace::default(),
+            delta: Vec::new(),
+            c: Vec::new(),
+            c_try: Vec::new(),
+            texture: Vec::new(),
+        }
+    }
+
+    /// The model.
+    pub fn model(&self) -> &'m AamModel {
+        self.model
+    }
+
+    /// The state that puts the mean shape at `pose`.
+    pub fn mean_state(&self, pose: Pose) -> FitState {
+        FitState {
+            b_s: DVector::zeros(self.model.shape.n_modes()),
+            pose,
+        }
+    }
+
+    /// The state that best explains a shape's xy (level-0 pixels).
+    pub fn state_from_xy(&self, xy: &[Vector2<f64>]) -> Result<FitState> {
+        let (b_s, pose) = self.model.shape.params_from_xy(xy)?;
+        Ok(FitState { b_s, pose })
+    }
+
+    /// Builds the image pyramid a fit needs from a level-0 image.
+    pub fn pyramid(&self, image: facecap_core::imageops::ImageF32) -> Result<Pyramid> {
+        Ok(Pyramid::new(image, self.model.levels.len())?)
+    }
+
+    fn check_pyramid(&self, pyramid: &Pyramid, from: usize) -> Result<()> {
+        if pyramid.len() <= from {
+            return Err(AamError::Fit(format!(
+                "the image pyramid has {} levels, the fit starts at level {from}",
+                pyramid.len()
+            )));
+        }
+        Ok(())
+    }
+
+    /// Fits from `start`, coarse to fine.
+    pub fn fit(&mut self, pyramid: &Pyramid, start: &FitState) -> Result<FitResult> {
+        let t0 = Instant::now();
+        let n_levels = self.model.levels.len();
+        let from = self
+            .settings
+            .start_level
+            .unwrap_or(n_levels - 1)
+            .min(n_levels - 1);
+        self.check_pyramid(pyramid, from)?;
+        if !start.pose.is_valid() {
+            return Err(AamError::Fit(
+                "initial pose is not a valid similarity".into(),
+            ));
+        }
+        let mut state = start.clone();
+        let mut iterations = 0;
+        let mut error = f64::INFINITY;
+        let mut converged = false;
+        for l in (0..=from).rev() {
+            let (s, e, it, conv) =
+                self.fit_level(pyramid, l, &state, self.settings.max_iterations)?;
+            state = s;
+            error = e;
+            iterations += it;
+            converged = conv;
+        }
+        let model = self.model;
+        let l0 = &model.levels[0];
+        let mut x = vec![0.0; 3 * model.shape.n_points];
+        l0.shape_instance(&self.c, &mut x);
+        let shape = model.output_shape(model.output_points(&x, &state.pose));
+        Ok(FitResult {
+            shape,
+            state,
+            c: self.c.clone(),
+            error,
+            iterations,
+            converged,
+            seconds: t0.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// The error of a state at a level without searching (the combined parameters are
+    /// estimated as on entering a level).
+    pub fn error_at(&mut self, pyramid: &Pyramid, level: usize, state: &FitState) -> Result<f64> {
+        self.check_pyramid(pyramid, level)?;
+        self.enter_level(pyramid, level, state)?;
+        let lm = &self.model.levels[level];
+        let img = pyramid
+            .level(level)
+            .ok_or_else(|| AamError::Fit("missing level".into()))?;
+        lm.evaluate(
+            &mut self.ws,
+            img,
+            &self.c,
+            &state.pose,
+            self.model.settings.normalisation,
+        )
+    }
+
+    fn enter_level(&mut self, pyramid: &Pyramid, l: usize, state: &FitState) -> Result<()> {
+        let model = self.model;
+        let lm = model
+            .levels
+            .get(l)
+            .ok_or_else(|| AamError::Fit(format!("no model level {l}")))?;
+        let img = pyramid
+            .level(l)
+            .ok_or_else(|| AamError::Fit(format!("no image level {l}")))?;
+        // Shape from b_s, texture sampled under it, then c.
+        let inst = model.shape.instance(&state.b_s)?;
+        lm.image_points(inst.as_slice(), &state.pose, &mut self.ws.points);
+        self.texture.resize(lm.n_samples(), 0.0);
+        let pts = std::mem::take(&mut self.ws.points);
+        let r = lm.sample(
+            &mut self.ws.warp,
+            img,
+            &pts,
+            model.settings.normalisation,
+            &mut self.texture,
+        );
+        self.ws.points = pts;
+        r?;
+        self.c = lm.c_from(&state.b_s, &self.texture, self.settings.clamp_sd);
+        Ok(())
+    }
+
+    /// Searches at one level from `state` for at most `max_iterations`; returns the new
+    /// state, its error, the iterations and whether it converged.
+    pub fn fit_level(
+        &mut self,
+        pyramid: &Pyramid,
+        l: usize,
+        state: &FitState,
+        max_iterations: usize,
+    ) -> Result<(FitState, f64, usize, bool)> {
+        self.check_pyramid(pyramid, l)?;
+        self.enter_level(pyramid, l, state)?;
+        let model = self.model;
+        let lm = &model.levels[l];
+        let img = pyramid
+            .level(l)
+            .ok_or_else(|| AamError::Fit(format!("no image level {l}")))?;
+        let norm = model.settings.normalisation;
+        let n_c = lm.n_c();
+        let mut pose = state.pose;
+        let mut e = lm.evaluate(&mut self.ws, img, &self.c, &pose, norm)?;
+        self.delta.resize(n_c + 4, 0.0);
+        self.c_try.resize(n_c, 0.0);
+        let mut it = 0;
+        let mut converged = false;
+        while it < max_iterations {
+            it += 1;
+            crate::linalg::matvec(&lm.predictor, &self.ws.residual, &mut self.delta);
+            let mut accepted = None;
+            for &k in &self.settings.steps {
+                self.c_try.copy_from_slice(&self.c);
+                let mut p = pose;
+                if !apply_update(&mut self.c_try, &mut p, &self.delta, k) || !p.is_valid() {
+                    continue;
+                }
+                for (v, s) in self.c_try.iter_mut().zip(&lm.c_sd) {
+                    let lim = self.settings.clamp_sd * s;
+                    *v = v.clamp(-lim, lim);
+                }
+                let e_try = lm.evaluate(&mut self.ws, img, &self.c_try, &p, norm)?;
+                if e_try < e {
+                    accepted = Some((e_try, p));
+                    break;
+                }
+            }
+            match accepted {
+                Some((e_new, p)) => {
+                    std::mem::swap(&mut self.c, &mut self.c_try);
+                    pose = p;
+                    let gain = (e - e_new) / e.max(1e-300);
+                    e = e_new;
+                    if gain < self.settings.tolerance {
+                        converged = true;
+                        break;
+                    }
+                }
+                None => {
+                    converged = true;
+                    break;
+                }
+            }
+        }
+        let b_s = lm.b_s_from(&self.c, model.shape.n_modes());
+        Ok((FitState { b_s, pose }, e, it, converged))
+    }
+}

@@ -1,0 +1,158 @@
+//! Initialisation of a fit: from a shape, from a box, or automatically.
+//!
+//! The automatic initialiser follows AAM-API's: a coarse grid search over position and
+//! scale at the coarsest pyramid level, where each candidate (the mean shape at that
+//! position and scale, at the mean training rotation) gets a few search iterations; the
+//! best candidates by fit error are then refined with the full coarse-to-fine search and
+//! the one with the lowest final error wins.
+
+use std::path::Path;
+
+use facecap_core::formats::read_shape2;
+use facecap_core::imageops::Pyramid;
+use facecap_core::shape::Coordinates;
+use nalgebra::Vector2;
+
+use crate::error::{AamError, Result};
+use crate::fit::{FitResult, FitState, Fitter};
+use crate::model::{AamModel, Pose};
+
+/// The state that puts the mean shape's xy bounding box into a box (pixels).
+pub fn state_from_box(model: &AamModel, x: f64, y: f64, w: f64, h: f64) -> Result<FitState> {
+    if !(w > 0.0 && h > 0.0 && x.is_finite() && y.is_finite() && w.is_finite() && h.is_finite()) {
+        return Err(AamError::Fit(format!("box {x},{y},{w},{h} is not usable")));
+    }
+    let mean = model.shape.mean_xy();
+    let (lo, hi) = mean
+        .iter()
+        .fold((mean[0], mean[0]), |(lo, hi), p| (lo.inf(p), hi.sup(p)));
+    let ext = hi - lo;
+    let s = 0.5 * (w / ext.x + h / ext.y);
+    let c_ref = (lo + hi) * 0.5;
+    let pose = Pose::new(s, 0.0, x + 0.5 * w - s * c_ref.x, y + 0.5 * h - s * c_ref.y);
+    Ok(FitState {
+        b_s: nalgebra::DVector::zeros(model.shape.n_modes()),
+        pose,
+    })
+}
+
+/// An initial state from `--init`: a shape file (`.asf`, `.asf3d`, `.pts`; relative
+/// coordinates are taken relative to an image of `width × height`) or a box `x,y,w,h` in
+/// pixels.
+pub fn read_init(arg: &str, fitter: &Fitter, width: usize, height: usize) -> Result<FitState> {
+    let parts: Vec<&str> = arg.split(',').collect();
+    if parts.len() == 4 && !Path::new(arg).exists() {
+        let v: Vec<f64> = parts
+            .iter()
+            .map(|p| p.trim().parse::<f64>())
+            .collect::<std::result::Result<_, _>>()
+            .map_err(|_| AamError::Fit(format!("--init '{arg}': a box is four numbers x,y,w,h")))?;
+        return state_from_box(fitter.model(), v[0], v[1], v[2], v[3]);
+    }
+    let shape = read_shape2(Path::new(arg))?;
+    let shape = match shape.coordinates {
+        Coordinates::Relative => shape
+            .to_pixels(width as u32, height as u32)
+            .map_err(|e| AamError::Fit(format!("{arg}: {e}")))?,
+        Coordinates::Pixels => shape,
+    };
+    fitter
+        .state_from_xy(&shape.points)
+        .map_err(|e| AamError::Fit(format!("{arg}: {e}")))
+}
+
+/// Settings of the automatic initialiser.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AutoInitSettings {
+    /// Candidate scales, as multiples of the mean training scale. Default `[0.8, 1, 1.25]`.
+    pub scales: Vec<f64>,
+    /// Grid step as a fraction of the face width at that scale. Default 0.25.
+    pub step_fraction: f64,
+    /// Search iterations per candidate at the coarsest level. Default 3.
+    pub coarse_iterations: usize,
+    /// How many of the best candidates are refined. Default 4.
+    pub keep: usize,
+}
+
+impl Default for AutoInitSettings {
+    fn default() -> Self {
+        AutoInitSettings {
+            scales: vec![0.8, 1.0, 1.25],
+            step_fraction: 0.25,
+            coarse_iterations: 3,
+            keep: 4,
+        }
+    }
+}
+
+/// Finds the face automatically and fits it; returns the best refined fit.
+pub fn auto_init(
+    fitter: &mut Fitter,
+    pyramid: &Pyramid,
+    settings: &AutoInitSettings,
+) -> Result<FitResult> {
+    let model = fitter.model();
+    let img = pyramid
+        .level(0)
+        .ok_or_else(|| AamError::Fit("empty pyramid".into()))?;
+    let (w, h) = (img.width() as f64, img.height() as f64);
+    let coarse = (model.levels.len() - 1).min(pyramid.len() - 1);
+    let mp = model.shape.mean_pose;
+    let mut candidates: Vec<(f64, FitState)> = Vec::new();
+    for &k in &settings.scales {
+        let s = mp.scale() * k;
+        if s.is_nan() || s <= 0.0 {
+            continue;
+        }
+        let fw = s * model.shape.extent[0];
+        let fh = s * model.shape.extent[1];
+        let step = (fw * settings.step_fraction).max(2.0);
+        let xs = grid(fw / 2.0, w - fw / 2.0, step, w / 2.0);
+        let ys = grid(fh / 2.0, h - fh / 2.0, step, h / 2.0);
+        for &cy in &ys {
+            for &cx in &xs {
+                let pose = Pose::new(s, mp.angle(), cx, cy);
+                let st = fitter.mean_state(pose);
+                let (st, e, _, _) =
+                    fitter.fit_level(pyramid, coarse, &st, settings.coarse_iterations)?;
+                if e.is_finite() {
+                    candidates.push((e, st));
+                }
+            }
+        }
+    }
+    if candidates.is_empty() {
+        return Err(AamError::Fit(
+            "automatic initialisation found no candidate".into(),
+        ));
+    }
+    candidates.sort_by(|a, b| a.0.total_cmp(&b.0));
+    candidates.truncate(settings.keep.max(1));
+    let mut best: Option<FitResult> = None;
+    for (_, st) in candidates {
+        let r = fitter.fit(pyramid, &st)?;
+        if best.as_ref().is_none_or(|b| r.error < b.error) {
+            best = Some(r);
+        }
+    }
+    best.ok_or_else(|| AamError::Fit("automatic initialisation failed".into()))
+}
+
+/// Grid positions from `lo` to `hi` by `step`, centred; `[mid]` when the range is empty.
+fn grid(lo: f64, hi: f64, step: f64, mid: f64) -> Vec<f64> {
+    if hi <= lo {
+        return vec![mid];
+    }
+    let n = ((hi - lo) / step).floor() as usize;
+    let start = mid - (n as f64 / 2.0) * step;
+    (0..=n).map(|i| start + i as f64 * step).collect()
+}
+
+/// The xy of a shape as points.
+pub fn xy_points(shape: &facecap_core::shape::Shape3) -> Vec<Vector2<f64>> {
+    shape
+        .points
+        .iter()
+        .map(|p| Vector2::new(p.x, p.y))
+        .collect()
+}

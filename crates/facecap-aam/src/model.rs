@@ -1,0 +1,1191 @@
+//! The appearance model: shape, texture and combined models per pyramid level, and its
+//! `.amf` sections.
+//!
+//! # Shape model (thesis chapter 4.3-4.4)
+//! Shapes are 3D: x and y in pixels of the host image, z from stereo in the same pixel
+//! scale (z = 0 for 2D `.asf` input, which makes this an ordinary 2D AAM). They are
+//! brought into a common frame by generalised Procrustes analysis with the similarity
+//! group the fitter can undo: translation, scale and a rotation **about the viewing
+//! axis** (the in-plane rotation). This is a 3D Procrustes alignment restricted to
+//! in-plane rotation, computed as a 2D GPA of the xy coordinates whose scale is also
+//! applied to z (and z centred). The restriction is deliberate: the fitter's pose is in
+//! the image plane only (section 10.4), so any out-of-plane head rotation must be
+//! captured by the shape modes, and the model's xy then project exactly onto the image
+//! under the fitted pose. (A full 3D rotation alignment would remove out-of-plane rotation
+//! from the shapes, and no in-plane pose could put it back.) The aligned shapes are
+//! scaled into *reference units*, the pixels of the level-0 reference frame, and
+//! modelled by PCA truncated by retained variance.
+//!
+//! # Texture model (4.4)
+//! At pyramid level `l` the reference frame is the mean shape's xy scaled by `2^-l`; a
+//! texture is the grey value at every frame pixel inside the triangulation, sampled from
+//! the image pyramid level under the shape, photometrically normalised
+//! ([`crate::texture`]) and modelled by PCA through the Gram matrix (Eckart-Young).
+//!
+//! # Combined model (4.4)
+//! The shape and texture parameters of each training example are concatenated as
+//! `b = [r·b_s; b_t]` and modelled once more by PCA: `b = μ + Q c`. The weight is a
+//! scalar, `W_s = r I` with `r² = Σλ_t / Σλ_s` over the *retained* eigenvalues of the
+//! texture and shape models (AAM-API's variant): one unit of shape parameter then carries
+//! as much variance as one unit of texture parameter on average. It is simple, needs no
+//! extra displacement experiment (Cootes's alternative estimates `r` by moving each
+//! shape parameter and measuring the texture change) and is invariant to the number of
+//! samples.
+//!
+//! # Pose
+//! [`Pose`] maps reference units to level-0 image pixels: `x' = a x - b y + t_x`,
+//! `y' = b x + a y + t_y` (scale `√(a²+b²)`, angle `atan2(b, a)`). Level `l` image
+//! positions follow by [`level_point`]: `p_l + 0.5 = (p_0 + 0.5) / 2^l`. A pose change is
+//! a displacement `δ = (δa, δb, δt_x, δt_y)` **in reference units**, composed on the
+//! right: `T' = T ∘ D(δ)` with `D(δ) = (1 + δa, δb, δt_x, δt_y)`, so parameter
+//! prediction does not depend on how large the face is in the image.
+//!
+//! # `.amf` sections of kind `AAM`
+//! | tag | content |
+//! |---|---|
+//! | `SETTINGS` | the [`BuildSettings`] as TOML text |
+//! | `TRAINING` | count, then per example: shape file name, image width, height |
+//! | `SHAPE` | point count, depth flag, per-point path/type/connects-from/connects-to, triangulation, shape PCA (mean, components column-major, eigenvalues, total variance), mean training pose, reference extent |
+//! | `LEVEL0`… | per level: level index, frame width/height and points, texture PCA, mean texture (f32), combined PCA, weight `r`, prediction matrix `R` (f32, row-major, `(n_c + 4) × n_samples`), mean training fit error, prediction diagnostics |
+//!
+//! Everything else the fitter uses (the `c → shape` and `c → texture` matrices) is
+//! derived from these sections when the file is read.
+
+use std::path::Path;
+
+use facecap_core::imageops::ImageF32;
+use facecap_core::pca::{Pca, PcaOptions, Truncation};
+use facecap_core::procrustes::{FitKind, GpaOptions, align_points, generalized_procrustes};
+use facecap_core::shape::{Coordinates, PointInfo, PointType, Shape2, Shape3};
+use facecap_core::triangulation::{Triangulation, delaunay, delaunay_shape, read_triangulation};
+use facecap_core::warp::{PiecewiseAffine, ReferenceFrame};
+use nalgebra::{DMatrix, DVector, Vector2, Vector3};
+
+use crate::amf::{ByteReader, ByteWriter, Container};
+use crate::error::{AamError, Result};
+use crate::settings::{BuildSettings, TextureRegion};
+use crate::texture::{align_training_textures, normalise};
+use crate::training::{TrainingExample, TrainingSet};
+
+/// The `.amf` kind of an appearance model.
+pub const AMF_KIND: &str = "AAM";
+
+/// A similarity in the image plane, reference units to level-0 image pixels
+/// (see the module documentation).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pose {
+    /// `s cos θ`.
+    pub a: f64,
+    /// `s sin θ`.
+    pub b: f64,
+    /// x translation.
+    pub tx: f64,
+    /// y translation.
+    pub ty: f64,
+}
+
+impl Pose {
+    /// The identity.
+    pub fn identity() -> Self {
+        Pose {
+            a: 1.0,
+            b: 0.0,
+            tx: 0.0,
+            ty: 0.0,
+        }
+    }
+    /// From scale, angle (radians) and translation.
+    pub fn new(scale: f64, angle: f64, tx: f64, ty: f64) -> Self {
+        Pose {
+            a: scale * angle.cos(),
+            b: scale * angle.sin(),
+            tx,
+            ty,
+        }
+    }
+    /// The displacement `D(δ) = (1 + δ0, δ1, δ2, δ3)`.
+    pub fn displacement(d: &[f64; 4]) -> Self {
+        Pose {
+            a: 1.0 + d[0],
+            b: d[1],
+            tx: d[2],
+            ty: d[3],
+        }
+    }
+    /// The displacement vector of a pose, `(a - 1, b, tx, ty)`.
+    pub fn to_delta(&self) -> [f64; 4] {
+        [self.a - 1.0, self.b, self.tx, self.ty]
+    }
+    /// Scale.
+    pub fn scale(&self) -> f64 {
+        self.a.hypot(self.b)
+    }
+    /// Angle in radians.
+    pub fn angle(&self) -> f64 {
+        self.b.atan2(self.a)
+    }
+    /// Maps a point.
+    #[inline]
+    pub fn apply(&self, x: f64, y: f64) -> Vector2<f64> {
+        Vector2::new(
+            self.a * x - self.b * y + self.tx,
+            self.b * x + self.a * y + self.ty,
+        )
+    }
+    /// `self ∘ first`: first `first`, then `self`.
+    pub fn compose(&self, first: &Pose) -> Pose {
+        let p = self.apply(first.tx, first.ty);
+        Pose {
+            a: self.a * first.a - self.b * first.b,
+            b: self.a * first.b + self.b * first.a,
+            tx: p.x,
+            ty: p.y,
+        }
+    }
+    /// The inverse, or `None` for a zero scale.
+    pub fn inverse(&self) -> Option<Pose> {
+        let n = self.a * self.a + self.b * self.b;
+        if !(n > 0.0 && n.is_finite()) {
+            return None;
+        }
+        let (a, b) = (self.a / n, -self.b / n);
+        Some(Pose {
+            a,
+            b,
+            tx: -(a * self.tx - b * self.ty),
+            ty: -(b * self.tx + a * self.ty),
+        })
+    }
+    /// True when all four numbers are finite and the scale is positive.
+    pub fn is_valid(&self) -> bool {
+        [self.a, self.b, self.tx, self.ty]
+            .iter()
+            .all(|v| v.is_finite())
+            && self.scale() > 0.0
+    }
+}
+
+/// Maps a level-0 pixel position to pyramid level `level`.
+#[inline]
+pub fn level_point(p: Vector2<f64>, level: usize) -> Vector2<f64> {
+    let s = 1.0 / (1u64 << level) as f64;
+    Vector2::new((p.x + 0.5) * s - 0.5, (p.y + 0.5) * s - 0.5)
+}
+
+/// The shape model, shared by all levels.
+#[derive(Debug, Clone)]
+pub struct ShapeModel {
+    /// Number of landmarks.
+    pub n_points: usize,
+    /// Whether the training shapes had depth (any non-zero z).
+    pub has_depth: bool,
+    /// Per-point path, type and connectivity (of the first training shape).
+    pub info: Vec<PointInfo>,
+    /// The triangulation of the reference frame.
+    pub triangulation: Triangulation,
+    /// PCA of the aligned shapes `[x0, y0, z0, x1, …]` in reference units.
+    pub pca: Pca,
+    /// Mean of the training poses (used by the automatic initialiser).
+    pub mean_pose: Pose,
+    /// Width and height of the mean shape's xy bounding box in reference units.
+    pub extent: [f64; 2],
+}
+
+impl ShapeModel {
+    /// Number of shape modes.
+    pub fn n_modes(&self) -> usize {
+        self.pca.n_modes()
+    }
+
+    /// The mean shape's xy in reference units.
+    pub fn mean_xy(&self) -> Vec<Vector2<f64>> {
+        (0..self.n_points)
+            .map(|i| Vector2::new(self.pca.mean[3 * i], self.pca.mean[3 * i + 1]))
+            .collect()
+    }
+
+    /// The shape `x̄ + Φ b` (reference units, 3 values per point).
+    pub fn instance(&self, b: &DVector<f64>) -> Result<DVector<f64>> {
+        self.pca
+            .reconstruct(b)
+            .map_err(|e| AamError::Fit(format!("shape parameters: {e}")))
+    }
+
+    /// Pose and shape parameters that best explain a shape's xy (level-0 pixels): the
+    /// mean is aligned to it, the shape parameters fitted by least squares on x and y,
+    /// and the pose re-aligned, twice. Parameters are clamped to ±3 standard deviations.
+    pub fn params_from_xy(&self, xy: &[Vector2<f64>]) -> Result<(DVector<f64>, Pose)> {
+        if xy.len() != self.n_points {
+            return Err(AamError::Fit(format!(
+                "initial shape has {} points, the model {}",
+                xy.len(),
+                self.n_points
+            )));
+        }
+        let m = self.n_modes();
+        let mut b = DVector::zeros(m);
+        let mut pose = Pose::identity();
+        // Rows of Φ for x and y only.
+        let rows: Vec<usize> = (0..self.n_points)
+            .flat_map(|i| [3 * i, 3 * i + 1])
+            .collect();
+        let phi = DMatrix::from_fn(rows.len(), m, |r, c| self.pca.components[(rows[r], c)]);
+        let normal = phi.tr_mul(&phi) + DMatrix::identity(m, m) * 1e-9;
+        let chol = normal.cholesky();
+        let sd = self.pca.std_devs();
+        for _ in 0..3 {
+            let inst = self.instance(&b)?;
+            let src: Vec<Vector2<f64>> = (0..self.n_points)
+                .map(|i| Vector2::new(inst[3 * i], inst[3 * i + 1]))
+                .collect();
+            let al = align_points(&src, xy, FitKind::Similarity)?;
+            pose = Pose::new(
+                al.transform.scale,
+                al.transform.angle(),
+                al.transform.translation.x,
+                al.transform.translation.y,
+            );
+            let Some(inv) = pose.inverse() else { break };
+            if m == 0 {
+                break;
+            }
+            let resid = DVector::from_fn(rows.len(), |r, _| {
+                let p = inv.apply(xy[r / 2].x, xy[r / 2].y);
+                let v = if r % 2 == 0 { p.x } else { p.y };
+                v - self.pca.mean[rows[r]]
+            });
+            if let Some(ch) = &chol {
+                b = ch.solve(&phi.tr_mul(&resid));
+                for (v, s) in b.iter_mut().zip(sd.iter()) {
+                    *v = v.clamp(-3.0 * s, 3.0 * s);
+                }
+            }
+        }
+        Ok((b, pose))
+    }
+}
+
+/// How well parameter prediction worked on one displacement kind in training.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PredictionCheck {
+    /// What was displaced (`c0`, `x`, `scale`, ...).
+    pub kind: String,
+    /// Mean error before the update (pose kinds: RMS landmark distance in level-0
+    /// pixels; combined: distance in standard deviations).
+    pub before: f64,
+    /// Mean error left after one predicted update, same units.
+    pub after: f64,
+}
+
+/// The model of one pyramid level.
+#[derive(Debug, Clone)]
+pub struct LevelModel {
+    /// The pyramid level (0 = full resolution).
+    pub level: usize,
+    /// The reference frame.
+    pub frame: ReferenceFrame,
+    /// Offset of the frame: frame point = reference units · 2^-level + offset.
+    pub frame_offset: Vector2<f64>,
+    /// Texture PCA (dimension = samples).
+    pub texture: Pca,
+    /// The mean texture as f32 (zero mean, unit variance).
+    pub mean_texture: Vec<f32>,
+    /// Combined PCA of `[r·b_s; b_t]`.
+    pub combined: Pca,
+    /// The shape weight `r`.
+    pub weight: f64,
+    /// The prediction matrix `R`, `(n_c + 4) × n_samples`, row-major.
+    pub predictor: Vec<f32>,
+    /// Mean fit error (mean squared texture residual) at the training shapes.
+    pub training_error: f64,
+    /// Per displacement kind: mean displacement before and after one prediction.
+    pub checks: Vec<PredictionCheck>,
+    // Derived (not stored):
+    /// `c → shape`: `3k × n_c`, row-major.
+    pub(crate) shape_from_c: Vec<f64>,
+    /// Shape at `c = 0` (3k).
+    pub(crate) shape_offset: Vec<f64>,
+    /// `c → texture`: `n_samples × n_c`, row-major.
+    pub(crate) texture_from_c: Vec<f32>,
+    /// Texture at `c = 0`.
+    pub(crate) texture_offset: Vec<f32>,
+    /// Standard deviations of the combined modes.
+    pub c_sd: Vec<f64>,
+}
+
+impl LevelModel {
+    /// Number of combined modes.
+    pub fn n_c(&self) -> usize {
+        self.combined.n_modes()
+    }
+    /// Number of predicted parameters (`n_c + 4`).
+    pub fn n_params(&self) -> usize {
+        self.n_c() + 4
+    }
+    /// Number of texture samples.
+    pub fn n_samples(&self) -> usize {
+        self.frame.num_samples()
+    }
+
+    pub(crate) fn derive(&mut self, shape: &ShapeModel) -> Result<()> {
+        let n_s = shape.n_modes();
+        let n_c = self.n_c();
+        let q = &self.combined.components;
+        let mu = &self.combined.mean;
+        let r = self.weight;
+        // b_s = (μ_s + Q_s c) / r; shape = x̄ + Φ_s b_s.
+        let q_s = q.rows(0, n_s);
+        let q_t = q.rows(n_s, q.nrows() - n_s);
+        let a_s = &shape.pca.components * q_s / r;
+        let off_s = &shape.pca.mean + &shape.pca.components * mu.rows(0, n_s) / r;
+        let a_g = &self.texture.components * q_t;
+        let off_g = &self.texture.mean + &self.texture.components * mu.rows(n_s, mu.len() - n_s);
+        self.shape_from_c = (0..a_s.nrows())
+            .flat_map(|i| (0..n_c).map(move |j| (i, j)))
+            .map(|(i, j)| a_s[(i, j)])
+            .collect();
+        self.shape_offset = off_s.iter().copied().collect();
+        self.texture_from_c = (0..a_g.nrows())
+            .flat_map(|i| (0..n_c).map(move |j| (i, j)))
+            .map(|(i, j)| a_g[(i, j)] as f32)
+            .collect();
+        self.texture_offset = off_g.iter().map(|&v| v as f32).collect();
+        self.c_sd = self.combined.std_devs().iter().copied().collect();
+        Ok(())
+    }
+
+    /// The model shape for combined parameters `c` (reference units, 3 values a point).
+    pub fn shape_instance(&self, c: &[f64], out: &mut [f64]) {
+        let n_c = c.len();
+        for (i, o) in out.iter_mut().enumerate() {
+            let row = &self.shape_from_c[i * n_c..(i + 1) * n_c];
+            *o = self.shape_offset[i] + row.iter().zip(c).map(|(a, b)| a * b).sum::<f64>();
+        }
+    }
+
+    /// The model texture for combined parameters `c`.
+    pub fn texture_instance(&self, c: &[f64], out: &mut [f32]) {
+        let n_c = c.len();
+        let mut cf = [0.0f32; 256];
+        let cf = if n_c <= 256 {
+            for (d, s) in cf.iter_mut().zip(c) {
+                *d = *s as f32;
+            }
+            &cf[..n_c]
+        } else {
+            return self.texture_instance_slow(c, out);
+        };
+        for (i, o) in out.iter_mut().enumerate() {
+            let row = &self.texture_from_c[i * n_c..(i + 1) * n_c];
+            *o = self.texture_offset[i] + crate::linalg::dot(row, cf);
+        }
+    }
+
+    fn texture_instance_slow(&self, c: &[f64], out: &mut [f32]) {
+        let n_c = c.len();
+        for (i, o) in out.iter_mut().enumerate() {
+            let row = &self.texture_from_c[i * n_c..(i + 1) * n_c];
+            *o = self.texture_offset[i]
+                + row.iter().zip(c).map(|(a, b)| *a as f64 * b).sum::<f64>() as f32;
+        }
+    }
+
+    /// Level image positions of a reference-unit shape under `pose`.
+    pub fn image_points(&self, shape: &[f64], pose: &Pose, out: &mut Vec<Vector2<f64>>) {
+        out.clear();
+        out.extend(
+            shape
+                .chunks_exact(3)
+                .map(|p| level_point(pose.apply(p[0], p[1]), self.level)),
+        );
+    }
+
+    /// Samples and normalises the image texture under level image points `pts`.
+    /// Returns the number of samples outside the image.
+    pub fn sample(
+        &self,
+        warp: &mut PiecewiseAffine,
+        image: &ImageF32,
+        pts: &[Vector2<f64>],
+        normalisation: crate::texture::TextureNormalisation,
+        out: &mut [f32],
+    ) -> Result<usize> {
+        warp.set_target(&self.frame, pts)?;
+        let outside = warp.sample(&self.frame, image, out)?;
+        normalise(out, normalisation, &self.mean_texture);
+        Ok(outside)
+    }
+
+    /// Combined parameters from shape parameters and a normalised image texture:
+    /// `b_t = Φ_tᵀ (g - ḡ)`, `c = Qᵀ ([r b_s; b_t] - μ)`, clamped to ±3 sd.
+    pub fn c_from(&self, b_s: &DVector<f64>, texture: &[f32], clamp: f64) -> Vec<f64> {
+        let n_t = self.texture.n_modes();
+        let mut b = DVector::zeros(b_s.len() + n_t);
+        for (i, v) in b_s.iter().enumerate() {
+            b[i] = self.weight * v;
+        }
+        let comps = &self.texture.components;
+        for j in 0..n_t {
+            let col = comps.column(j);
+            let mut s = 0.0;
+            for (k, &g) in texture.iter().enumerate() {
+                s += col[k] * (g as f64 - self.texture.mean[k]);
+            }
+            b[b_s.len() + j] = s;
+        }
+        let c = self.combined.components.tr_mul(&(b - &self.combined.mean));
+        c.iter()
+            .zip(&self.c_sd)
+            .map(|(v, s)| v.clamp(-clamp * s, clamp * s))
+            .collect()
+    }
+
+    /// Shape parameters of combined parameters `c`: `b_s = (μ + Q c)_s / r`.
+    pub fn b_s_from(&self, c: &[f64], n_s: usize) -> DVector<f64> {
+        let cv = DVector::from_column_slice(c);
+        let b = &self.combined.mean + &self.combined.components * cv;
+        DVector::from_fn(n_s, |i, _| b[i] / self.weight)
+    }
+}
+
+/// One training image in the model's record of its training set.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainingRecord {
+    /// Shape file name.
+    pub name: String,
+    /// Image width.
+    pub width: usize,
+    /// Image height.
+    pub height: usize,
+}
+
+/// A complete multi-resolution appearance model.
+#[derive(Debug, Clone)]
+pub struct AamModel {
+    /// How it was built.
+    pub settings: BuildSettings,
+    /// The training images.
+    pub training: Vec<TrainingRecord>,
+    /// The shape model.
+    pub shape: ShapeModel,
+    /// One model per level, finest (0) first.
+    pub levels: Vec<LevelModel>,
+}
+
+/// Progress callback: (stage, done, total).
+pub type Progress<'a> = &'a mut dyn FnMut(&str, usize, usize);
+
+/// Aligned training data shared by the level builds.
+pub(crate) struct ShapeFit {
+    pub b_s: Vec<DVector<f64>>,
+    pub poses: Vec<Pose>,
+}
+
+impl AamModel {
+    /// Builds a model from all examples of a training set.
+    pub fn build(set: &TrainingSet, settings: &BuildSettings, progress: Progress) -> Result<Self> {
+        let all: Vec<&TrainingExample> = set.examples.iter().collect();
+        Self::build_from(&all, settings, progress)
+    }
+
+    /// Builds a model from the given examples (e.g. one fold of an evaluation).
+    pub fn build_from(
+        examples: &[&TrainingExample],
+        settings: &BuildSettings,
+        progress: Progress,
+    ) -> Result<Self> {
+        settings.validate()?;
+        if examples.len() < 2 {
+            return Err(AamError::Training(format!(
+                "{} training example(s); a model needs at least 2",
+                examples.len()
+            )));
+        }
+        for e in examples {
+            if e.pyramid.len() < settings.levels {
+                return Err(AamError::Training(format!(
+                    "{}: image pyramid has {} levels, the build needs {}",
+                    e.image_path.display(),
+                    e.pyramid.len(),
+                    settings.levels
+                )));
+            }
+        }
+        let (shape, fit) = build_shape_model(examples, settings)?;
+        let mut levels = Vec::with_capacity(settings.levels);
+        for l in 0..settings.levels {
+            progress(&format!("level {l}: texture model"), l, settings.levels);
+            let mut level = build_level(examples, settings, &shape, &fit, l)?;
+            progress(
+                &format!("level {l}: parameter prediction"),
+                l,
+                settings.levels,
+            );
+            crate::predict::learn_prediction(examples, settings, &shape, &fit, &mut level)?;
+            levels.push(level);
+        }
+        progress("done", settings.levels, settings.levels);
+        Ok(AamModel {
+            settings: settings.clone(),
+            training: examples
+                .iter()
+                .map(|e| {
+                    let (w, h) = e.size();
+                    TrainingRecord {
+                        name: e
+                            .shape_path
+                            .file_name()
+                            .map(|n| n.to_string_lossy().into_owned())
+                            .unwrap_or_default(),
+                        width: w,
+                        height: h,
+                    }
+                })
+                .collect(),
+            shape,
+            levels,
+        })
+    }
+
+    /// The 3D output shape in level-0 pixels for reference-unit shape `x` under `pose`:
+    /// x, y mapped by the pose, z scaled by the pose scale.
+    pub fn output_points(&self, x: &[f64], pose: &Pose) -> Vec<Vector3<f64>> {
+        let s = pose.scale();
+        x.chunks_exact(3)
+            .map(|p| {
+                let q = pose.apply(p[0], p[1]);
+                Vector3::new(q.x, q.y, s * p[2])
+            })
+            .collect()
+    }
+
+    /// A [`Shape3`] in pixels with the model's point info.
+    pub fn output_shape(&self, points: Vec<Vector3<f64>>) -> Shape3 {
+        Shape3 {
+            points,
+            info: self.shape.info.clone(),
+            coordinates: Coordinates::Pixels,
+            host_image: None,
+        }
+    }
+
+    /// Writes the model as an `.amf` file (atomically).
+    pub fn save(&self, path: &Path) -> Result<()> {
+        Ok(self.to_container().write(path)?)
+    }
+
+    /// Reads a model from an `.amf` file.
+    pub fn load(path: &Path) -> Result<Self> {
+        let c = Container::read(path, AMF_KIND)?;
+        Self::from_container(&c, path)
+    }
+
+    /// The model as a container.
+    pub fn to_container(&self) -> Container {
+        let mut c = Container::new(AMF_KIND);
+        let mut w = ByteWriter::new();
+        w.str(&self.settings.to_toml());
+        c.push("SETTINGS", w.into_bytes());
+        let mut w = ByteWriter::new();
+        w.usize(self.training.len());
+        for t in &self.training {
+            w.str(&t.name);
+            w.usize(t.width);
+            w.usize(t.height);
+        }
+        c.push("TRAINING", w.into_bytes());
+        let s = &self.shape;
+        let mut w = ByteWriter::new();
+        w.usize(s.n_points);
+        w.u32(u32::from(s.has_depth));
+        for i in &s.info {
+            w.u32(i.path);
+            w.u32(i.point_type.0);
+            w.usize(i.connects_from);
+            w.usize(i.connects_to);
+        }
+        let tri: Vec<u32> = s
+            .triangulation
+            .triangles
+            .iter()
+            .flat_map(|t| t.iter().map(|&v| v as u32))
+            .collect();
+        w.u32s(&tri);
+        write_pca(&mut w, &s.pca);
+        w.f64s(&[s.mean_pose.a, s.mean_pose.b, s.mean_pose.tx, s.mean_pose.ty]);
+        w.f64s(&s.extent);
+        c.push("SHAPE", w.into_bytes());
+        for l in &self.levels {
+            let mut w = ByteWriter::new();
+            w.usize(l.level);
+            w.usize(l.frame.width());
+            w.usize(l.frame.height());
+            let pts: Vec<f64> = l.frame.shape().iter().flat_map(|p| [p.x, p.y]).collect();
+            w.f64s(&pts);
+            w.f64s(&[l.frame_offset.x, l.frame_offset.y]);
+            write_pca(&mut w, &l.texture);
+            w.f32s(&l.mean_texture);
+            write_pca(&mut w, &l.combined);
+            w.f64(l.weight);
+            w.f32s(&l.predictor);
+            w.f64(l.training_error);
+            w.usize(l.checks.len());
+            for ch in &l.checks {
+                w.str(&ch.kind);
+                w.f64(ch.before);
+                w.f64(ch.after);
+            }
+            c.push(&format!("LEVEL{}", l.level), w.into_bytes());
+        }
+        c
+    }
+
+    /// A model from a container read from `path` (named in errors).
+    pub fn from_container(c: &Container, path: &Path) -> Result<Self> {
+        let sec = c.require("SETTINGS", path)?;
+        let mut r = ByteReader::new(sec, "SETTINGS", path);
+        let settings =
+            BuildSettings::from_toml_str(&r.str()?, &format!("{} SETTINGS", path.display()))?;
+        r.finish()?;
+
+        let sec = c.require("TRAINING", path)?;
+        let mut r = ByteReader::new(sec, "TRAINING", path);
+        let n = r.usize()?;
+        let mut training = Vec::new();
+        for _ in 0..n {
+            training.push(TrainingRecord {
+                name: r.str()?,
+                width: r.usize()?,
+                height: r.usize()?,
+            });
+        }
+        r.finish()?;
+
+        let sec = c.require("SHAPE", path)?;
+        let mut r = ByteReader::new(sec, "SHAPE", path);
+        let n_points = r.usize()?;
+        if !(3..=1_000_000).contains(&n_points) {
+            return Err(r
+                .error(format!("point count {n_points} is implausible"))
+                .into());
+        }
+        let has_depth = r.u32()? != 0;
+        let mut info = Vec::with_capacity(n_points);
+        for _ in 0..n_points {
+            let path_id = r.u32()?;
+            let t = r.u32()?;
+            let from = r.usize()?;
+            let to = r.usize()?;
+            if from >= n_points || to >= n_points {
+                return Err(r.error("point connectivity out of range").into());
+            }
+            info.push(PointInfo {
+                path: path_id,
+                point_type: PointType(t),
+                connects_from: from,
+                connects_to: to,
+                user: None,
+            });
+        }
+        let tri = r.u32s()?;
+        if tri.len() % 3 != 0 {
+            return Err(r
+                .error("triangulation length is not a multiple of 3")
+                .into());
+        }
+        let triangulation = Triangulation::new(
+            tri.chunks_exact(3)
+                .map(|t| [t[0] as usize, t[1] as usize, t[2] as usize])
+                .collect(),
+        );
+        triangulation.validate(n_points)?;
+        let pca = read_pca(&mut r, "shape PCA")?;
+        if pca.dim() != 3 * n_points {
+            return Err(r
+                .error(format!(
+                    "shape PCA has dimension {}, expected {}",
+                    pca.dim(),
+                    3 * n_points
+                ))
+                .into());
+        }
+        let mp = r.f64s_len(4, "mean pose")?;
+        let extent = r.f64s_len(2, "extent")?;
+        r.finish()?;
+        let shape = ShapeModel {
+            n_points,
+            has_depth,
+            info,
+            triangulation,
+            pca,
+            mean_pose: Pose {
+                a: mp[0],
+                b: mp[1],
+                tx: mp[2],
+                ty: mp[3],
+            },
+            extent: [extent[0], extent[1]],
+        };
+
+        let mut levels = Vec::new();
+        for l in 0..settings.levels {
+            let tag = format!("LEVEL{l}");
+            let sec = c.require(&tag, path)?;
+            let mut r = ByteReader::new(sec, &tag, path);
+            let level = r.usize()?;
+            if level != l {
+                return Err(r.error(format!("holds level {level}")).into());
+            }
+            let fw = r.usize()?;
+            let fh = r.usize()?;
+            if fw == 0 || fh == 0 || fw > 1 << 15 || fh > 1 << 15 {
+                return Err(r
+                    .error(format!("frame size {fw}x{fh} is implausible"))
+                    .into());
+            }
+            let pts = r.f64s_len(2 * n_points, "frame points")?;
+            let off = r.f64s_len(2, "frame offset")?;
+            let fshape = Shape2::from_points(
+                pts.chunks_exact(2)
+                    .map(|p| Vector2::new(p[0], p[1]))
+                    .collect(),
+                Coordinates::Pixels,
+            );
+            let frame = ReferenceFrame::with_size(&fshape, shape.triangulation.clone(), fw, fh)?;
+            let texture = read_pca(&mut r, "texture PCA")?;
+            let ns = frame.num_samples();
+            if texture.dim() != ns {
+                return Err(r
+                    .error(format!(
+                        "texture PCA has dimension {}, the frame {ns} samples",
+                        texture.dim()
+                    ))
+                    .into());
+            }
+            let mean_texture = r.f32s_len(ns, "mean texture")?;
+            let combined = read_pca(&mut r, "combined PCA")?;
+            if combined.dim() != shape.n_modes() + texture.n_modes() {
+                return Err(r
+                    .error("combined PCA dimension does not match the shape and texture models")
+                    .into());
+            }
+            let weight = r.f64()?;
+            if weight.is_nan() || weight <= 0.0 {
+                return Err(r.error("shape weight must be positive").into());
+            }
+            let predictor = r.f32s_len((combined.n_modes() + 4) * ns, "prediction matrix")?;
+            let training_error = r.f64()?;
+            let nck = r.usize()?;
+            let mut checks = Vec::new();
+            for _ in 0..nck {
+                checks.push(PredictionCheck {
+                    kind: r.str()?,
+                    before: r.f64()?,
+                    after: r.f64()?,
+                });
+            }
+            r.finish()?;
+            let mut lm = LevelModel {
+                level,
+                frame,
+                frame_offset: Vector2::new(off[0], off[1]),
+                texture,
+                mean_texture,
+                combined,
+                weight,
+                predictor,
+                training_error,
+                checks,
+                shape_from_c: Vec::new(),
+                shape_offset: Vec::new(),
+                texture_from_c: Vec::new(),
+                texture_offset: Vec::new(),
+                c_sd: Vec::new(),
+            };
+            lm.derive(&shape)?;
+            levels.push(lm);
+        }
+        Ok(AamModel {
+            settings,
+            training,
+            shape,
+            levels,
+        })
+    }
+
+    /// A readable summary (`aam-build describe`).
+    pub fn describe(&self) -> String {
+        use std::fmt::Write;
+        let mut s = String::new();
+        let sh = &self.shape;
+        let _ = writeln!(s, "Active appearance model ({} levels)", self.levels.len());
+        let _ = writeln!(
+            s,
+            "training set: {} images{}",
+            self.training.len(),
+            match (self.training.first(), self.training.last()) {
+                (Some(a), Some(b)) => format!(
+                    " ({} .. {}, first {}x{})",
+                    a.name, b.name, a.width, a.height
+                ),
+                _ => String::new(),
+            }
+        );
+        let _ = writeln!(
+            s,
+            "landmarks: {} ({}), {} triangles",
+            sh.n_points,
+            if sh.has_depth {
+                "3D: x, y from the image, z from stereo"
+            } else {
+                "2D"
+            },
+            sh.triangulation.len()
+        );
+        let _ = writeln!(
+            s,
+            "shape model: {} modes, {:.1}% of variance (asked {:.0}%)",
+            sh.n_modes(),
+            100.0 * sh.pca.retained_fraction(),
+            100.0 * self.settings.shape_variance
+        );
+        let _ = writeln!(s, "  eigenvalues: {}", list(sh.pca.eigenvalues.as_slice()));
+        for l in &self.levels {
+            let _ = writeln!(
+                s,
+                "level {}: frame {}x{}, {} texture samples",
+                l.level,
+                l.frame.width(),
+                l.frame.height(),
+                l.n_samples()
+            );
+            let _ = writeln!(
+                s,
+                "  texture model: {} modes, {:.1}% of variance; eigenvalues: {}",
+                l.texture.n_modes(),
+                100.0 * l.texture.retained_fraction(),
+                list(l.texture.eigenvalues.as_slice())
+            );
+            let _ = writeln!(
+                s,
+                "  combined model: {} modes, {:.1}% of variance, shape weight r = {:.4}; eigenvalues: {}",
+                l.n_c(),
+                100.0 * l.combined.retained_fraction(),
+                l.weight,
+                list(l.combined.eigenvalues.as_slice())
+            );
+            let _ = writeln!(s, "  mean training fit error {:.5}", l.training_error);
+            let _ = writeln!(
+                s,
+                "  prediction (mean |displacement| before -> after one update):"
+            );
+            for ch in &l.checks {
+                let _ = writeln!(s, "    {:>8}: {:.4} -> {:.4}", ch.kind, ch.before, ch.after);
+            }
+        }
+        let _ = writeln!(s, "build settings:");
+        for line in self.settings.to_toml().lines() {
+            let _ = writeln!(s, "  {line}");
+        }
+        s
+    }
+}
+
+fn list(v: &[f64]) -> String {
+    let shown: Vec<String> = v.iter().take(8).map(|x| format!("{x:.4e}")).collect();
+    if v.len() > 8 {
+        format!("{} … ({} in all)", shown.join(" "), v.len())
+    } else {
+        shown.join(" ")
+    }
+}
+
+fn write_pca(w: &mut ByteWriter, p: &Pca) {
+    w.f64s(p.mean.as_slice());
+    w.usize(p.components.ncols());
+    w.f64s(p.components.as_slice());
+    w.f64s(p.eigenvalues.as_slice());
+    w.f64(p.total_variance);
+}
+
+fn read_pca(r: &mut ByteReader, what: &str) -> Result<Pca> {
+    let mean = r.f64s()?;
+    let m = r.usize()?;
+    let d = mean.len();
+    let comps = r.f64s()?;
+    if d == 0 || comps.len() != d.saturating_mul(m) {
+        return Err(r
+            .error(format!(
+                "{what}: {} component values for dimension {d} and {m} modes",
+                comps.len()
+            ))
+            .into());
+    }
+    let eig = r.f64s_len(m, &format!("{what} eigenvalues"))?;
+    let total = r.f64()?;
+    Ok(Pca {
+        mean: DVector::from_vec(mean),
+        components: DMatrix::from_vec(d, m, comps),
+        eigenvalues: DVector::from_vec(eig),
+        total_variance: total,
+    })
+}
+
+fn pca_err(what: &'static str) -> impl Fn(facecap_core::pca::PcaError) -> AamError {
+    move |source| AamError::Pca { what, source }
+}
+
+/// Shape model and the training shapes' parameters and poses.
+pub(crate) fn build_shape_model(
+    examples: &[&TrainingExample],
+    settings: &BuildSettings,
+) -> Result<(ShapeModel, ShapeFit)> {
+    let flat: Vec<Shape2> = examples.iter().map(|e| e.shape.xy()).collect();
+    let gpa = generalized_procrustes(
+        &flat,
+        &GpaOptions {
+            max_iterations: settings.gpa_iterations,
+            ..GpaOptions::default()
+        },
+    )?;
+    let k = flat[0].len();
+    // Reference units: the mean scaled to fit the level-0 frame width with a margin,
+    // centred at the origin.
+    let margin = 1.0;
+    let (lo, hi) = gpa
+        .mean
+        .bounds()
+        .ok_or_else(|| AamError::Training("empty mean shape".into()))?;
+    let width = hi.x - lo.x;
+    if width.is_nan() || width <= 0.0 {
+        return Err(AamError::Training("mean shape has zero width".into()));
+    }
+    let k_ref = (settings.reference_width as f64 - 1.0 - 2.0 * margin) / width;
+    let has_depth = examples
+        .iter()
+        .any(|e| e.shape.points.iter().any(|p| p[2] != 0.0));
+    let mut cols = DMatrix::zeros(3 * k, examples.len());
+    let mut poses = Vec::with_capacity(examples.len());
+    for (i, (e, t)) in examples.iter().zip(&gpa.transforms).enumerate() {
+        let zmean = e.shape.points.iter().map(|p| p[2]).sum::<f64>() / k as f64;
+        for (j, p) in e.shape.points.iter().enumerate() {
+            let q = t.apply_point(&Vector2::new(p[0], p[1])) * k_ref;
+            cols[(3 * j, i)] = q.x;
+            cols[(3 * j + 1, i)] = q.y;
+            cols[(3 * j + 2, i)] = k_ref * t.scale * (p[2] - zmean);
+        }
+        // Pose: reference units -> image = t⁻¹ ∘ scale(1 / k_ref).
+        let inv = t.inverse();
+        let s = inv.scale / k_ref;
+        poses.push(Pose::new(
+            s,
+            inv.angle(),
+            inv.translation.x,
+            inv.translation.y,
+        ));
+    }
+    let pca = Pca::from_owned_columns(
+        cols.clone(),
+        &PcaOptions {
+            truncation: Truncation::Fraction(settings.shape_variance),
+            ..PcaOptions::default()
+        },
+    )
+    .map_err(pca_err("shapes"))?;
+    let b_s: Vec<DVector<f64>> = (0..examples.len())
+        .map(|i| pca.project(&cols.column(i).into_owned()))
+        .collect::<std::result::Result<_, _>>()
+        .map_err(pca_err("shapes"))?;
+    let mean_xy: Vec<Vector2<f64>> = (0..k)
+        .map(|j| Vector2::new(pca.mean[3 * j], pca.mean[3 * j + 1]))
+        .collect();
+    let mean_shape = Shape2 {
+        points: mean_xy.clone(),
+        info: examples[0].shape.info.clone(),
+        coordinates: Coordinates::Pixels,
+        host_image: None,
+    };
+    let triangulation = match &settings.triangulation {
+        Some(p) => read_triangulation(p, Some(k))?,
+        None => match settings.region {
+            TextureRegion::Shape => delaunay_shape(&mean_shape)?,
+            TextureRegion::ConvexHull => delaunay(&mean_xy)?,
+        },
+    };
+    let (mlo, mhi) = mean_xy
+        .iter()
+        .fold((mean_xy[0], mean_xy[0]), |(lo, hi), p| {
+            (lo.inf(p), hi.sup(p))
+        });
+    let n = poses.len() as f64;
+    let mean_pose = Pose {
+        a: poses.iter().map(|p| p.a).sum::<f64>() / n,
+        b: poses.iter().map(|p| p.b).sum::<f64>() / n,
+        tx: poses.iter().map(|p| p.tx).sum::<f64>() / n,
+        ty: poses.iter().map(|p| p.ty).sum::<f64>() / n,
+    };
+    Ok((
+        ShapeModel {
+            n_points: k,
+            has_depth,
+            info: examples[0].shape.info.clone(),
+            triangulation,
+            pca,
+            mean_pose,
+            extent: [mhi.x - mlo.x, mhi.y - mlo.y],
+        },
+        ShapeFit { b_s, poses },
+    ))
+}
+
+/// Level image points of training example `e`'s annotated shape.
+pub(crate) fn annotated_level_points(e: &TrainingExample, level: usize) -> Vec<Vector2<f64>> {
+    e.shape
+        .points
+        .iter()
+        .map(|p| level_point(Vector2::new(p[0], p[1]), level))
+        .collect()
+}
+
+fn build_level(
+    examples: &[&TrainingExample],
+    settings: &BuildSettings,
+    shape: &ShapeModel,
+    fit: &ShapeFit,
+    l: usize,
+) -> Result<LevelModel> {
+    let s = 1.0 / (1u64 << l) as f64;
+    let margin = 1.0;
+    let mean_xy = shape.mean_xy();
+    let lo = mean_xy.iter().fold(mean_xy[0], |lo, p| lo.inf(p));
+    let offset = Vector2::new(margin, margin) - lo * s;
+    let pts: Vec<Vector2<f64>> = mean_xy.iter().map(|p| p * s + offset).collect();
+    let hi = pts.iter().fold(pts[0], |hi, p| hi.sup(p));
+    let (fw, fh) = (
+        (hi.x + margin).ceil() as usize + 1,
+        (hi.y + margin).ceil() as usize + 1,
+    );
+    let fshape = Shape2::from_points(pts, Coordinates::Pixels);
+    let frame = ReferenceFrame::with_size(&fshape, shape.triangulation.clone(), fw, fh)?;
+    let ns = frame.num_samples();
+    let mut warp = PiecewiseAffine::default();
+    let mut textures = Vec::with_capacity(examples.len());
+    for e in examples {
+        let img = e.pyramid.level(l).ok_or_else(|| {
+            AamError::Training(format!(
+                "{}: missing pyramid level {l}",
+                e.image_path.display()
+            ))
+        })?;
+        let pts = annotated_level_points(e, l);
+        warp.set_target(&frame, &pts)?;
+        let mut g = vec![0.0f32; ns];
+        warp.sample(&frame, img, &mut g)?;
+        textures.push(g);
+    }
+    let mean_texture = align_training_textures(&mut textures, settings.normalisation, 30);
+    let tex_cols = DMatrix::from_fn(ns, textures.len(), |i, j| textures[j][i] as f64);
+    let texture = Pca::from_owned_columns(
+        tex_cols.clone(),
+        &PcaOptions {
+            truncation: Truncation::Fraction(settings.texture_variance),
+            ..PcaOptions::default()
+        },
+    )
+    .map_err(pca_err("textures"))?;
+    let b_t = texture
+        .project_columns(&tex_cols)
+        .map_err(pca_err("textures"))?;
+    let sum_s = shape.pca.retained_variance();
+    let sum_t = texture.retained_variance();
+    let weight = if sum_s > 0.0 && sum_t > 0.0 {
+        (sum_t / sum_s).sqrt()
+    } else {
+        1.0
+    };
+    let n_s = shape.n_modes();
+    let n_t = texture.n_modes();
+    let comb = DMatrix::from_fn(n_s + n_t, examples.len(), |i, j| {
+        if i < n_s {
+            weight * fit.b_s[j][i]
+        } else {
+            b_t[(i - n_s, j)]
+        }
+    });
+    let combined = Pca::from_owned_columns(
+        comb,
+        &PcaOptions {
+            truncation: Truncation::Fraction(settings.combined_variance),
+            ..PcaOptions::default()
+        },
+    )
+    .map_err(pca_err("combined parameters"))?;
+    let mut level = LevelModel {
+        level: l,
+        frame,
+        frame_offset: offset,
+        texture,
+        mean_texture,
+        combined,
+        weight,
+        predictor: Vec::new(),
+        training_error: 0.0,
+        checks: Vec::new(),
+        shape_from_c: Vec::new(),
+        shape_offset: Vec::new(),
+        texture_from_c: Vec::new(),
+        texture_offset: Vec::new(),
+        c_sd: Vec::new(),
+    };
+    level.derive(shape)?;
+    Ok(level)
+}
+
+/// Reusable buffers for evaluating a model instance against an image (no allocation per
+/// evaluation once sized).
+#[derive(Debug, Clone, Default)]
+pub struct Workspace {
+    pub(crate) warp: PiecewiseAffine,
+    pub(crate) shape: Vec<f64>,
+    pub(crate) points: Vec<Vector2<f64>>,
+    pub(crate) texture: Vec<f32>,
+    pub(crate) model_texture: Vec<f32>,
+    /// The residual `g_image - g_model` of the last evaluation.
+    pub residual: Vec<f32>,
+}
+
+impl LevelModel {
+    /// Evaluates parameters `(c, pose)` on a level image: fills the workspace's shape,
+    /// points, textures and residual, and returns the fit error (mean squared residual).
+    pub fn evaluate(
+        &self,
+        ws: &mut Workspace,
+        image: &ImageF32,
+        c: &[f64],
+        pose: &Pose,
+        normalisation: crate::texture::TextureNormalisation,
+    ) -> Result<f64> {
+        let ns = self.n_samples();
+        ws.shape.resize(self.shape_offset.len(), 0.0);
+        ws.texture.resize(ns, 0.0);
+        ws.model_texture.resize(ns, 0.0);
+        ws.residual.resize(ns, 0.0);
+        self.shape_instance(c, &mut ws.shape);
+        self.image_points(&ws.shape, pose, &mut ws.points);
+        ws.warp.set_target(&self.frame, &ws.points)?;
+        ws.warp.sample(&self.frame, image, &mut ws.texture)?;
+        normalise(&mut ws.texture, normalisation, &self.mean_texture);
+        self.texture_instance(c, &mut ws.model_texture);
+        let mut e = 0.0f64;
+        for ((r, &g), &m) in ws
+            .residual
+            .iter_mut()
+            .zip(&ws.texture)
+            .zip(&ws.model_texture)
+        {
+            *r = g - m;
+            e += (*r as f64) * (*r as f64);
+        }
+        Ok(e / ns.max(1) as f64)
+    }
+}

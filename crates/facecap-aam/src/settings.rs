@@ -1,0 +1,268 @@
+//! Build settings of an appearance model, with their defaults.
+//!
+//! Every option of `aam-build` lives in [`BuildSettings`]; it reads from a TOML file
+//! (the role of AAM-API's `.acf` files; unknown keys are refused) and is stored in the
+//! `.amf` so that `aam-build describe` can print how a model was built. Defaults follow
+//! AAM-API where it has one.
+//!
+//! ```toml
+//! shape_variance = 0.95        # fraction of shape variance kept
+//! texture_variance = 0.95
+//! combined_variance = 0.95
+//! reference_width = 120        # level-0 reference frame width, pixels
+//! levels = 3                   # pyramid levels (one model per level)
+//! region = "shape"             # "shape" (holes removed) or "convex-hull"
+//! normalisation = "standardise"     # or "align-to-mean" (AAM-API)
+//! prediction = "jacobian"      # or "regression"
+//! [displacements]
+//! combined_sd = [-0.5, -0.25, 0.25, 0.5]
+//! x_fraction = [-0.1, -0.05, -0.025, 0.025, 0.05, 0.1]
+//! y_fraction = [-0.15, -0.1, -0.05, -0.025, 0.025, 0.05, 0.1, 0.15]
+//! scale = [0.9, 0.95, 1.05, 1.1]
+//! rotation_deg = [-5.0, -2.5, 2.5, 5.0]
+//! ```
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{AamError, Result};
+use crate::texture::TextureNormalisation;
+
+/// Which pixels make up the texture.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TextureRegion {
+    /// The Delaunay triangles of the mean shape minus those inside hole paths
+    /// (AAM-API's default), or the given triangulation.
+    #[default]
+    Shape,
+    /// Every Delaunay triangle: the convex hull of the mean shape.
+    ConvexHull,
+}
+
+/// How the parameter-prediction matrix is learnt from the displacement experiments.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PredictionMethod {
+    /// The mean Jacobian `G` of the texture difference with respect to each parameter,
+    /// estimated from the experiments by a least-squares slope per parameter, and
+    /// `R = (GᵀG)⁻¹Gᵀ` (Cootes, Edwards and Taylor 2001; thesis section 10.3).
+    #[default]
+    Jacobian,
+    /// Multivariate least-squares regression of the displacements on the texture
+    /// differences (thesis section 4.5.1), solved in the subspace spanned by the mean
+    /// Jacobian's columns (a principal-component-style regression: the full
+    /// `n_pixels × n_pixels` system is neither formable nor determined).
+    Regression,
+}
+
+/// The displacement experiments of parameter prediction.
+///
+/// AAM-API's defaults were the starting point (combined ±0.25, ±0.5 sd; x, y ±5, 10, 15,
+/// 20%; scale 0.85-1.15; rotation ±5, ±10°). On IMM (leave one person out, perturbed
+/// starts) smaller pose displacements predict better, because the texture response
+/// saturates beyond about 10% of the face: x ±2.5, 5, 10%; y ±2.5, 5, 10, 15% (the
+/// larger y steps help starts below the face, where the brows can lock onto the eyes);
+/// scale 0.9-1.1; rotation ±2.5, ±5°. Mean point-to-point error 5.0 → 4.5 px with the
+/// other settings equal (see BENCHMARKS.md).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Displacements {
+    /// Combined-parameter displacements, in standard deviations of the mode.
+    pub combined_sd: Vec<f64>,
+    /// x translations, as fractions of the reference frame width.
+    pub x_fraction: Vec<f64>,
+    /// y translations, as fractions of the reference frame height.
+    pub y_fraction: Vec<f64>,
+    /// Scale factors.
+    pub scale: Vec<f64>,
+    /// In-plane rotations, degrees.
+    pub rotation_deg: Vec<f64>,
+}
+
+impl Default for Displacements {
+    fn default() -> Self {
+        Displacements {
+            combined_sd: vec![-0.5, -0.25, 0.25, 0.5],
+            x_fraction: vec![-0.1, -0.05, -0.025, 0.025, 0.05, 0.1],
+            y_fraction: vec![-0.15, -0.1, -0.05, -0.025, 0.025, 0.05, 0.1, 0.15],
+            scale: vec![0.9, 0.95, 1.05, 1.1],
+            rotation_deg: vec![-5.0, -2.5, 2.5, 5.0],
+        }
+    }
+}
+
+/// Every setting of a model build (see the module documentation for the TOML form).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BuildSettings {
+    /// Fraction of the shape variance the shape model keeps. Default 0.95.
+    pub shape_variance: f64,
+    /// Fraction of the texture variance the texture model keeps. Default 0.95.
+    pub texture_variance: f64,
+    /// Fraction of the combined variance the combined model keeps. Default 0.95.
+    pub combined_variance: f64,
+    /// Width of the level-0 reference frame in pixels (the mean shape is scaled to fit
+    /// it with a one-pixel margin). Default 120 (about 10,000 samples for a face).
+    pub reference_width: usize,
+    /// Pyramid levels, one model each. Default 3.
+    pub levels: usize,
+    /// The texture region. Default [`TextureRegion::Shape`].
+    pub region: TextureRegion,
+    /// A triangulation file (0-based triangles, one per line) instead of Delaunay.
+    pub triangulation: Option<PathBuf>,
+    /// Photometric normalisation. Default [`TextureNormalisation::Standardise`]
+    /// (see [`crate::texture`] for why).
+    pub normalisation: TextureNormalisation,
+    /// Parameter prediction. Default [`PredictionMethod::Jacobian`].
+    pub prediction: PredictionMethod,
+    /// The displacement experiments.
+    pub displacements: Displacements,
+    /// Use at most this many training images for the displacement experiments
+    /// (evenly spread; 0 = all). Default 0.
+    pub max_experiment_images: usize,
+    /// The landmark scheme (builtin name or file), stored for evaluation. Default none.
+    pub scheme: Option<String>,
+    /// Generalised Procrustes iterations. Default 100.
+    pub gpa_iterations: usize,
+}
+
+impl Default for BuildSettings {
+    fn default() -> Self {
+        BuildSettings {
+            shape_variance: 0.95,
+            texture_variance: 0.95,
+            combined_variance: 0.95,
+            reference_width: 120,
+            levels: 3,
+            region: TextureRegion::Shape,
+            triangulation: None,
+            normalisation: TextureNormalisation::Standardise,
+            prediction: PredictionMethod::Jacobian,
+            displacements: Displacements::default(),
+            max_experiment_images: 0,
+            scheme: None,
+            gpa_iterations: 100,
+        }
+    }
+}
+
+impl BuildSettings {
+    /// Settings from TOML text; `origin` names the source in errors.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self> {
+        let s: BuildSettings =
+            toml::from_str(text).map_err(|e| AamError::Settings(format!("{origin}: {e}")))?;
+        s.validate()?;
+        Ok(s)
+    }
+
+    /// Settings from a TOML file.
+    pub fn from_file(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| AamError::io(path, e))?;
+        Self::from_toml_str(&text, &path.display().to_string())
+    }
+
+    /// The settings as TOML.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_else(|e| format!("# settings not serialisable: {e}\n"))
+    }
+
+    /// Checks every field, naming the first bad one.
+    pub fn validate(&self) -> Result<()> {
+        let frac = |name: &str, v: f64| {
+            if v > 0.0 && v <= 1.0 {
+                Ok(())
+            } else {
+                Err(AamError::Settings(format!(
+                    "{name} = {v} must be in (0, 1]"
+                )))
+            }
+        };
+        frac("shape_variance", self.shape_variance)?;
+        frac("texture_variance", self.texture_variance)?;
+        frac("combined_variance", self.combined_variance)?;
+        if !(8..=4096).contains(&self.reference_width) {
+            return Err(AamError::Settings(format!(
+                "reference_width = {} must be in 8..=4096",
+                self.reference_width
+            )));
+        }
+        if !(1..=6).contains(&self.levels) {
+            return Err(AamError::Settings(format!(
+                "levels = {} must be in 1..=6",
+                self.levels
+            )));
+        }
+        if (self.reference_width >> (self.levels - 1)) < 8 {
+            return Err(AamError::Settings(format!(
+                "reference_width {} is too small for {} levels (the coarsest frame would be under 8 pixels wide)",
+                self.reference_width, self.levels
+            )));
+        }
+        if self.gpa_iterations == 0 {
+            return Err(AamError::Settings(
+                "gpa_iterations must be at least 1".into(),
+            ));
+        }
+        let d = &self.displacements;
+        let finite = |name: &str, v: &[f64]| {
+            if v.iter().all(|x| x.is_finite()) {
+                Ok(())
+            } else {
+                Err(AamError::Settings(format!(
+                    "displacements.{name} has a non-finite value"
+                )))
+            }
+        };
+        finite("combined_sd", &d.combined_sd)?;
+        finite("x_fraction", &d.x_fraction)?;
+        finite("y_fraction", &d.y_fraction)?;
+        finite("scale", &d.scale)?;
+        finite("rotation_deg", &d.rotation_deg)?;
+        if d.scale.iter().any(|&s| s <= 0.0) {
+            return Err(AamError::Settings(
+                "displacements.scale must be positive".into(),
+            ));
+        }
+        let nonzero = |v: &[f64], zero: f64| v.iter().any(|&x| (x - zero).abs() > 1e-12);
+        if !(nonzero(&d.x_fraction, 0.0)
+            && nonzero(&d.y_fraction, 0.0)
+            && (nonzero(&d.scale, 1.0) || nonzero(&d.rotation_deg, 0.0)))
+        {
+            return Err(AamError::Settings(
+                "displacements: x, y and scale or rotation each need a non-zero displacement"
+                    .into(),
+            ));
+        }
+        if !nonzero(&d.combined_sd, 0.0) {
+            return Err(AamError::Settings(
+                "displacements.combined_sd needs a non-zero displacement".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn toml_round_trip_and_errors() {
+        let s = BuildSettings::default();
+        let back = BuildSettings::from_toml_str(&s.to_toml(), "x").unwrap();
+        assert_eq!(back, s);
+        let s2 =
+            BuildSettings::from_toml_str("levels = 2\nprediction = \"regression\"\n", "c").unwrap();
+        assert_eq!(s2.levels, 2);
+        assert_eq!(s2.prediction, PredictionMethod::Regression);
+        let e = BuildSettings::from_toml_str("levles = 2\n", "cfg.toml").unwrap_err();
+        assert!(
+            e.to_string().contains("cfg.toml") && e.to_string().contains("levles"),
+            "{e}"
+        );
+        let e = BuildSettings::from_toml_str("shape_variance = 1.5\n", "c").unwrap_err();
+        assert!(e.to_string().contains("shape_variance"), "{e}");
+    }
+}

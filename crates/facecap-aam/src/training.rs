@@ -1,0 +1,316 @@
+//! Training sets: shape files with their host images.
+//!
+//! `aam-build` takes folders, files or glob patterns of `.asf`/`.asf3d` (and `.pts`)
+//! files ([`expand_inputs`]); every shape names its host image (or has one beside it
+//! with the same stem, see [`facecap_core::formats::host_image_path`]). [`TrainingSet::load`]
+//! reads them all, converts the shapes to pixels of their own image, and checks what a
+//! model needs: the same number of points everywhere (and the scheme's, when one is
+//! given), finite coordinates, readable images, and shapes that lie on their images.
+
+use std::path::{Path, PathBuf};
+
+use facecap_core::formats::{host_image_path, read_shape};
+use facecap_core::imageops::{ImageF32, Pyramid, load_gray};
+use facecap_core::scheme::Scheme;
+use facecap_core::shape::{Coordinates, Shape3};
+
+use crate::error::{AamError, Result};
+
+const SHAPE_EXTS: [&str; 3] = ["asf", "asf3d", "pts"];
+
+fn is_shape_file(p: &Path) -> bool {
+    p.extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .is_some_and(|e| SHAPE_EXTS.contains(&e.as_str()))
+}
+
+/// Whether `name` matches a wildcard pattern (`*` any run, `?` one character).
+pub fn wildcard_match(pattern: &str, name: &str) -> bool {
+    let p: Vec<char> = pattern.chars().collect();
+    let s: Vec<char> = name.chars().collect();
+    let (mut pi, mut si) = (0, 0);
+    let (mut star, mut mark) = (None, 0);
+    while si < s.len() {
+        if pi < p.len() && (p[pi] == '?' || p[pi] == s[si]) {
+            pi += 1;
+            si += 1;
+        } else if pi < p.len() && p[pi] == '*' {
+            star = Some(pi);
+            mark = si;
+            pi += 1;
+        } else if let Some(st) = star {
+            pi = st + 1;
+            mark += 1;
+            si = mark;
+        } else {
+            return false;
+        }
+    }
+    while pi < p.len() && p[pi] == '*' {
+        pi += 1;
+    }
+    pi == p.len()
+}
+
+/// Files of a folder, sorted, keeping those `keep` accepts.
+pub fn list_folder(dir: &Path, keep: impl Fn(&Path) -> bool) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).map_err(|e| AamError::io(dir, e))? {
+        let p = e.map_err(|e| AamError::io(dir, e))?.path();
+        if p.is_file() && keep(&p) {
+            out.push(p);
+        }
+    }
+    out.sort();
+    Ok(out)
+}
+
+/// Expands a glob in the last path component (`dir/*.asf`); the folder part may not
+/// hold wildcards.
+pub fn expand_glob(pattern: &str, keep: impl Fn(&Path) -> bool) -> Result<Vec<PathBuf>> {
+    let path = Path::new(pattern);
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    if dir.to_string_lossy().contains(['*', '?']) {
+        return Err(AamError::Training(format!(
+            "{pattern}: wildcards are only supported in the file name, not in folders"
+        )));
+    }
+    list_folder(dir, |p| {
+        keep(p)
+            && p.file_name()
+                .is_some_and(|n| wildcard_match(&name, &n.to_string_lossy()))
+    })
+}
+
+/// Expands folders (their shape files), files and globs into a sorted, de-duplicated list
+/// of shape files.
+pub fn expand_inputs(inputs: &[String]) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for input in inputs {
+        let p = Path::new(input);
+        if p.is_dir() {
+            let files = list_folder(p, is_shape_file)?;
+            if files.is_empty() {
+                return Err(AamError::Training(format!(
+                    "{input}: folder holds no .asf, .asf3d or .pts file"
+                )));
+            }
+            out.extend(files);
+        } else if p.is_file() {
+            out.push(p.to_path_buf());
+        } else if input.contains(['*', '?']) {
+            let files = expand_glob(input, is_shape_file)?;
+            if files.is_empty() {
+                return Err(AamError::Training(format!(
+                    "{input}: pattern matches no shape file"
+                )));
+            }
+            out.extend(files);
+        } else {
+            return Err(AamError::Training(format!(
+                "{input}: no such file or folder"
+            )));
+        }
+    }
+    out.sort();
+    out.dedup();
+    Ok(out)
+}
+
+/// One annotated training image.
+#[derive(Debug, Clone)]
+pub struct TrainingExample {
+    /// The shape file.
+    pub shape_path: PathBuf,
+    /// The host image file.
+    pub image_path: PathBuf,
+    /// The shape in pixels of its image (z as in the file).
+    pub shape: Shape3,
+    /// The grey image pyramid (level 0 is the image).
+    pub pyramid: Pyramid,
+}
+
+impl TrainingExample {
+    /// Image width and height.
+    pub fn size(&self) -> (usize, usize) {
+        self.pyramid
+            .level(0)
+            .map_or((0, 0), |i| (i.width(), i.height()))
+    }
+
+    /// The file stem of the shape file (used for grouping and reports).
+    pub fn stem(&self) -> String {
+        self.shape_path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default()
+    }
+}
+
+/// A loaded training set.
+#[derive(Debug, Clone)]
+pub struct TrainingSet {
+    /// The examples, in file order.
+    pub examples: Vec<TrainingExample>,
+}
+
+impl TrainingSet {
+    /// Loads shapes and their images, building `levels` pyramid levels per image.
+    pub fn load(files: &[PathBuf], levels: usize, scheme: Option<&Scheme>) -> Result<Self> {
+        Self::load_with(files, levels, scheme, &mut |_, _| {})
+    }
+
+    /// [`TrainingSet::load`] with a progress callback `(done, total)` per file.
+    pub fn load_with(
+        files: &[PathBuf],
+        levels: usize,
+        scheme: Option<&Scheme>,
+        progress: &mut dyn FnMut(usize, usize),
+    ) -> Result<Self> {
+        if files.is_empty() {
+            return Err(AamError::Training("no shape files given".into()));
+        }
+        let mut examples: Vec<TrainingExample> = Vec::with_capacity(files.len());
+        for f in files {
+            let shape = read_shape(f)?;
+            let image_path = host_image_path(f, &shape).ok_or_else(|| {
+                AamError::Training(format!(
+                    "{}: no host image (no host image line and no image with the same name beside it)",
+                    f.display()
+                ))
+            })?;
+            let image = load_gray(&image_path)?;
+            let ex = Self::example(f, &image_path, shape, image, levels)?;
+            if let Some(first) = examples.first()
+                && first.shape.len() != ex.shape.len()
+            {
+                return Err(AamError::Training(format!(
+                    "{}: {} points, but {} has {}",
+                    f.display(),
+                    ex.shape.len(),
+                    first.shape_path.display(),
+                    first.shape.len()
+                )));
+            }
+            if let Some(s) = scheme {
+                s.check_shape(&ex.shape)
+                    .map_err(|e| AamError::Training(format!("{}: {e}", f.display())))?;
+            }
+            examples.push(ex);
+            progress(examples.len(), files.len());
+        }
+        if examples.len() < 2 {
+            return Err(AamError::Training(format!(
+                "{} training example(s); a model needs at least 2",
+                examples.len()
+            )));
+        }
+        Ok(TrainingSet { examples })
+    }
+
+    /// A training example from a shape (relative or pixel coordinates) and its image.
+    pub fn example(
+        shape_path: &Path,
+        image_path: &Path,
+        shape: Shape3,
+        image: ImageF32,
+        levels: usize,
+    ) -> Result<TrainingExample> {
+        let (w, h) = (image.width(), image.height());
+        if w < 2 || h < 2 {
+            return Err(AamError::Training(format!(
+                "{}: image is {w}x{h}, too small",
+                image_path.display()
+            )));
+        }
+        let shape = match shape.coordinates {
+            Coordinates::Relative => shape
+                .to_pixels(w as u32, h as u32)
+                .map_err(|e| AamError::Training(format!("{}: {e}", shape_path.display())))?,
+            Coordinates::Pixels => shape,
+        };
+        shape
+            .check_finite()
+            .map_err(|e| AamError::Training(format!("{}: {e}", shape_path.display())))?;
+        if shape.len() < 3 {
+            return Err(AamError::Training(format!(
+                "{}: {} points; a model needs at least 3",
+                shape_path.display(),
+                shape.len()
+            )));
+        }
+        // Points may sit a little outside (annotators click the border), not far.
+        let (lo, hi) = shape
+            .bounds()
+            .ok_or_else(|| AamError::Training(format!("{}: empty shape", shape_path.display())))?;
+        let (mx, my) = (0.1 * w as f64, 0.1 * h as f64);
+        if lo.x < -mx || lo.y < -my || hi.x > w as f64 + mx || hi.y > h as f64 + my {
+            return Err(AamError::Training(format!(
+                "{}: shape spans x {:.1}..{:.1}, y {:.1}..{:.1} pixels, outside its {w}x{h} image {} (wrong host image or coordinates?)",
+                shape_path.display(),
+                lo.x,
+                hi.x,
+                lo.y,
+                hi.y,
+                image_path.display()
+            )));
+        }
+        let pyramid = Pyramid::new(image, levels.max(1))
+            .map_err(|e| AamError::Training(format!("{}: {e}", image_path.display())))?;
+        Ok(TrainingExample {
+            shape_path: shape_path.to_path_buf(),
+            image_path: image_path.to_path_buf(),
+            shape,
+            pyramid,
+        })
+    }
+
+    /// Number of examples.
+    pub fn len(&self) -> usize {
+        self.examples.len()
+    }
+
+    /// True when empty.
+    pub fn is_empty(&self) -> bool {
+        self.examples.is_empty()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wildcards() {
+        assert!(wildcard_match("*.asf", "01_01.asf"));
+        assert!(!wildcard_match("*.asf", "01_01.asf3d"));
+        assert!(wildcard_match("0?_*.asf*", "01_01.asf3d"));
+        assert!(wildcard_match("*", ""));
+        assert!(!wildcard_match("a*b", "acbd"));
+    }
+
+    #[test]
+    fn inputs_expand_and_errors_name_the_input() {
+        let d = tempfile::tempdir().unwrap();
+        for n in ["b.asf", "a.asf3d", "c.txt"] {
+            std::fs::write(d.path().join(n), "x").unwrap();
+        }
+        let dir = d.path().to_string_lossy().into_owned();
+        let all = expand_inputs(std::slice::from_ref(&dir)).unwrap();
+        assert_eq!(all.len(), 2);
+        assert!(all[0].ends_with("a.asf3d"));
+        let g = expand_inputs(&[format!("{dir}/*.asf")]).unwrap();
+        assert_eq!(g.len(), 1);
+        let e = expand_inputs(&[format!("{dir}/nope.asf")]).unwrap_err();
+        assert!(e.to_string().contains("nope.asf"));
+        let e = expand_inputs(&[format!("{dir}/*.pts")]).unwrap_err();
+        assert!(e.to_string().contains("matches no shape file"));
+    }
+}

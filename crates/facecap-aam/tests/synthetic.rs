@@ -1,0 +1,322 @@
+//! Synthetic ground truth: known shape and texture modes, perturbed fits, prediction,
+//! the .amf round trip, 3D output, tracking and automatic initialisation.
+
+use facecap_aam::eval::{Start, perturbed_state, point_to_point};
+use facecap_aam::model::AamModel;
+use facecap_aam::settings::{BuildSettings, PredictionMethod};
+use facecap_aam::synthetic::{
+    SyntheticSpec, base_and_modes, make_training_set_with_truth, texture_mode,
+};
+use facecap_aam::track::{Frame, FrameStatus, TrackSettings, Tracker};
+use facecap_aam::{FitSettings, Fitter, TrainingSet};
+use facecap_core::procrustes::{FitKind, align_points};
+use nalgebra::{DMatrix, DVector, Vector2};
+
+fn settings(levels: usize) -> BuildSettings {
+    // The synthetic sets have exactly two shape and two texture modes: keep (nearly) all
+    // the variance so truncation does not limit the accuracy being tested.
+    BuildSettings {
+        levels,
+        reference_width: 60,
+        shape_variance: 0.995,
+        texture_variance: 0.995,
+        combined_variance: 0.995,
+        ..BuildSettings::default()
+    }
+}
+
+fn build(spec: &SyntheticSpec, s: &BuildSettings) -> (TrainingSet, AamModel) {
+    let (set, _) = make_training_set_with_truth(spec).unwrap();
+    let model = AamModel::build(&set, s, &mut |_, _, _| {}).unwrap();
+    (set, model)
+}
+
+/// Fraction of `v`'s norm inside the span of the columns of `basis` (orthonormalised).
+fn in_span(basis: &DMatrix<f64>, v: &DVector<f64>) -> f64 {
+    let q = basis.clone().qr().q();
+    let p = &q * (q.transpose() * v);
+    p.norm() / v.norm()
+}
+
+#[test]
+fn model_recovers_known_shape_and_texture_modes() {
+    let spec = SyntheticSpec {
+        images: 20,
+        levels: 1,
+        ..SyntheticSpec::default()
+    };
+    let (_set, model) = build(&spec, &settings(1));
+    let sh = &model.shape;
+    assert!(sh.n_modes() >= 2, "{} shape modes", sh.n_modes());
+    // Rotate the known mode fields into the model frame (the mean is oriented like the
+    // first training shape).
+    let (base, fields) = base_and_modes(&spec);
+    let base_xy: Vec<Vector2<f64>> = base.iter().map(|p| Vector2::new(p.x, p.y)).collect();
+    let al = align_points(&base_xy, &sh.mean_xy(), FitKind::Similarity).unwrap();
+    let top2 = sh.pca.components.columns(0, 2).into_owned();
+    // Procrustes removes the similarity part of a deformation: compare what is left
+    // after projecting out translation, scaling and rotation at the mean.
+    let mean = sh.mean_xy();
+    let k = mean.len();
+    let mut sim = DMatrix::zeros(3 * k, 4);
+    for (i, p) in mean.iter().enumerate() {
+        sim[(3 * i, 0)] = 1.0;
+        sim[(3 * i + 1, 1)] = 1.0;
+        sim[(3 * i, 2)] = p.x;
+        sim[(3 * i + 1, 2)] = p.y;
+        sim[(3 * i, 3)] = -p.y;
+        sim[(3 * i + 1, 3)] = p.x;
+    }
+    let qs = sim.qr().q();
+    for (k, f) in fields.iter().enumerate() {
+        let v = DVector::from_iterator(
+            3 * f.len(),
+            f.iter().flat_map(|d| {
+                let r = al.transform.rotation * Vector2::new(d.x, d.y);
+                [r.x, r.y, 0.0]
+            }),
+        );
+        let v = &v - &qs * (qs.transpose() * &v);
+        let frac = in_span(&top2, &v);
+        assert!(
+            frac > 0.97,
+            "shape mode {k}: {frac:.4} of it in the first two modes"
+        );
+    }
+    // Texture: the known texture modes (centred) lie in the span of the mean texture and
+    // the first two texture modes.
+    let l0 = &model.levels[0];
+    assert!(l0.texture.n_modes() >= 2);
+    let frame = &l0.frame;
+    let base_frame: Vec<Vector2<f64>> = base_xy.clone();
+    let lo = base_frame.iter().fold(base_frame[0], |m, p| m.inf(p));
+    let hi = base_frame.iter().fold(base_frame[0], |m, p| m.sup(p));
+    let ns = frame.num_samples();
+    let mut basis = DMatrix::zeros(ns, 3);
+    for s in 0..ns {
+        basis[(s, 0)] = l0.mean_texture[s] as f64;
+        basis[(s, 1)] = l0.texture.components[(s, 0)];
+        basis[(s, 2)] = l0.texture.components[(s, 1)];
+    }
+    for k in 0..2 {
+        let mut v = DVector::zeros(ns);
+        for (s, px) in frame.pixels().iter().enumerate() {
+            let p = frame
+                .warp_point(&base_frame, &Vector2::new(px.x as f64, px.y as f64))
+                .unwrap();
+            let u = (p.x - lo.x) / (hi.x - lo.x);
+            let w = (p.y - lo.y) / (hi.y - lo.y);
+            v[s] = texture_mode(k, u, w);
+        }
+        let m = v.mean();
+        v.add_scalar_mut(-m);
+        let frac = in_span(&basis, &v);
+        assert!(frac > 0.95, "texture mode {k}: {frac:.4} in the model span");
+    }
+}
+
+#[test]
+fn fit_from_perturbed_truth_converges_to_it() {
+    let spec = SyntheticSpec {
+        images: 14,
+        levels: 2,
+        ..SyntheticSpec::default()
+    };
+    let (set, model) = build(&spec, &settings(2));
+    let mut fitter = Fitter::new(&model, FitSettings::default());
+    let mut worst: f64 = 0.0;
+    let mut start_sum = 0.0;
+    let mut n = 0;
+    for ex in set.examples.iter().take(5) {
+        let truth = ex.shape.xy();
+        for start in Start::aam_api_set() {
+            let st = perturbed_state(&fitter, &truth, &start, false).unwrap();
+            let r = fitter.fit(&ex.pyramid, &st).unwrap();
+            let e = point_to_point(&r.shape.xy(), &truth).unwrap();
+            worst = worst.max(e);
+            let inst = model.shape.instance(&st.b_s).unwrap();
+            let init: Vec<Vector2<f64>> = inst
+                .as_slice()
+                .chunks_exact(3)
+                .map(|p| st.pose.apply(p[0], p[1]))
+                .collect();
+            start_sum += point_to_point(&truth.with_points(init).unwrap(), &truth).unwrap();
+            n += 1;
+        }
+    }
+    let start_mean = start_sum / n as f64;
+    assert!(
+        start_mean > 2.0,
+        "starts should be off the truth ({start_mean:.2} px)"
+    );
+    assert!(
+        worst < 0.3,
+        "worst fit {worst:.3} px from a mean start error {start_mean:.2} px"
+    );
+}
+
+#[test]
+fn prediction_reduces_the_error_for_every_displacement_kind() {
+    let spec = SyntheticSpec {
+        images: 12,
+        levels: 2,
+        ..SyntheticSpec::default()
+    };
+    for method in [PredictionMethod::Jacobian, PredictionMethod::Regression] {
+        let s = BuildSettings {
+            prediction: method,
+            ..settings(2)
+        };
+        let (_set, model) = build(&spec, &s);
+        for l in &model.levels {
+            assert_eq!(l.checks.len(), 5, "{method:?} level {}", l.level);
+            for c in &l.checks {
+                // The Jacobian predictor removes a good part of every displacement; the
+                // regression, fitted to all experiments at once, is weaker on the
+                // combined parameters (the large pose experiments dominate its least
+                // squares) but must still help.
+                let bound = match method {
+                    PredictionMethod::Jacobian => 0.8,
+                    PredictionMethod::Regression => 0.97,
+                };
+                assert!(
+                    c.after < bound * c.before,
+                    "{method:?} level {} {}: {:.3} -> {:.3} px",
+                    l.level,
+                    c.kind,
+                    c.before,
+                    c.after
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn amf_round_trip_and_damaged_files() {
+    let spec = SyntheticSpec {
+        images: 8,
+        levels: 2,
+        ..SyntheticSpec::default()
+    };
+    let (set, model) = build(&spec, &settings(2));
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("m.amf");
+    model.save(&path).unwrap();
+    let back = AamModel::load(&path).unwrap();
+    assert_eq!(back.settings, model.settings);
+    assert_eq!(back.levels.len(), 2);
+    for (a, b) in back.levels.iter().zip(&model.levels) {
+        assert_eq!(a.predictor, b.predictor);
+        assert_eq!(a.mean_texture, b.mean_texture);
+        assert_eq!(a.frame.pixels(), b.frame.pixels());
+        assert_eq!(a.checks, b.checks);
+    }
+    // The loaded model fits exactly like the built one.
+    let ex = &set.examples[1];
+    let truth = ex.shape.xy();
+    let start = Start::aam_api_set()[0];
+    let r1 = {
+        let mut f = Fitter::new(&model, FitSettings::default());
+        let st = perturbed_state(&f, &truth, &start, true).unwrap();
+        f.fit(&ex.pyramid, &st).unwrap()
+    };
+    let r2 = {
+        let mut f = Fitter::new(&back, FitSettings::default());
+        let st = perturbed_state(&f, &truth, &start, true).unwrap();
+        f.fit(&ex.pyramid, &st).unwrap()
+    };
+    assert_eq!(r1.shape.points, r2.shape.points);
+    let d = back.describe();
+    assert!(d.contains("landmarks: 17") && d.contains("level 1:"), "{d}");
+    // Damaged files are refused with the reason.
+    let bytes = std::fs::read(&path).unwrap();
+    let bad = dir.path().join("bad.amf");
+    std::fs::write(&bad, &bytes[..bytes.len() / 2]).unwrap();
+    let e = AamModel::load(&bad).unwrap_err().to_string();
+    assert!(e.contains("truncated") && e.contains("bad.amf"), "{e}");
+    let mut flipped = bytes.clone();
+    let k = bytes.len() - 100;
+    flipped[k] ^= 0x10;
+    std::fs::write(&bad, &flipped).unwrap();
+    let e = AamModel::load(&bad).unwrap_err().to_string();
+    assert!(e.contains("corrupted"), "{e}");
+    std::fs::write(&bad, b"not a model").unwrap();
+    let e = AamModel::load(&bad).unwrap_err().to_string();
+    assert!(e.contains("not an .amf"), "{e}");
+}
+
+#[test]
+fn three_d_output_recovers_depth() {
+    let spec = SyntheticSpec {
+        images: 14,
+        levels: 2,
+        depth: true,
+        ..SyntheticSpec::default()
+    };
+    let (set, model) = build(&spec, &settings(2));
+    assert!(model.shape.has_depth);
+    let mut fitter = Fitter::new(&model, FitSettings::default());
+    let mut worst_z: f64 = 0.0;
+    let mut depth_range: f64 = 0.0;
+    for ex in set.examples.iter().take(4) {
+        let truth = ex.shape.xy();
+        let st = perturbed_state(&fitter, &truth, &Start::aam_api_set()[2], false).unwrap();
+        let r = fitter.fit(&ex.pyramid, &st).unwrap();
+        let zt: Vec<f64> = ex.shape.points.iter().map(|p| p.z).collect();
+        let zf: Vec<f64> = r.shape.points.iter().map(|p| p.z).collect();
+        let mt = zt.iter().sum::<f64>() / zt.len() as f64;
+        let mf = zf.iter().sum::<f64>() / zf.len() as f64;
+        for (a, b) in zt.iter().zip(&zf) {
+            worst_z = worst_z.max(((a - mt) - (b - mf)).abs());
+        }
+        depth_range = depth_range.max(
+            zt.iter().cloned().fold(f64::MIN, f64::max)
+                - zt.iter().cloned().fold(f64::MAX, f64::min),
+        );
+    }
+    assert!(
+        depth_range > 15.0,
+        "the synthetic face has depth ({depth_range:.1} px)"
+    );
+    assert!(worst_z < 0.5, "worst z error {worst_z:.3} px");
+}
+
+#[test]
+fn tracker_follows_a_moving_face_and_marks_a_blank_frame_lost() {
+    let spec = SyntheticSpec {
+        images: 14,
+        levels: 2,
+        ..SyntheticSpec::default()
+    };
+    let (_set, model) = build(&spec, &settings(2));
+    // A sequence: the face drifts 1.5 px a frame.
+    let mut tracker = Tracker::new(&model, TrackSettings::default());
+    for i in 0..6 {
+        let truth = facecap_aam::synthetic::SyntheticTruth {
+            b: [1.0, -0.5],
+            t: [0.3, 0.2],
+            pose: (1.0, 0.02 * i as f64, 1.5 * i as f64 - 4.0, 0.5 * i as f64),
+        };
+        let (img, shape) = facecap_aam::synthetic::render(&spec, &truth, 1.0, 0.0).unwrap();
+        let (r, status) = tracker
+            .track(&Frame {
+                name: format!("{i}"),
+                path: None,
+                image: img,
+            })
+            .unwrap();
+        let e = point_to_point(&r.shape.xy(), &shape.xy()).unwrap();
+        assert!(e < 1.0, "frame {i}: {e:.3} px ({status:?})");
+        assert_ne!(status, FrameStatus::Lost, "frame {i}");
+    }
+    let blank = facecap_core::imageops::ImageF32::filled(spec.width, spec.height, 128.0);
+    let (_, status) = tracker
+        .track(&Frame {
+            name: "blank".into(),
+            path: None,
+            image: blank,
+        })
+        .unwrap();
+    assert_eq!(status, FrameStatus::Lost);
+}

@@ -1,0 +1,129 @@
+//! Detection and calibration on synthetic chessboard pairs with known truth.
+
+use facecap_calib::chessboard::{find_chessboard, BoardSize, Chessboard, DetectorOptions};
+use facecap_calib::pipeline::{calibrate_rig, ImagePair, RigError, RigOptions};
+use facecap_calib::synthetic::{add_noise, render, test_poses, test_rig, true_corners, BoardModel, RayMap};
+use facecap_stereo::StereoRig;
+use nalgebra::Rotation3;
+
+/// Lens blur of the synthetic camera (pixels).
+const PSF: f64 = 0.8;
+
+fn board() -> BoardModel {
+    BoardModel::new(BoardSize::new(9, 6), 25.0)
+}
+
+/// Renders `count` stereo pairs of the test board seen by `rig`.
+fn pairs(rig: &StereoRig, count: usize, noise: f32) -> Vec<ImagePair> {
+    let b = board();
+    let lr = RayMap::new(&rig.left, rig.image_size);
+    let rr = RayMap::new(&rig.right, rig.image_size);
+    test_poses(&b, count)
+        .iter()
+        .enumerate()
+        .map(|(i, pose)| {
+            let mut left = render(&lr, pose, &b, PSF);
+            let mut right = render(&rr, &rig.right_pose().compose(pose), &b, PSF);
+            if noise > 0.0 {
+                add_noise(&mut left, noise, 2 * i as u64);
+                add_noise(&mut right, noise, 2 * i as u64 + 1);
+            }
+            ImagePair { left_name: format!("left{i:02}"), right_name: format!("right{i:02}"), left, right }
+        })
+        .collect()
+}
+
+#[test]
+fn detection_is_subpixel_exact() {
+    let rig = test_rig();
+    let b = board();
+    let rays = RayMap::new(&rig.left, rig.image_size);
+    let mut worst: f64 = 0.0;
+    let mut sum = 0.0;
+    let mut n = 0;
+    for pose in test_poses(&b, 6) {
+        let img = render(&rays, &pose, &b, PSF);
+        let found = find_chessboard(&img, b.size, &DetectorOptions::default()).expect("board found");
+        let truth = Chessboard { size: b.size, corners: true_corners(&rig.left, &pose, &b) };
+        // same labelling as the truth (the detector picks its own 180° orientation)
+        let found = found.aligned_to(&truth);
+        for (p, q) in found.corners.iter().zip(&truth.corners) {
+            let e = (p - q).norm();
+            worst = worst.max(e);
+            sum += e;
+            n += 1;
+        }
+    }
+    let mean = sum / n as f64;
+    eprintln!("synthetic corner error: mean {mean:.4} px, max {worst:.4} px");
+    assert!(worst < 0.1, "max corner error {worst} px");
+    assert!(mean < 0.05, "mean corner error {mean} px");
+}
+
+fn rotation_error_deg(a: &nalgebra::Matrix3<f64>, b: &nalgebra::Matrix3<f64>) -> f64 {
+    Rotation3::from_matrix(&(a * b.transpose())).angle().to_degrees()
+}
+
+#[test]
+fn calibration_recovers_the_truth() {
+    let truth = test_rig();
+    let imgs = pairs(&truth, 12, 1.0);
+    let opts = RigOptions::new(board().size, 25.0);
+    let cal = calibrate_rig(&imgs, &opts).expect("calibrated");
+    assert_eq!(cal.used.len(), 12, "every synthetic pair detected");
+    let rig = cal.rig();
+    eprintln!("{}", cal.text_report());
+    for (name, est, tru) in [("left", &rig.left, &truth.left), ("right", &rig.right, &truth.right)] {
+        let (e, t) = (&est.intrinsics, &tru.intrinsics);
+        let dfx = (e.fx / t.fx - 1.0).abs();
+        let dfy = (e.fy / t.fy - 1.0).abs();
+        let dc = ((e.cx - t.cx).powi(2) + (e.cy - t.cy).powi(2)).sqrt();
+        eprintln!("{name}: fx {:.4}% fy {:.4}% principal point {dc:.3} px", 100.0 * dfx, 100.0 * dfy);
+        assert!(dfx < 0.002 && dfy < 0.002, "{name} focal: {e:?} vs {t:?}");
+        assert!(dc < 1.0, "{name} principal point off by {dc} px");
+    }
+    let db = (rig.baseline() / truth.baseline() - 1.0).abs();
+    let dr = rotation_error_deg(&rig.rotation, &truth.rotation);
+    eprintln!("baseline {:.4}%  rotation {dr:.4} deg  stereo rms {:.4}", 100.0 * db, cal.stereo.rms);
+    assert!(db < 0.002, "baseline {} vs {}", rig.baseline(), truth.baseline());
+    assert!(dr < 0.05, "rotation off by {dr} degrees");
+    assert!(cal.stereo.rms < 0.1);
+}
+
+#[test]
+fn images_of_different_sizes_are_an_error() {
+    let rig = test_rig();
+    let mut imgs = pairs(&rig, 3, 0.0);
+    let small = facecap_calib::gray::GrayF32::new(320, 240);
+    imgs[1].right = small;
+    let err = calibrate_rig(&imgs, &RigOptions::new(board().size, 25.0)).unwrap_err();
+    assert!(matches!(err, RigError::ImageSize { .. }), "{err}");
+    assert!(err.to_string().contains("right01") && err.to_string().contains("320x240"), "{err}");
+}
+
+#[test]
+fn a_wrong_board_size_is_an_error() {
+    let rig = test_rig();
+    let imgs = pairs(&rig, 3, 0.0);
+    for wrong in [BoardSize::new(8, 6), BoardSize::new(10, 6), BoardSize::new(9, 5)] {
+        let err = calibrate_rig(&imgs, &RigOptions::new(wrong, 25.0)).unwrap_err();
+        assert!(matches!(err, RigError::TooFewPairs { found: 0, .. }), "{wrong}: {err}");
+        assert!(err.to_string().contains("--board"), "{wrong}: {err}");
+    }
+    // the right size on the same images works
+    let img = &imgs[0].left;
+    assert!(find_chessboard(img, BoardSize::new(9, 6), &DetectorOptions::default()).is_ok());
+    let e = find_chessboard(img, BoardSize::new(8, 6), &DetectorOptions::default()).unwrap_err();
+    assert!(e.to_string().contains("more inner corners"), "{e}");
+}
+
+#[test]
+fn fewer_than_three_views_is_an_error() {
+    let rig = test_rig();
+    let mut imgs = pairs(&rig, 3, 0.0);
+    // a pair without a board
+    imgs[2].left = facecap_calib::gray::GrayF32 { data: vec![128.0; 640 * 480], ..imgs[2].left.clone() };
+    let err = calibrate_rig(&imgs, &RigOptions::new(board().size, 25.0)).unwrap_err();
+    assert!(matches!(err, RigError::TooFewPairs { found: 2, .. }), "{err}");
+    assert!(err.to_string().contains("at least 3"), "{err}");
+}

@@ -1,0 +1,120 @@
+//! Runtime animation: from captured control shapes to landmark translations on the puppet
+//! (thesis section 11.5).
+//!
+//! 1. A neutral *base control shape* `B` is chosen (the first frame of a take, or a file).
+//!    It is aligned to the puppet's neutral landmark shape `L_base` by Procrustes analysis
+//!    (similarity: scale, rotation, translation), giving `B'`.
+//! 2. The actor's face and the puppet's differ in proportions: the width, height and depth
+//!    ratios `ρ = extent(L_base) / extent(B')` (bounding-box extents along the puppet's x,
+//!    y and z axes) scale the actor's motions to the puppet's face.
+//! 3. Each frame `F` is aligned to `L_base` the same way (`F'`), which removes the head's
+//!    rigid motion and the distance to the cameras; its landmark translations are
+//!    `t_i = ρ ∘ (F'_i − B'_i)`.
+//! 4. The deformer moves every vertex by its weighted translations.
+//!
+//! A ratio whose base extent is negligible (a flat control shape has no depth) is 1.
+
+use crate::PuppetError;
+use facecap_core::procrustes::{FitKind, align_points};
+use facecap_core::shape::Shape3;
+use nalgebra::Vector3;
+
+/// Turns control shapes into landmark translations on the puppet.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Animator {
+    /// The puppet's neutral landmark shape.
+    pub l_base: Vec<Vector3<f64>>,
+    /// The base control shape aligned to `l_base`.
+    pub base_aligned: Vec<Vector3<f64>>,
+    /// Width, height and depth ratios.
+    pub ratios: Vector3<f64>,
+    /// The Procrustes fit used for the alignments (similarity by default).
+    pub fit: FitKind,
+}
+
+impl Animator {
+    /// An animator for a puppet with neutral landmarks `l_base` and the neutral control
+    /// shape `base`.
+    pub fn new(l_base: &[Vector3<f64>], base: &Shape3) -> Result<Animator, PuppetError> {
+        Self::with_fit(l_base, base, FitKind::Similarity)
+    }
+
+    /// [`Animator::new`] with a chosen Procrustes fit.
+    pub fn with_fit(
+        l_base: &[Vector3<f64>],
+        base: &Shape3,
+        fit: FitKind,
+    ) -> Result<Animator, PuppetError> {
+        check_count(base, l_base.len(), "the base control shape")?;
+        let a = align_points(&base.points, l_base, fit)
+            .map_err(|e| PuppetError::Align(format!("the base control shape: {e}")))?;
+        let base_aligned = a.transform.apply_points(&base.points);
+        let extent = |p: &[Vector3<f64>]| {
+            let mut lo = Vector3::repeat(f64::INFINITY);
+            let mut hi = Vector3::repeat(f64::NEG_INFINITY);
+            for q in p {
+                lo = lo.inf(q);
+                hi = hi.sup(q);
+            }
+            hi - lo
+        };
+        let el = extent(l_base);
+        let eb = extent(&base_aligned);
+        let size = el.norm();
+        let ratios = Vector3::from_fn(|k, _| {
+            if eb[k] > 1e-6 * size && el[k] > 1e-6 * size {
+                el[k] / eb[k]
+            } else {
+                1.0
+            }
+        });
+        Ok(Animator {
+            l_base: l_base.to_vec(),
+            base_aligned,
+            ratios,
+            fit,
+        })
+    }
+
+    /// The landmark translations of one frame (see the module docs).
+    pub fn translations(&self, frame: &Shape3) -> Result<Vec<Vector3<f64>>, PuppetError> {
+        check_count(frame, self.l_base.len(), "the control shape")?;
+        let a = align_points(&frame.points, &self.l_base, self.fit)
+            .map_err(|e| PuppetError::Align(format!("the control shape: {e}")))?;
+        Ok(frame
+            .points
+            .iter()
+            .zip(&self.base_aligned)
+            .map(|(p, b)| (a.transform.apply_point(p) - b).component_mul(&self.ratios))
+            .collect())
+    }
+}
+
+fn check_count(s: &Shape3, n: usize, what: &str) -> Result<(), PuppetError> {
+    if s.points.len() != n {
+        return Err(PuppetError::LandmarkCount {
+            what: what.to_string(),
+            found: s.points.len(),
+            expected: n,
+        });
+    }
+    Ok(())
+}
+
+/// Brings a control shape into the puppet's axes: `.asf3d` shapes have x and y relative to
+/// the image (x right, y down; converted to pixels with `width` x `height`) and z in pixels
+/// growing away from the camera, while puppets have x right, y up and z towards the viewer.
+/// The result is `(x_px, -y_px, -z)`: a proper rotation of the camera frame, so Procrustes
+/// alignment to `L_base` needs no reflection. Shapes already in pixels are only re-oriented.
+pub fn to_puppet_axes(shape: &Shape3, width: f64, height: f64) -> Shape3 {
+    let (sx, sy) = match shape.coordinates {
+        facecap_core::shape::Coordinates::Relative => (width, height),
+        facecap_core::shape::Coordinates::Pixels => (1.0, 1.0),
+    };
+    let mut s = shape.clone();
+    for p in &mut s.points {
+        *p = Vector3::new(p.x * sx, -p.y * sy, -p.z);
+    }
+    s.coordinates = facecap_core::shape::Coordinates::Pixels;
+    s
+}

@@ -1,0 +1,69 @@
+//! Shared test helpers: the shared data folder and synthetic meshes.
+#![allow(dead_code)]
+
+use facecap_mesh::TriMesh;
+use nalgebra::Vector3;
+use std::path::PathBuf;
+
+/// `../shared/data` (or `$FACECAP_SHARED`).
+pub fn shared() -> PathBuf {
+    std::env::var_os("FACECAP_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"))
+        })
+}
+
+/// The path if it exists, else `None` after saying so.
+pub fn need(rel: &str) -> Option<PathBuf> {
+    let p = shared().join(rel);
+    if p.exists() {
+        Some(p)
+    } else {
+        eprintln!("skipping: {} is missing", p.display());
+        None
+    }
+}
+
+/// A curved `n x n` grid over [0, 1]^2 (a bump in z), counter-clockwise seen from +z.
+pub fn grid(n: u32) -> TriMesh {
+    let mut pos = Vec::new();
+    for y in 0..n {
+        for x in 0..n {
+            let (u, v) = (x as f64 / (n - 1) as f64, y as f64 / (n - 1) as f64);
+            pos.push(Vector3::new(u, v, 0.3 * (3.0 * u).sin() * (2.0 * v).cos()));
+        }
+    }
+    let mut tris = Vec::new();
+    for y in 0..n - 1 {
+        for x in 0..n - 1 {
+            let v = y * n + x;
+            tris.push([v, v + 1, v + n + 1]);
+            tris.push([v, v + n + 1, v + n]);
+        }
+    }
+    TriMesh::from_triangles(pos, tris).unwrap()
+}
+
+/// MediaPipe face-mesh lip loops: outer (right corner, upper lip, left corner, lower lip)
+/// and inner, in order.
+pub const MP_OUTER: [u32; 20] = [
+    61, 185, 40, 39, 37, 0, 267, 269, 270, 409, 291, 375, 321, 405, 314, 17, 84, 181, 91, 146,
+];
+pub const MP_INNER: [u32; 20] = [
+    78, 191, 80, 81, 82, 13, 312, 311, 310, 415, 308, 324, 318, 402, 317, 14, 87, 178, 88, 95,
+];
+
+/// A 40-point lip scheme for the MediaPipe loops (outer 0..20, inner 20..40).
+pub const MP_LIP_SCHEME: &str = r#"
+name = "mediapipe-lips"
+points = 40
+normalisation = [0, 10]
+[groups]
+outer_lips = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19]
+inner_lips = [20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39]
+upper_lip = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30]
+lower_lip = [10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 0, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 20]
+mouth_corners = [0, 10]
+inner_mouth_corners = [20, 30]
+"#;

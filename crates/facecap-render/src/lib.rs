@@ -1,0 +1,785 @@
+//! A small wgpu renderer for facecap puppets, shared by the offscreen path (PNG frames,
+//! headless: works on Mesa's lavapipe with no GPU and no display) and a window.
+//!
+//! It draws a [`TriMesh`] smooth-shaded (two-sided Lambert and Blinn lighting from two
+//! lights), each part in its material's diffuse colour, optionally with its wireframe,
+//! plus an overlay of landmark markers (small crosses facing the camera) and polylines
+//! (the eyebrow lines the thesis drew). Cameras: the presets [`Camera::frontal`] and
+//! [`Camera::near_profile`] (the views of the thesis's Figures 12.5 and 12.6) and a free
+//! orbit ([`Camera::orbit`]).
+//!
+//! Vertex positions can be replaced every frame ([`Renderer::set_positions`]); normals are
+//! recomputed on the CPU (area-weighted) from the new positions.
+//!
+//! ```no_run
+//! use facecap_mesh::TriMesh;
+//! use facecap_render::{Camera, Overlay, Renderer, RenderOptions};
+//!
+//! let mesh = TriMesh::load_obj("head.obj").unwrap();
+//! let mut r = Renderer::new_offscreen(640, 480).unwrap();
+//! r.set_mesh(&mesh);
+//! let bb = mesh.bounding_box().unwrap();
+//! let cam = Camera::frontal(bb.center(), 0.5 * bb.diagonal());
+//! let img = r.render(&cam, &RenderOptions::default(), &Overlay::default()).unwrap();
+//! img.save("frame.png").unwrap();
+//! ```
+
+use facecap_mesh::TriMesh;
+use nalgebra::{Matrix4, Point3, Vector3};
+
+/// What can go wrong rendering.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    /// No usable adapter (on a machine without GPU: install Mesa's lavapipe, e.g.
+    /// `apt-get install mesa-vulkan-drivers libvulkan1`).
+    #[error("no graphics adapter: {0} (without a GPU, install Mesa's lavapipe: mesa-vulkan-drivers libvulkan1)")]
+    NoAdapter(String),
+    /// Device creation failed.
+    #[error("cannot create a graphics device: {0}")]
+    Device(String),
+    /// Reading the frame back failed.
+    #[error("frame read-back failed: {0}")]
+    Readback(String),
+    /// Invalid input.
+    #[error("{0}")]
+    Invalid(String),
+}
+
+/// A perspective camera.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Camera {
+    /// Eye position.
+    pub eye: Vector3<f64>,
+    /// Point looked at.
+    pub target: Vector3<f64>,
+    /// Up direction.
+    pub up: Vector3<f64>,
+    /// Vertical field of view, degrees.
+    pub fov_y_deg: f64,
+}
+
+impl Camera {
+    /// Field of view of the presets, degrees.
+    pub const DEFAULT_FOV: f64 = 30.0;
+    /// Yaw of the near-profile preset, degrees (to the subject's left, i.e. seen from +x).
+    pub const NEAR_PROFILE_YAW: f64 = 60.0;
+
+    /// A camera orbiting `center` at a distance that fits a sphere of `radius` in view,
+    /// rotated by `yaw_deg` about the vertical (y) axis and `pitch_deg` up. Yaw 0, pitch 0
+    /// looks at the face from the front (+z towards the camera, y up).
+    pub fn orbit(center: Vector3<f64>, radius: f64, yaw_deg: f64, pitch_deg: f64) -> Camera {
+        let fov = Self::DEFAULT_FOV;
+        let dist = radius / (0.5 * fov.to_radians()).sin();
+        let (y, p) = (yaw_deg.to_radians(), pitch_deg.to_radians());
+        let dir = Vector3::new(y.sin() * p.cos(), p.sin(), y.cos() * p.cos());
+        Camera {
+            eye: center + dir * dist,
+            target: center,
+            up: Vector3::y(),
+            fov_y_deg: fov,
+        }
+    }
+
+    /// The frontal view (thesis Figure 12.5).
+    pub fn frontal(center: Vector3<f64>, radius: f64) -> Camera {
+        Self::orbit(center, radius, 0.0, 0.0)
+    }
+
+    /// The near-profile view (thesis Figure 12.6): 60 degrees to the side, slightly above.
+    pub fn near_profile(center: Vector3<f64>, radius: f64) -> Camera {
+        Self::orbit(center, radius, Self::NEAR_PROFILE_YAW, 5.0)
+    }
+
+    /// The view matrix (right-handed, camera looking down -z).
+    pub fn view(&self) -> Matrix4<f64> {
+        Matrix4::look_at_rh(
+            &Point3::from(self.eye),
+            &Point3::from(self.target),
+            &self.up,
+        )
+    }
+
+    /// The projection matrix for an aspect ratio (width / height), depth range [0, 1]
+    /// (wgpu), near and far planes fitted around the target.
+    pub fn projection(&self, aspect: f64) -> Matrix4<f64> {
+        let dist = (self.eye - self.target).norm().max(1e-9);
+        let (near, far) = (dist * 0.05, dist * 4.0);
+        let f = 1.0 / (0.5 * self.fov_y_deg.to_radians()).tan();
+        Matrix4::new(
+            f / aspect, 0.0, 0.0, 0.0,
+            0.0, f, 0.0, 0.0,
+            0.0, 0.0, far / (near - far), near * far / (near - far),
+            0.0, 0.0, -1.0, 0.0,
+        )
+    }
+
+    /// Projection times view; its inverse turns clicks into rays
+    /// (`facecap_puppet::strings::click_ray`).
+    pub fn view_projection(&self, aspect: f64) -> Matrix4<f64> {
+        self.projection(aspect) * self.view()
+    }
+}
+
+/// Per-frame drawing options.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RenderOptions {
+    /// Draw the mesh edges over the shaded surface.
+    pub wireframe: bool,
+    /// Background colour (linear RGBA).
+    pub background: [f32; 4],
+    /// Wireframe colour (linear RGB).
+    pub wire_colour: [f32; 3],
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        RenderOptions {
+            wireframe: false,
+            background: [0.02, 0.02, 0.03, 1.0],
+            wire_colour: [0.05, 0.05, 0.05],
+        }
+    }
+}
+
+/// Markers and lines drawn over the mesh (always visible).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Overlay {
+    /// Marker positions (landmarks).
+    pub markers: Vec<Vector3<f64>>,
+    /// Marker colour (linear RGB).
+    pub marker_colour: [f32; 3],
+    /// Marker half-size in world units (0: 1% of the camera distance).
+    pub marker_size: f64,
+    /// Polylines (e.g. the eyebrows), each drawn through its points in order.
+    pub polylines: Vec<Vec<Vector3<f64>>>,
+    /// Polyline colour (linear RGB).
+    pub line_colour: [f32; 3],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct Uniforms {
+    view_proj: [[f32; 4]; 4],
+    eye: [f32; 4],
+    params: [f32; 4],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct LineVertex {
+    pos: [f32; 3],
+    colour: [f32; 3],
+}
+
+const SHADER: &str = r#"
+struct Uniforms { view_proj: mat4x4<f32>, eye: vec4<f32>, params: vec4<f32> };
+@group(0) @binding(0) var<uniform> u: Uniforms;
+
+struct VsOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) normal: vec3<f32>,
+    @location(1) colour: vec3<f32>,
+    @location(2) world: vec3<f32>,
+};
+
+@vertex
+fn vs_mesh(@location(0) pos: vec3<f32>, @location(1) normal: vec3<f32>, @location(2) colour: vec3<f32>) -> VsOut {
+    var o: VsOut;
+    o.clip = u.view_proj * vec4<f32>(pos, 1.0);
+    o.normal = normal;
+    o.colour = colour;
+    o.world = pos;
+    return o;
+}
+
+@fragment
+fn fs_mesh(i: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
+    var n = normalize(i.normal);
+    let v = normalize(u.eye.xyz - i.world);
+    if (dot(n, v) < 0.0) { n = -n; }
+    let l1 = normalize(v + vec3<f32>(0.3, 0.5, 0.0));
+    let l2 = normalize(vec3<f32>(-0.6, 0.2, 0.4));
+    let d = 0.75 * max(dot(n, l1), 0.0) + 0.25 * max(dot(n, l2), 0.0);
+    let h = normalize(l1 + v);
+    let s = 0.12 * pow(max(dot(n, h), 0.0), 32.0);
+    let c = i.colour * (0.18 + 0.82 * d) + vec3<f32>(s);
+    return vec4<f32>(c, 1.0);
+}
+
+struct LineOut { @builtin(position) clip: vec4<f32>, @location(0) colour: vec3<f32> };
+
+@vertex
+fn vs_line(@location(0) pos: vec3<f32>, @location(1) colour: vec3<f32>) -> LineOut {
+    var o: LineOut;
+    var c = u.view_proj * vec4<f32>(pos, 1.0);
+    c.z = c.z - u.params.x * c.w;
+    o.clip = c;
+    o.colour = colour;
+    return o;
+}
+
+@fragment
+fn fs_line(i: LineOut) -> @location(0) vec4<f32> {
+    return vec4<f32>(i.colour, 1.0);
+}
+"#;
+
+/// The colour format of frames (sRGB-encoded 8-bit RGBA).
+pub const COLOUR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
+const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+/// Multisampling of the offscreen frames.
+pub const SAMPLES: u32 = 4;
+
+struct GpuMesh {
+    positions: wgpu::Buffer,
+    normals: wgpu::Buffer,
+    colours: wgpu::Buffer,
+    indices: wgpu::Buffer,
+    index_count: u32,
+    triangles: Vec<[u32; 3]>,
+    edges: Vec<(u32, u32)>,
+    current: Vec<[f32; 3]>,
+}
+
+/// The renderer: device, pipelines, the current mesh and an offscreen target.
+pub struct Renderer {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    mesh_pipeline: wgpu::RenderPipeline,
+    wire_pipeline: wgpu::RenderPipeline,
+    overlay_pipeline: wgpu::RenderPipeline,
+    uniforms: wgpu::Buffer,
+    wire_uniforms: wgpu::Buffer,
+    overlay_uniforms: wgpu::Buffer,
+    bind: wgpu::BindGroup,
+    wire_bind: wgpu::BindGroup,
+    overlay_bind: wgpu::BindGroup,
+    mesh: Option<GpuMesh>,
+    width: u32,
+    height: u32,
+    msaa: wgpu::TextureView,
+    resolve: wgpu::Texture,
+    depth: wgpu::TextureView,
+    readback: wgpu::Buffer,
+    padded_row: u32,
+    adapter_info: String,
+}
+
+impl Renderer {
+    /// A headless renderer drawing `width` x `height` frames.
+    pub fn new_offscreen(width: u32, height: u32) -> Result<Renderer, RenderError> {
+        if width == 0 || height == 0 || width > 8192 || height > 8192 {
+            return Err(RenderError::Invalid(format!(
+                "frame size {width}x{height} is not in 1..=8192"
+            )));
+        }
+        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+        desc.backends = wgpu::Backends::VULKAN;
+        let instance = wgpu::Instance::new(desc);
+        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+            power_preference: wgpu::PowerPreference::HighPerformance,
+            force_fallback_adapter: false,
+            compatible_surface: None,
+            apply_limit_buckets: false,
+        }))
+        .map_err(|e| RenderError::NoAdapter(e.to_string()))?;
+        let info = adapter.get_info();
+        let adapter_info = format!("{} ({:?}, {:?})", info.name, info.device_type, info.backend);
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("facecap-render"),
+            required_features: wgpu::Features::empty(),
+            required_limits: adapter.limits(),
+            ..Default::default()
+        }))
+        .map_err(|e| RenderError::Device(e.to_string()))?;
+
+        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("facecap shader"),
+            source: wgpu::ShaderSource::Wgsl(SHADER.into()),
+        });
+        let bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: None,
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            }],
+        });
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: None,
+            bind_group_layouts: &[Some(&bgl)],
+            immediate_size: 0,
+        });
+        let v3 = |loc| wgpu::VertexBufferLayout {
+            array_stride: 12,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: Box::leak(Box::new([wgpu::VertexAttribute {
+                format: wgpu::VertexFormat::Float32x3,
+                offset: 0,
+                shader_location: loc,
+            }])),
+        };
+        let depth_state = |compare, write| wgpu::DepthStencilState {
+            format: DEPTH_FORMAT,
+            depth_write_enabled: Some(write),
+            depth_compare: Some(compare),
+            stencil: wgpu::StencilState::default(),
+            bias: wgpu::DepthBiasState::default(),
+        };
+        let target = [Some(wgpu::ColorTargetState {
+            format: COLOUR_FORMAT,
+            blend: None,
+            write_mask: wgpu::ColorWrites::ALL,
+        })];
+        let ms = wgpu::MultisampleState {
+            count: SAMPLES,
+            ..Default::default()
+        };
+        let mesh_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("mesh"),
+            layout: Some(&layout),
+            vertex: wgpu::VertexState {
+                module: &shader,
+                entry_point: Some("vs_mesh"),
+                buffers: &[Some(v3(0)), Some(v3(1)), Some(v3(2))],
+                compilation_options: Default::default(),
+            },
+            primitive: wgpu::PrimitiveState {
+                topology: wgpu::PrimitiveTopology::TriangleList,
+                cull_mode: None,
+                ..Default::default()
+            },
+            depth_stencil: Some(depth_state(wgpu::CompareFunction::Less, true)),
+            multisample: ms,
+            fragment: Some(wgpu::FragmentState {
+                module: &shader,
+                entry_point: Some("fs_mesh"),
+                targets: &target,
+                compilation_options: Default::default(),
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        let line_layout = wgpu::VertexBufferLayout {
+            array_stride: std::mem::size_of::<LineVertex>() as u64,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &[
+                wgpu::VertexAttribute {
+                    format: wgpu::VertexFormat::Float32x3,
+                    offset: 0,
+                    shader_location: 0,
+                },
+                wgpu::VertexAttribute {
+                    format: wgpu::VertexFormat::Float32x3,
+                    offset: 12,
+                    shader_location: 1,
+                },
+            ],
+        };
+        let line_layout = Some(line_layout);
+        let line_pipeline = |label, compare, write| {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some(label),
+                layout: Some(&layout),
+                vertex: wgpu::VertexState {
+                    module: &shader,
+                    entry_point: Some("vs_line"),
+                    buffers: std::slice::from_ref(&line_layout),
+                    compilation_options: Default::default(),
+                },
+                primitive: wgpu::PrimitiveState {
+                    topology: wgpu::PrimitiveTopology::LineList,
+                    ..Default::default()
+                },
+                depth_stencil: Some(depth_state(compare, write)),
+                multisample: ms,
+                fragment: Some(wgpu::FragmentState {
+                    module: &shader,
+                    entry_point: Some("fs_line"),
+                    targets: &target,
+                    compilation_options: Default::default(),
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        let wire_pipeline = line_pipeline("wire", wgpu::CompareFunction::LessEqual, false);
+        let overlay_pipeline = line_pipeline("overlay", wgpu::CompareFunction::Always, false);
+        let ubuf = |label| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: std::mem::size_of::<Uniforms>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
+        };
+        let uniforms = ubuf("uniforms");
+        let wire_uniforms = ubuf("wire uniforms");
+        let overlay_uniforms = ubuf("overlay uniforms");
+        let bg = |b: &wgpu::Buffer| {
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: None,
+                layout: &bgl,
+                entries: &[wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: b.as_entire_binding(),
+                }],
+            })
+        };
+        let bind = bg(&uniforms);
+        let wire_bind = bg(&wire_uniforms);
+        let overlay_bind = bg(&overlay_uniforms);
+
+        let tex = |format, samples, usage| {
+            device.create_texture(&wgpu::TextureDescriptor {
+                label: None,
+                size: wgpu::Extent3d {
+                    width,
+                    height,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: samples,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage,
+                view_formats: &[],
+            })
+        };
+        let msaa = tex(COLOUR_FORMAT, SAMPLES, wgpu::TextureUsages::RENDER_ATTACHMENT)
+            .create_view(&Default::default());
+        let resolve = tex(
+            COLOUR_FORMAT,
+            1,
+            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+        );
+        let depth = tex(DEPTH_FORMAT, SAMPLES, wgpu::TextureUsages::RENDER_ATTACHMENT)
+            .create_view(&Default::default());
+        let padded_row = (width * 4).div_ceil(256) * 256;
+        let readback = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size: padded_row as u64 * height as u64,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        Ok(Renderer {
+            device,
+            queue,
+            mesh_pipeline,
+            wire_pipeline,
+            overlay_pipeline,
+            uniforms,
+            wire_uniforms,
+            overlay_uniforms,
+            bind,
+            wire_bind,
+            overlay_bind,
+            mesh: None,
+            width,
+            height,
+            msaa,
+            resolve,
+            depth,
+            readback,
+            padded_row,
+            adapter_info,
+        })
+    }
+
+    /// The adapter in use, e.g. `llvmpipe (LLVM 15.0.6, 256 bits) (Cpu, Vulkan)`.
+    pub fn adapter_info(&self) -> &str {
+        &self.adapter_info
+    }
+
+    /// Frame size.
+    pub fn size(&self) -> (u32, u32) {
+        (self.width, self.height)
+    }
+
+    /// Uploads a mesh (topology, per-part colours, positions and normals).
+    pub fn set_mesh(&mut self, mesh: &TriMesh) {
+        let nv = mesh.vertex_count();
+        let mut colours = vec![[0.7f32, 0.7, 0.7]; nv];
+        let mut seen = vec![false; nv];
+        for part in &mesh.parts {
+            let c = mesh.part_colour(part);
+            for t in part.triangles.clone() {
+                for &v in &mesh.triangles[t] {
+                    if !seen[v as usize] {
+                        seen[v as usize] = true;
+                        colours[v as usize] = c;
+                    }
+                }
+            }
+        }
+        let make = |label, data: &[u8], usage| {
+            let b = self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: (data.len() as u64).max(16).div_ceil(4) * 4,
+                usage: usage | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            self.queue.write_buffer(&b, 0, data);
+            b
+        };
+        let pos = mesh.positions_f32();
+        let normals = mesh.normals_f32();
+        let idx = mesh.indices_flat();
+        let positions = make("positions", bytemuck::cast_slice(&pos), wgpu::BufferUsages::VERTEX);
+        let normals = make("normals", bytemuck::cast_slice(&normals), wgpu::BufferUsages::VERTEX);
+        let colours = make("colours", bytemuck::cast_slice(&colours), wgpu::BufferUsages::VERTEX);
+        let indices = make("indices", bytemuck::cast_slice(&idx), wgpu::BufferUsages::INDEX);
+        self.mesh = Some(GpuMesh {
+            positions,
+            normals,
+            colours,
+            indices,
+            index_count: idx.len() as u32,
+            triangles: mesh.triangles.clone(),
+            edges: mesh.edges(),
+            current: pos,
+        });
+    }
+
+    /// Replaces the vertex positions of the current mesh (same vertex count), recomputing
+    /// the normals.
+    pub fn set_positions(&mut self, positions: &[[f32; 3]]) -> Result<(), RenderError> {
+        let Some(m) = self.mesh.as_mut() else {
+            return Err(RenderError::Invalid("set_positions before set_mesh".into()));
+        };
+        if positions.len() != m.current.len() {
+            return Err(RenderError::Invalid(format!(
+                "{} positions for a mesh of {} vertices",
+                positions.len(),
+                m.current.len()
+            )));
+        }
+        m.current.copy_from_slice(positions);
+        let normals = vertex_normals_f32(positions, &m.triangles);
+        self.queue
+            .write_buffer(&m.positions, 0, bytemuck::cast_slice(positions));
+        self.queue
+            .write_buffer(&m.normals, 0, bytemuck::cast_slice(&normals));
+        Ok(())
+    }
+
+    /// The current vertex positions.
+    pub fn positions(&self) -> Option<&[[f32; 3]]> {
+        self.mesh.as_ref().map(|m| &m.current[..])
+    }
+
+    fn write_uniforms(&self, buf: &wgpu::Buffer, camera: &Camera, depth_offset: f32) {
+        let vp = camera.view_projection(self.width as f64 / self.height as f64);
+        let vp: Matrix4<f32> = vp.cast();
+        let u = Uniforms {
+            view_proj: vp.into(),
+            eye: [
+                camera.eye.x as f32,
+                camera.eye.y as f32,
+                camera.eye.z as f32,
+                1.0,
+            ],
+            params: [depth_offset, 0.0, 0.0, 0.0],
+        };
+        self.queue.write_buffer(buf, 0, bytemuck::bytes_of(&u));
+    }
+
+    fn line_buffer(&self, verts: &[LineVertex]) -> Option<wgpu::Buffer> {
+        if verts.is_empty() {
+            return None;
+        }
+        let b = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("lines"),
+            size: std::mem::size_of_val(verts) as u64,
+            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        self.queue.write_buffer(&b, 0, bytemuck::cast_slice(verts));
+        Some(b)
+    }
+
+    /// Renders one frame and reads it back as an RGBA image (sRGB).
+    pub fn render(
+        &mut self,
+        camera: &Camera,
+        options: &RenderOptions,
+        overlay: &Overlay,
+    ) -> Result<image::RgbaImage, RenderError> {
+        self.write_uniforms(&self.uniforms, camera, 0.0);
+        self.write_uniforms(&self.wire_uniforms, camera, 2e-5);
+        self.write_uniforms(&self.overlay_uniforms, camera, 0.0);
+        // Wireframe and overlay geometry, rebuilt per frame from the current positions.
+        let mut wire = Vec::new();
+        if let (true, Some(m)) = (options.wireframe, &self.mesh) {
+            wire.reserve(m.edges.len() * 2);
+            for &(a, b) in &m.edges {
+                for v in [a, b] {
+                    wire.push(LineVertex {
+                        pos: m.current[v as usize],
+                        colour: options.wire_colour,
+                    });
+                }
+            }
+        }
+        let mut over = Vec::new();
+        let to32 = |p: &Vector3<f64>| [p.x as f32, p.y as f32, p.z as f32];
+        for line in &overlay.polylines {
+            for w in line.windows(2) {
+                over.push(LineVertex { pos: to32(&w[0]), colour: overlay.line_colour });
+                over.push(LineVertex { pos: to32(&w[1]), colour: overlay.line_colour });
+            }
+        }
+        let view = camera.view();
+        let right = Vector3::new(view[(0, 0)], view[(0, 1)], view[(0, 2)]);
+        let up = Vector3::new(view[(1, 0)], view[(1, 1)], view[(1, 2)]);
+        let size = if overlay.marker_size > 0.0 {
+            overlay.marker_size
+        } else {
+            0.01 * (camera.eye - camera.target).norm()
+        };
+        for p in &overlay.markers {
+            for d in [right + up, right - up] {
+                over.push(LineVertex { pos: to32(&(p - d * size)), colour: overlay.marker_colour });
+                over.push(LineVertex { pos: to32(&(p + d * size)), colour: overlay.marker_colour });
+            }
+        }
+        let wire_buf = self.line_buffer(&wire);
+        let over_buf = self.line_buffer(&over);
+
+        let mut enc = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
+        let resolve_view = self.resolve.create_view(&Default::default());
+        {
+            let bgc = options.background;
+            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("frame"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &self.msaa,
+                    depth_slice: None,
+                    resolve_target: Some(&resolve_view),
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color {
+                            r: bgc[0] as f64,
+                            g: bgc[1] as f64,
+                            b: bgc[2] as f64,
+                            a: bgc[3] as f64,
+                        }),
+                        store: wgpu::StoreOp::Discard,
+                    },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &self.depth,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Discard,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            if let Some(m) = &self.mesh {
+                pass.set_pipeline(&self.mesh_pipeline);
+                pass.set_bind_group(0, &self.bind, &[]);
+                pass.set_vertex_buffer(0, m.positions.slice(..));
+                pass.set_vertex_buffer(1, m.normals.slice(..));
+                pass.set_vertex_buffer(2, m.colours.slice(..));
+                pass.set_index_buffer(m.indices.slice(..), wgpu::IndexFormat::Uint32);
+                pass.draw_indexed(0..m.index_count, 0, 0..1);
+            }
+            if let Some(b) = &wire_buf {
+                pass.set_pipeline(&self.wire_pipeline);
+                pass.set_bind_group(0, &self.wire_bind, &[]);
+                pass.set_vertex_buffer(0, b.slice(..));
+                pass.draw(0..wire.len() as u32, 0..1);
+            }
+            if let Some(b) = &over_buf {
+                pass.set_pipeline(&self.overlay_pipeline);
+                pass.set_bind_group(0, &self.overlay_bind, &[]);
+                pass.set_vertex_buffer(0, b.slice(..));
+                pass.draw(0..over.len() as u32, 0..1);
+            }
+        }
+        enc.copy_texture_to_buffer(
+            wgpu::TexelCopyTextureInfo {
+                texture: &self.resolve,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            wgpu::TexelCopyBufferInfo {
+                buffer: &self.readback,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(self.padded_row),
+                    rows_per_image: Some(self.height),
+                },
+            },
+            wgpu::Extent3d {
+                width: self.width,
+                height: self.height,
+                depth_or_array_layers: 1,
+            },
+        );
+        self.queue.submit([enc.finish()]);
+        let slice = self.readback.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.device
+            .poll(wgpu::PollType::Wait {
+                submission_index: None,
+                timeout: None,
+            })
+            .map_err(|e| RenderError::Readback(e.to_string()))?;
+        rx.recv()
+            .map_err(|e| RenderError::Readback(e.to_string()))?
+            .map_err(|e| RenderError::Readback(e.to_string()))?;
+        let mut img = image::RgbaImage::new(self.width, self.height);
+        {
+            let data = slice
+                .get_mapped_range()
+                .map_err(|e| RenderError::Readback(e.to_string()))?;
+            let row = (self.width * 4) as usize;
+            for (y, out) in img.chunks_exact_mut(row).enumerate() {
+                let start = y * self.padded_row as usize;
+                out.copy_from_slice(&data[start..start + row]);
+            }
+        }
+        self.readback.unmap();
+        Ok(img)
+    }
+}
+
+/// Area-weighted vertex normals in f32 (see `facecap_mesh::compute_vertex_normals`).
+pub fn vertex_normals_f32(positions: &[[f32; 3]], triangles: &[[u32; 3]]) -> Vec<[f32; 3]> {
+    let mut acc = vec![Vector3::<f32>::zeros(); positions.len()];
+    let p = |i: u32| positions.get(i as usize).map(|q| Vector3::new(q[0], q[1], q[2]));
+    for &[a, b, c] in triangles {
+        let (Some(pa), Some(pb), Some(pc)) = (p(a), p(b), p(c)) else {
+            continue;
+        };
+        let n = (pb - pa).cross(&(pc - pa));
+        acc[a as usize] += n;
+        acc[b as usize] += n;
+        acc[c as usize] += n;
+    }
+    acc.into_iter()
+        .map(|n| {
+            let l = n.norm();
+            if l > 0.0 && l.is_finite() {
+                [n.x / l, n.y / l, n.z / l]
+            } else {
+                [0.0, 0.0, 1.0]
+            }
+        })
+        .collect()
+}
