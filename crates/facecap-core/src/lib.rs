@@ -19,6 +19,7 @@
 pub mod formats;
 pub mod fsutil;
 pub mod imageops;
+pub mod montage;
 pub mod pca;
 pub mod procrustes;
 pub mod scheme;
