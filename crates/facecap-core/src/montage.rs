@@ -315,7 +315,8 @@ mod tests {
             ..Default::default()
         };
         let sheet = m.render(&layout).unwrap();
-        let title_h = 10 + 0;
+        // Title line: (7 + 3) * scale 1, plus a gap of 0.
+        let title_h = 10;
         // The 200x100 image becomes 100x50, centred vertically: rows 25..75 of the cell.
         assert_eq!(sheet.get_pixel(50, title_h + 50).0, [200, 0, 0]);
         assert_eq!(sheet.get_pixel(50, title_h + 10).0, layout.background);
