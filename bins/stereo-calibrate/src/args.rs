@@ -62,6 +62,12 @@ pub struct Args {
     #[arg(long)]
     pub no_tangential: bool,
 
+    /// Subpixel corner refinement: `opencv` (cornerSubPix exactly: resampled window; the
+    /// RMS figures are comparable with OpenCV's) or `direct` (the window's own pixels: no
+    /// resampling bias, about 3x more exact on sharp synthetic boards).
+    #[arg(long, value_enum, default_value_t = SubPix::Opencv)]
+    pub subpix: SubPix,
+
     /// Half size of the subpixel refinement window (OpenCV's winSize).
     #[arg(long, default_value_t = 11)]
     pub subpix_window: usize,
@@ -71,13 +77,22 @@ pub struct Args {
     pub quiet: bool,
 }
 
+/// The subpixel refinement methods.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SubPix {
+    Opencv,
+    Direct,
+}
+
 fn parse_board(s: &str) -> Result<BoardSize, String> {
     s.parse()
 }
 
 fn parse_square(s: &str) -> Result<f64, String> {
     let t = s.trim().trim_end_matches("mm").trim();
-    let v: f64 = t.parse().map_err(|_| format!("square size `{s}` is not a number (millimetres)"))?;
+    let v: f64 = t
+        .parse()
+        .map_err(|_| format!("square size `{s}` is not a number (millimetres)"))?;
     if !(v > 0.0 && v.is_finite()) {
         return Err(format!("square size must be positive (got `{s}`)"));
     }

@@ -8,7 +8,11 @@ use std::process::ExitCode;
 use anyhow::{Context, Result, bail};
 use clap::Parser;
 use facecap_calib::gray::GrayF32;
-use facecap_calib::pipeline::{ImagePair, RigOptions, calibrate_detections, check_sizes, detect_pairs, rectified_pair_image};
+use facecap_calib::pipeline::{
+    ImagePair, RigOptions, calibrate_detections, check_sizes, detect_pairs, rectified_pair_image,
+};
+use facecap_calib::subpix::SubPixMethod;
+use facecap_core::fsutil::write_atomic;
 use facecap_stereo::{CalibrationFile, write_calibration};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
@@ -37,7 +41,8 @@ fn expand(patterns: &[String], what: &str) -> Result<Vec<PathBuf>> {
 }
 
 fn load(path: &Path) -> Result<GrayF32> {
-    let img = image::open(path).with_context(|| format!("cannot read image `{}`", path.display()))?;
+    let img =
+        image::open(path).with_context(|| format!("cannot read image `{}`", path.display()))?;
     Ok(GrayF32::from_dynamic(&img))
 }
 
@@ -46,7 +51,11 @@ fn bar(n: usize, msg: &'static str, quiet: bool) -> ProgressBar {
         return ProgressBar::hidden();
     }
     let b = ProgressBar::new(n as u64);
-    b.set_style(ProgressStyle::with_template("{msg:>10} [{bar:30}] {pos}/{len}").unwrap().progress_chars("=> "));
+    b.set_style(
+        ProgressStyle::with_template("{msg:>10} [{bar:30}] {pos}/{len}")
+            .unwrap()
+            .progress_chars("=> "),
+    );
     b.set_message(msg);
     b
 }
@@ -55,7 +64,11 @@ fn run(args: Args) -> Result<()> {
     let left = expand(&args.left, "left")?;
     let right = expand(&args.right, "right")?;
     if left.len() != right.len() {
-        bail!("{} left images but {} right images: they are paired in sorted order", left.len(), right.len());
+        bail!(
+            "{} left images but {} right images: they are paired in sorted order",
+            left.len(),
+            right.len()
+        );
     }
     let pb = bar(left.len(), "loading", args.quiet);
     let pairs: Vec<ImagePair> = left
@@ -77,6 +90,10 @@ fn run(args: Args) -> Result<()> {
 
     let mut opts = RigOptions::new(args.board, args.square);
     opts.detector.subpix.half_window = args.subpix_window.max(1);
+    opts.detector.subpix.method = match args.subpix {
+        args::SubPix::Opencv => SubPixMethod::OpenCv,
+        args::SubPix::Direct => SubPixMethod::Direct,
+    };
     opts.stereo.fix_intrinsics = !args.refine_intrinsics;
     opts.stereo.mono.fit_skew = args.skew;
     opts.stereo.mono.fit_k3 = !args.no_k3;
@@ -95,8 +112,12 @@ fn run(args: Args) -> Result<()> {
     let calib = calibrate_detections(detections, size, &opts)?;
     print!("{}", calib.text_report());
 
-    let file = CalibrationFile { rig: *calib.rig(), rectification: Some(calib.rectification) };
-    write_calibration(&args.out, &file).with_context(|| format!("writing `{}`", args.out.display()))?;
+    let file = CalibrationFile {
+        rig: *calib.rig(),
+        rectification: Some(calib.rectification),
+    };
+    write_calibration(&args.out, &file)
+        .with_context(|| format!("writing `{}`", args.out.display()))?;
     println!("wrote {}", args.out.display());
     if let Some(y) = &args.yaml {
         write_calibration(y, &file).with_context(|| format!("writing `{}`", y.display()))?;
@@ -104,7 +125,8 @@ fn run(args: Args) -> Result<()> {
     }
     if let Some(j) = &args.json {
         let text = serde_json::to_string_pretty(&calib.report())?;
-        std::fs::write(j, text + "\n").with_context(|| format!("writing `{}`", j.display()))?;
+        write_atomic(j, (text + "\n").as_bytes())
+            .with_context(|| format!("writing `{}`", j.display()))?;
         println!("wrote {}", j.display());
     }
     if let Some(dir) = &args.rectify_dir {
@@ -112,14 +134,26 @@ fn run(args: Args) -> Result<()> {
         let pb = bar(calib.used.len(), "rectifying", args.quiet);
         calib.used.par_iter().try_for_each(|&i| -> Result<()> {
             let img = rectified_pair_image(&calib, &pairs[i].left, &pairs[i].right, 32);
-            let stem = Path::new(&pairs[i].left_name).file_stem().map(|s| s.to_string_lossy().into_owned());
-            let out = dir.join(format!("{}_rectified.png", stem.unwrap_or_else(|| format!("pair{i:03}"))));
-            img.save(&out).with_context(|| format!("writing `{}`", out.display()))?;
+            let stem = Path::new(&pairs[i].left_name)
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned());
+            let out = dir.join(format!(
+                "{}_rectified.png",
+                stem.unwrap_or_else(|| format!("pair{i:03}"))
+            ));
+            let mut png = std::io::Cursor::new(Vec::new());
+            img.write_to(&mut png, image::ImageFormat::Png)?;
+            write_atomic(&out, png.get_ref())
+                .with_context(|| format!("writing `{}`", out.display()))?;
             pb.inc(1);
             Ok(())
         })?;
         pb.finish_and_clear();
-        println!("wrote {} rectified pairs to {}", calib.used.len(), dir.display());
+        println!(
+            "wrote {} rectified pairs to {}",
+            calib.used.len(),
+            dir.display()
+        );
     }
     Ok(())
 }

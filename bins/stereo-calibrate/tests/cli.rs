@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use facecap_calib::chessboard::BoardSize;
-use facecap_calib::synthetic::{render, test_poses, test_rig, BoardModel, RayMap};
+use facecap_calib::synthetic::{BoardModel, RayMap, render, test_poses, test_rig};
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_stereo-calibrate"))
@@ -24,7 +24,11 @@ fn opencv_dir() -> Option<PathBuf> {
 }
 
 fn text(o: &Output) -> String {
-    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
 }
 
 #[test]
@@ -38,20 +42,31 @@ fn calibrates_the_opencv_pairs() {
         .arg(data.join("left[0-9]*.jpg"))
         .arg("--right")
         .arg(data.join("right[0-9]*.jpg"))
-        .args(["--out", "rig.ini", "--yaml", "rig.yml", "--json", "report.json", "--rectify-dir", "rect"])
+        .args([
+            "--out",
+            "rig.ini",
+            "--yaml",
+            "rig.yml",
+            "--json",
+            "report.json",
+            "--rectify-dir",
+            "rect",
+        ])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", text(&o));
     let out = text(&o);
     assert!(out.contains("pairs used 13 of 13"), "{out}");
     for f in ["rig.ini", "rig.yml"] {
-        let cal = facecap_stereo::read_calibration(&tmp.path().join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        let cal = facecap_stereo::read_calibration(&tmp.path().join(f))
+            .unwrap_or_else(|e| panic!("{f}: {e}"));
         let b = cal.rig.baseline() / 25.0;
         assert!((b / 3.3449 - 1.0).abs() < 0.01, "{f}: baseline {b} squares");
         assert!(cal.rectification.is_some(), "{f} has the rectification");
     }
     let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(tmp.path().join("report.json")).unwrap()).unwrap();
+        serde_json::from_str(&std::fs::read_to_string(tmp.path().join("report.json")).unwrap())
+            .unwrap();
     let rms = json["stereo_rms"].as_f64().expect("stereo_rms");
     assert!(rms > 0.3 && rms <= 0.46, "stereo_rms {rms}");
     assert!(json["left"]["rms"].as_f64().is_some() && json["right"]["rms"].as_f64().is_some());
@@ -65,9 +80,15 @@ fn calibrates_the_opencv_pairs() {
 fn write_synthetic(dir: &Path, count: usize) {
     let rig = test_rig();
     let b = BoardModel::new(BoardSize::new(9, 6), 25.0);
-    let (lr, rr) = (RayMap::new(&rig.left, rig.image_size), RayMap::new(&rig.right, rig.image_size));
+    let (lr, rr) = (
+        RayMap::new(&rig.left, rig.image_size),
+        RayMap::new(&rig.right, rig.image_size),
+    );
     for (i, pose) in test_poses(&b, count).iter().enumerate() {
-        render(&lr, pose, &b, 0.8).to_luma8().save(dir.join(format!("left{i:02}.png"))).unwrap();
+        render(&lr, pose, &b, 0.8)
+            .to_luma8()
+            .save(dir.join(format!("left{i:02}.png")))
+            .unwrap();
         render(&rr, &rig.right_pose().compose(pose), &b, 0.8)
             .to_luma8()
             .save(dir.join(format!("right{i:02}.png")))
@@ -78,7 +99,17 @@ fn write_synthetic(dir: &Path, count: usize) {
 fn run_in(dir: &Path, board: &str) -> Output {
     bin()
         .current_dir(dir)
-        .args(["--board", board, "--square", "25mm", "-q", "--left", "left*.png", "--right", "right*.png"])
+        .args([
+            "--board",
+            board,
+            "--square",
+            "25mm",
+            "-q",
+            "--left",
+            "left*.png",
+            "--right",
+            "right*.png",
+        ])
         .args(["--out", "rig.ini", "--json", "report.json"])
         .output()
         .unwrap()
@@ -93,12 +124,34 @@ fn synthetic_pairs_and_bad_input() {
     assert!(o.status.success(), "{}", text(&o));
     assert!(tmp.path().join("rig.ini").is_file());
 
+    // the direct subpixel method
+    let o = bin()
+        .current_dir(tmp.path())
+        .args([
+            "--board", "9x6", "--square", "25", "-q", "--subpix", "direct",
+        ])
+        .args([
+            "--left",
+            "left*.png",
+            "--right",
+            "right*.png",
+            "--out",
+            "rig.yml",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(facecap_stereo::read_calibration(&tmp.path().join("rig.yml")).is_ok());
+
     // board size that does not match
     for wrong in ["8x6", "10x7"] {
         let o = run_in(tmp.path(), wrong);
         assert!(!o.status.success());
         let t = text(&o);
-        assert!(t.contains("--board") && t.contains("rejected left00.png"), "{wrong}: {t}");
+        assert!(
+            t.contains("--board") && t.contains("rejected left00.png"),
+            "{wrong}: {t}"
+        );
         assert!(!t.contains("panicked"), "{t}");
     }
     // malformed board size
@@ -109,27 +162,56 @@ fn synthetic_pairs_and_bad_input() {
     // fewer than three usable views
     std::fs::remove_file(tmp.path().join("left03.png")).unwrap();
     std::fs::remove_file(tmp.path().join("right03.png")).unwrap();
-    image::GrayImage::from_pixel(640, 480, image::Luma([128])).save(tmp.path().join("left02.png")).unwrap();
+    image::GrayImage::from_pixel(640, 480, image::Luma([128]))
+        .save(tmp.path().join("left02.png"))
+        .unwrap();
     let o = run_in(tmp.path(), "9x6");
     assert!(!o.status.success());
     let t = text(&o);
-    assert!(t.contains("at least 3") && t.contains("rejected left02.png"), "{t}");
+    assert!(
+        t.contains("at least 3") && t.contains("rejected left02.png"),
+        "{t}"
+    );
 
     // images of different sizes
-    image::GrayImage::from_pixel(320, 240, image::Luma([128])).save(tmp.path().join("right02.png")).unwrap();
+    image::GrayImage::from_pixel(320, 240, image::Luma([128]))
+        .save(tmp.path().join("right02.png"))
+        .unwrap();
     let o = run_in(tmp.path(), "9x6");
     assert!(!o.status.success());
     let t = text(&o);
-    assert!(t.contains("right02.png") && t.contains("320x240") && t.contains("same size"), "{t}");
+    assert!(
+        t.contains("right02.png") && t.contains("320x240") && t.contains("same size"),
+        "{t}"
+    );
 
     // unequal numbers of left and right images
     std::fs::remove_file(tmp.path().join("right02.png")).unwrap();
     let o = run_in(tmp.path(), "9x6");
     assert!(!o.status.success());
-    assert!(text(&o).contains("3 left images but 2 right images"), "{}", text(&o));
+    assert!(
+        text(&o).contains("3 left images but 2 right images"),
+        "{}",
+        text(&o)
+    );
 
     // no images at all
-    let o = bin().current_dir(tmp.path()).args(["--board", "9x6", "--square", "25", "--left", "nothing*.png", "--right", "r*.png", "--out", "x.ini"]).output().unwrap();
+    let o = bin()
+        .current_dir(tmp.path())
+        .args([
+            "--board",
+            "9x6",
+            "--square",
+            "25",
+            "--left",
+            "nothing*.png",
+            "--right",
+            "r*.png",
+            "--out",
+            "x.ini",
+        ])
+        .output()
+        .unwrap();
     assert!(!o.status.success());
     assert!(text(&o).contains("no left images match"), "{}", text(&o));
 }

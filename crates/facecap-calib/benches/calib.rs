@@ -4,11 +4,11 @@
 
 use std::path::PathBuf;
 
-use criterion::{criterion_group, criterion_main, Criterion};
-use facecap_calib::chessboard::{find_chessboard, BoardSize, DetectorOptions};
+use criterion::{Criterion, criterion_group, criterion_main};
+use facecap_calib::chessboard::{BoardSize, DetectorOptions, find_chessboard};
 use facecap_calib::gray::GrayF32;
-use facecap_calib::pipeline::{calibrate_rig, ImagePair, RigOptions};
-use facecap_calib::synthetic::{render, test_poses, test_rig, BoardModel, RayMap};
+use facecap_calib::pipeline::{ImagePair, RigOptions, calibrate_rig};
+use facecap_calib::synthetic::{BoardModel, RayMap, render, test_poses, test_rig};
 
 fn opencv_pairs() -> Option<Vec<ImagePair>> {
     let base = std::env::var_os("FACECAP_DATA")
@@ -27,7 +27,12 @@ fn opencv_pairs() -> Option<Vec<ImagePair>> {
             .into_iter()
             .map(|l| {
                 let r = l.replacen("left", "right", 1);
-                ImagePair { left: load(&l), right: load(&r), left_name: l, right_name: r }
+                ImagePair {
+                    left: load(&l),
+                    right: load(&r),
+                    left_name: l,
+                    right_name: r,
+                }
             })
             .collect(),
     )
@@ -36,7 +41,10 @@ fn opencv_pairs() -> Option<Vec<ImagePair>> {
 fn synthetic_pairs() -> Vec<ImagePair> {
     let rig = test_rig();
     let b = BoardModel::new(BoardSize::new(9, 6), 25.0);
-    let (lr, rr) = (RayMap::new(&rig.left, rig.image_size), RayMap::new(&rig.right, rig.image_size));
+    let (lr, rr) = (
+        RayMap::new(&rig.left, rig.image_size),
+        RayMap::new(&rig.right, rig.image_size),
+    );
     test_poses(&b, 12)
         .iter()
         .enumerate()
@@ -61,7 +69,9 @@ fn bench(c: &mut Criterion) {
         b.iter(|| calibrate_rig(&pairs, &opts).expect("calibrated"))
     });
     g.bench_function("detect one image", |b| {
-        b.iter(|| find_chessboard(&pairs[0].left, opts.board, &DetectorOptions::default()).expect("found"))
+        b.iter(|| {
+            find_chessboard(&pairs[0].left, opts.board, &DetectorOptions::default()).expect("found")
+        })
     });
     g.finish();
 }

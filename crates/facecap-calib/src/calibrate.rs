@@ -5,7 +5,7 @@
 use facecap_stereo::{Camera, ImageSize, Pose};
 use nalgebra::{DMatrix, Matrix3, Rotation3, Vector2, Vector3};
 
-use crate::lm::{levenberg_marquardt, LmOptions, Problem};
+use crate::lm::{LmOptions, Problem, levenberg_marquardt};
 use crate::model::*;
 use crate::zhang;
 
@@ -25,7 +25,12 @@ pub struct CalibrationOptions {
 
 impl Default for CalibrationOptions {
     fn default() -> Self {
-        CalibrationOptions { fit_skew: false, fit_tangential: true, fit_k3: true, max_iters: 100 }
+        CalibrationOptions {
+            fit_skew: false,
+            fit_tangential: true,
+            fit_k3: true,
+            max_iters: 100,
+        }
     }
 }
 
@@ -46,7 +51,11 @@ pub enum CalibError {
     #[error("{found} usable view(s); at least 3 are needed")]
     TooFewViews { found: usize },
     #[error("view {view} has {found} image points for {expected} board points")]
-    PointCount { view: usize, found: usize, expected: usize },
+    PointCount {
+        view: usize,
+        found: usize,
+        expected: usize,
+    },
     #[error("the initial estimate failed: {0}")]
     Initialisation(String),
     #[error("left and right have different numbers of views ({left} and {right})")]
@@ -128,7 +137,14 @@ impl Problem for MonoProblem<'_> {
         for (v, obs) in self.views.iter().enumerate() {
             let q = &p[self.nfree() + 6 * v..self.nfree() + 6 * v + 6];
             let t = Vector3::new(q[3], q[4], q[5]);
-            view_residuals(&cam, &rot_of(q), &t, self.object, obs, &mut out[2 * n * v..2 * n * (v + 1)]);
+            view_residuals(
+                &cam,
+                &rot_of(q),
+                &t,
+                self.object,
+                obs,
+                &mut out[2 * n * v..2 * n * (v + 1)],
+            );
         }
     }
     fn jacobian(&self, p: &[f64], jac: &mut DMatrix<f64>) {
@@ -161,9 +177,23 @@ impl Problem for MonoProblem<'_> {
                 let h = if j < 3 { 1e-7 } else { step_of(q0[j]) };
                 let mut q = q0;
                 q[j] = q0[j] + h;
-                view_residuals(&cam0, &rot_of(&q), &Vector3::new(q[3], q[4], q[5]), self.object, obs, &mut rp);
+                view_residuals(
+                    &cam0,
+                    &rot_of(&q),
+                    &Vector3::new(q[3], q[4], q[5]),
+                    self.object,
+                    obs,
+                    &mut rp,
+                );
                 q[j] = q0[j] - h;
-                view_residuals(&cam0, &rot_of(&q), &Vector3::new(q[3], q[4], q[5]), self.object, obs, &mut rm);
+                view_residuals(
+                    &cam0,
+                    &rot_of(&q),
+                    &Vector3::new(q[3], q[4], q[5]),
+                    self.object,
+                    obs,
+                    &mut rm,
+                );
                 for r in 0..2 * n {
                     jac[(row0 + r, off + j)] = (rp[r] - rm[r]) / (2.0 * h);
                 }
@@ -209,26 +239,38 @@ pub fn initial_estimate(
         Some(k) if plausible(&k) => k,
         _ => zhang::focal_from_homographies(&hs, (w - 1.0) / 2.0, (h - 1.0) / 2.0)
             .filter(plausible)
-            .ok_or_else(|| CalibError::Initialisation("the views do not determine the focal length".into()))?,
+            .ok_or_else(|| {
+                CalibError::Initialisation("the views do not determine the focal length".into())
+            })?,
     };
     let poses = hs
         .iter()
         .map(|hm| {
             zhang::pose_from_homography(&k, hm)
-                .map(|(r, t)| Pose { rotation: r, translation: t })
+                .map(|(r, t)| Pose {
+                    rotation: r,
+                    translation: t,
+                })
                 .ok_or_else(|| CalibError::Initialisation("no pose from a homography".into()))
         })
         .collect::<Result<_, _>>()?;
     Ok((k, poses))
 }
 
-pub(crate) fn check_views(object: &[Vector3<f64>], views: &[Vec<Vector2<f64>>]) -> Result<(), CalibError> {
+pub(crate) fn check_views(
+    object: &[Vector3<f64>],
+    views: &[Vec<Vector2<f64>>],
+) -> Result<(), CalibError> {
     if views.len() < 3 {
         return Err(CalibError::TooFewViews { found: views.len() });
     }
     for (i, v) in views.iter().enumerate() {
         if v.len() != object.len() {
-            return Err(CalibError::PointCount { view: i, found: v.len(), expected: object.len() });
+            return Err(CalibError::PointCount {
+                view: i,
+                found: v.len(),
+                expected: object.len(),
+            });
         }
     }
     Ok(())
@@ -251,12 +293,24 @@ pub fn calibrate_camera(
     base[CY] = k[(1, 2)];
     base[SKEW] = if opts.fit_skew { k[(0, 1)] } else { 0.0 };
     let free = opts.mask().indices();
-    let problem = MonoProblem { object, views, base, free: free.clone() };
+    let problem = MonoProblem {
+        object,
+        views,
+        base,
+        free: free.clone(),
+    };
     let mut p0: Vec<f64> = free.iter().map(|&i| base[i]).collect();
     for pose in &poses {
         p0.extend_from_slice(&pose_to_params(pose));
     }
-    let lm = levenberg_marquardt(&problem, &p0, &LmOptions { max_iters: opts.max_iters, ..Default::default() });
+    let lm = levenberg_marquardt(
+        &problem,
+        &p0,
+        &LmOptions {
+            max_iters: opts.max_iters,
+            ..Default::default()
+        },
+    );
     if !lm.cost.is_finite() {
         return Err(CalibError::Diverged);
     }
@@ -266,7 +320,9 @@ pub fn calibrate_camera(
     let n2 = 2 * object.len();
     let per_view_rms = res.chunks(n2).map(rms_of).collect();
     let nf = free.len();
-    let poses = (0..views.len()).map(|v| params_to_pose(&lm.params[nf + 6 * v..nf + 6 * v + 6])).collect();
+    let poses = (0..views.len())
+        .map(|v| params_to_pose(&lm.params[nf + 6 * v..nf + 6 * v + 6]))
+        .collect();
     Ok(MonoCalibration {
         camera: params_to_camera(&cam),
         poses,

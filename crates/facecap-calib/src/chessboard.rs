@@ -28,7 +28,7 @@ use std::str::FromStr;
 use nalgebra::Vector2;
 
 use crate::gray::GrayF32;
-use crate::subpix::{corner_subpix, SubPixOptions};
+use crate::subpix::{SubPixOptions, corner_subpix};
 
 /// The number of inner corners of a chessboard: `cols` per row, `rows` rows (`9x6`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
@@ -51,7 +51,11 @@ impl BoardSize {
         let mut v = Vec::with_capacity(self.count());
         for r in 0..self.rows {
             for c in 0..self.cols {
-                v.push(nalgebra::Vector3::new(c as f64 * square, r as f64 * square, 0.0));
+                v.push(nalgebra::Vector3::new(
+                    c as f64 * square,
+                    r as f64 * square,
+                    0.0,
+                ));
             }
         }
         v
@@ -70,12 +74,18 @@ impl FromStr for BoardSize {
         let (a, b) = s
             .split_once(['x', 'X'])
             .ok_or_else(|| format!("board size `{s}` is not of the form COLSxROWS, e.g. 9x6"))?;
-        let cols: usize =
-            a.trim().parse().map_err(|_| format!("board size `{s}`: `{a}` is not a number"))?;
-        let rows: usize =
-            b.trim().parse().map_err(|_| format!("board size `{s}`: `{b}` is not a number"))?;
+        let cols: usize = a
+            .trim()
+            .parse()
+            .map_err(|_| format!("board size `{s}`: `{a}` is not a number"))?;
+        let rows: usize = b
+            .trim()
+            .parse()
+            .map_err(|_| format!("board size `{s}`: `{b}` is not a number"))?;
         if cols < 3 || rows < 3 {
-            return Err(format!("board size `{s}`: at least 3x3 inner corners are needed"));
+            return Err(format!(
+                "board size `{s}`: at least 3x3 inner corners are needed"
+            ));
         }
         Ok(BoardSize { cols, rows })
     }
@@ -113,10 +123,22 @@ impl Default for DetectorOptions {
 pub enum DetectError {
     #[error("image too small ({0}x{1})")]
     ImageTooSmall(usize, usize),
-    #[error("no {wanted} chessboard found (largest grid found: {found_cols}x{found_rows})")]
-    NotFound { wanted: BoardSize, found_cols: usize, found_rows: usize },
+    #[error("no {wanted} chessboard found{}", partial_grid(*found_cols, *found_rows))]
+    NotFound {
+        wanted: BoardSize,
+        found_cols: usize,
+        found_rows: usize,
+    },
     #[error("the chessboard has more inner corners than {wanted}: check --board")]
     BoardLarger { wanted: BoardSize },
+}
+
+fn partial_grid(cols: usize, rows: usize) -> String {
+    if cols * rows == 0 {
+        String::new()
+    } else {
+        format!(" (largest grid of corners found: {cols}x{rows})")
+    }
 }
 
 /// A detected chessboard: `size.count()` corners in row-major order.
@@ -138,7 +160,10 @@ impl Chessboard {
         let (r, c) = (self.size.rows, self.size.cols);
         let mut out = vec![self.clone()];
         let rot180: Vec<_> = self.corners.iter().rev().copied().collect();
-        out.push(Chessboard { size: self.size, corners: rot180 });
+        out.push(Chessboard {
+            size: self.size,
+            corners: rot180,
+        });
         if r == c {
             // 90°: new(i, j) = old(n-1-j, i)
             let n = r;
@@ -150,8 +175,14 @@ impl Chessboard {
                     b.push(self.corner(j, n - 1 - i));
                 }
             }
-            out.push(Chessboard { size: self.size, corners: a });
-            out.push(Chessboard { size: self.size, corners: b });
+            out.push(Chessboard {
+                size: self.size,
+                corners: a,
+            });
+            out.push(Chessboard {
+                size: self.size,
+                corners: b,
+            });
         }
         out
     }
@@ -163,8 +194,12 @@ impl Chessboard {
         assert_eq!(self.size, other.size);
         let spread = |b: &Chessboard| {
             let n = b.corners.len() as f64;
-            let d: Vec<Vector2<f64>> =
-                b.corners.iter().zip(&other.corners).map(|(p, q)| p - q).collect();
+            let d: Vec<Vector2<f64>> = b
+                .corners
+                .iter()
+                .zip(&other.corners)
+                .map(|(p, q)| p - q)
+                .collect();
             let mean = d.iter().sum::<Vector2<f64>>() / n;
             d.iter().map(|v| (v - mean).norm_squared()).sum::<f64>()
         };
@@ -190,7 +225,11 @@ pub fn saddle_response(img: &GrayF32, scales: &[f64]) -> GrayF32 {
         let b = img.gaussian_blur(s);
         let norm = (s * s * s * s) as f32;
         for y in 1..h.saturating_sub(1) {
-            let (up, row, down) = (&b.data[(y - 1) * w..y * w], &b.data[y * w..(y + 1) * w], &b.data[(y + 1) * w..(y + 2) * w]);
+            let (up, row, down) = (
+                &b.data[(y - 1) * w..y * w],
+                &b.data[y * w..(y + 1) * w],
+                &b.data[(y + 1) * w..(y + 2) * w],
+            );
             let o = &mut out.data[y * w..(y + 1) * w];
             for x in 1..w - 1 {
                 let c = row[x];
@@ -244,7 +283,11 @@ pub fn find_candidates(img: &GrayF32, opts: &DetectorOptions) -> Vec<Candidate> 
             }
             let fit = |a: f32, b: f32, c: f32| {
                 let d = 2.0 * b - a - c;
-                if d > 0.0 { (0.5 * (c - a) / d).clamp(-0.5, 0.5) } else { 0.0 }
+                if d > 0.0 {
+                    (0.5 * (c - a) / d).clamp(-0.5, 0.5)
+                } else {
+                    0.0
+                }
             };
             let dx = fit(resp.get(x - 1, y), v, resp.get(x + 1, y));
             let dy = fit(resp.get(x, y - 1), v, resp.get(x, y + 1));
@@ -277,7 +320,13 @@ impl Index {
             let (bx, by) = Self::bucket_of(cell, nx, ny, p);
             buckets[by * nx + bx].push(i);
         }
-        Index { cell, nx, ny, buckets, pts }
+        Index {
+            cell,
+            nx,
+            ny,
+            buckets,
+            pts,
+        }
     }
     fn bucket_of(cell: f64, nx: usize, ny: usize, p: &Vector2<f64>) -> (usize, usize) {
         let bx = (p.x / cell).floor().clamp(0.0, (nx - 1) as f64) as usize;
@@ -341,6 +390,7 @@ pub fn is_x_junction(img: &GrayF32, p: &Vector2<f64>, r: f64) -> bool {
     }
     let lo = v.iter().copied().fold(f32::INFINITY, f32::min);
     let hi = v.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    // at least a little contrast (grey levels of 0..255)
     if hi - lo < 10.0 {
         return false;
     }
@@ -353,9 +403,8 @@ pub fn is_x_junction(img: &GrayF32, p: &Vector2<f64>, r: f64) -> bool {
     let band = 0.1 * (hi - lo);
     // hysteresis classification
     let mut state: Option<bool> = None;
-    let mut first: Option<bool> = None;
     let mut changes = 0;
-    for _pass in 0..2 {
+    for pass in 0..2 {
         for &x in &v {
             let s = if x > mid + band {
                 Some(true)
@@ -365,9 +414,6 @@ pub fn is_x_junction(img: &GrayF32, p: &Vector2<f64>, r: f64) -> bool {
                 None
             };
             if let Some(s) = s {
-                if first.is_none() {
-                    first = Some(s);
-                }
                 if let Some(st) = state
                     && st != s
                 {
@@ -376,7 +422,7 @@ pub fn is_x_junction(img: &GrayF32, p: &Vector2<f64>, r: f64) -> bool {
                 state = Some(s);
             }
         }
-        if _pass == 0 {
+        if pass == 0 {
             changes = 0; // the first pass only settles the starting state
         }
     }
@@ -415,9 +461,16 @@ fn lines_towards(g: &Grid, side: Side) -> Vec<Vec<usize>> {
     let nc = g[0].len();
     match side {
         Side::Right => g.clone(),
-        Side::Left => g.iter().map(|row| row.iter().rev().copied().collect()).collect(),
-        Side::Bottom => (0..nc).map(|c| (0..nr).map(|r| g[r][c]).collect()).collect(),
-        Side::Top => (0..nc).map(|c| (0..nr).rev().map(|r| g[r][c]).collect()).collect(),
+        Side::Left => g
+            .iter()
+            .map(|row| row.iter().rev().copied().collect())
+            .collect(),
+        Side::Bottom => (0..nc)
+            .map(|c| (0..nr).map(|r| g[r][c]).collect())
+            .collect(),
+        Side::Top => (0..nc)
+            .map(|c| (0..nr).rev().map(|r| g[r][c]).collect())
+            .collect(),
     }
 }
 
@@ -438,7 +491,11 @@ fn try_extend(
         let n = line.len();
         let p3 = pts[line[n - 1]];
         let p2 = pts[line[n - 2]];
-        let pred = if n >= 3 { predict(pts[line[n - 3]], p2, p3) } else { 2.0 * p3 - p2 };
+        let pred = if n >= 3 {
+            predict(pts[line[n - 3]], p2, p3)
+        } else {
+            2.0 * p3 - p2
+        };
         let step = (p3 - p2).norm();
         let xr = (0.25 * step).max(2.5);
         let j = index.nearest(&pred, 0.35 * step, |i| {
@@ -483,10 +540,22 @@ fn seed_grid(seed: usize, pts: &[Vector2<f64>], index: &Index, img: &GrayF32) ->
                 continue;
             }
             // The four cells around the seed alternate dark and bright.
-            let cell = |i: f64, j: f64| img.bilinear(c.x + 0.5 * (i * da.x + j * db.x), c.y + 0.5 * (i * da.y + j * db.y));
-            let (pp, mm, pm, mp) = (cell(1.0, 1.0), cell(-1.0, -1.0), cell(1.0, -1.0), cell(-1.0, 1.0));
+            let cell = |i: f64, j: f64| {
+                img.bilinear(
+                    c.x + 0.5 * (i * da.x + j * db.x),
+                    c.y + 0.5 * (i * da.y + j * db.y),
+                )
+            };
+            let (pp, mm, pm, mp) = (
+                cell(1.0, 1.0),
+                cell(-1.0, -1.0),
+                cell(1.0, -1.0),
+                cell(-1.0, 1.0),
+            );
             let contrast = (pp.min(mm) - pm.max(mp)).max(pm.min(mp) - pp.max(mm));
-            if contrast < 0.25 * (pp.max(mm).max(pm).max(mp) - pp.min(mm).min(pm).min(mp)) || contrast < 5.0 {
+            if contrast < 0.25 * (pp.max(mm).max(pm).max(mp) - pp.min(mm).min(pm).min(mp))
+                || contrast < 5.0
+            {
                 continue;
             }
             let tol = 0.3 * la.min(lb);
@@ -497,7 +566,9 @@ fn seed_grid(seed: usize, pts: &[Vector2<f64>], index: &Index, img: &GrayF32) ->
             'outer: for (r, i) in (-1i32..=1).enumerate() {
                 for (col, j) in (-1i32..=1).enumerate() {
                     let q = c + db * i as f64 + da * j as f64;
-                    match index.nearest(&q, tol, |k| !used.contains(&k) && is_x_junction(img, &pts[k], xr)) {
+                    match index.nearest(&q, tol, |k| {
+                        !used.contains(&k) && is_x_junction(img, &pts[k], xr)
+                    }) {
                         Some(k) => {
                             used.push(k);
                             g[r][col] = k;
@@ -539,7 +610,13 @@ fn structure_energy(g: &Grid, pts: &[Vector2<f64>]) -> f64 {
 }
 
 /// Grows a grid from `seed`; `None` if no 3x3 cell starts there.
-fn grow(seed: usize, pts: &[Vector2<f64>], index: &Index, size: BoardSize, img: &GrayF32) -> Option<Grid> {
+fn grow(
+    seed: usize,
+    pts: &[Vector2<f64>],
+    index: &Index,
+    size: BoardSize,
+    img: &GrayF32,
+) -> Option<Grid> {
     let mut g = seed_grid(seed, pts, index, img)?;
     loop {
         let nr = g.len();
@@ -568,7 +645,11 @@ fn grow(seed: usize, pts: &[Vector2<f64>], index: &Index, size: BoardSize, img: 
 
 /// Finds the `size` chessboard in `img`: corners in canonical order, refined to subpixel
 /// accuracy (see the module documentation).
-pub fn find_chessboard(img: &GrayF32, size: BoardSize, opts: &DetectorOptions) -> Result<Chessboard, DetectError> {
+pub fn find_chessboard(
+    img: &GrayF32,
+    size: BoardSize,
+    opts: &DetectorOptions,
+) -> Result<Chessboard, DetectError> {
     if img.width < 16 || img.height < 16 {
         return Err(DetectError::ImageTooSmall(img.width, img.height));
     }
@@ -583,7 +664,9 @@ pub fn find_chessboard(img: &GrayF32, size: BoardSize, opts: &DetectorOptions) -
         if tried[seed] {
             continue;
         }
-        let Some(g) = grow(seed, &pts, &index, size, img) else { continue };
+        let Some(g) = grow(seed, &pts, &index, size, img) else {
+            continue;
+        };
         for row in &g {
             for &i in row {
                 tried[i] = true;
@@ -612,15 +695,24 @@ pub fn find_chessboard(img: &GrayF32, size: BoardSize, opts: &DetectorOptions) -
         if larger_board {
             return Err(DetectError::BoardLarger { wanted: size });
         }
-        return Err(DetectError::NotFound { wanted: size, found_cols: largest.0, found_rows: largest.1 });
+        return Err(DetectError::NotFound {
+            wanted: size,
+            found_cols: largest.0,
+            found_rows: largest.1,
+        });
     };
     // Rows of the board along the grid's rows.
     if g.len() != size.rows {
-        g = (0..g[0].len()).map(|c| g.iter().map(|row| row[c]).collect()).collect();
+        g = (0..g[0].len())
+            .map(|c| g.iter().map(|row| row[c]).collect())
+            .collect();
     }
     let mut board = Chessboard {
         size,
-        corners: g.iter().flat_map(|row| row.iter().map(|&i| pts[i])).collect(),
+        corners: g
+            .iter()
+            .flat_map(|row| row.iter().map(|&i| pts[i]))
+            .collect(),
     };
     canonicalise(&mut board);
     if opts.refine {
@@ -646,8 +738,10 @@ pub fn find_chessboard(img: &GrayF32, size: BoardSize, opts: &DetectorOptions) -
 /// image's top-left.
 fn canonicalise(b: &mut Chessboard) {
     let (nr, nc) = (b.size.rows, b.size.cols);
-    let col_dir = b.corner(0, nc - 1) - b.corner(0, 0) + b.corner(nr - 1, nc - 1) - b.corner(nr - 1, 0);
-    let row_dir = b.corner(nr - 1, 0) - b.corner(0, 0) + b.corner(nr - 1, nc - 1) - b.corner(0, nc - 1);
+    let col_dir =
+        b.corner(0, nc - 1) - b.corner(0, 0) + b.corner(nr - 1, nc - 1) - b.corner(nr - 1, 0);
+    let row_dir =
+        b.corner(nr - 1, 0) - b.corner(0, 0) + b.corner(nr - 1, nc - 1) - b.corner(0, nc - 1);
     if cross(&col_dir, &row_dir) < 0.0 {
         // mirror: reverse the order of the rows
         let mut c = Vec::with_capacity(b.corners.len());
@@ -659,7 +753,9 @@ fn canonicalise(b: &mut Chessboard) {
     let best = b
         .orientations()
         .into_iter()
-        .min_by(|x, y| (x.corners[0].x + x.corners[0].y).total_cmp(&(y.corners[0].x + y.corners[0].y)))
+        .min_by(|x, y| {
+            (x.corners[0].x + x.corners[0].y).total_cmp(&(y.corners[0].x + y.corners[0].y))
+        })
         .expect("orientations");
     *b = best;
 }

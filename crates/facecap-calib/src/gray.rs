@@ -16,7 +16,11 @@ pub struct GrayF32 {
 impl GrayF32 {
     /// A black image.
     pub fn new(width: usize, height: usize) -> Self {
-        GrayF32 { width, height, data: vec![0.0; width * height] }
+        GrayF32 {
+            width,
+            height,
+            data: vec![0.0; width * height],
+        }
     }
 
     /// From 8-bit grey pixels.
@@ -35,21 +39,33 @@ impl GrayF32 {
 
     /// To 8-bit grey pixels (rounded, clamped).
     pub fn to_luma8(&self) -> image::GrayImage {
-        let raw = self.data.iter().map(|&v| v.round().clamp(0.0, 255.0) as u8).collect();
+        let raw = self
+            .data
+            .iter()
+            .map(|&v| v.round().clamp(0.0, 255.0) as u8)
+            .collect();
         image::GrayImage::from_raw(self.width as u32, self.height as u32, raw)
             .expect("buffer size matches")
     }
 
     /// As the stereo crate's image type.
     pub fn to_stereo(&self) -> facecap_stereo::image::GrayF32 {
-        facecap_stereo::image::GrayF32::from_raw(self.width as u32, self.height as u32, self.data.clone())
-            .expect("buffer size matches")
+        facecap_stereo::image::GrayF32::from_raw(
+            self.width as u32,
+            self.height as u32,
+            self.data.clone(),
+        )
+        .expect("buffer size matches")
     }
 
     /// From the stereo crate's image type.
     pub fn from_stereo(img: &facecap_stereo::image::GrayF32) -> Self {
         let (w, h) = img.dimensions();
-        GrayF32 { width: w as usize, height: h as usize, data: img.as_raw().clone() }
+        GrayF32 {
+            width: w as usize,
+            height: h as usize,
+            data: img.as_raw().clone(),
+        }
     }
 
     #[inline]
@@ -86,8 +102,9 @@ impl GrayF32 {
             return self.clone();
         }
         let r = (3.0 * sigma).ceil() as isize;
-        let mut k: Vec<f32> =
-            (-r..=r).map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp() as f32).collect();
+        let mut k: Vec<f32> = (-r..=r)
+            .map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp() as f32)
+            .collect();
         let s: f32 = k.iter().sum();
         k.iter_mut().for_each(|v| *v /= s);
         let (w, h) = (self.width, self.height);
@@ -117,6 +134,10 @@ impl GrayF32 {
                 }
             }
         }
-        GrayF32 { width: w, height: h, data: out }
+        GrayF32 {
+            width: w,
+            height: h,
+            data: out,
+        }
     }
 }

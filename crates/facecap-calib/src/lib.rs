@@ -1,4 +1,57 @@
-//! Camera and stereo calibration from chessboard images.
+//! Camera and stereo calibration from chessboard images, for `stereo-calibrate`.
+//!
+//! The thesis calibrated with the Videre camera's own software; this crate calibrates any
+//! pair of cameras from views of a printed chessboard, with OpenCV's model and OpenCV's
+//! figures of merit (on OpenCV's own sample pairs it reproduces OpenCV 4.14's RMS errors
+//! to the third decimal).
+//!
+//! # Pipeline
+//! 1. [`chessboard::find_chessboard`]: the inner-corner grid of a board of known size,
+//!    in a canonical order, refined by [`subpix::corner_subpix`] (OpenCV's
+//!    `cornerSubPix`).
+//! 2. [`calibrate::calibrate_camera`]: Zhang's closed-form initialisation
+//!    ([`zhang`]), then Levenberg-Marquardt ([`lm`]) over `fx fy cx cy` (skew optional),
+//!    `k1 k2 p1 p2 k3` and every view's pose (OpenCV's `calibrateCamera`).
+//! 3. [`stereo::stereo_calibrate`]: the right camera's `R`, `T`, refined jointly over all
+//!    views with the intrinsics fixed or refined (OpenCV's `stereoCalibrate`).
+//! 4. [`pipeline::calibrate_rig`]: all of it for a list of image pairs (detection in
+//!    parallel), with the rectification of `facecap-stereo` and a
+//!    [`pipeline::Report`] (JSON) and text report.
+//!
+//! The camera model, rig, files and rectification are `facecap-stereo`'s
+//! ([`facecap_stereo::Camera`], [`facecap_stereo::StereoRig`],
+//! [`facecap_stereo::write_calibration`], [`facecap_stereo::Rectification`]);
+//! [`model`] lays the camera out as a parameter vector for the solvers. [`synthetic`]
+//! renders chessboard images with known truth for tests and benchmarks.
+//!
+//! # Example
+//! ```
+//! use facecap_calib::chessboard::BoardSize;
+//! use facecap_calib::pipeline::{ImagePair, RigOptions, calibrate_rig};
+//! use facecap_calib::synthetic::{BoardModel, RayMap, render, test_poses, test_rig};
+//!
+//! // Four synthetic pairs of a 9x6 board with 25 mm squares, seen by a known rig.
+//! let truth = test_rig();
+//! let board = BoardModel::new(BoardSize::new(9, 6), 25.0);
+//! let (l, r) = (RayMap::new(&truth.left, truth.image_size), RayMap::new(&truth.right, truth.image_size));
+//! let pairs: Vec<ImagePair> = test_poses(&board, 4)
+//!     .iter()
+//!     .enumerate()
+//!     .map(|(i, pose)| ImagePair {
+//!         left_name: format!("left{i}.png"),
+//!         right_name: format!("right{i}.png"),
+//!         left: render(&l, pose, &board, 0.8),
+//!         right: render(&r, &truth.right_pose().compose(pose), &board, 0.8),
+//!     })
+//!     .collect();
+//!
+//! let cal = calibrate_rig(&pairs, &RigOptions::new(board.size, 25.0)).unwrap();
+//! assert_eq!(cal.used.len(), 4);
+//! assert!(cal.stereo.rms < 0.1); // pixels
+//! assert!((cal.rig().baseline() - truth.baseline()).abs() < 0.5); // millimetres
+//! println!("{}", cal.text_report());
+//! ```
+
 pub mod calibrate;
 pub mod chessboard;
 pub mod gray;
@@ -9,3 +62,9 @@ pub mod stereo;
 pub mod subpix;
 pub mod synthetic;
 pub mod zhang;
+
+pub use calibrate::{CalibError, CalibrationOptions, MonoCalibration, calibrate_camera};
+pub use chessboard::{BoardSize, Chessboard, DetectError, DetectorOptions, find_chessboard};
+pub use gray::GrayF32;
+pub use pipeline::{ImagePair, Report, RigCalibration, RigError, RigOptions, calibrate_rig};
+pub use stereo::{StereoCalibration, StereoOptions, stereo_calibrate};

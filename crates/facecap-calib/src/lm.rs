@@ -51,7 +51,11 @@ pub struct LmOptions {
 
 impl Default for LmOptions {
     fn default() -> Self {
-        LmOptions { max_iters: 100, ftol: 1e-14, xtol: 1e-12 }
+        LmOptions {
+            max_iters: 100,
+            ftol: 1e-14,
+            xtol: 1e-12,
+        }
     }
 }
 
@@ -65,7 +69,11 @@ pub struct LmResult {
 }
 
 /// Minimises the problem's sum of squared residuals from `p0`.
-pub fn levenberg_marquardt<P: Problem + ?Sized>(problem: &P, p0: &[f64], opts: &LmOptions) -> LmResult {
+pub fn levenberg_marquardt<P: Problem + ?Sized>(
+    problem: &P,
+    p0: &[f64],
+    opts: &LmOptions,
+) -> LmResult {
     let n = problem.num_params();
     let m = problem.num_residuals();
     let mut p = p0.to_vec();
@@ -124,7 +132,11 @@ pub fn levenberg_marquardt<P: Problem + ?Sized>(problem: &P, p0: &[f64], opts: &
             break;
         }
     }
-    LmResult { params: p, cost, iterations: iters }
+    LmResult {
+        params: p,
+        cost,
+        iterations: iters,
+    }
 }
 
 #[cfg(test)]
@@ -148,6 +160,9 @@ mod tests {
     #[test]
     fn rosenbrock_converges() {
         let r = levenberg_marquardt(&Rosenbrock, &[-1.2, 1.0], &LmOptions::default());
-        assert!((r.params[0] - 1.0).abs() < 1e-8 && (r.params[1] - 1.0).abs() < 1e-8, "{r:?}");
+        assert!(
+            (r.params[0] - 1.0).abs() < 1e-8 && (r.params[1] - 1.0).abs() < 1e-8,
+            "{r:?}"
+        );
     }
 }

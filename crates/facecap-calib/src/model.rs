@@ -31,8 +31,20 @@ pub fn camera_to_params(c: &Camera) -> [f64; NCAM] {
 /// The camera of ten parameters.
 pub fn params_to_camera(p: &[f64]) -> Camera {
     Camera::new(
-        Intrinsics { fx: p[FX], fy: p[FY], cx: p[CX], cy: p[CY], skew: p[SKEW] },
-        Distortion { k1: p[K1], k2: p[K2], p1: p[P1], p2: p[P2], k3: p[K3] },
+        Intrinsics {
+            fx: p[FX],
+            fy: p[FY],
+            cx: p[CX],
+            cy: p[CY],
+            skew: p[SKEW],
+        },
+        Distortion {
+            k1: p[K1],
+            k2: p[K2],
+            p1: p[P1],
+            p2: p[P2],
+            k3: p[K3],
+        },
     )
 }
 
@@ -51,12 +63,22 @@ pub fn project_cam(c: &[f64], x: &Vector3<f64>) -> Vector2<f64> {
 /// A pose as six numbers: Rodrigues vector then translation.
 pub fn pose_to_params(p: &Pose) -> [f64; 6] {
     let r = Rotation3::from_matrix(&p.rotation).scaled_axis();
-    [r.x, r.y, r.z, p.translation.x, p.translation.y, p.translation.z]
+    [
+        r.x,
+        r.y,
+        r.z,
+        p.translation.x,
+        p.translation.y,
+        p.translation.z,
+    ]
 }
 
 /// The pose of six numbers.
 pub fn params_to_pose(p: &[f64]) -> Pose {
-    Pose::from_rodrigues(Vector3::new(p[0], p[1], p[2]), Vector3::new(p[3], p[4], p[5]))
+    Pose::from_rodrigues(
+        Vector3::new(p[0], p[1], p[2]),
+        Vector3::new(p[3], p[4], p[5]),
+    )
 }
 
 /// Which camera parameters an optimiser may change.

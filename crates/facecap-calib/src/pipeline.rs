@@ -6,10 +6,10 @@ use facecap_stereo::{ImageSize, Rectification, RectifyOptions, StereoRig};
 use nalgebra::Vector2;
 use rayon::prelude::*;
 
-use crate::calibrate::{calibrate_camera, CalibError, MonoCalibration};
-use crate::chessboard::{find_chessboard, BoardSize, Chessboard, DetectorOptions};
+use crate::calibrate::{CalibError, MonoCalibration, calibrate_camera};
+use crate::chessboard::{BoardSize, Chessboard, DetectorOptions, find_chessboard};
 use crate::gray::GrayF32;
-use crate::stereo::{stereo_calibrate, StereoCalibration, StereoOptions};
+use crate::stereo::{StereoCalibration, StereoOptions, stereo_calibrate};
 
 /// One stereo pair of chessboard images.
 #[derive(Debug, Clone)]
@@ -67,16 +67,32 @@ impl RigOptions {
 pub enum RigError {
     #[error("no image pairs given")]
     NoPairs,
-    #[error("`{name}` is {width}x{height} but `{first}` is {fw}x{fh}: all images must have the same size")]
-    ImageSize { name: String, width: usize, height: usize, first: String, fw: usize, fh: usize },
+    #[error(
+        "`{name}` is {width}x{height} but `{first}` is {fw}x{fh}: all images must have the same size"
+    )]
+    ImageSize {
+        name: String,
+        width: usize,
+        height: usize,
+        first: String,
+        fw: usize,
+        fh: usize,
+    },
     #[error(
         "only {found} pair(s) with the {board} chessboard found in both images; at least 3 are needed{hint}"
     )]
-    TooFewPairs { found: usize, board: BoardSize, hint: String },
+    TooFewPairs {
+        found: usize,
+        board: BoardSize,
+        hint: String,
+    },
     #[error("square size must be positive (got {0})")]
     Square(f64),
     #[error("{camera} camera: {source}")]
-    Calibration { camera: &'static str, source: CalibError },
+    Calibration {
+        camera: &'static str,
+        source: CalibError,
+    },
     #[error("rectification: {0}")]
     Rectify(String),
 }
@@ -103,7 +119,12 @@ pub fn detect_pairs(
                 (_, r) => r,
             };
             progress();
-            PairDetection { left_name: p.left_name.clone(), right_name: p.right_name.clone(), left: l, right: r }
+            PairDetection {
+                left_name: p.left_name.clone(),
+                right_name: p.right_name.clone(),
+                left: l,
+                right: r,
+            }
         })
         .collect()
 }
@@ -159,35 +180,70 @@ pub fn calibrate_detections(
     if !(opts.square > 0.0 && opts.square.is_finite()) {
         return Err(RigError::Square(opts.square));
     }
-    let used: Vec<usize> = (0..detections.len()).filter(|&i| detections[i].both().is_some()).collect();
+    let used: Vec<usize> = (0..detections.len())
+        .filter(|&i| detections[i].both().is_some())
+        .collect();
     if used.len() < 3 {
-        let larger = detections
-            .iter()
-            .any(|d| [&d.left, &d.right].iter().any(|r| r.as_ref().is_err_and(|e| e.contains("more inner corners"))));
+        let larger = detections.iter().any(|d| {
+            [&d.left, &d.right]
+                .iter()
+                .any(|r| r.as_ref().is_err_and(|e| e.contains("more inner corners")))
+        });
         let hint = if larger {
             "; the board has more inner corners than stated: check --board".to_string()
-        } else if detections.iter().all(|d| d.left.is_err() && d.right.is_err()) {
+        } else if detections
+            .iter()
+            .all(|d| d.left.is_err() && d.right.is_err())
+        {
             "; no image showed the board: check --board (inner corners, e.g. 9x6 for a board of 10x7 squares)"
                 .to_string()
         } else {
             String::new()
         };
-        return Err(RigError::TooFewPairs { found: used.len(), board: opts.board, hint });
+        return Err(RigError::TooFewPairs {
+            found: used.len(),
+            board: opts.board,
+            hint,
+        });
     }
     let object = opts.board.object_points(opts.square);
-    let lv: Vec<Vec<Vector2<f64>>> = used.iter().map(|&i| detections[i].both().unwrap().0.corners.clone()).collect();
-    let rv: Vec<Vec<Vector2<f64>>> = used.iter().map(|&i| detections[i].both().unwrap().1.corners.clone()).collect();
+    let lv: Vec<Vec<Vector2<f64>>> = used
+        .iter()
+        .map(|&i| detections[i].both().unwrap().0.corners.clone())
+        .collect();
+    let rv: Vec<Vec<Vector2<f64>>> = used
+        .iter()
+        .map(|&i| detections[i].both().unwrap().1.corners.clone())
+        .collect();
     let (left, right) = rayon::join(
         || calibrate_camera(&object, &lv, size, &opts.stereo.mono),
         || calibrate_camera(&object, &rv, size, &opts.stereo.mono),
     );
-    let left = left.map_err(|source| RigError::Calibration { camera: "left", source })?;
-    let right = right.map_err(|source| RigError::Calibration { camera: "right", source })?;
-    let stereo = stereo_calibrate(&object, &lv, &rv, &left, &right, size, &opts.stereo)
-        .map_err(|source| RigError::Calibration { camera: "stereo", source })?;
-    let rectification =
-        Rectification::compute(&stereo.rig, &opts.rectify).map_err(|e| RigError::Rectify(e.to_string()))?;
-    Ok(RigCalibration { detections, used, left, right, stereo, rectification, options: opts.clone() })
+    let left = left.map_err(|source| RigError::Calibration {
+        camera: "left",
+        source,
+    })?;
+    let right = right.map_err(|source| RigError::Calibration {
+        camera: "right",
+        source,
+    })?;
+    let stereo = stereo_calibrate(&object, &lv, &rv, &left, &right, size, &opts.stereo).map_err(
+        |source| RigError::Calibration {
+            camera: "stereo",
+            source,
+        },
+    )?;
+    let rectification = Rectification::compute(&stereo.rig, &opts.rectify)
+        .map_err(|e| RigError::Rectify(e.to_string()))?;
+    Ok(RigCalibration {
+        detections,
+        used,
+        left,
+        right,
+        stereo,
+        rectification,
+        options: opts.clone(),
+    })
 }
 
 /// One camera's figures in the report.
@@ -254,7 +310,15 @@ fn rows<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> [[f
 
 fn camera_report(m: &MonoCalibration, cam: &facecap_stereo::Camera) -> CameraReport {
     let i = &cam.intrinsics;
-    CameraReport { rms: m.rms, fx: i.fx, fy: i.fy, cx: i.cx, cy: i.cy, skew: i.skew, distortion: cam.distortion.to_array() }
+    CameraReport {
+        rms: m.rms,
+        fx: i.fx,
+        fy: i.fy,
+        cx: i.cx,
+        cy: i.cy,
+        skew: i.skew,
+        distortion: cam.distortion.to_array(),
+    }
 }
 
 impl RigCalibration {
@@ -317,12 +381,24 @@ impl RigCalibration {
         let r = self.report();
         let mut s = String::new();
         let _ = writeln!(s, "board {} inner corners, square {}", r.board, r.square);
-        let _ = writeln!(s, "pairs used {} of {} ({}x{} images)", r.pairs_used, r.pairs_given, r.image_width, r.image_height);
-        let _ = writeln!(s, "\n{:<24} {:<24} {:>8} {:>8} {:>8}", "left", "right", "left px", "right px", "stereo");
+        let _ = writeln!(
+            s,
+            "pairs used {} of {} ({}x{} images)",
+            r.pairs_used, r.pairs_given, r.image_width, r.image_height
+        );
+        let _ = writeln!(
+            s,
+            "\n{:<24} {:<24} {:>8} {:>8} {:>8}",
+            "left", "right", "left px", "right px", "stereo"
+        );
         for v in &r.views {
             match (&v.rejected, v.left_rms, v.right_rms, v.stereo_rms) {
                 (None, Some(a), Some(b), Some(c)) => {
-                    let _ = writeln!(s, "{:<24} {:<24} {a:>8.4} {b:>8.4} {c:>8.4}", v.left, v.right);
+                    let _ = writeln!(
+                        s,
+                        "{:<24} {:<24} {a:>8.4} {b:>8.4} {c:>8.4}",
+                        v.left, v.right
+                    );
                 }
                 (Some(e), ..) => {
                     let _ = writeln!(s, "{:<24} {:<24} rejected: {e}", v.left, v.right);
@@ -330,29 +406,69 @@ impl RigCalibration {
                 _ => {}
             }
         }
-        let _ = writeln!(s, "\nRMS reprojection error (px): left {:.4}  right {:.4}  stereo {:.4} (intrinsics {})",
-            r.left.rms, r.right.rms, r.stereo_rms, if r.fix_intrinsics { "fixed" } else { "refined" });
+        let _ = writeln!(
+            s,
+            "\nRMS reprojection error (px): left {:.4}  right {:.4}  stereo {:.4} (intrinsics {})",
+            r.left.rms,
+            r.right.rms,
+            r.stereo_rms,
+            if r.fix_intrinsics { "fixed" } else { "refined" }
+        );
         for (name, c) in [("left", &r.left), ("right", &r.right)] {
-            let _ = writeln!(s, "{name}: fx {:.4} fy {:.4} cx {:.4} cy {:.4} skew {:.4}", c.fx, c.fy, c.cx, c.cy, c.skew);
+            let _ = writeln!(
+                s,
+                "{name}: fx {:.4} fy {:.4} cx {:.4} cy {:.4} skew {:.4}",
+                c.fx, c.fy, c.cx, c.cy, c.skew
+            );
             let d = c.distortion;
-            let _ = writeln!(s, "{:w$}  k1 {:.6} k2 {:.6} p1 {:.6} p2 {:.6} k3 {:.6}", "", d[0], d[1], d[2], d[3], d[4], w = name.len());
+            let _ = writeln!(
+                s,
+                "{:w$}  k1 {:.6} k2 {:.6} p1 {:.6} p2 {:.6} k3 {:.6}",
+                "",
+                d[0],
+                d[1],
+                d[2],
+                d[3],
+                d[4],
+                w = name.len()
+            );
         }
         let _ = writeln!(s, "R:");
         for row in r.rotation {
             let _ = writeln!(s, "  {:>12.8} {:>12.8} {:>12.8}", row[0], row[1], row[2]);
         }
         let t = r.translation;
-        let _ = writeln!(s, "T: {:.5} {:.5} {:.5}   baseline {:.5} ({:.4} squares)", t[0], t[1], t[2], r.baseline, r.baseline / r.square);
-        let ang = nalgebra::Rotation3::from_matrix(&self.stereo.rig.rotation).angle().to_degrees();
+        let _ = writeln!(
+            s,
+            "T: {:.5} {:.5} {:.5}   baseline {:.5} ({:.4} squares)",
+            t[0],
+            t[1],
+            t[2],
+            r.baseline,
+            r.baseline / r.square
+        );
+        let ang = nalgebra::Rotation3::from_matrix(&self.stereo.rig.rotation)
+            .angle()
+            .to_degrees();
         let _ = writeln!(s, "rotation between the cameras: {ang:.4} degrees");
-        let _ = writeln!(s, "rectified focal length {:.4}, baseline {:.5}", self.rectification.focal(), self.rectification.baseline());
+        let _ = writeln!(
+            s,
+            "rectified focal length {:.4}, baseline {:.5}",
+            self.rectification.focal(),
+            self.rectification.baseline()
+        );
         s
     }
 }
 
 /// A rectified pair side by side (left | right) with a horizontal line every
 /// `line_every` rows, so that a person can check that rows correspond.
-pub fn rectified_pair_image(calib: &RigCalibration, left: &GrayF32, right: &GrayF32, line_every: usize) -> image::RgbImage {
+pub fn rectified_pair_image(
+    calib: &RigCalibration,
+    left: &GrayF32,
+    right: &GrayF32,
+    line_every: usize,
+) -> image::RgbImage {
     let rig = calib.rig();
     let rect = &calib.rectification;
     let l = rect.rectify_left_image(rig, &left.to_stereo(), 0.0);
@@ -369,7 +485,11 @@ pub fn rectified_pair_image(calib: &RigCalibration, left: &GrayF32, right: &Gray
     }
     let step = line_every.max(2) as u32;
     for y in (step / 2..h).step_by(step as usize) {
-        let colour = if (y / step) % 2 == 0 { image::Rgb([0, 255, 0]) } else { image::Rgb([255, 0, 255]) };
+        let colour = if (y / step).is_multiple_of(2) {
+            image::Rgb([0, 255, 0])
+        } else {
+            image::Rgb([255, 0, 255])
+        };
         for x in 0..2 * w {
             out.put_pixel(x, y, colour);
         }

@@ -7,9 +7,10 @@ use facecap_stereo::{ImageSize, Pose, StereoRig};
 use nalgebra::{DMatrix, Matrix3, Rotation3, Vector2, Vector3};
 
 use crate::calibrate::{
-    check_views, rms_of, rot_of, step_of, view_residuals, CalibError, CalibrationOptions, MonoCalibration,
+    CalibError, CalibrationOptions, MonoCalibration, check_views, rms_of, rot_of, step_of,
+    view_residuals,
 };
-use crate::lm::{levenberg_marquardt, LmOptions, Problem};
+use crate::lm::{LmOptions, Problem, levenberg_marquardt};
 use crate::model::*;
 
 /// Options of [`stereo_calibrate`].
@@ -27,7 +28,11 @@ pub struct StereoOptions {
 
 impl Default for StereoOptions {
     fn default() -> Self {
-        StereoOptions { fix_intrinsics: true, mono: CalibrationOptions::default(), max_iters: 100 }
+        StereoOptions {
+            fix_intrinsics: true,
+            mono: CalibrationOptions::default(),
+            max_iters: 100,
+        }
     }
 }
 
@@ -91,7 +96,14 @@ impl StereoProblem<'_> {
         view_residuals(cl, &rl, &tl, self.object, &self.left[v], &mut out[..n2]);
         let rr = rel_r * rl;
         let tr = rel_r * tl + rel_t;
-        view_residuals(cr, &rr, &tr, self.object, &self.right[v], &mut out[n2..2 * n2]);
+        view_residuals(
+            cr,
+            &rr,
+            &tr,
+            self.object,
+            &self.right[v],
+            &mut out[n2..2 * n2],
+        );
     }
 }
 
@@ -110,7 +122,15 @@ impl Problem for StereoProblem<'_> {
         let m = 4 * self.object.len();
         for v in 0..self.left.len() {
             let o = self.view_off(v);
-            self.view(v, &cl, &cr, &rel_r, &rel_t, &p[o..o + 6], &mut out[m * v..m * (v + 1)]);
+            self.view(
+                v,
+                &cl,
+                &cr,
+                &rel_r,
+                &rel_t,
+                &p[o..o + 6],
+                &mut out[m * v..m * (v + 1)],
+            );
         }
     }
     fn jacobian(&self, p: &[f64], jac: &mut DMatrix<f64>) {
@@ -151,9 +171,25 @@ impl Problem for StereoProblem<'_> {
                 let h = if j < 3 { 1e-7 } else { step_of(rel0[j]) };
                 let mut q = rel0;
                 q[j] = rel0[j] + h;
-                self.view(v, &cl, &cr, &rot_of(&q), &Vector3::new(q[3], q[4], q[5]), &q0, &mut rp);
+                self.view(
+                    v,
+                    &cl,
+                    &cr,
+                    &rot_of(&q),
+                    &Vector3::new(q[3], q[4], q[5]),
+                    &q0,
+                    &mut rp,
+                );
                 q[j] = rel0[j] - h;
-                self.view(v, &cl, &cr, &rot_of(&q), &Vector3::new(q[3], q[4], q[5]), &q0, &mut rm);
+                self.view(
+                    v,
+                    &cl,
+                    &cr,
+                    &rot_of(&q),
+                    &Vector3::new(q[3], q[4], q[5]),
+                    &q0,
+                    &mut rm,
+                );
                 col(jac, ro + j, h, &rp, &rm);
             }
             for j in 0..6 {
@@ -172,7 +208,11 @@ impl Problem for StereoProblem<'_> {
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.total_cmp(b));
     let n = v.len();
-    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
 }
 
 /// Calibrates a stereo rig from the same board's views in both cameras (`left[i]` and
@@ -187,12 +227,18 @@ pub fn stereo_calibrate(
     opts: &StereoOptions,
 ) -> Result<StereoCalibration, CalibError> {
     if left.len() != right.len() {
-        return Err(CalibError::ViewMismatch { left: left.len(), right: right.len() });
+        return Err(CalibError::ViewMismatch {
+            left: left.len(),
+            right: right.len(),
+        });
     }
     check_views(object, left)?;
     check_views(object, right)?;
     if left_cal.poses.len() != left.len() || right_cal.poses.len() != right.len() {
-        return Err(CalibError::ViewMismatch { left: left_cal.poses.len(), right: right_cal.poses.len() });
+        return Err(CalibError::ViewMismatch {
+            left: left_cal.poses.len(),
+            right: right_cal.poses.len(),
+        });
     }
     // Initial R, T: the median over views of each view's relative pose (as OpenCV).
     let mut rv: [Vec<f64>; 6] = Default::default();
@@ -205,17 +251,35 @@ pub fn stereo_calibrate(
         }
     }
     let rel0: Vec<f64> = rv.into_iter().map(median).collect();
-    let free = if opts.fix_intrinsics { Vec::new() } else { opts.mono.mask().indices() };
+    let free = if opts.fix_intrinsics {
+        Vec::new()
+    } else {
+        opts.mono.mask().indices()
+    };
     let base_l = camera_to_params(&left_cal.camera);
     let base_r = camera_to_params(&right_cal.camera);
-    let problem = StereoProblem { object, left, right, base_l, base_r, free: free.clone() };
+    let problem = StereoProblem {
+        object,
+        left,
+        right,
+        base_l,
+        base_r,
+        free: free.clone(),
+    };
     let mut p0: Vec<f64> = free.iter().map(|&i| base_l[i]).collect();
     p0.extend(free.iter().map(|&i| base_r[i]));
     p0.extend_from_slice(&rel0);
     for pose in &left_cal.poses {
         p0.extend_from_slice(&pose_to_params(pose));
     }
-    let lm = levenberg_marquardt(&problem, &p0, &LmOptions { max_iters: opts.max_iters, ..Default::default() });
+    let lm = levenberg_marquardt(
+        &problem,
+        &p0,
+        &LmOptions {
+            max_iters: opts.max_iters,
+            ..Default::default()
+        },
+    );
     if !lm.cost.is_finite() {
         return Err(CalibError::Diverged);
     }
@@ -235,7 +299,9 @@ pub fn stereo_calibrate(
     let m = 4 * object.len();
     Ok(StereoCalibration {
         rig,
-        left_poses: (0..left.len()).map(|v| params_to_pose(&p[problem.view_off(v)..problem.view_off(v) + 6])).collect(),
+        left_poses: (0..left.len())
+            .map(|v| params_to_pose(&p[problem.view_off(v)..problem.view_off(v) + 6]))
+            .collect(),
         rms: rms_of(&res),
         per_view_rms: res.chunks(m).map(rms_of).collect(),
         iterations: lm.iterations,

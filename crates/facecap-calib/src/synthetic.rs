@@ -28,7 +28,14 @@ pub struct BoardModel {
 
 impl BoardModel {
     pub fn new(size: BoardSize, square: f64) -> Self {
-        BoardModel { size, square, margin: 0.6, black: 25.0, white: 225.0, background: 110.0 }
+        BoardModel {
+            size,
+            square,
+            margin: 0.6,
+            black: 25.0,
+            white: 225.0,
+            background: 110.0,
+        }
     }
 
     /// Intensity at board point `(x, y)` (board units).
@@ -39,8 +46,16 @@ impl BoardModel {
         let (c, r) = (self.size.cols as f64, self.size.rows as f64);
         if u >= -1.0 && u < c && v >= -1.0 && v < r {
             let i = (u.floor() as i64) + (v.floor() as i64);
-            if i.rem_euclid(2) == 0 { self.black } else { self.white }
-        } else if u >= -1.0 - self.margin && u < c + self.margin && v >= -1.0 - self.margin && v < r + self.margin {
+            if i.rem_euclid(2) == 0 {
+                self.black
+            } else {
+                self.white
+            }
+        } else if u >= -1.0 - self.margin
+            && u < c + self.margin
+            && v >= -1.0 - self.margin
+            && v < r + self.margin
+        {
             self.white
         } else {
             // a faint texture so the background is not flat
@@ -68,7 +83,11 @@ impl RayMap {
                 cam.undistort_point(Vector2::new(x as f64 - 0.5, y as f64 - 0.5))
             })
             .collect();
-        RayMap { width: w, height: h, grid }
+        RayMap {
+            width: w,
+            height: h,
+            grid,
+        }
     }
 
     /// The normalised undistorted point at `(px + fx - 0.5, py + fy - 0.5)`, `fx, fy` in `[0, 1]`.
@@ -127,14 +146,19 @@ pub fn render(rays: &RayMap, pose: &Pose, board: &BoardModel, psf_sigma: f64) ->
             }
         })
         .collect();
-    GrayF32 { width: w, height: h, data }
+    GrayF32 {
+        width: w,
+        height: h,
+        data,
+    }
 }
 
 /// The error function (Abramowitz and Stegun 7.1.26, |error| < 1.5e-7).
 fn erf(x: f64) -> f64 {
     let t = 1.0 / (1.0 + 0.3275911 * x.abs());
     let y = 1.0
-        - (((((1.061405429 * t - 1.453152027) * t) + 1.421413741) * t - 0.284496736) * t + 0.254829592)
+        - (((((1.061405429 * t - 1.453152027) * t) + 1.421413741) * t - 0.284496736) * t
+            + 0.254829592)
             * t
             * (-x * x).exp();
     if x >= 0.0 { y } else { -y }
@@ -149,7 +173,11 @@ fn smooth_step(x: f64, s: f64) -> f64 {
 /// (nearest edge only: `s` is small against a square).
 fn smooth_square(u: f64, s: f64) -> f64 {
     let k = u.round();
-    let sign = if (k as i64).rem_euclid(2) == 0 { 1.0 } else { -1.0 };
+    let sign = if (k as i64).rem_euclid(2) == 0 {
+        1.0
+    } else {
+        -1.0
+    };
     sign * (2.0 * smooth_step(u - k, s) - 1.0)
 }
 
@@ -164,7 +192,8 @@ impl BoardModel {
         let mid = 0.5 * (wh + b);
         let half = 0.5 * (wh - b);
         let checker = mid - half * smooth_square(u, su) * smooth_square(v, sv);
-        let inside = |lo: f64, hi: f64, t: f64, s: f64| smooth_step(t - lo, s) - smooth_step(t - hi, s);
+        let inside =
+            |lo: f64, hi: f64, t: f64, s: f64| smooth_step(t - lo, s) - smooth_step(t - hi, s);
         let squares = inside(-1.0, c, u, su) * inside(-1.0, r, v, sv);
         let on_board = wh + (checker - wh) * squares;
         let m = self.margin;
@@ -180,13 +209,19 @@ pub fn true_corners(cam: &Camera, pose: &Pose, board: &BoardModel) -> Vec<Vector
         .size
         .object_points(board.square)
         .iter()
-        .map(|x| cam.project_from(pose, x).expect("corner in front of the camera"))
+        .map(|x| {
+            cam.project_from(pose, x)
+                .expect("corner in front of the camera")
+        })
         .collect()
 }
 
 /// Adds deterministic pseudo-random noise of standard deviation about `sigma` grey levels.
 pub fn add_noise(img: &mut GrayF32, sigma: f32, seed: u64) {
-    let mut s = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407) | 1;
+    let mut s = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407)
+        | 1;
     let mut next = || {
         s ^= s << 13;
         s ^= s >> 7;
@@ -205,14 +240,32 @@ pub fn test_rig() -> StereoRig {
     use facecap_stereo::{Distortion, Intrinsics};
     let left = Camera::new(
         Intrinsics::new(820.0, 815.0, 322.5, 241.0),
-        Distortion { k1: -0.21, k2: 0.09, p1: 0.0008, p2: -0.0006, k3: 0.0 },
+        Distortion {
+            k1: -0.21,
+            k2: 0.09,
+            p1: 0.0008,
+            p2: -0.0006,
+            k3: 0.0,
+        },
     );
     let right = Camera::new(
         Intrinsics::new(805.0, 803.0, 316.0, 236.5),
-        Distortion { k1: -0.18, k2: 0.05, p1: -0.0005, p2: 0.0004, k3: 0.0 },
+        Distortion {
+            k1: -0.18,
+            k2: 0.05,
+            p1: -0.0005,
+            p2: 0.0004,
+            k3: 0.0,
+        },
     );
     let rotation = Rotation3::from_euler_angles(0.004, -0.02, 0.006).into_inner();
-    StereoRig { left, right, rotation, translation: Vector3::new(-60.0, 0.6, 1.2), image_size: ImageSize::new(640, 480) }
+    StereoRig {
+        left,
+        right,
+        rotation,
+        translation: Vector3::new(-60.0, 0.6, 1.2),
+        image_size: ImageSize::new(640, 480),
+    }
 }
 
 /// Board poses (board to left camera) that a calibration session might take: the board
@@ -228,10 +281,17 @@ pub fn test_poses(board: &BoardModel, count: usize) -> Vec<Pose> {
             let roll = 0.3 * ((i as f64) * 1.7).sin();
             let rot = Rotation3::from_euler_angles(ax, ay, roll).into_inner();
             let z = 480.0 + 140.0 * ((i * 7 % 5) as f64 / 4.0);
-            let centre = Vector3::new(30.0 + 12.0 * ((i * 3 % 5) as f64 - 2.0), 8.0 * ((i * 2 % 5) as f64 - 2.0), z);
+            let centre = Vector3::new(
+                30.0 + 12.0 * ((i * 3 % 5) as f64 - 2.0),
+                8.0 * ((i * 2 % 5) as f64 - 2.0),
+                z,
+            );
             // board centre at `centre`
             let t = centre - rot * Vector3::new(cx, cy, 0.0);
-            Pose { rotation: rot, translation: t }
+            Pose {
+                rotation: rot,
+                translation: t,
+            }
         })
         .collect()
 }

@@ -4,14 +4,18 @@
 
 use nalgebra::{DMatrix, Matrix3, Vector2, Vector3};
 
-use crate::lm::{levenberg_marquardt, LmOptions, Problem};
+use crate::lm::{LmOptions, Problem, levenberg_marquardt};
 
 /// Hartley's normalisation: centroid to the origin, mean distance √2.
 fn normalisation(pts: &[Vector2<f64>]) -> Matrix3<f64> {
     let n = pts.len() as f64;
     let c = pts.iter().sum::<Vector2<f64>>() / n;
     let d = pts.iter().map(|p| (p - c).norm()).sum::<f64>() / n;
-    let s = if d > 0.0 { std::f64::consts::SQRT_2 / d } else { 1.0 };
+    let s = if d > 0.0 {
+        std::f64::consts::SQRT_2 / d
+    } else {
+        1.0
+    };
     Matrix3::new(s, 0.0, -s * c.x, 0.0, s, -s * c.y, 0.0, 0.0, 1.0)
 }
 
@@ -76,7 +80,14 @@ pub fn find_homography(src: &[Vector2<f64>], dst: &[Vector2<f64>]) -> Option<Mat
     let p0: Vec<f64> = hm.iter().copied().collect::<Vec<_>>();
     // nalgebra is column-major: re-read row-major
     let p0 = [p0[0], p0[3], p0[6], p0[1], p0[4], p0[7], p0[2], p0[5]];
-    let r = levenberg_marquardt(&HomographyFit { src, dst }, &p0, &LmOptions { max_iters: 20, ..Default::default() });
+    let r = levenberg_marquardt(
+        &HomographyFit { src, dst },
+        &p0,
+        &LmOptions {
+            max_iters: 20,
+            ..Default::default()
+        },
+    );
     let p = r.params;
     let h = Matrix3::new(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], 1.0);
     h.iter().all(|v| v.is_finite()).then_some(h)
@@ -120,7 +131,10 @@ pub fn intrinsics_from_homographies(hs: &[Matrix3<f64>], skew: bool) -> Option<M
     }
     let vtv = vm.transpose() * &vm;
     let eig = vtv.symmetric_eigen();
-    let mut b = eig.eigenvectors.column(eig.eigenvalues.imin()).clone_owned();
+    let mut b = eig
+        .eigenvectors
+        .column(eig.eigenvalues.imin())
+        .clone_owned();
     if b[0] < 0.0 {
         b = -b;
     }
@@ -136,7 +150,11 @@ pub fn intrinsics_from_homographies(hs: &[Matrix3<f64>], skew: bool) -> Option<M
     }
     let alpha = (lambda / b11).sqrt();
     let beta = (lambda * b11 / den).sqrt();
-    let gamma = if skew { -b12 * alpha * alpha * beta / lambda } else { 0.0 };
+    let gamma = if skew {
+        -b12 * alpha * alpha * beta / lambda
+    } else {
+        0.0
+    };
     let u0 = gamma * v0 / beta - b13 * alpha * alpha / lambda;
     let k = Matrix3::new(alpha, gamma, u0, 0.0, beta, v0, 0.0, 0.0, 1.0);
     k.iter().all(|x| x.is_finite()).then_some(k)
@@ -163,14 +181,31 @@ pub fn focal_from_homographies(hs: &[Matrix3<f64>], cx: f64, cy: f64) -> Option<
     if x[0] <= 0.0 || x[1] <= 0.0 {
         return None;
     }
-    Some(Matrix3::new(1.0 / x[0].sqrt(), 0.0, cx, 0.0, 1.0 / x[1].sqrt(), cy, 0.0, 0.0, 1.0))
+    Some(Matrix3::new(
+        1.0 / x[0].sqrt(),
+        0.0,
+        cx,
+        0.0,
+        1.0 / x[1].sqrt(),
+        cy,
+        0.0,
+        0.0,
+        1.0,
+    ))
 }
 
 /// The pose (rotation, translation) of the plane `z = 0` from its homography and `K`.
-pub fn pose_from_homography(k: &Matrix3<f64>, h: &Matrix3<f64>) -> Option<(Matrix3<f64>, Vector3<f64>)> {
+pub fn pose_from_homography(
+    k: &Matrix3<f64>,
+    h: &Matrix3<f64>,
+) -> Option<(Matrix3<f64>, Vector3<f64>)> {
     let ki = k.try_inverse()?;
     let m = ki * h;
-    let (m1, m2, m3) = (m.column(0).clone_owned(), m.column(1).clone_owned(), m.column(2).clone_owned());
+    let (m1, m2, m3) = (
+        m.column(0).clone_owned(),
+        m.column(1).clone_owned(),
+        m.column(2).clone_owned(),
+    );
     let mut lam = 2.0 / (m1.norm() + m2.norm());
     if m3.z * lam < 0.0 {
         lam = -lam;
@@ -195,7 +230,9 @@ mod tests {
     #[test]
     fn homography_recovered() {
         let h = Matrix3::new(1.2, 0.1, 30.0, -0.05, 0.9, 40.0, 1e-4, 2e-4, 1.0);
-        let src: Vec<_> = (0..20).map(|i| Vector2::new((i % 5) as f64 * 10.0, (i / 5) as f64 * 10.0)).collect();
+        let src: Vec<_> = (0..20)
+            .map(|i| Vector2::new((i % 5) as f64 * 10.0, (i / 5) as f64 * 10.0))
+            .collect();
         let dst: Vec<_> = src.iter().map(|p| apply(&h, p)).collect();
         let e = find_homography(&src, &dst).unwrap();
         assert!((e - h).norm() < 1e-8, "{e}");

@@ -2,15 +2,15 @@
 //! 9x6 boards of 25 mm squares ray traced through the unrectified Videre rig with lens
 //! distortion), against the rig they were rendered with.
 
-use facecap_calib::chessboard::{find_chessboard, BoardSize, Chessboard, DetectorOptions};
+use facecap_calib::chessboard::{BoardSize, Chessboard, DetectorOptions, find_chessboard};
 use facecap_calib::gray::GrayF32;
-use facecap_calib::pipeline::{calibrate_rig, ImagePair, RigOptions};
+use facecap_calib::pipeline::{ImagePair, RigOptions, calibrate_rig};
+use facecap_calib::subpix::SubPixMethod;
 use facecap_synth::chessboard::{corner_pixels, random_planar_scene, render_board};
 use facecap_synth::rig::videre_unrectified;
 use facecap_synth::rng::Rng;
 use facecap_synth::scene::stereo_views;
 use nalgebra::{Rotation3, Vector2};
-
 
 const NVIEWS: usize = 16;
 
@@ -36,47 +36,100 @@ fn face_synth_pairs_recover_the_rig() {
         let r = gray(&render_board(&scene, &views[1], s));
         if i < 3 {
             // detection against the rendered truth
-            let found = find_chessboard(&l, BoardSize::new(9, 6), &DetectorOptions::default()).expect("found");
-            let t: Vec<Vector2<f64>> =
-                corner_pixels(&scene, &views[0]).iter().map(|p| Vector2::new(p[0], p[1])).collect();
-            let t = Chessboard { size: found.size, corners: t };
+            let found = find_chessboard(&l, BoardSize::new(9, 6), &DetectorOptions::default())
+                .expect("found");
+            let t: Vec<Vector2<f64>> = corner_pixels(&scene, &views[0])
+                .iter()
+                .map(|p| Vector2::new(p[0], p[1]))
+                .collect();
+            let t = Chessboard {
+                size: found.size,
+                corners: t,
+            };
             let found = found.aligned_to(&t);
             for (p, q) in found.corners.iter().zip(&t.corners) {
                 worst = worst.max((p - q).norm());
             }
         }
-        pairs.push(ImagePair { left_name: format!("{i}.left"), right_name: format!("{i}.right"), left: l, right: r });
+        pairs.push(ImagePair {
+            left_name: format!("{i}.left"),
+            right_name: format!("{i}.right"),
+            left: l,
+            right: r,
+        });
     }
     eprintln!("face-synth corner error: max {worst:.4} px");
     // face-synth's tent filter leaves edges a little phase-dependent at this sampling
     assert!(worst < 0.15, "corner error {worst} px");
-    for fix_intrinsics in [true, false] {
-        eprintln!("intrinsics {}:", if fix_intrinsics { "fixed in the stereo step" } else { "refined jointly" });
+    for (fix_intrinsics, method) in [
+        (true, SubPixMethod::OpenCv),
+        (false, SubPixMethod::OpenCv),
+        (true, SubPixMethod::Direct),
+    ] {
+        eprintln!(
+            "intrinsics {}, {method:?} subpixel corners:",
+            if fix_intrinsics {
+                "fixed in the stereo step"
+            } else {
+                "refined jointly"
+            }
+        );
         let mut opts = RigOptions::new(BoardSize::new(9, 6), 25.0);
         opts.stereo.fix_intrinsics = fix_intrinsics;
+        opts.detector.subpix.method = method;
         // Refined jointly, the rig meets the bounds (rotation within 0.05°). With
         // the intrinsics fixed, each camera's own principal-point error (about 0.3 px
         // here, from the renderer's phase-dependent edges) turns the relative rotation by
         // about 0.05°, so that mode is held to 0.1°.
-        let max_rot = if fix_intrinsics { 0.1 } else { 0.05 };
-        check(&calibrate_rig(&pairs, &opts).expect("calibrated"), &truth, max_rot);
+        let max_rot = if fix_intrinsics && method == SubPixMethod::OpenCv {
+            0.1
+        } else {
+            0.05
+        };
+        check(
+            &calibrate_rig(&pairs, &opts).expect("calibrated"),
+            &truth,
+            max_rot,
+        );
     }
 }
 
-fn check(cal: &facecap_calib::pipeline::RigCalibration, truth: &facecap_stereo::StereoRig, max_rot: f64) {
+fn check(
+    cal: &facecap_calib::pipeline::RigCalibration,
+    truth: &facecap_stereo::StereoRig,
+    max_rot: f64,
+) {
     assert_eq!(cal.used.len(), NVIEWS);
     let rig = cal.rig();
-    for (name, e, t) in [("left", &rig.left, &truth.left), ("right", &rig.right, &truth.right)] {
+    for (name, e, t) in [
+        ("left", &rig.left, &truth.left),
+        ("right", &rig.right, &truth.right),
+    ] {
         let (e, t) = (&e.intrinsics, &t.intrinsics);
         let (dfx, dfy) = ((e.fx / t.fx - 1.0).abs(), (e.fy / t.fy - 1.0).abs());
         let dc = ((e.cx - t.cx).powi(2) + (e.cy - t.cy).powi(2)).sqrt();
-        eprintln!("{name}: fx {:.4}% fy {:.4}% principal point {dc:.3} px", 100.0 * dfx, 100.0 * dfy);
+        eprintln!(
+            "{name}: fx {:.4}% fy {:.4}% principal point {dc:.3} px",
+            100.0 * dfx,
+            100.0 * dfy
+        );
         assert!(dfx < 0.002 && dfy < 0.002, "{name}: {e:?} vs {t:?}");
         assert!(dc < 1.0, "{name}: principal point {dc} px off");
     }
     let db = (rig.baseline() / truth.baseline() - 1.0).abs();
-    let dr = Rotation3::from_matrix(&(rig.rotation * truth.rotation.transpose())).angle().to_degrees();
-    eprintln!("baseline {:.4}%  rotation {dr:.4} deg  stereo rms {:.4} px", 100.0 * db, cal.stereo.rms);
-    assert!(db < 0.002, "baseline {} vs {}", rig.baseline(), truth.baseline());
+    let dr = Rotation3::from_matrix(&(rig.rotation * truth.rotation.transpose()))
+        .angle()
+        .to_degrees();
+    eprintln!(
+        "baseline {:.4}%  rotation {dr:.4} deg  stereo rms {:.4} px",
+        100.0 * db,
+        cal.stereo.rms
+    );
+    assert!(
+        db < 0.002,
+        "baseline {} vs {}",
+        rig.baseline(),
+        truth.baseline()
+    );
     assert!(dr < max_rot, "rotation {dr} degrees off");
 }

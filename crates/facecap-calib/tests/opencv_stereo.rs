@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 use facecap_calib::chessboard::BoardSize;
 use facecap_calib::gray::GrayF32;
-use facecap_calib::pipeline::{calibrate_rig, ImagePair, RigCalibration, RigOptions};
+use facecap_calib::pipeline::{ImagePair, RigCalibration, RigOptions, calibrate_rig};
 
 fn data_dir() -> Option<PathBuf> {
     let base = std::env::var_os("FACECAP_DATA")
@@ -42,7 +42,9 @@ fn numbers(s: &str) -> Vec<f64> {
 fn reference(dir: &std::path::Path) -> Reference {
     let text = std::fs::read_to_string(dir.join("REFERENCE-opencv-4.14.txt")).unwrap();
     let line = |prefix: &str| {
-        text.lines().find(|l| l.starts_with(prefix)).unwrap_or_else(|| panic!("no `{prefix}` line in the reference"))
+        text.lines()
+            .find(|l| l.starts_with(prefix))
+            .unwrap_or_else(|| panic!("no `{prefix}` line in the reference"))
     };
     let rms = numbers(line("per-camera RMS"));
     let stereo = numbers(line("stereo RMS"));
@@ -73,7 +75,12 @@ fn pairs(dir: &std::path::Path) -> Vec<ImagePair> {
         .map(|l| {
             let r = l.replacen("left", "right", 1);
             let load = |n: &str| GrayF32::from_dynamic(&image::open(dir.join(n)).unwrap());
-            ImagePair { left: load(&l), right: load(&r), left_name: l, right_name: r }
+            ImagePair {
+                left: load(&l),
+                right: load(&r),
+                left_name: l,
+                right_name: r,
+            }
         })
         .collect()
 }
@@ -86,8 +93,16 @@ fn calibrate(dir: &std::path::Path, fix_intrinsics: bool) -> RigCalibration {
 
 fn within(name: &str, got: f64, want: f64, rel: f64) {
     let d = (got / want - 1.0).abs();
-    eprintln!("{name}: {got:.4} (OpenCV {want:.4}, {:+.3}%)", 100.0 * (got / want - 1.0));
-    assert!(d <= rel, "{name}: {got} vs OpenCV's {want} ({:.3}% off, at most {:.1}% allowed)", 100.0 * d, 100.0 * rel);
+    eprintln!(
+        "{name}: {got:.4} (OpenCV {want:.4}, {:+.3}%)",
+        100.0 * (got / want - 1.0)
+    );
+    assert!(
+        d <= rel,
+        "{name}: {got} vs OpenCV's {want} ({:.3}% off, at most {:.1}% allowed)",
+        100.0 * d,
+        100.0 * rel
+    );
 }
 
 #[test]
@@ -100,7 +115,10 @@ fn matches_opencv_with_intrinsics_fixed() {
     assert_eq!(cal.used.len(), 13, "every pair detected");
     within("left RMS", cal.left.rms, r.left_rms, 0.05);
     within("right RMS", cal.right.rms, r.right_rms, 0.05);
-    eprintln!("stereo RMS: {:.4} (OpenCV {:.4})", cal.stereo.rms, r.stereo_rms_fixed);
+    eprintln!(
+        "stereo RMS: {:.4} (OpenCV {:.4})",
+        cal.stereo.rms, r.stereo_rms_fixed
+    );
     assert!(cal.stereo.rms <= 0.46, "stereo RMS {}", cal.stereo.rms);
     let rig = cal.rig();
     within("left fx", rig.left.intrinsics.fx, r.m1[0], 0.01);
@@ -108,7 +126,10 @@ fn matches_opencv_with_intrinsics_fixed() {
     within("right fx", rig.right.intrinsics.fx, r.m2[0], 0.01);
     within("right fy", rig.right.intrinsics.fy, r.m2[4], 0.01);
     within("baseline (squares)", rig.baseline(), r.baseline, 0.01);
-    assert!(rig.translation.x < 0.0, "right camera on the right: T.x < 0");
+    assert!(
+        rig.translation.x < 0.0,
+        "right camera on the right: T.x < 0"
+    );
 }
 
 #[test]
@@ -116,7 +137,14 @@ fn matches_opencv_with_intrinsics_refined() {
     let Some(dir) = data_dir() else { return };
     let r = reference(&dir);
     let cal = calibrate(&dir, false);
-    eprintln!("stereo RMS, all refined: {:.4} (OpenCV {:.4})", cal.stereo.rms, r.stereo_rms_refined);
-    assert!(cal.stereo.rms <= r.stereo_rms_refined * 1.02, "stereo RMS {}", cal.stereo.rms);
+    eprintln!(
+        "stereo RMS, all refined: {:.4} (OpenCV {:.4})",
+        cal.stereo.rms, r.stereo_rms_refined
+    );
+    assert!(
+        cal.stereo.rms <= r.stereo_rms_refined * 1.02,
+        "stereo RMS {}",
+        cal.stereo.rms
+    );
     within("baseline (squares)", cal.rig().baseline(), r.baseline, 0.01);
 }

@@ -1,8 +1,10 @@
 //! Detection and calibration on synthetic chessboard pairs with known truth.
 
-use facecap_calib::chessboard::{find_chessboard, BoardSize, Chessboard, DetectorOptions};
-use facecap_calib::pipeline::{calibrate_rig, ImagePair, RigError, RigOptions};
-use facecap_calib::synthetic::{add_noise, render, test_poses, test_rig, true_corners, BoardModel, RayMap};
+use facecap_calib::chessboard::{BoardSize, Chessboard, DetectorOptions, find_chessboard};
+use facecap_calib::pipeline::{ImagePair, RigError, RigOptions, calibrate_rig};
+use facecap_calib::synthetic::{
+    BoardModel, RayMap, add_noise, render, test_poses, test_rig, true_corners,
+};
 use facecap_stereo::StereoRig;
 use nalgebra::Rotation3;
 
@@ -28,7 +30,12 @@ fn pairs(rig: &StereoRig, count: usize, noise: f32) -> Vec<ImagePair> {
                 add_noise(&mut left, noise, 2 * i as u64);
                 add_noise(&mut right, noise, 2 * i as u64 + 1);
             }
-            ImagePair { left_name: format!("left{i:02}"), right_name: format!("right{i:02}"), left, right }
+            ImagePair {
+                left_name: format!("left{i:02}"),
+                right_name: format!("right{i:02}"),
+                left,
+                right,
+            }
         })
         .collect()
 }
@@ -43,8 +50,12 @@ fn detection_is_subpixel_exact() {
     let mut n = 0;
     for pose in test_poses(&b, 6) {
         let img = render(&rays, &pose, &b, PSF);
-        let found = find_chessboard(&img, b.size, &DetectorOptions::default()).expect("board found");
-        let truth = Chessboard { size: b.size, corners: true_corners(&rig.left, &pose, &b) };
+        let found =
+            find_chessboard(&img, b.size, &DetectorOptions::default()).expect("board found");
+        let truth = Chessboard {
+            size: b.size,
+            corners: true_corners(&rig.left, &pose, &b),
+        };
         // same labelling as the truth (the detector picks its own 180° orientation)
         let found = found.aligned_to(&truth);
         for (p, q) in found.corners.iter().zip(&truth.corners) {
@@ -61,7 +72,9 @@ fn detection_is_subpixel_exact() {
 }
 
 fn rotation_error_deg(a: &nalgebra::Matrix3<f64>, b: &nalgebra::Matrix3<f64>) -> f64 {
-    Rotation3::from_matrix(&(a * b.transpose())).angle().to_degrees()
+    Rotation3::from_matrix(&(a * b.transpose()))
+        .angle()
+        .to_degrees()
 }
 
 #[test]
@@ -73,19 +86,35 @@ fn calibration_recovers_the_truth() {
     assert_eq!(cal.used.len(), 12, "every synthetic pair detected");
     let rig = cal.rig();
     eprintln!("{}", cal.text_report());
-    for (name, est, tru) in [("left", &rig.left, &truth.left), ("right", &rig.right, &truth.right)] {
+    for (name, est, tru) in [
+        ("left", &rig.left, &truth.left),
+        ("right", &rig.right, &truth.right),
+    ] {
         let (e, t) = (&est.intrinsics, &tru.intrinsics);
         let dfx = (e.fx / t.fx - 1.0).abs();
         let dfy = (e.fy / t.fy - 1.0).abs();
         let dc = ((e.cx - t.cx).powi(2) + (e.cy - t.cy).powi(2)).sqrt();
-        eprintln!("{name}: fx {:.4}% fy {:.4}% principal point {dc:.3} px", 100.0 * dfx, 100.0 * dfy);
+        eprintln!(
+            "{name}: fx {:.4}% fy {:.4}% principal point {dc:.3} px",
+            100.0 * dfx,
+            100.0 * dfy
+        );
         assert!(dfx < 0.002 && dfy < 0.002, "{name} focal: {e:?} vs {t:?}");
         assert!(dc < 1.0, "{name} principal point off by {dc} px");
     }
     let db = (rig.baseline() / truth.baseline() - 1.0).abs();
     let dr = rotation_error_deg(&rig.rotation, &truth.rotation);
-    eprintln!("baseline {:.4}%  rotation {dr:.4} deg  stereo rms {:.4}", 100.0 * db, cal.stereo.rms);
-    assert!(db < 0.002, "baseline {} vs {}", rig.baseline(), truth.baseline());
+    eprintln!(
+        "baseline {:.4}%  rotation {dr:.4} deg  stereo rms {:.4}",
+        100.0 * db,
+        cal.stereo.rms
+    );
+    assert!(
+        db < 0.002,
+        "baseline {} vs {}",
+        rig.baseline(),
+        truth.baseline()
+    );
     assert!(dr < 0.05, "rotation off by {dr} degrees");
     assert!(cal.stereo.rms < 0.1);
 }
@@ -98,16 +127,26 @@ fn images_of_different_sizes_are_an_error() {
     imgs[1].right = small;
     let err = calibrate_rig(&imgs, &RigOptions::new(board().size, 25.0)).unwrap_err();
     assert!(matches!(err, RigError::ImageSize { .. }), "{err}");
-    assert!(err.to_string().contains("right01") && err.to_string().contains("320x240"), "{err}");
+    assert!(
+        err.to_string().contains("right01") && err.to_string().contains("320x240"),
+        "{err}"
+    );
 }
 
 #[test]
 fn a_wrong_board_size_is_an_error() {
     let rig = test_rig();
     let imgs = pairs(&rig, 3, 0.0);
-    for wrong in [BoardSize::new(8, 6), BoardSize::new(10, 6), BoardSize::new(9, 5)] {
+    for wrong in [
+        BoardSize::new(8, 6),
+        BoardSize::new(10, 6),
+        BoardSize::new(9, 5),
+    ] {
         let err = calibrate_rig(&imgs, &RigOptions::new(wrong, 25.0)).unwrap_err();
-        assert!(matches!(err, RigError::TooFewPairs { found: 0, .. }), "{wrong}: {err}");
+        assert!(
+            matches!(err, RigError::TooFewPairs { found: 0, .. }),
+            "{wrong}: {err}"
+        );
         assert!(err.to_string().contains("--board"), "{wrong}: {err}");
     }
     // the right size on the same images works
@@ -122,8 +161,67 @@ fn fewer_than_three_views_is_an_error() {
     let rig = test_rig();
     let mut imgs = pairs(&rig, 3, 0.0);
     // a pair without a board
-    imgs[2].left = facecap_calib::gray::GrayF32 { data: vec![128.0; 640 * 480], ..imgs[2].left.clone() };
+    imgs[2].left = facecap_calib::gray::GrayF32 {
+        data: vec![128.0; 640 * 480],
+        ..imgs[2].left.clone()
+    };
     let err = calibrate_rig(&imgs, &RigOptions::new(board().size, 25.0)).unwrap_err();
-    assert!(matches!(err, RigError::TooFewPairs { found: 2, .. }), "{err}");
+    assert!(
+        matches!(err, RigError::TooFewPairs { found: 2, .. }),
+        "{err}"
+    );
     assert!(err.to_string().contains("at least 3"), "{err}");
+}
+
+/// The board under hard conditions: strong blur, uneven light, steep perspective, noise.
+#[test]
+fn detection_is_robust() {
+    use facecap_stereo::Pose;
+    let rig = test_rig();
+    let b = board();
+    let rays = RayMap::new(&rig.left, rig.image_size);
+    let centre = nalgebra::Vector3::new(100.0, 62.5, 0.0);
+    let pose_at = |ax: f64, ay: f64, z: f64| {
+        let rot = Rotation3::from_euler_angles(ax, ay, 0.2).into_inner();
+        Pose {
+            rotation: rot,
+            translation: nalgebra::Vector3::new(20.0, 0.0, z) - rot * centre,
+        }
+    };
+    let cases: Vec<(&str, Pose, f64, bool)> = vec![
+        ("blur 2 px", pose_at(0.3, -0.2, 520.0), 2.0, false),
+        ("uneven light", pose_at(-0.2, 0.3, 520.0), 0.8, true),
+        ("60 degrees", pose_at(0.0, 1.05, 420.0), 0.8, false),
+        ("small and far", pose_at(0.2, 0.2, 1100.0), 0.8, false),
+    ];
+    for (name, pose, psf, uneven) in cases {
+        let mut img = render(&rays, &pose, &b, psf);
+        if uneven {
+            // light falling from 100% at the left to 25% at the right, plus a vignette
+            for y in 0..img.height {
+                for x in 0..img.width {
+                    let (u, v) = (x as f32 / img.width as f32, y as f32 / img.height as f32);
+                    let g =
+                        (1.0 - 0.75 * u) * (1.0 - 0.3 * ((u - 0.5).powi(2) + (v - 0.5).powi(2)));
+                    img.data[y * img.width + x] *= g;
+                }
+            }
+        }
+        add_noise(&mut img, 2.0, 7);
+        let found = find_chessboard(&img, b.size, &DetectorOptions::default())
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let truth = Chessboard {
+            size: b.size,
+            corners: true_corners(&rig.left, &pose, &b),
+        };
+        let found = found.aligned_to(&truth);
+        let worst = found
+            .corners
+            .iter()
+            .zip(&truth.corners)
+            .map(|(p, q)| (p - q).norm())
+            .fold(0.0, f64::max);
+        eprintln!("{name}: worst corner error {worst:.3} px");
+        assert!(worst < 0.3, "{name}: worst corner error {worst} px");
+    }
 }
