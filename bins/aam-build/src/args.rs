@@ -133,6 +133,9 @@ pub struct EvalCli {
     /// Maximum search iterations per level.
     #[arg(long, default_value_t = 30)]
     pub max_iterations: usize,
+    /// Stop a level when an accepted step improves the error by less than this fraction.
+    #[arg(long, default_value_t = 1e-3)]
+    pub tolerance: f64,
     /// Table title.
     #[arg(long, default_value = "evaluation")]
     pub title: String,

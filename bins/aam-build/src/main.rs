@@ -183,6 +183,7 @@ fn eval(cli: &EvalCli) -> Result<()> {
         build: s,
         fit: FitSettings {
             max_iterations: cli.max_iterations,
+            tolerance: cli.tolerance,
             ..FitSettings::default()
         },
         auto: Default::default(),

@@ -48,6 +48,9 @@ struct Cli {
     /// Maximum search iterations per level.
     #[arg(long, default_value_t = 30)]
     max_iterations: usize,
+    /// Stop a level when an accepted step improves the error by less than this fraction.
+    #[arg(long, default_value_t = 1e-3)]
+    tolerance: f64,
     /// Coarsest pyramid level when starting from the previous frame (default: all).
     #[arg(long, value_name = "L")]
     track_start_level: Option<usize>,
@@ -82,6 +85,7 @@ fn run(cli: &Cli) -> Result<()> {
     let settings = TrackSettings {
         fit: FitSettings {
             max_iterations: cli.max_iterations,
+            tolerance: cli.tolerance,
             ..FitSettings::default()
         },
         track_start_level: cli.track_start_level,

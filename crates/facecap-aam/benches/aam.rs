@@ -15,7 +15,6 @@ use facecap_aam::synthetic::{SyntheticSpec, make_training_set};
 use facecap_aam::training::expand_inputs;
 use facecap_aam::{AamModel, FitSettings, Fitter, TrainingSet};
 use facecap_core::scheme::Scheme;
-use nalgebra::Vector2;
 
 fn shared() -> PathBuf {
     std::env::var_os("FACECAP_SHARED")
@@ -33,7 +32,7 @@ fn frame_model() -> (TrainingSet, AamModel, &'static str) {
         let scheme = Scheme::builtin("cootes-58").unwrap();
         let set = TrainingSet::load(&files, 3, Some(&scheme)).unwrap();
         let s = BuildSettings {
-            reference_width: 136,
+            reference_width: 100,
             triangulation: Some(cootes.join("triangulation.txt")),
             ..BuildSettings::default()
         };
@@ -88,19 +87,26 @@ fn fits(c: &mut Criterion) {
             ..FitSettings::default()
         },
     );
+    let once = tracking.fit(&ex.pyramid, &prev).unwrap();
+    let all = fitter.fit(&ex.pyramid, &prev).unwrap();
+    eprintln!(
+        "bench: iterations: perturbed {} (all levels); tracking {} (level 0), {} (all levels); errors {:.4} {:.4} {:.4}",
+        answer.iterations, once.iterations, all.iterations, answer.error, once.error, all.error
+    );
     c.bench_function(
         "fit: tracking from the previous answer, level 0, 640x480",
         |b| b.iter(|| black_box(tracking.fit(&ex.pyramid, &prev).unwrap().error)),
     );
-    // Tracking including the pyramid of the new frame (what aam-track does per frame).
+    // Tracking from the previous answer through all levels (the tracker's default).
+    c.bench_function(
+        "fit: tracking from the previous answer, all levels, 640x480",
+        |b| b.iter(|| black_box(fitter.fit(&ex.pyramid, &prev).unwrap().error)),
+    );
+    // The image pyramid of a new frame (3 levels), which aam-track builds per frame.
     let img = ex.pyramid.level(0).unwrap().clone();
-    c.bench_function("fit: tracking incl. pyramid of the frame, 640x480", |b| {
-        b.iter(|| {
-            let p = tracking.pyramid(img.clone()).unwrap();
-            black_box(tracking.fit(&p, &prev).unwrap().error)
-        })
+    c.bench_function("pyramid: 3 levels of a 640x480 frame", |b| {
+        b.iter(|| black_box(fitter.pyramid(img.clone()).unwrap().len()))
     });
-    let _ = Vector2::<f64>::zeros();
 }
 
 fn build_imm(c: &mut Criterion) {

@@ -39,7 +39,7 @@ pub struct FitSettings {
     /// Combined parameters are clamped to ± this many standard deviations. Default 3.
     pub clamp_sd: f64,
     /// Stop when an accepted step improves the error by less than this fraction.
-    /// Default 1e-4.
+    /// Default 1e-3 (on IMM, 1e-4 gives the same accuracy with 15% more iterations).
     pub tolerance: f64,
     /// The coarsest level to fit (`None` = the model's coarsest). Tracking from the
     /// previous frame can start finer.
@@ -52,7 +52,7 @@ impl Default for FitSettings {
             max_iterations: 30,
             steps: vec![1.0, 0.5, 0.25],
             clamp_sd: 3.0,
-            tolerance: 1e-4,
+            tolerance: 1e-3,
             start_level: None,
         }
     }

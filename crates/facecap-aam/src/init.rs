@@ -49,6 +49,11 @@ pub fn read_init(arg: &str, fitter: &Fitter, width: usize, height: usize) -> Res
             .map_err(|_| AamError::Fit(format!("--init '{arg}': a box is four numbers x,y,w,h")))?;
         return state_from_box(fitter.model(), v[0], v[1], v[2], v[3]);
     }
+    if !Path::new(arg).is_file() {
+        return Err(AamError::Fit(format!(
+            "--init '{arg}': neither a box x,y,w,h nor an existing shape file"
+        )));
+    }
     let shape = read_shape2(Path::new(arg))?;
     let shape = match shape.coordinates {
         Coordinates::Relative => shape
@@ -56,9 +61,10 @@ pub fn read_init(arg: &str, fitter: &Fitter, width: usize, height: usize) -> Res
             .map_err(|e| AamError::Fit(format!("{arg}: {e}")))?,
         Coordinates::Pixels => shape,
     };
-    fitter
-        .state_from_xy(&shape.points)
-        .map_err(|e| AamError::Fit(format!("{arg}: {e}")))
+    fitter.state_from_xy(&shape.points).map_err(|e| match e {
+        AamError::Fit(m) => AamError::Fit(format!("--init {arg}: {m}")),
+        other => other,
+    })
 }
 
 /// Settings of the automatic initialiser.

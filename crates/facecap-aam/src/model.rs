@@ -305,8 +305,11 @@ pub struct LevelModel {
     pub(crate) shape_from_c: Vec<f64>,
     /// Shape at `c = 0` (3k).
     pub(crate) shape_offset: Vec<f64>,
-    /// `c → texture`: `n_samples × n_c`, row-major.
+    /// `c → texture`: `n_samples × n_c`, column-major (one column per mode, so the
+    /// instance is a sum of scaled columns).
     pub(crate) texture_from_c: Vec<f32>,
+    /// The texture modes `Φ_t` as f32, column-major (for projecting image textures).
+    pub(crate) texture_modes: Vec<f32>,
     /// Texture at `c = 0`.
     pub(crate) texture_offset: Vec<f32>,
     /// Standard deviations of the combined modes.
@@ -345,10 +348,8 @@ impl LevelModel {
             .map(|(i, j)| a_s[(i, j)])
             .collect();
         self.shape_offset = off_s.iter().copied().collect();
-        self.texture_from_c = (0..a_g.nrows())
-            .flat_map(|i| (0..n_c).map(move |j| (i, j)))
-            .map(|(i, j)| a_g[(i, j)] as f32)
-            .collect();
+        self.texture_from_c = a_g.iter().map(|&v| v as f32).collect();
+        self.texture_modes = self.texture.components.iter().map(|&v| v as f32).collect();
         self.texture_offset = off_g.iter().map(|&v| v as f32).collect();
         self.c_sd = self.combined.std_devs().iter().copied().collect();
         Ok(())
@@ -363,30 +364,17 @@ impl LevelModel {
         }
     }
 
-    /// The model texture for combined parameters `c`.
+    /// The model texture for combined parameters `c`: the offset plus the sum of the
+    /// mode columns scaled by `c`.
     pub fn texture_instance(&self, c: &[f64], out: &mut [f32]) {
-        let n_c = c.len();
-        let mut cf = [0.0f32; 256];
-        let cf = if n_c <= 256 {
-            for (d, s) in cf.iter_mut().zip(c) {
-                *d = *s as f32;
+        let ns = out.len();
+        out.copy_from_slice(&self.texture_offset[..ns]);
+        for (j, &cj) in c.iter().enumerate() {
+            let col = &self.texture_from_c[j * ns..(j + 1) * ns];
+            let k = cj as f32;
+            for (o, &a) in out.iter_mut().zip(col) {
+                *o += k * a;
             }
-            &cf[..n_c]
-        } else {
-            return self.texture_instance_slow(c, out);
-        };
-        for (i, o) in out.iter_mut().enumerate() {
-            let row = &self.texture_from_c[i * n_c..(i + 1) * n_c];
-            *o = self.texture_offset[i] + crate::linalg::dot(row, cf);
-        }
-    }
-
-    fn texture_instance_slow(&self, c: &[f64], out: &mut [f32]) {
-        let n_c = c.len();
-        for (i, o) in out.iter_mut().enumerate() {
-            let row = &self.texture_from_c[i * n_c..(i + 1) * n_c];
-            *o = self.texture_offset[i]
-                + row.iter().zip(c).map(|(a, b)| *a as f64 * b).sum::<f64>() as f32;
         }
     }
 
@@ -424,14 +412,15 @@ impl LevelModel {
         for (i, v) in b_s.iter().enumerate() {
             b[i] = self.weight * v;
         }
-        let comps = &self.texture.components;
+        let ns = texture.len();
+        let centred: Vec<f32> = texture
+            .iter()
+            .zip(self.texture.mean.iter())
+            .map(|(&g, &m)| g - m as f32)
+            .collect();
         for j in 0..n_t {
-            let col = comps.column(j);
-            let mut s = 0.0;
-            for (k, &g) in texture.iter().enumerate() {
-                s += col[k] * (g as f64 - self.texture.mean[k]);
-            }
-            b[b_s.len() + j] = s;
+            let col = &self.texture_modes[j * ns..(j + 1) * ns];
+            b[b_s.len() + j] = crate::linalg::dot(col, &centred) as f64;
         }
         let c = self.combined.components.tr_mul(&(b - &self.combined.mean));
         c.iter()
@@ -799,6 +788,7 @@ impl AamModel {
                 shape_from_c: Vec::new(),
                 shape_offset: Vec::new(),
                 texture_from_c: Vec::new(),
+                texture_modes: Vec::new(),
                 texture_offset: Vec::new(),
                 c_sd: Vec::new(),
             };
@@ -1134,6 +1124,7 @@ fn build_level(
         shape_from_c: Vec::new(),
         shape_offset: Vec::new(),
         texture_from_c: Vec::new(),
+        texture_modes: Vec::new(),
         texture_offset: Vec::new(),
         c_sd: Vec::new(),
     };

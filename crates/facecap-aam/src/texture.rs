@@ -51,10 +51,41 @@ pub fn mean_sd(g: &[f32]) -> (f64, f64) {
 /// Standardises `g` in place to zero mean and unit variance. A constant texture becomes
 /// all zeros. Returns `(β, α)`.
 pub fn standardise(g: &mut [f32]) -> (f64, f64) {
-    let (mean, sd) = mean_sd(g);
-    let inv = if sd > 1e-12 { 1.0 / sd } else { 0.0 };
+    if g.is_empty() {
+        return (0.0, 0.0);
+    }
+    // One pass for the sums (eight f32 lanes, shifted by the first value against
+    // cancellation, accumulated into f64 per block), one for the scaling.
+    let shift = g[0];
+    let (mut s, mut ss) = (0.0f64, 0.0f64);
+    for block in g.chunks(1024) {
+        let (mut a, mut b) = ([0.0f32; 8], [0.0f32; 8]);
+        let ch = block.chunks_exact(8);
+        let rem = ch.remainder();
+        for x in ch {
+            for k in 0..8 {
+                let d = x[k] - shift;
+                a[k] += d;
+                b[k] += d * d;
+            }
+        }
+        for &x in rem {
+            let d = x - shift;
+            a[0] += d;
+            b[0] += d * d;
+        }
+        s += a.iter().map(|&v| v as f64).sum::<f64>();
+        ss += b.iter().map(|&v| v as f64).sum::<f64>();
+    }
+    let n = g.len() as f64;
+    let m = s / n;
+    let var = (ss / n - m * m).max(0.0);
+    let mean = shift as f64 + m;
+    let sd = var.sqrt();
+    let inv = if sd > 1e-12 { (1.0 / sd) as f32 } else { 0.0 };
+    let mf = mean as f32;
     for v in g.iter_mut() {
-        *v = ((*v as f64 - mean) * inv) as f32;
+        *v = (*v - mf) * inv;
     }
     (mean, sd)
 }

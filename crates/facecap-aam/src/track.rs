@@ -201,7 +201,15 @@ impl<'m> Tracker<'m> {
 
     /// Tracks one frame.
     pub fn track(&mut self, frame: &Frame) -> Result<(FitResult, FrameStatus)> {
-        let pyramid = self.fitter.pyramid(frame.image.clone())?;
+        // Only the levels the fit will use: tracking from the previous frame at a fine
+        // start level needs no coarse levels (the pyramid is a large part of the cost of
+        // a frame).
+        let n_levels = self.fitter.model().levels.len();
+        let levels = match (&self.previous, self.settings.track_start_level) {
+            (Some(_), Some(l)) => (l + 1).min(n_levels),
+            _ => n_levels,
+        };
+        let pyramid = facecap_core::imageops::Pyramid::new(frame.image.clone(), levels)?;
         let result = match (&self.previous, &self.init) {
             (Some(prev), _) => {
                 self.fitter.settings.start_level = self.settings.track_start_level;

@@ -89,14 +89,33 @@ pub fn expand_glob(pattern: &str, keep: impl Fn(&Path) -> bool) -> Result<Vec<Pa
     })
 }
 
-/// Expands folders (their shape files), files and globs into a sorted, de-duplicated list
-/// of shape files.
+/// Drops `.asf` and `.pts` files that have an `.asf3d` beside them with the same stem
+/// (face-synth and stereo-annotate write both; the 3D one is the training shape).
+fn prefer_asf3d(files: &mut Vec<PathBuf>) {
+    let has3d: std::collections::HashSet<PathBuf> = files
+        .iter()
+        .filter(|f| {
+            f.extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("asf3d"))
+        })
+        .map(|f| f.with_extension(""))
+        .collect();
+    files.retain(|f| {
+        f.extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("asf3d"))
+            || !has3d.contains(&f.with_extension(""))
+    });
+}
+
+/// Expands folders (their shape files; where a folder holds `X.asf3d` and `X.asf`, only
+/// the `.asf3d`), files and globs into a sorted, de-duplicated list of shape files.
 pub fn expand_inputs(inputs: &[String]) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
     for input in inputs {
         let p = Path::new(input);
         if p.is_dir() {
-            let files = list_folder(p, is_shape_file)?;
+            let mut files = list_folder(p, is_shape_file)?;
+            prefer_asf3d(&mut files);
             if files.is_empty() {
                 return Err(AamError::Training(format!(
                     "{input}: folder holds no .asf, .asf3d or .pts file"
@@ -299,15 +318,16 @@ mod tests {
     #[test]
     fn inputs_expand_and_errors_name_the_input() {
         let d = tempfile::tempdir().unwrap();
-        for n in ["b.asf", "a.asf3d", "c.txt"] {
+        for n in ["b.asf", "a.asf3d", "a.asf", "c.txt"] {
             std::fs::write(d.path().join(n), "x").unwrap();
         }
         let dir = d.path().to_string_lossy().into_owned();
         let all = expand_inputs(std::slice::from_ref(&dir)).unwrap();
         assert_eq!(all.len(), 2);
         assert!(all[0].ends_with("a.asf3d"));
+        // A glob is taken literally: both .asf files.
         let g = expand_inputs(&[format!("{dir}/*.asf")]).unwrap();
-        assert_eq!(g.len(), 1);
+        assert_eq!(g.len(), 2);
         let e = expand_inputs(&[format!("{dir}/nope.asf")]).unwrap_err();
         assert!(e.to_string().contains("nope.asf"));
         let e = expand_inputs(&[format!("{dir}/*.pts")]).unwrap_err();

@@ -1,0 +1,121 @@
+//! 3D accuracy on a face-synth database (`FACECAP_SYNTH_DB`, made by `face-synth`):
+//! train on subjects 0-2, test on subject 3 and on the unseen webcam sequence. The fitted
+//! 3D shape (x, y in pixels, z in the same scale) is aligned to the true landmarks in mm
+//! by a 3D similarity; the mean 3D error and the z error alone are in mm.
+//!
+//! `face-synth --out DB --subjects 4 --mixtures 3 --sequence 8` then
+//! `FACECAP_SYNTH_DB=DB cargo test --release -p facecap-aam --test synth3d -- --nocapture`
+
+use std::path::{Path, PathBuf};
+
+use facecap_aam::eval::{Start, perturbed_state};
+use facecap_aam::settings::BuildSettings;
+use facecap_aam::training::{TrainingExample, TrainingSet, expand_inputs};
+use facecap_aam::{AamModel, FitSettings, Fitter};
+use facecap_core::formats::read_shape2;
+use facecap_core::imageops::load_gray;
+use facecap_core::procrustes::{FitKind, align_points};
+use nalgebra::Vector3;
+
+fn truth_mm(json: &Path) -> Vec<Vector3<f64>> {
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(json).unwrap()).unwrap();
+    v["landmarks"]["points_mm"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| {
+            let a = p.as_array().unwrap();
+            Vector3::new(
+                a[0].as_f64().unwrap(),
+                a[1].as_f64().unwrap(),
+                a[2].as_f64().unwrap(),
+            )
+        })
+        .collect()
+}
+
+/// Mean 3D error and mean |z| error (mm) after aligning `fit` to `truth` by a similarity.
+fn errors_mm(fit: &[Vector3<f64>], truth: &[Vector3<f64>]) -> (f64, f64) {
+    let al = align_points(fit, truth, FitKind::Similarity).unwrap();
+    let n = fit.len() as f64;
+    let mut e3 = 0.0;
+    let mut ez = 0.0;
+    for (p, q) in fit.iter().zip(truth) {
+        let d = al.transform.apply_point(p) - q;
+        e3 += d.norm();
+        ez += d.z.abs();
+    }
+    (e3 / n, ez / n)
+}
+
+#[test]
+fn three_d_error_on_face_synth_database() {
+    let Some(db) = std::env::var_os("FACECAP_SYNTH_DB").map(PathBuf::from) else {
+        eprintln!("skipping: set FACECAP_SYNTH_DB to a face-synth database folder");
+        return;
+    };
+    if !db.join("faces").is_dir() {
+        eprintln!("skipping: {} has no faces/ folder", db.display());
+        return;
+    }
+    let files = expand_inputs(&[format!("{}/faces/*.asf3d", db.display())]).unwrap();
+    let build = BuildSettings::default();
+    let set = TrainingSet::load(&files, build.levels, None).unwrap();
+    let subject = |e: &TrainingExample| e.stem()[..3].to_string();
+    let (test, train): (Vec<&TrainingExample>, Vec<&TrainingExample>) =
+        set.examples.iter().partition(|e| subject(e) == "s03");
+    assert!(!test.is_empty() && train.len() > 10);
+    let model = AamModel::build_from(&train, &build, &mut |_, _, _| {}).unwrap();
+    assert!(model.shape.has_depth);
+    let mut fitter = Fitter::new(&model, FitSettings::default());
+    // Subject 3 (unseen person), perturbed starts.
+    let (mut e3, mut ez, mut e3_truth, mut n) = (0.0, 0.0, 0.0, 0.0);
+    for ex in &test {
+        let gt = truth_mm(&ex.shape_path.with_extension("gt.json"));
+        let truth2 = ex.shape.xy();
+        let (t3, _) = errors_mm(&ex.shape.points, &gt);
+        for start in Start::aam_api_set() {
+            let st = perturbed_state(&fitter, &truth2, &start, true).unwrap();
+            let r = fitter.fit(&ex.pyramid, &st).unwrap();
+            let (a, b) = errors_mm(&r.shape.points, &gt);
+            e3 += a;
+            ez += b;
+            e3_truth += t3;
+            n += 1.0;
+        }
+    }
+    let (e3, ez, e3_truth) = (e3 / n, ez / n, e3_truth / n);
+    println!(
+        "subject 3 (unseen): mean 3D error {e3:.2} mm, z error {ez:.2} mm; the .asf3d training shapes themselves: {e3_truth:.2} mm ({} fits)",
+        n
+    );
+    // The unseen webcam sequence: 2D truth for the start, 3D truth for the error.
+    let seq = expand_inputs(&[format!("{}/sequence/*.asf", db.display())]).unwrap_or_default();
+    let (mut s3, mut sz, mut m) = (0.0, 0.0, 0.0);
+    for f in &seq {
+        let shape = read_shape2(f).unwrap();
+        let img = load_gray(&f.with_extension("png")).unwrap();
+        let px = shape
+            .to_pixels(img.width() as u32, img.height() as u32)
+            .unwrap();
+        let pyramid = fitter.pyramid(img).unwrap();
+        let gt = truth_mm(&f.with_extension("gt.json"));
+        let st = perturbed_state(&fitter, &px, &Start::aam_api_set()[0], true).unwrap();
+        let r = fitter.fit(&pyramid, &st).unwrap();
+        let (a, b) = errors_mm(&r.shape.points, &gt);
+        s3 += a;
+        sz += b;
+        m += 1.0;
+    }
+    if m > 0.0 {
+        println!(
+            "sequence: mean 3D error {:.2} mm, z error {:.2} mm ({m} frames)",
+            s3 / m,
+            sz / m
+        );
+        assert!(s3 / m < 3.0, "sequence 3D error {:.2} mm", s3 / m);
+    }
+    assert!(e3 < 4.5, "3D error {e3:.2} mm");
+    assert!(ez < 2.5, "z error {ez:.2} mm");
+}
