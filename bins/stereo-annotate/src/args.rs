@@ -33,7 +33,7 @@ pub struct PairsArgs {
     pub left_landmarks: Vec<String>,
 
     /// How right image names follow from left ones, LEFT:RIGHT (repeatable; default
-    /// tries -L:-R, _L:_R, -l:-r, _l:_r, left:right, Left:Right, LEFT:RIGHT).
+    /// tries -L:-R, _L:_R, -l:-r, _l:_r, .left:.right, left:right, Left:Right, LEFT:RIGHT).
     #[arg(long = "naming")]
     pub naming: Vec<String>,
 
@@ -41,11 +41,13 @@ pub struct PairsArgs {
     #[arg(long, default_value_t = 21)]
     pub window: usize,
 
-    /// Depth range searched, NEAR:FAR in mm (sets the disparity range).
+    /// Depth range searched, NEAR:FAR in mm (sets the disparity range; the default when
+    /// neither --min-disparity nor --max-disparity is given: 300:900, faces at arm's length).
     #[arg(long, value_name = "NEAR:FAR", conflicts_with_all = ["min_disparity", "max_disparity"])]
     pub depth_range: Option<String>,
 
-    /// Smallest disparity searched (pixels; default 0).
+    /// Smallest disparity searched (pixels; with --max-disparity instead of a depth range;
+    /// default 0).
     #[arg(long, allow_hyphen_values = true)]
     pub min_disparity: Option<i32>,
 
@@ -56,6 +58,11 @@ pub struct PairsArgs {
     /// Points below this confidence (0..1) are rejected and fail their pair.
     #[arg(long, default_value_t = 0.1)]
     pub min_confidence: f64,
+
+    /// Use landmarks below --min-confidence anyway (each is reported as a warning)
+    /// instead of failing their pair.
+    #[arg(long)]
+    pub use_low_confidence: bool,
 
     /// Window comparison.
     #[arg(long, value_enum, default_value_t = Cost::Gradient)]

@@ -42,8 +42,9 @@ fn expand_inputs(inputs: &[String]) -> Result<Vec<PathBuf>> {
                 .with_context(|| format!("{}", p.display()))?
                 .filter_map(|e| e.ok().map(|e| e.path()))
                 .filter(|f| {
-                    f.extension()
-                        .is_some_and(|e| e.eq_ignore_ascii_case("asf") || e.eq_ignore_ascii_case("pts"))
+                    f.extension().is_some_and(|e| {
+                        e.eq_ignore_ascii_case("asf") || e.eq_ignore_ascii_case("pts")
+                    })
                 })
                 .collect();
             v.sort();
@@ -75,7 +76,7 @@ fn expand_inputs(inputs: &[String]) -> Result<Vec<PathBuf>> {
 
 fn annotator(a: &PairsArgs) -> Result<StereoAnnotator> {
     let calib = read_calibration(&a.calib).with_context(|| format!("{}", a.calib.display()))?;
-    if a.window < 3 || a.window % 2 == 0 {
+    if a.window < 3 || a.window.is_multiple_of(2) {
         bail!("--window must be odd and at least 3, got {}", a.window);
     }
     if !(0.0..=1.0).contains(&a.min_confidence) {
@@ -95,11 +96,14 @@ fn annotator(a: &PairsArgs) -> Result<StereoAnnotator> {
         ..defaults
     };
     let depth_range = match &a.depth_range {
+        None if a.min_disparity.is_none() && a.max_disparity.is_none() => Some((300.0, 900.0)),
         None => None,
         Some(s) => {
             let (n, f) = s
                 .split_once(':')
-                .and_then(|(n, f)| Some((n.trim().parse::<f64>().ok()?, f.trim().parse::<f64>().ok()?)))
+                .and_then(|(n, f)| {
+                    Some((n.trim().parse::<f64>().ok()?, f.trim().parse::<f64>().ok()?))
+                })
                 .with_context(|| format!("--depth-range '{s}' must be NEAR:FAR in mm"))?;
             if !(n > 0.0 && f > n) {
                 bail!("--depth-range needs 0 < NEAR < FAR, got {s}");
@@ -110,12 +114,21 @@ fn annotator(a: &PairsArgs) -> Result<StereoAnnotator> {
     let options = AnnotateOptions {
         matching,
         depth_range,
+        use_low_confidence: a.use_low_confidence,
         ..Default::default()
     };
     if options.depth_range.is_none() && matching.max_disparity < matching.min_disparity + 2 {
-        bail!("the disparity range {}..{} is too small", matching.min_disparity, matching.max_disparity);
+        bail!(
+            "the disparity range {}..{} is too small",
+            matching.min_disparity,
+            matching.max_disparity
+        );
     }
-    let rect = if a.recompute_rectification { None } else { calib.rectification };
+    let rect = if a.recompute_rectification {
+        None
+    } else {
+        calib.rectification
+    };
     Ok(StereoAnnotator::new(calib.rig, rect, options)?)
 }
 
@@ -123,7 +136,10 @@ fn rules(a: &PairsArgs) -> Result<Vec<NamingRule>> {
     if a.naming.is_empty() {
         return Ok(NamingRule::defaults());
     }
-    a.naming.iter().map(|s| NamingRule::parse(s).map_err(anyhow::Error::msg)).collect()
+    a.naming
+        .iter()
+        .map(|s| NamingRule::parse(s).map_err(anyhow::Error::msg))
+        .collect()
 }
 
 /// Runs every pair, with a progress bar that names the folder being worked on.
@@ -136,7 +152,10 @@ fn run_all(a: &PairsArgs, out: Option<&Path>, write: bool) -> Result<Vec<PairRep
     }
     let mut by_folder: BTreeMap<PathBuf, Vec<PathBuf>> = BTreeMap::new();
     for f in files {
-        by_folder.entry(f.parent().unwrap_or(Path::new("")).to_path_buf()).or_default().push(f);
+        by_folder
+            .entry(f.parent().unwrap_or(Path::new("")).to_path_buf())
+            .or_default()
+            .push(f);
     }
     let total: usize = by_folder.values().map(Vec::len).sum();
     let bar = ProgressBar::new(total as u64);
@@ -166,7 +185,8 @@ fn batch(a: &BatchArgs) -> Result<ExitCode> {
     let reports = run_all(&a.pairs, a.out.as_deref(), true)?;
     if let Some(j) = &a.json {
         let text = serde_json::to_string_pretty(&reports)?;
-        facecap_core::fsutil::write_atomic(j, text.as_bytes()).with_context(|| format!("{}", j.display()))?;
+        facecap_core::fsutil::write_atomic(j, text.as_bytes())
+            .with_context(|| format!("{}", j.display()))?;
     } else if !a.quiet {
         for r in &reports {
             println!("# {}", r.landmarks.display());
@@ -174,23 +194,52 @@ fn batch(a: &BatchArgs) -> Result<ExitCode> {
                 println!("# wrote {}", o.display());
             }
             if !r.points.is_empty() {
-                println!("# point  left_x left_y  disparity  confidence  status  right_x right_y  X Y Z (mm)");
+                println!(
+                    "# point  left_x left_y  disparity  confidence  status  right_x right_y  X Y Z (mm)"
+                );
             }
             for p in &r.points {
-                let xyz = p.xyz_mm.map_or("-".into(), |v| format!("{:.3} {:.3} {:.3}", v[0], v[1], v[2]));
+                let xyz = p.xyz_mm.map_or("-".into(), |v| {
+                    format!("{:.3} {:.3} {:.3}", v[0], v[1], v[2])
+                });
                 println!(
                     "{:3}  {:.3} {:.3}  {:.3}  {:.3}  {:?}  {}  {}",
-                    p.index, p.left[0], p.left[1], p.disparity, p.confidence, p.status, fmt_opt2(p.right), xyz
+                    p.index,
+                    p.left[0],
+                    p.left[1],
+                    p.disparity,
+                    p.confidence,
+                    p.status,
+                    fmt_opt2(p.right),
+                    xyz
                 );
             }
         }
     }
+    for r in &reports {
+        for w in &r.warnings {
+            eprintln!("warning: {}: {w}", r.landmarks.display());
+        }
+    }
     let failed: Vec<&PairReport> = reports.iter().filter(|r| !r.ok()).collect();
     for r in &failed {
-        eprintln!("failed: {}: {}", r.landmarks.display(), r.error.as_deref().unwrap_or(""));
+        eprintln!(
+            "failed: {}: {}",
+            r.landmarks.display(),
+            r.error.as_deref().unwrap_or("")
+        );
     }
-    println!("{} of {} pairs written, {} failed", reports.len() - failed.len(), reports.len(), failed.len());
-    Ok(if failed.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    println!(
+        "{} of {} pairs written, {} failed",
+        reports.len() - failed.len(),
+        reports.len(),
+        failed.len()
+    );
+    Ok(if failed.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }
 
 fn aspect(a: &PairsArgs) -> Result<ExitCode> {
@@ -202,16 +251,35 @@ fn aspect(a: &PairsArgs) -> Result<ExitCode> {
         match r.points_mm() {
             Some(p) if r.ok() => {
                 s3.push(p);
-                let name = r.landmarks.file_stem().unwrap_or_default().to_string_lossy().into_owned();
-                s2.push((name, r.points.iter().map(|p| nalgebra::Vector2::new(p.left[0], p.left[1])).collect()));
+                let name = r
+                    .landmarks
+                    .file_stem()
+                    .unwrap_or_default()
+                    .to_string_lossy()
+                    .into_owned();
+                s2.push((
+                    name,
+                    r.points
+                        .iter()
+                        .map(|p| nalgebra::Vector2::new(p.left[0], p.left[1]))
+                        .collect(),
+                ));
             }
             _ => {
                 failed += 1;
-                eprintln!("failed: {}: {}", r.landmarks.display(), r.error.as_deref().unwrap_or("no 3D points"));
+                eprintln!(
+                    "failed: {}: {}",
+                    r.landmarks.display(),
+                    r.error.as_deref().unwrap_or("no 3D points")
+                );
             }
         }
     }
     let t = aspect_test(&s3, &s2)?;
     print!("{t}");
-    Ok(if failed == 0 { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(if failed == 0 {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }

@@ -17,9 +17,13 @@ fn bin() -> Command {
 fn make_pair(dir: &Path, name: &str, z: f64, with_right: bool) -> Vec<Vector2<f64>> {
     let rig = unrectified_rig();
     let (l, r) = Scene::sphere_on_wall(z).render_pair(&rig);
-    to_gray_u8(&l).save(dir.join(format!("{name}-L.png"))).unwrap();
+    to_gray_u8(&l)
+        .save(dir.join(format!("{name}-L.png")))
+        .unwrap();
     if with_right {
-        to_gray_u8(&r).save(dir.join(format!("{name}-R.png"))).unwrap();
+        to_gray_u8(&r)
+            .save(dir.join(format!("{name}-R.png")))
+            .unwrap();
     }
     let pts: Vec<Vector2<f64>> = (0..12)
         .map(|k| {
@@ -27,7 +31,9 @@ fn make_pair(dir: &Path, name: &str, z: f64, with_right: bool) -> Vec<Vector2<f6
             Vector2::new(320.0 + 55.0 * t.cos(), 240.0 + 65.0 * t.sin())
         })
         .collect();
-    let mut s = Shape2::from_points(pts.clone(), Coordinates::Pixels).to_relative(640, 480).unwrap();
+    let mut s = Shape2::from_points(pts.clone(), Coordinates::Pixels)
+        .to_relative(640, 480)
+        .unwrap();
     s.host_image = Some(format!("{name}-L.png").into());
     write_shape(&dir.join(format!("{name}-L.asf")), &s.lift(None).unwrap()).unwrap();
     pts
@@ -43,7 +49,17 @@ fn batch_writes_one_asf3d_per_pair_and_fails_naming_the_bad_pair() {
 
     let out = bin()
         .current_dir(d)
-        .args(["batch", "--calib", "rig.ini", "--depth-range", "450:900", "--left-landmarks", "*-L.asf", "--out", "out"])
+        .args([
+            "batch",
+            "--calib",
+            "rig.ini",
+            "--depth-range",
+            "450:900",
+            "--left-landmarks",
+            "*-L.asf",
+            "--out",
+            "out",
+        ])
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
@@ -61,11 +77,24 @@ fn batch_writes_one_asf3d_per_pair_and_fails_naming_the_bad_pair() {
     // JSON output.
     let out = bin()
         .current_dir(d)
-        .args(["batch", "--calib", "rig.ini", "--depth-range", "450:900", "--left-landmarks", "a-L.asf", "--out", "out2", "--json", "r.json"])
+        .args([
+            "batch",
+            "--calib",
+            "rig.ini",
+            "--depth-range",
+            "450:900",
+            "--left-landmarks",
+            "a-L.asf",
+            "--out",
+            "out2",
+            "--json",
+            "r.json",
+        ])
         .output()
         .unwrap();
     assert!(out.status.success());
-    let j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("r.json")).unwrap()).unwrap();
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("r.json")).unwrap()).unwrap();
     let p0 = &j[0]["points"][0];
     assert!(p0["disparity"].as_f64().unwrap() > 50.0);
     assert!(p0["xyz_mm"][2].as_f64().unwrap() > 500.0);
@@ -74,25 +103,59 @@ fn batch_writes_one_asf3d_per_pair_and_fails_naming_the_bad_pair() {
     make_pair(d, "c", 600.0, false);
     let out = bin()
         .current_dir(d)
-        .args(["batch", "--calib", "rig.ini", "--depth-range", "450:900", "--left-landmarks", "*-L.asf", "--out", "out3", "-q"])
+        .args([
+            "batch",
+            "--calib",
+            "rig.ini",
+            "--depth-range",
+            "450:900",
+            "--left-landmarks",
+            "*-L.asf",
+            "--out",
+            "out3",
+            "-q",
+        ])
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{stderr}");
-    assert!(stderr.contains("c-L.asf") && stderr.contains("c-R.png"), "{stderr}");
+    assert!(
+        stderr.contains("c-L.asf") && stderr.contains("c-R.png"),
+        "{stderr}"
+    );
     assert!(d.join("out3/a-L.asf3d").is_file());
     assert!(!d.join("out3/c-L.asf3d").exists());
-    assert_eq!(std::fs::read_dir(d.join("out3")).unwrap().count(), 2, "no temporary files left");
+    assert_eq!(
+        std::fs::read_dir(d.join("out3")).unwrap().count(),
+        2,
+        "no temporary files left"
+    );
 
     // The aspect test prints its table.
     let out = bin()
         .current_dir(d)
-        .args(["aspect-test", "--calib", "rig.ini", "--depth-range", "450:900", "--left-landmarks", "a-L.asf", "b-L.asf"])
+        .args([
+            "aspect-test",
+            "--calib",
+            "rig.ini",
+            "--depth-range",
+            "450:900",
+            "--left-landmarks",
+            "a-L.asf",
+            "b-L.asf",
+        ])
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
-    assert!(stdout.contains("Mahalanobis") && stdout.contains("a-L"), "{stdout}");
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("Mahalanobis") && stdout.contains("a-L"),
+        "{stdout}"
+    );
 }
 
 #[test]
@@ -101,11 +164,28 @@ fn user_mistakes_are_errors_not_panics() {
     let d = dir.path();
     std::fs::write(d.join("bad.ini"), "# SVS Engine v 4.0\n[external]\nTx 1\n").unwrap();
     make_pair(d, "a", 600.0, true);
-    let out = bin().current_dir(d).args(["batch", "--calib", "bad.ini", "--left-landmarks", "a-L.asf"]).output().unwrap();
+    let out = bin()
+        .current_dir(d)
+        .args(["batch", "--calib", "bad.ini", "--left-landmarks", "a-L.asf"])
+        .output()
+        .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2));
-    assert!(stderr.contains("bad.ini") && stderr.contains("'Ty'"), "{stderr}");
-    let out = bin().current_dir(d).args(["batch", "--calib", "bad.ini", "--left-landmarks", "nothing*.asf"]).output().unwrap();
+    assert!(
+        stderr.contains("bad.ini") && stderr.contains("'Ty'"),
+        "{stderr}"
+    );
+    let out = bin()
+        .current_dir(d)
+        .args([
+            "batch",
+            "--calib",
+            "bad.ini",
+            "--left-landmarks",
+            "nothing*.asf",
+        ])
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("matches no file"));
 }

@@ -30,36 +30,52 @@ fn bench(c: &mut Criterion) {
     // Matching alone, on pre-rectified images (64-pixel range around the true disparities).
     let rl = rect.rectify_left_image(&rig, &l, 0.0);
     let rr = rect.rectify_right_image(&rig, &r, 0.0);
-    let rpts: Vec<Vector2<f64>> = pts.iter().map(|&p| rect.rectify_left_point(&rig, p)).collect();
-    let params = MatchParams { window: 21, min_disparity: 70, max_disparity: 134, ..Default::default() };
+    let rpts: Vec<Vector2<f64>> = pts
+        .iter()
+        .map(|&p| rect.rectify_left_point(&rig, p))
+        .collect();
+    let params = MatchParams {
+        window: 21,
+        min_disparity: 70,
+        max_disparity: 134,
+        ..Default::default()
+    };
     let m = Matcher::new(&rl, &rr, params);
-    c.bench_function("match 34 landmarks, 21x21, 64 px range (rectified images)", |b| {
-        b.iter(|| black_box(m.match_points(black_box(&rpts))))
-    });
+    c.bench_function(
+        "match 34 landmarks, 21x21, 64 px range (rectified images)",
+        |b| b.iter(|| black_box(m.match_points(black_box(&rpts)))),
+    );
 
     // Matching through the rectification (sampling the original images lazily).
     let lv = RectifiedView::left(&rig, &rect, &l);
     let rv = RectifiedView::right(&rig, &rect, &r);
     let m2 = Matcher::new(&lv, &rv, params);
-    c.bench_function("match 34 landmarks, 21x21, 64 px range (through rectification)", |b| {
-        b.iter(|| black_box(m2.match_points(black_box(&rpts))))
-    });
+    c.bench_function(
+        "match 34 landmarks, 21x21, 64 px range (through rectification)",
+        |b| b.iter(|| black_box(m2.match_points(black_box(&rpts)))),
+    );
 
     // The whole pair as the batch runs it (images already decoded).
-    let mut opts = AnnotateOptions::default();
-    opts.matching = params;
+    let opts = AnnotateOptions {
+        matching: params,
+        ..Default::default()
+    };
     let ann = StereoAnnotator::new(rig, Some(rect), opts).unwrap();
     let shape = Shape2::from_points(pts.clone(), Coordinates::Pixels);
-    c.bench_function("whole pair: 34 landmarks, rectify needed pixels, match, reproject, .asf3d shape", |b| {
-        b.iter(|| black_box(ann.training_shape(&l, &r, &shape).unwrap()))
-    });
+    c.bench_function(
+        "whole pair: 34 landmarks, rectify needed pixels, match, reproject, .asf3d shape",
+        |b| b.iter(|| black_box(ann.training_shape(&l, &r, &shape).unwrap())),
+    );
 
-    c.bench_function("full-image rectification of both images (for comparison)", |b| {
-        b.iter(|| {
-            black_box(rect.rectify_left_image(&rig, &l, 0.0));
-            black_box(rect.rectify_right_image(&rig, &r, 0.0));
-        })
-    });
+    c.bench_function(
+        "full-image rectification of both images (for comparison)",
+        |b| {
+            b.iter(|| {
+                black_box(rect.rectify_left_image(&rig, &l, 0.0));
+                black_box(rect.rectify_right_image(&rig, &r, 0.0));
+            })
+        },
+    );
 }
 
 criterion_group! {

@@ -32,7 +32,10 @@ fn time<T>(name: &str, iters: usize, mut f: impl FnMut() -> T) {
         (Some(a), Some(b)) => format!("{:.3} ms", (b - a) / iters as f64 * 1e3),
         _ => "n/a".into(),
     };
-    println!("{name}: wall {:.3} ms, cpu {cpu} per iteration ({iters} iterations)", wall * 1e3);
+    println!(
+        "{name}: wall {:.3} ms, cpu {cpu} per iteration ({iters} iterations)",
+        wall * 1e3
+    );
 }
 
 fn main() {
@@ -47,25 +50,47 @@ fn main() {
         .collect();
     let rl = rect.rectify_left_image(&rig, &l, 0.0);
     let rr = rect.rectify_right_image(&rig, &r, 0.0);
-    let rpts: Vec<Vector2<f64>> = pts.iter().map(|&p| rect.rectify_left_point(&rig, p)).collect();
-    let params = MatchParams { window: 21, min_disparity: 70, max_disparity: 134, ..Default::default() };
+    let rpts: Vec<Vector2<f64>> = pts
+        .iter()
+        .map(|&p| rect.rectify_left_point(&rig, p))
+        .collect();
+    let params = MatchParams {
+        window: 21,
+        min_disparity: 70,
+        max_disparity: 134,
+        ..Default::default()
+    };
     let m = Matcher::new(&rl, &rr, params);
     let only_match = std::env::args().any(|a| a == "match");
-    time("match 34 landmarks, 21x21, 64 px (rectified images)", if only_match { 20 } else { 300 }, || {
-        m.match_points(&rpts)
-    });
+    time(
+        "match 34 landmarks, 21x21, 64 px (rectified images)",
+        if only_match { 20 } else { 300 },
+        || m.match_points(&rpts),
+    );
     if only_match {
         return;
     }
     let lv = RectifiedView::left(&rig, &rect, &l);
     let rv = RectifiedView::right(&rig, &rect, &r);
     let m2 = Matcher::new(&lv, &rv, params);
-    time("match 34 landmarks, 21x21, 64 px (through rectification)", 300, || m2.match_points(&rpts));
-    let opts = AnnotateOptions { matching: params, ..Default::default() };
+    time(
+        "match 34 landmarks, 21x21, 64 px (through rectification)",
+        300,
+        || m2.match_points(&rpts),
+    );
+    let opts = AnnotateOptions {
+        matching: params,
+        ..Default::default()
+    };
     let ann = StereoAnnotator::new(rig, Some(rect), opts).unwrap();
     let shape = Shape2::from_points(pts, Coordinates::Pixels);
-    time("whole pair (images decoded)", 300, || ann.training_shape(&l, &r, &shape).unwrap());
+    time("whole pair (images decoded)", 300, || {
+        ann.training_shape(&l, &r, &shape).unwrap()
+    });
     time("full rectification of both images", 20, || {
-        (rect.rectify_left_image(&rig, &l, 0.0), rect.rectify_right_image(&rig, &r, 0.0))
+        (
+            rect.rectify_left_image(&rig, &l, 0.0),
+            rect.rectify_right_image(&rig, &r, 0.0),
+        )
     });
 }

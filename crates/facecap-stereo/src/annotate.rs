@@ -27,7 +27,7 @@ use crate::rectify::{Rectification, RectifyError, RectifyOptions};
 use crate::rig::StereoRig;
 
 /// Options of the pipeline.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct AnnotateOptions {
     /// Matching parameters (window, disparity range, confidence threshold, cost).
     pub matching: MatchParams,
@@ -36,16 +36,9 @@ pub struct AnnotateOptions {
     pub depth_range: Option<(f64, f64)>,
     /// Rectification options (when the rectification is computed, not given).
     pub rectify: RectifyOptions,
-}
-
-impl Default for AnnotateOptions {
-    fn default() -> Self {
-        AnnotateOptions {
-            matching: MatchParams::default(),
-            depth_range: None,
-            rectify: RectifyOptions::default(),
-        }
-    }
+    /// Use points whose only fault is a confidence below the threshold (they are still
+    /// reported as [`MatchStatus::LowConfidence`], and the batch tool warns about each).
+    pub use_low_confidence: bool,
 }
 
 impl AnnotateOptions {
@@ -69,12 +62,15 @@ pub struct PointResult {
     pub right_pixel: Option<Vector2<f64>>,
     /// The reprojected point (mm, rectified left camera frame), when matched and in front.
     pub point_mm: Option<Vector3<f64>>,
+    /// Whether the point is used: accepted, or low-confidence with
+    /// [`AnnotateOptions::use_low_confidence`].
+    pub used: bool,
 }
 
 impl PointResult {
-    /// True when the match was accepted and reprojected.
+    /// True when the point is used (see [`PointResult::used`]) and reprojected.
     pub fn is_usable(&self) -> bool {
-        self.matched.is_accepted() && self.point_mm.is_some()
+        self.used && self.point_mm.is_some()
     }
 }
 
@@ -97,7 +93,10 @@ impl PairResult {
 
     /// The 3D points (mm), if every landmark is usable.
     pub fn points_mm(&self) -> Option<Vec<Vector3<f64>>> {
-        self.points.iter().map(|p| p.point_mm.filter(|_| p.is_usable())).collect()
+        self.points
+            .iter()
+            .map(|p| p.point_mm.filter(|_| p.is_usable()))
+            .collect()
     }
 }
 
@@ -107,7 +106,12 @@ pub enum AnnotateError {
     #[error(transparent)]
     Rectify(#[from] RectifyError),
     #[error("image is {found_w}x{found_h}, the calibration is for {w}x{h}")]
-    ImageSize { w: u32, h: u32, found_w: u32, found_h: u32 },
+    ImageSize {
+        w: u32,
+        h: u32,
+        found_w: u32,
+        found_h: u32,
+    },
     #[error("{} landmark(s) not matched: {}", .0.len(), describe(.0))]
     Rejected(Vec<(usize, MatchStatus)>),
     #[error(transparent)]
@@ -132,13 +136,19 @@ pub struct StereoAnnotator {
 impl StereoAnnotator {
     /// A pipeline for `rig`, with the given rectification (e.g. from the calibration
     /// file) or one computed by [`Rectification::compute`].
-    pub fn new(rig: StereoRig, rectification: Option<Rectification>, mut options: AnnotateOptions) -> Result<Self, AnnotateError> {
+    pub fn new(
+        rig: StereoRig,
+        rectification: Option<Rectification>,
+        mut options: AnnotateOptions,
+    ) -> Result<Self, AnnotateError> {
         let rectification = match rectification {
             Some(r) => r,
             None => Rectification::compute(&rig, &options.rectify)?,
         };
         if let Some((near, far)) = options.depth_range {
-            options.matching = options.matching.with_depth_range(&rectification, near, far, 2);
+            options.matching = options
+                .matching
+                .with_depth_range(&rectification, near, far, 2);
         }
         Ok(StereoAnnotator {
             rig,
@@ -163,24 +173,40 @@ impl StereoAnnotator {
 
     /// Matches and reprojects left landmarks (pixels of the original left image). Only the
     /// pixels the matching windows need are rectified.
-    pub fn annotate(&self, left: &GrayF32, right: &GrayF32, landmarks: &[Vector2<f64>]) -> PairResult {
+    pub fn annotate(
+        &self,
+        left: &GrayF32,
+        right: &GrayF32,
+        landmarks: &[Vector2<f64>],
+    ) -> PairResult {
         let (rig, rect) = (&self.rig, &self.rectification);
         let lv = RectifiedView::left(rig, rect, left);
         let rv = RectifiedView::right(rig, rect, right);
         let matcher = Matcher::new(&lv, &rv, self.options.matching);
-        let rectified: Vec<Vector2<f64>> = landmarks.iter().map(|&p| rect.rectify_left_point(rig, p)).collect();
+        let rectified: Vec<Vector2<f64>> = landmarks
+            .iter()
+            .map(|&p| rect.rectify_left_point(rig, p))
+            .collect();
         let matches = matcher.match_points(&rectified);
         let points = landmarks
             .iter()
             .zip(matches)
             .map(|(&left_pixel, m)| {
                 let ok = m.disparity.is_finite();
-                let point_mm = if ok { rect.reproject(m.left.x, m.left.y, m.disparity).filter(|p| p.z > 0.0) } else { None };
+                let point_mm = if ok {
+                    rect.reproject(m.left.x, m.left.y, m.disparity)
+                        .filter(|p| p.z > 0.0)
+                } else {
+                    None
+                };
+                let used = m.is_accepted()
+                    || (self.options.use_low_confidence && m.status == MatchStatus::LowConfidence);
                 PointResult {
                     left_pixel,
                     matched: m,
                     right_pixel: ok.then(|| rect.unrectify_right_point(rig, m.right())),
                     point_mm,
+                    used,
                 }
             })
             .collect();
@@ -189,7 +215,12 @@ impl StereoAnnotator {
 
     /// The whole pair: annotation (any coordinates) -> `.asf3d` training shape, and the
     /// per-point results. Fails, naming the landmarks, when any is not usable.
-    pub fn training_shape(&self, left: &GrayF32, right: &GrayF32, annotation: &Shape2) -> Result<(Shape3, PairResult), AnnotateError> {
+    pub fn training_shape(
+        &self,
+        left: &GrayF32,
+        right: &GrayF32,
+        annotation: &Shape2,
+    ) -> Result<(Shape3, PairResult), AnnotateError> {
         self.check_size(left)?;
         self.check_size(right)?;
         let s = self.rig.image_size;
@@ -213,14 +244,21 @@ mod tests {
 
     #[test]
     fn sphere_landmarks_reproject_to_the_surface() {
-        for (name, rig) in [("rectified", rectified_rig()), ("unrectified", unrectified_rig())] {
+        for (name, rig) in [
+            ("rectified", rectified_rig()),
+            ("unrectified", unrectified_rig()),
+        ] {
             let scene = Scene::sphere_on_wall(550.0);
             let (l, r) = scene.render_pair(&rig);
-            let a = StereoAnnotator::new(rig, None, AnnotateOptions::for_depths(450.0, 900.0)).unwrap();
+            let a =
+                StereoAnnotator::new(rig, None, AnnotateOptions::for_depths(450.0, 900.0)).unwrap();
             let mut pts = Vec::new();
             for k in 0..34 {
                 let t = k as f64 * 0.9;
-                pts.push(Vector2::new(320.0 + 60.0 * t.sin(), 240.0 + 70.0 * (1.7 * t).cos()));
+                pts.push(Vector2::new(
+                    320.0 + 60.0 * t.sin(),
+                    240.0 + 70.0 * (1.7 * t).cos(),
+                ));
             }
             let res = a.annotate(&l, &r, &pts);
             let mut err = 0.0;
@@ -246,7 +284,12 @@ mod tests {
         let (l, r) = Scene::plane(600.0).render_pair(&rig);
         let a = StereoAnnotator::new(rig, None, AnnotateOptions::for_depths(500.0, 800.0)).unwrap();
         let ann = Shape2::from_points(
-            vec![Vector2::new(250.0, 200.0), Vector2::new(400.0, 210.0), Vector2::new(320.0, 320.0), Vector2::new(260.0, 300.0)],
+            vec![
+                Vector2::new(250.0, 200.0),
+                Vector2::new(400.0, 210.0),
+                Vector2::new(320.0, 320.0),
+                Vector2::new(260.0, 300.0),
+            ],
             Coordinates::Pixels,
         );
         let (s, res) = a.training_shape(&l, &r, &ann).unwrap();
@@ -254,6 +297,9 @@ mod tests {
         assert!(s.z().iter().all(|z| z.abs() < 2.0), "{:?}", s.z());
         assert!((s.points[0].x - 250.0 / 640.0).abs() < 1e-12);
         let small = GrayF32::new(10, 10);
-        assert!(matches!(a.training_shape(&small, &r, &ann), Err(AnnotateError::ImageSize { .. })));
+        assert!(matches!(
+            a.training_shape(&small, &r, &ann),
+            Err(AnnotateError::ImageSize { .. })
+        ));
     }
 }

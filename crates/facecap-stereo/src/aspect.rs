@@ -140,7 +140,10 @@ pub fn aspect_test(
             AspectRow {
                 name: name.clone(),
                 ratio_2d: ratio,
-                ratio_3d: r3.get(i).copied().filter(|_| shapes_3d.len() == shapes_2d.len()),
+                ratio_3d: r3
+                    .get(i)
+                    .copied()
+                    .filter(|_| shapes_3d.len() == shapes_2d.len()),
                 mahalanobis: if std > 0.0 {
                     (ratio - mean).abs() / std
                 } else {
@@ -165,14 +168,34 @@ impl fmt::Display for AspectTest {
             "3D shapes: {}   height/width ratio mean {:.4}   std {:.4}",
             self.n_3d, self.mean_3d, self.std_3d
         )?;
-        let w = self.rows.iter().map(|r| r.name.len()).max().unwrap_or(5).max(5);
-        writeln!(f, "{:<w$}  {:>9}  {:>9}  {:>11}", "shape", "2D ratio", "3D ratio", "Mahalanobis")?;
+        let w = self
+            .rows
+            .iter()
+            .map(|r| r.name.len())
+            .max()
+            .unwrap_or(5)
+            .max(5);
+        writeln!(
+            f,
+            "{:<w$}  {:>9}  {:>9}  {:>11}",
+            "shape", "2D ratio", "3D ratio", "Mahalanobis"
+        )?;
         for r in &self.rows {
             let r3 = r.ratio_3d.map_or("-".to_string(), |v| format!("{v:.4}"));
-            writeln!(f, "{:<w$}  {:>9.4}  {:>9}  {:>11.3}", r.name, r.ratio_2d, r3, r.mahalanobis)?;
+            writeln!(
+                f,
+                "{:<w$}  {:>9.4}  {:>9}  {:>11.3}",
+                r.name, r.ratio_2d, r3, r.mahalanobis
+            )?;
         }
-        let mean_d = self.rows.iter().map(|r| r.mahalanobis).sum::<f64>() / self.rows.len().max(1) as f64;
-        writeln!(f, "mean distance {:.3}   max {:.3}", mean_d, self.max_distance())
+        let mean_d =
+            self.rows.iter().map(|r| r.mahalanobis).sum::<f64>() / self.rows.len().max(1) as f64;
+        writeln!(
+            f,
+            "mean distance {:.3}   max {:.3}",
+            mean_d,
+            self.max_distance()
+        )
     }
 }
 
@@ -205,7 +228,11 @@ mod tests {
         let zc = z[12];
         assert!(z.iter().all(|&v| v >= zc));
         let scale = f / 600.0;
-        assert!(((z[0] - zc) - scale * 20.0 * (1.0 - (-(40.0f64 * 40.0 + 50.0 * 50.0) / 2000.0).exp())).abs() < 1.0);
+        assert!(
+            ((z[0] - zc) - scale * 20.0 * (1.0 - (-(40.0f64 * 40.0 + 50.0 * 50.0) / 2000.0).exp()))
+                .abs()
+                < 1.0
+        );
         assert!(training_shape(&a, &pts[1..], 640, 480).is_err());
     }
 
@@ -214,18 +241,31 @@ mod tests {
         let s3: Vec<Vec<Vector3<f64>>> = (0..5)
             .map(|k| {
                 let h = 1.3 + 0.02 * k as f64;
-                vec![Vector3::new(0.0, 0.0, 1.0), Vector3::new(100.0, 0.0, 1.0), Vector3::new(50.0, 100.0 * h, 1.0)]
+                vec![
+                    Vector3::new(0.0, 0.0, 1.0),
+                    Vector3::new(100.0, 0.0, 1.0),
+                    Vector3::new(50.0, 100.0 * h, 1.0),
+                ]
             })
             .collect();
         let s2 = vec![
-            ("a".to_string(), vec![Vector2::new(0.0, 0.0), Vector2::new(10.0, 13.4)]),
-            ("b".to_string(), vec![Vector2::new(0.0, 0.0), Vector2::new(10.0, 20.0)]),
+            (
+                "a".to_string(),
+                vec![Vector2::new(0.0, 0.0), Vector2::new(10.0, 13.4)],
+            ),
+            (
+                "b".to_string(),
+                vec![Vector2::new(0.0, 0.0), Vector2::new(10.0, 20.0)],
+            ),
         ];
         let t = aspect_test(&s3, &s2).unwrap();
         assert!((t.mean_3d - 1.34).abs() < 1e-12);
         assert!(t.rows[0].mahalanobis < 1e-9);
         assert!(t.rows[1].mahalanobis > 10.0);
         let text = t.to_string();
-        assert!(text.contains("Mahalanobis") && text.contains("1.3400"), "{text}");
+        assert!(
+            text.contains("Mahalanobis") && text.contains("1.3400"),
+            "{text}"
+        );
     }
 }

@@ -35,24 +35,40 @@ impl NamingRule {
                 left: l.to_string(),
                 right: r.to_string(),
             }),
-            _ => Err(format!("naming rule '{s}' must be LEFT:RIGHT with two different non-empty tokens, e.g. -L:-R")),
+            _ => Err(format!(
+                "naming rule '{s}' must be LEFT:RIGHT with two different non-empty tokens, e.g. -L:-R"
+            )),
         }
     }
 
-    /// The rules tried by default: `-L:-R`, `_L:_R`, `-l:-r`, `_l:_r`, `left:right`,
-    /// `Left:Right`, `LEFT:RIGHT`.
+    /// The rules tried by default: `-L:-R`, `_L:_R`, `-l:-r`, `_l:_r`, `.left:.right`
+    /// (facecap-synth's `NAME.left.png`), `left:right`, `Left:Right`, `LEFT:RIGHT`.
     pub fn defaults() -> Vec<NamingRule> {
-        ["-L:-R", "_L:_R", "-l:-r", "_l:_r", "left:right", "Left:Right", "LEFT:RIGHT"]
-            .iter()
-            .map(|s| NamingRule::parse(s).expect("valid"))
-            .collect()
+        [
+            "-L:-R",
+            "_L:_R",
+            "-l:-r",
+            "_l:_r",
+            ".left:.right",
+            "left:right",
+            "Left:Right",
+            "LEFT:RIGHT",
+        ]
+        .iter()
+        .map(|s| NamingRule::parse(s).expect("valid"))
+        .collect()
     }
 
     /// The right file's path for a left one, if the left token is in its file name.
     pub fn right_of(&self, left: &Path) -> Option<PathBuf> {
         let name = left.file_name()?.to_str()?;
         let i = name.rfind(&self.left)?;
-        let new = format!("{}{}{}", &name[..i], self.right, &name[i + self.left.len()..]);
+        let new = format!(
+            "{}{}{}",
+            &name[..i],
+            self.right,
+            &name[i + self.left.len()..]
+        );
         Some(left.with_file_name(new))
     }
 }
@@ -89,6 +105,8 @@ pub struct PairReport {
     pub output: Option<PathBuf>,
     /// Why the pair failed.
     pub error: Option<String>,
+    /// Landmarks used despite a low confidence (with `use_low_confidence`).
+    pub warnings: Vec<String>,
     pub points: Vec<PointReport>,
 }
 
@@ -116,7 +134,10 @@ impl PairReport {
         if self.points.is_empty() {
             return None;
         }
-        self.points.iter().map(|p| p.xyz_mm.map(Vector3::from)).collect()
+        self.points
+            .iter()
+            .map(|p| p.xyz_mm.map(Vector3::from))
+            .collect()
     }
 }
 
@@ -132,7 +153,10 @@ fn point_reports(r: &PairResult) -> Vec<PointReport> {
             confidence: p.matched.confidence,
             status: p.matched.status,
             right: p.right_pixel.map(|v| [v.x, v.y]),
-            xyz_mm: p.point_mm.filter(|_| p.is_usable()).map(|v| [v.x, v.y, v.z]),
+            xyz_mm: p
+                .point_mm
+                .filter(|_| p.is_usable())
+                .map(|v| [v.x, v.y, v.z]),
         })
         .collect()
 }
@@ -156,19 +180,30 @@ pub fn output_path(landmarks: &Path, out_dir: Option<&Path>) -> PathBuf {
 
 /// Runs one pair: reads the landmarks and both images, annotates, and (when `write`)
 /// writes the `.asf3d` atomically. Never panics on bad input; failures are in the report.
-pub fn run_pair(annotator: &StereoAnnotator, landmarks: &Path, rules: &[NamingRule], out_dir: Option<&Path>, write: bool) -> PairReport {
+pub fn run_pair(
+    annotator: &StereoAnnotator,
+    landmarks: &Path,
+    rules: &[NamingRule],
+    out_dir: Option<&Path>,
+    write: bool,
+) -> PairReport {
     let mut report = PairReport {
         landmarks: landmarks.to_path_buf(),
         left_image: None,
         right_image: None,
         output: None,
         error: None,
+        warnings: Vec::new(),
         points: Vec::new(),
     };
     let result = (|| -> Result<(), String> {
         let shape = read_shape2(landmarks).map_err(|e| e.to_string())?;
-        let left = host_image_path(landmarks, &shape)
-            .ok_or_else(|| format!("{}: no host image (and no image with the same name beside it)", landmarks.display()))?;
+        let left = host_image_path(landmarks, &shape).ok_or_else(|| {
+            format!(
+                "{}: no host image (and no image with the same name beside it)",
+                landmarks.display()
+            )
+        })?;
         report.left_image = Some(left.clone());
         let right = find_right_image(&left, rules)?;
         report.right_image = Some(right.clone());
@@ -177,11 +212,26 @@ pub fn run_pair(annotator: &StereoAnnotator, landmarks: &Path, rules: &[NamingRu
         match annotator.training_shape(&l, &r, &shape) {
             Ok((mut s3, res)) => {
                 report.points = point_reports(&res);
+                for (i, p) in res.points.iter().enumerate() {
+                    if p.used && !p.matched.is_accepted() {
+                        report.warnings.push(format!(
+                            "landmark #{i} used with low confidence {:.3} (disparity {:.2})",
+                            p.matched.confidence, p.matched.disparity
+                        ));
+                    }
+                }
                 if write {
                     let out = output_path(landmarks, out_dir);
                     let out_parent = out.parent().unwrap_or(Path::new(""));
                     let same_dir = std::fs::canonicalize(out_parent).ok()
-                        == left.parent().and_then(|p| std::fs::canonicalize(if p.as_os_str().is_empty() { Path::new(".") } else { p }).ok());
+                        == left.parent().and_then(|p| {
+                            std::fs::canonicalize(if p.as_os_str().is_empty() {
+                                Path::new(".")
+                            } else {
+                                p
+                            })
+                            .ok()
+                        });
                     s3.host_image = Some(if same_dir {
                         PathBuf::from(left.file_name().unwrap_or_default())
                     } else {
@@ -214,15 +264,28 @@ mod tests {
     #[test]
     fn naming_rules() {
         let r = NamingRule::parse("-L:-R").unwrap();
-        assert_eq!(r.right_of(Path::new("a-L/face-L.png")), Some(PathBuf::from("a-L/face-R.png")));
+        assert_eq!(
+            r.right_of(Path::new("a-L/face-L.png")),
+            Some(PathBuf::from("a-L/face-R.png"))
+        );
         assert_eq!(r.right_of(Path::new("face.png")), None);
         let r = NamingRule::parse("left:right").unwrap();
-        assert_eq!(r.right_of(Path::new("x/left_007.jpg")), Some(PathBuf::from("x/right_007.jpg")));
+        assert_eq!(
+            r.right_of(Path::new("x/left_007.jpg")),
+            Some(PathBuf::from("x/right_007.jpg"))
+        );
         assert!(NamingRule::parse("L").is_err());
         assert!(NamingRule::parse("L:L").is_err());
-        let e = find_right_image(Path::new("/nonexistent/face.png"), &NamingRule::defaults()).unwrap_err();
+        let e = find_right_image(Path::new("/nonexistent/face.png"), &NamingRule::defaults())
+            .unwrap_err();
         assert!(e.contains("left tokens"), "{e}");
-        assert_eq!(output_path(Path::new("d/face-L.asf"), None), PathBuf::from("d/face-L.asf3d"));
-        assert_eq!(output_path(Path::new("d/face-L.pts"), Some(Path::new("o"))), PathBuf::from("o/face-L.asf3d"));
+        assert_eq!(
+            output_path(Path::new("d/face-L.asf"), None),
+            PathBuf::from("d/face-L.asf3d")
+        );
+        assert_eq!(
+            output_path(Path::new("d/face-L.pts"), Some(Path::new("o"))),
+            PathBuf::from("o/face-L.asf3d")
+        );
     }
 }

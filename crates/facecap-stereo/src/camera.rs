@@ -279,7 +279,9 @@ pub fn rodrigues_inverse(r: &Matrix3<f64>) -> Vector3<f64> {
     }
     // Near pi: the axis from the symmetric part, (R + Rᵀ)/2 - c I = (1 - c) a aᵀ.
     let m = (r + r.transpose()) * 0.5 - Matrix3::identity() * c;
-    let k = (0..3).max_by(|&i, &j| m[(i, i)].total_cmp(&m[(j, j)])).unwrap_or(0);
+    let k = (0..3)
+        .max_by(|&i, &j| m[(i, i)].total_cmp(&m[(j, j)]))
+        .unwrap_or(0);
     let mut axis: Vector3<f64> = m.column(k).into_owned();
     if axis.dot(&v) < 0.0 {
         axis = -axis;
@@ -318,7 +320,7 @@ impl Camera {
     /// Pixel of a point in the camera frame, through the lens; `None` when the point is
     /// not in front of the camera (z <= 0).
     pub fn project(&self, x: &Vector3<f64>) -> Option<Vector2<f64>> {
-        if !(x.z > 0.0) {
+        if x.z.is_nan() || x.z <= 0.0 {
             return None;
         }
         Some(self.project_normalised(Vector2::new(x.x / x.z, x.y / x.z)))
@@ -432,7 +434,7 @@ mod tests {
             Vector3::new(0.01, -0.2, 0.05),
             Vector3::new(1.0, 2.0, -0.5),
             Vector3::new(0.0, 3.1, 0.0),
-            Vector3::new(2.0, -2.0, 1.0).normalize() * 3.14159,
+            Vector3::new(2.0, -2.0, 1.0).normalize() * (std::f64::consts::PI - 1e-4),
         ] {
             let back = rodrigues_inverse(&rodrigues(v));
             assert!((back - v).norm() < 1e-9, "{v} -> {back}");

@@ -41,9 +41,34 @@
 //! from [`Rectification::compute`]`(&rig, &RectifyOptions)` (Bouguet, as OpenCV's
 //! `stereoRectify`) or `from_matrices`; point and image (or row-strip) rectification.
 //!
-//! **Matching, triangulation, aspect ratio** ([`matching`], [`triangulate`], [`aspect`]):
-//! see those modules; [`annotate`] runs the whole pipeline for one stereo pair.
+//! **Matching** ([`matching`]): [`matching::Matcher`]`::new(&left_view, &right_view,
+//! MatchParams)` over any [`matching::View`] (a rectified [`image::GrayF32`], or
+//! [`matching::RectifiedView`] which samples the original image through the
+//! rectification, so only the pixels the windows need are ever rectified);
+//! `match_point(p) -> PointMatch { left, disparity, cost, second_cost, confidence,
+//! normalised_cost, status }`, `match_points`, `cost_curve`. [`matching::MatchParams`]
+//! `{ window: 21, min_disparity: 0, max_disparity: 64, min_confidence: 0.1, cost:
+//! GradientSsd | GreySsd | GradientZncc, weight_sigma: 3.0, shifted_windows: false }`,
+//! `with_depth_range(&rect, near, far, margin)`. [`matching::MatchStatus`]: `Accepted`,
+//! `LowConfidence`, `AtRangeLimit`, `OutOfImage`, `NoTexture`.
 //!
+//! **Triangulation** ([`triangulate`]): `reproject(&Q, x, y, d)`, `triangulate_dlt(&P1,
+//! &P2, x1, x2)`, `reprojection_error`.
+//!
+//! **Aspect ratio** ([`aspect`]): `training_shape(&annotation_px, &points_mm, w, h) ->
+//! Shape3` (thesis 9.3), `aspect_test(&shapes_3d, &shapes_2d) -> AspectTest` (thesis 12.4,
+//! `Display` prints the Table 12.6-like table), `height_width_ratio`.
+//!
+//! **Pipeline** ([`annotate`], [`batch`]): [`annotate::StereoAnnotator`]`::new(rig,
+//! Option<Rectification>, AnnotateOptions)`, `annotate(&left, &right, &landmarks_px) ->
+//! PairResult`, `training_shape(&left, &right, &Shape2) -> (Shape3, PairResult)`;
+//! [`batch::run_pair`], [`batch::NamingRule`] (`-L:-R`, `.left:.right`, ...),
+//! [`batch::PairReport`] (what `stereo-annotate batch --json` writes).
+//!
+//! **Images** ([`image`]): `GrayF32`, `to_gray_f32`, `to_gray_u8`, `sample_bilinear`,
+//! `remap`, `remap_rows`, `gradients`. **Tests and benchmarks** ([`synthetic`]): rigs and
+//! ray-cast textured scenes with exact ground truth.
+
 //! # Example
 //! ```
 //! use facecap_stereo::{Rectification, RectifyOptions, StereoRig, synthetic};
@@ -72,6 +97,9 @@ pub mod synthetic;
 pub mod triangulate;
 
 pub use camera::{Camera, Distortion, Intrinsics, Pose, rodrigues, rodrigues_inverse};
-pub use files::{CalibFileError, CalibFormat, CalibrationFile, read_calibration, read_rig, write_calibration, write_rig};
+pub use files::{
+    CalibFileError, CalibFormat, CalibrationFile, read_calibration, read_rig, write_calibration,
+    write_rig,
+};
 pub use rectify::{Rectification, RectifyError, RectifyOptions};
 pub use rig::{ImageSize, StereoRig};

@@ -41,7 +41,15 @@ pub trait View: Sync {
     /// Samples the `w x h` grid `(x0 + i, y0 + j)` row by row into `out` (NaN outside),
     /// with `valid` telling which samples are inside. Views may override it with a faster
     /// version; it must give the same values as [`View::sample`].
-    fn sample_grid(&self, x0: f64, y0: f64, w: usize, h: usize, out: &mut Vec<f32>, valid: &mut Vec<bool>) {
+    fn sample_grid(
+        &self,
+        x0: f64,
+        y0: f64,
+        w: usize,
+        h: usize,
+        out: &mut Vec<f32>,
+        valid: &mut Vec<bool>,
+    ) {
         out.clear();
         valid.clear();
         for j in 0..h {
@@ -62,7 +70,15 @@ impl View for GrayF32 {
 
     /// Every sample of the grid has the same fractional offset, hence the same bilinear
     /// weights: one tight loop per row.
-    fn sample_grid(&self, x0: f64, y0: f64, w: usize, h: usize, out: &mut Vec<f32>, valid: &mut Vec<bool>) {
+    fn sample_grid(
+        &self,
+        x0: f64,
+        y0: f64,
+        w: usize,
+        h: usize,
+        out: &mut Vec<f32>,
+        valid: &mut Vec<bool>,
+    ) {
         let (iw, ih) = (self.width() as i64, self.height() as i64);
         let fx0 = crate::image::fast_floor(x0);
         let fy0 = crate::image::fast_floor(y0);
@@ -79,7 +95,10 @@ impl View for GrayF32 {
         let col_ok = |c: i64| c >= 0 && c < iw && (!need_x1 || c + 1 < iw);
         let i_lo = (0..w).find(|&i| col_ok(bx + i as i64));
         let Some(i_lo) = i_lo else { return };
-        let i_hi = (0..w).rev().find(|&i| col_ok(bx + i as i64)).unwrap_or(i_lo);
+        let i_hi = (0..w)
+            .rev()
+            .find(|&i| col_ok(bx + i as i64))
+            .unwrap_or(i_lo);
         for j in 0..h {
             let r = by + j as i64;
             if r < 0 || r >= ih || (need_y1 && r + 1 >= ih) {
@@ -95,7 +114,9 @@ impl View for GrayF32 {
             let dx = usize::from(need_x1);
             let (a0, b0) = (&row0[c0..c0 + n], &row0[c0 + dx..c0 + dx + n]);
             let (a1, b1) = (&row1[c0..c0 + n], &row1[c0 + dx..c0 + dx + n]);
-            for ((((o, &p), &q), &r), &t) in o[i_lo..=i_hi].iter_mut().zip(a0).zip(b0).zip(a1).zip(b1) {
+            for ((((o, &p), &q), &r), &t) in
+                o[i_lo..=i_hi].iter_mut().zip(a0).zip(b0).zip(a1).zip(b1)
+            {
                 let top = p * (1.0 - ax) + q * ax;
                 let bot = r * (1.0 - ax) + t * ax;
                 *o = top * (1.0 - ay) + bot * ay;
@@ -143,10 +164,12 @@ impl View for RectifiedView<'_> {
     fn sample(&self, x: f64, y: f64) -> Option<f32> {
         let n = self.k.to_normalised(Vector2::new(x, y));
         let r = self.back * Vector3::new(n.x, n.y, 1.0);
-        if !(r.z > 0.0) {
+        if r.z.is_nan() || r.z <= 0.0 {
             return None;
         }
-        let p = self.camera.project_normalised(Vector2::new(r.x / r.z, r.y / r.z));
+        let p = self
+            .camera
+            .project_normalised(Vector2::new(r.x / r.z, r.y / r.z));
         sample_bilinear(self.image, p.x, p.y)
     }
 }
@@ -178,8 +201,14 @@ pub struct MatchParams {
     pub cost: MatchCost,
     /// Standard deviation (pixels) of a Gaussian weighting of the window, which favours
     /// the landmark over the window's rim (where a slanted surface deforms the window
-    /// most); 0 weighs every pixel alike. Default: a third of the window.
+    /// most); 0 weighs every pixel alike. Default 3 px (measured best on facecap-synth faces).
     pub weight_sigma: f64,
+    /// Shiftable windows (Bobick and Intille): the cost at each disparity is the least
+    /// of the centred window's and four windows shifted by a quarter window left, right,
+    /// up and down, which helps next to occluding edges (the inner eye corners beside the
+    /// nose). Five times the work; off by default.
+    #[serde(default)]
+    pub shifted_windows: bool,
 }
 
 impl Default for MatchParams {
@@ -190,7 +219,8 @@ impl Default for MatchParams {
             max_disparity: 64,
             min_confidence: 0.1,
             cost: MatchCost::GradientSsd,
-            weight_sigma: 7.0,
+            weight_sigma: 3.0,
+            shifted_windows: false,
         }
     }
 }
@@ -198,7 +228,13 @@ impl Default for MatchParams {
 impl MatchParams {
     /// The disparity range that covers depths `z_near..z_far` (mm) of a rectified rig,
     /// widened by `margin` pixels on each side.
-    pub fn with_depth_range(mut self, rect: &Rectification, z_near: f64, z_far: f64, margin: i32) -> Self {
+    pub fn with_depth_range(
+        mut self,
+        rect: &Rectification,
+        z_near: f64,
+        z_far: f64,
+        margin: i32,
+    ) -> Self {
         let a = rect.disparity_at_depth(z_near);
         let b = rect.disparity_at_depth(z_far);
         self.min_disparity = a.min(b).floor() as i32 - margin;
@@ -345,7 +381,7 @@ fn dot_rows_generic(tw: &[f32], s: &[f32], rows: usize, tp: usize, srow: usize) 
 #[target_feature(enable = "avx2,fma")]
 fn dot_rows_avx2(tw: &[f32], s: &[f32], rows: usize, tp: usize, srow: usize) -> f64 {
     use std::arch::x86_64::*;
-    assert!(tp % 8 == 0 && tw.len() >= rows * tp && s.len() >= (rows - 1) * srow + tp);
+    assert!(tp.is_multiple_of(8) && tw.len() >= rows * tp && s.len() >= (rows - 1) * srow + tp);
     let mut acc = _mm256_setzero_ps();
     for j in 0..rows {
         let tr = &tw[j * tp..(j + 1) * tp];
@@ -406,9 +442,19 @@ impl<'a, L: View + ?Sized, R: View + ?Sized> Matcher<'a, L, R> {
     /// # Panics
     /// If the window is even or smaller than 3, or the disparity range is empty.
     pub fn new(left: &'a L, right: &'a R, params: MatchParams) -> Self {
-        assert!(params.window >= 3 && params.window % 2 == 1, "window must be odd and >= 3");
-        assert!(params.max_disparity >= params.min_disparity + 2, "disparity range too small");
-        Matcher { left, right, params }
+        assert!(
+            params.window >= 3 && params.window % 2 == 1,
+            "window must be odd and >= 3"
+        );
+        assert!(
+            params.max_disparity >= params.min_disparity + 2,
+            "disparity range too small"
+        );
+        Matcher {
+            left,
+            right,
+            params,
+        }
     }
 
     /// The parameters.
@@ -424,7 +470,10 @@ impl<'a, L: View + ?Sized, R: View + ?Sized> Matcher<'a, L, R> {
     /// Matches points; the result is in the same order.
     pub fn match_points(&self, points: &[Vector2<f64>]) -> Vec<PointMatch> {
         let mut b = Buffers::default();
-        points.iter().map(|&p| self.match_point_with(p, &mut b)).collect()
+        points
+            .iter()
+            .map(|&p| self.match_point_with(p, &mut b))
+            .collect()
     }
 
     /// The cost curve of a point over the disparity range (index 0 is `min_disparity`;
@@ -444,7 +493,17 @@ impl<'a, L: View + ?Sized, R: View + ?Sized> Matcher<'a, L, R> {
             ..
         } = self.params;
         let h = (window / 2) as f64;
-        sample_features(self.left, p.x - h, p.y - h, window, window, cost, &mut b.grid, &mut b.valid, &mut b.template);
+        sample_features(
+            self.left,
+            p.x - h,
+            p.y - h,
+            window,
+            window,
+            cost,
+            &mut b.grid,
+            &mut b.valid,
+            &mut b.template,
+        );
         if b.valid.iter().any(|v| !v) {
             return false;
         }
@@ -452,7 +511,17 @@ impl<'a, L: View + ?Sized, R: View + ?Sized> Matcher<'a, L, R> {
         let nd = (max_disparity - min_disparity + 1) as usize;
         let sw = nd + window - 1;
         let x0 = p.x - max_disparity as f64 - h;
-        sample_features(self.right, x0, p.y - h, sw, window, cost, &mut b.grid, &mut b.valid, &mut b.strip);
+        sample_features(
+            self.right,
+            x0,
+            p.y - h,
+            sw,
+            window,
+            cost,
+            &mut b.grid,
+            &mut b.valid,
+            &mut b.strip,
+        );
         // Validity per strip column (any invalid sample in the 3-wide gradient stencil).
         let gw = sw + 2;
         // A grid column is good when all its samples are inside; a feature column i needs
@@ -484,10 +553,18 @@ impl<'a, L: View + ?Sized, R: View + ?Sized> Matcher<'a, L, R> {
         // The separable Gaussian g(i) g(j).
         let sigma = self.params.weight_sigma;
         let g: Vec<f64> = (0..window)
-            .map(|i| if sigma <= 0.0 { 1.0 } else { (-(i as f64 - h).powi(2) / (2.0 * sigma * sigma)).exp() })
+            .map(|i| {
+                if sigma <= 0.0 {
+                    1.0
+                } else {
+                    (-(i as f64 - h).powi(2) / (2.0 * sigma * sigma)).exp()
+                }
+            })
             .collect();
         if b.weights.len() != tlen {
-            b.weights = (0..tlen).map(|idx| (g[idx / window / ch] * g[idx % window]) as f32).collect();
+            b.weights = (0..tlen)
+                .map(|idx| (g[idx / window / ch] * g[idx % window]) as f32)
+                .collect();
         }
         let wts = &b.weights;
         let t = &b.template;
@@ -525,14 +602,27 @@ impl<'a, L: View + ?Sized, R: View + ?Sized> Matcher<'a, L, R> {
                         continue;
                     }
                     let cross = dot_rows(&b.tw, &b.strip[k..], rows, tp, srow, avx2);
-                    let s2: f64 = g.iter().zip(&b.s2col[k..k + window]).map(|(gi, v)| gi * v).sum();
+                    let s2: f64 = g
+                        .iter()
+                        .zip(&b.s2col[k..k + window])
+                        .map(|(gi, v)| gi * v)
+                        .sum();
                     b.costs[nd - 1 - k] = (t2 - 2.0 * cross + s2).max(0.0);
                 }
             }
             MatchCost::GradientZncc => {
                 let wsum: f64 = wts.iter().map(|&w| w as f64).sum();
-                let tmean = t.iter().zip(wts).map(|(&v, &w)| (w * v) as f64).sum::<f64>() / wsum;
-                let tnorm = t.iter().zip(wts).map(|(&v, &w)| w as f64 * (v as f64 - tmean).powi(2)).sum::<f64>();
+                let tmean = t
+                    .iter()
+                    .zip(wts)
+                    .map(|(&v, &w)| (w * v) as f64)
+                    .sum::<f64>()
+                    / wsum;
+                let tnorm = t
+                    .iter()
+                    .zip(wts)
+                    .map(|(&v, &w)| w as f64 * (v as f64 - tmean).powi(2))
+                    .sum::<f64>();
                 for k in 0..nd {
                     if bad_before[k + window] != bad_before[k] {
                         continue;
@@ -540,7 +630,11 @@ impl<'a, L: View + ?Sized, R: View + ?Sized> Matcher<'a, L, R> {
                     let row = |r: usize| &b.strip[r * srow + k..r * srow + k + window];
                     let mut sm = 0.0;
                     for r in 0..rows {
-                        sm += row(r).iter().zip(&wts[r * window..(r + 1) * window]).map(|(&v, &w)| (w * v) as f64).sum::<f64>();
+                        sm += row(r)
+                            .iter()
+                            .zip(&wts[r * window..(r + 1) * window])
+                            .map(|(&v, &w)| (w * v) as f64)
+                            .sum::<f64>();
                     }
                     sm /= wsum;
                     let mut sab = 0.0;
@@ -563,8 +657,29 @@ impl<'a, L: View + ?Sized, R: View + ?Sized> Matcher<'a, L, R> {
     }
 
     fn match_point_with(&self, p: Vector2<f64>, b: &mut Buffers) -> PointMatch {
+        let mut shifted: Option<Vec<f64>> = None;
+        if self.params.shifted_windows {
+            let sh = (self.params.window / 4).max(1) as f64;
+            for o in [
+                Vector2::new(sh, 0.0),
+                Vector2::new(-sh, 0.0),
+                Vector2::new(0.0, sh),
+                Vector2::new(0.0, -sh),
+            ] {
+                if self.costs(p + o, b) {
+                    match &mut shifted {
+                        None => shifted = Some(b.costs.clone()),
+                        Some(m) => m.iter_mut().zip(&b.costs).for_each(|(a, &c)| *a = a.min(c)),
+                    }
+                }
+            }
+        }
+        // The centred window last: its buffers give the normalised cost.
         if !self.costs(p, b) {
             return PointMatch::failed(p, MatchStatus::OutOfImage);
+        }
+        if let Some(m) = shifted {
+            b.costs.iter_mut().zip(&m).for_each(|(a, &c)| *a = a.min(c));
         }
         let c = &b.costs;
         let nd = c.len();
@@ -576,7 +691,11 @@ impl<'a, L: View + ?Sized, R: View + ?Sized> Matcher<'a, L, R> {
         else {
             return PointMatch::failed(p, MatchStatus::OutOfImage);
         };
-        let cmax = c.iter().copied().filter(|v| v.is_finite()).fold(f64::NEG_INFINITY, f64::max);
+        let cmax = c
+            .iter()
+            .copied()
+            .filter(|v| v.is_finite())
+            .fold(f64::NEG_INFINITY, f64::max);
         // The second-best distinct local minimum.
         let mut second = f64::INFINITY;
         for i in 0..nd {
@@ -596,7 +715,14 @@ impl<'a, L: View + ?Sized, R: View + ?Sized> Matcher<'a, L, R> {
         // SSD (2 is the cost of unrelated windows of equal energy), 0.05 for ZNCC.
         let floor = match self.params.cost {
             MatchCost::GradientZncc => 0.05,
-            _ => 0.05 * b.template.iter().zip(&b.weights).map(|(&v, &w)| w as f64 * (v as f64).powi(2)).sum::<f64>(),
+            _ => {
+                0.05 * b
+                    .template
+                    .iter()
+                    .zip(&b.weights)
+                    .map(|(&v, &w)| w as f64 * (v as f64).powi(2))
+                    .sum::<f64>()
+            }
         };
         let confidence = if second.is_finite() && second + floor > 0.0 {
             (1.0 - (cbest + floor) / (second + floor)).clamp(0.0, 1.0)
@@ -618,7 +744,11 @@ impl<'a, L: View + ?Sized, R: View + ?Sized> Matcher<'a, L, R> {
             _ => {
                 let k = nd - 1 - best;
                 let w = self.params.window;
-                let ch = if self.params.cost == MatchCost::GreySsd { 1 } else { 2 };
+                let ch = if self.params.cost == MatchCost::GreySsd {
+                    1
+                } else {
+                    2
+                };
                 let srow = nd + w - 1;
                 let mut e = 0.0;
                 for r in 0..ch * w {
@@ -634,7 +764,11 @@ impl<'a, L: View + ?Sized, R: View + ?Sized> Matcher<'a, L, R> {
         };
         let status = if cmax <= cbest {
             MatchStatus::NoTexture
-        } else if best == 0 || best + 1 == nd || !c[best - 1].is_finite() || !c[best + 1].is_finite() {
+        } else if best == 0
+            || best + 1 == nd
+            || !c[best - 1].is_finite()
+            || !c[best + 1].is_finite()
+        {
             MatchStatus::AtRangeLimit
         } else if confidence < self.params.min_confidence {
             MatchStatus::LowConfidence
@@ -664,14 +798,20 @@ mod tests {
         let (l, r) = scene.render_pair(rig);
         let lv = RectifiedView::left(rig, &rect, &l);
         let rv = RectifiedView::right(rig, &rect, &r);
-        let params = MatchParams { cost, ..MatchParams::default() }.with_depth_range(&rect, 450.0, 900.0, 2);
+        let params = MatchParams {
+            cost,
+            ..MatchParams::default()
+        }
+        .with_depth_range(&rect, 450.0, 900.0, 2);
         let m = Matcher::new(&lv, &rv, params);
         let mut errs = Vec::new();
         for y in (120..360).step_by(17) {
             for x in (200..440).step_by(19) {
                 let q = Vector2::new(x as f64 + 0.3, y as f64 + 0.6);
                 let orig = rect.unrectify_left_point(rig, q);
-                let Some(xyz) = scene.point_at_left_pixel(rig, orig) else { continue };
+                let Some(xyz) = scene.point_at_left_pixel(rig, orig) else {
+                    continue;
+                };
                 if !scene.visible_from_right(rig, &xyz) {
                     continue;
                 }
@@ -699,7 +839,11 @@ mod tests {
     #[test]
     fn gradient_matching_on_a_sphere_through_an_unrectified_rig() {
         let rig = unrectified_rig();
-        for cost in [MatchCost::GradientSsd, MatchCost::GradientZncc, MatchCost::GreySsd] {
+        for cost in [
+            MatchCost::GradientSsd,
+            MatchCost::GradientZncc,
+            MatchCost::GreySsd,
+        ] {
             let (within, mean, n) = check_scene(&rig, &Scene::sphere_on_wall(550.0), cost);
             eprintln!("{cost:?}: {n} points, {within:.3} within 0.5 px, mean error {mean:.3} px");
             assert!(n > 100);
@@ -709,8 +853,16 @@ mod tests {
 
     #[test]
     fn fast_grid_sampling_equals_sampling() {
-        let img = GrayF32::from_fn(50, 40, |x, y| image::Luma([((x * 7 + y * 13) % 17) as f32 + 0.1 * x as f32]));
-        for (x0, y0) in [(3.25, 4.5), (-2.5, -1.25), (40.0, 30.0), (45.75, 35.5), (0.0, 0.0)] {
+        let img = GrayF32::from_fn(50, 40, |x, y| {
+            image::Luma([((x * 7 + y * 13) % 17) as f32 + 0.1 * x as f32])
+        });
+        for (x0, y0) in [
+            (3.25, 4.5),
+            (-2.5, -1.25),
+            (40.0, 30.0),
+            (45.75, 35.5),
+            (0.0, 0.0),
+        ] {
             let (mut a, mut va) = (Vec::new(), Vec::new());
             img.sample_grid(x0, y0, 9, 7, &mut a, &mut va);
             for j in 0..7 {
@@ -718,7 +870,11 @@ mod tests {
                     let s = img.sample(x0 + i as f64, y0 + j as f64);
                     assert_eq!(s.is_some(), va[j * 9 + i], "({x0},{y0}) {i} {j}");
                     if let Some(s) = s {
-                        assert!((s - a[j * 9 + i]).abs() < 1e-4, "({x0},{y0}) {i} {j}: {s} vs {}", a[j * 9 + i]);
+                        assert!(
+                            (s - a[j * 9 + i]).abs() < 1e-4,
+                            "({x0},{y0}) {i} {j}: {s} vs {}",
+                            a[j * 9 + i]
+                        );
                     }
                 }
             }
@@ -728,14 +884,32 @@ mod tests {
     #[test]
     fn flat_texture_is_reported_not_used() {
         let flat = GrayF32::from_pixel(200, 100, image::Luma([100.0]));
-        let m = Matcher::new(&flat, &flat, MatchParams { max_disparity: 40, ..Default::default() });
+        let m = Matcher::new(
+            &flat,
+            &flat,
+            MatchParams {
+                max_disparity: 40,
+                ..Default::default()
+            },
+        );
         let pm = m.match_point(Vector2::new(120.0, 50.0));
         assert_eq!(pm.status, MatchStatus::NoTexture);
         let pm = m.match_point(Vector2::new(5.0, 50.0));
         assert_eq!(pm.status, MatchStatus::OutOfImage);
         // A periodic texture (period 10 px) is ambiguous: low confidence.
-        let stripes = GrayF32::from_fn(300, 100, |x, _| image::Luma([100.0 + 50.0 * ((x as f32) * 0.6283).sin()]));
-        let m = Matcher::new(&stripes, &stripes, MatchParams { min_disparity: -15, max_disparity: 45, min_confidence: 0.1, ..Default::default() });
+        let stripes = GrayF32::from_fn(300, 100, |x, _| {
+            image::Luma([100.0 + 50.0 * ((x as f32) * 0.6283).sin()])
+        });
+        let m = Matcher::new(
+            &stripes,
+            &stripes,
+            MatchParams {
+                min_disparity: -15,
+                max_disparity: 45,
+                min_confidence: 0.1,
+                ..Default::default()
+            },
+        );
         let pm = m.match_point(Vector2::new(200.0, 50.0));
         assert_eq!(pm.status, MatchStatus::LowConfidence, "{pm:?}");
         assert!(!pm.is_accepted());

@@ -111,9 +111,17 @@ impl Rectification {
         }
         // New principal points: centre the rectified image corners.
         let mut cc = [Vector2::zeros(); 2];
-        for (k, (cam, rk)) in [(&rig.left, &r1), (&rig.right, &r2)].into_iter().enumerate() {
+        for (k, (cam, rk)) in [(&rig.left, &r1), (&rig.right, &r2)]
+            .into_iter()
+            .enumerate()
+        {
             let mut avg = Vector2::zeros();
-            for (x, y) in [(0.0, 0.0), (nx - 1.0, 0.0), (0.0, ny - 1.0), (nx - 1.0, ny - 1.0)] {
+            for (x, y) in [
+                (0.0, 0.0),
+                (nx - 1.0, 0.0),
+                (0.0, ny - 1.0),
+                (nx - 1.0, ny - 1.0),
+            ] {
                 let n = cam.undistort_point(Vector2::new(x, y));
                 let r = rk * Vector3::new(n.x, n.y, 1.0);
                 avg += Vector2::new(r.x / r.z, r.y / r.z) * f_new;
@@ -162,7 +170,8 @@ impl Rectification {
     ) -> Result<Self, RectifyError> {
         let f = p1[(0, 0)];
         let tol = 1e-9 * f.abs().max(1.0);
-        if !(f > 0.0)
+        if f.is_nan()
+            || f <= 0.0
             || (p2[(0, 0)] - f).abs() > tol
             || (p1[(1, 1)] - f).abs() > tol
             || (p2[(1, 1)] - f).abs() > tol
@@ -216,12 +225,22 @@ impl Rectification {
 
     /// The intrinsics of the rectified left camera.
     pub fn left_intrinsics(&self) -> Intrinsics {
-        Intrinsics::new(self.p1[(0, 0)], self.p1[(1, 1)], self.p1[(0, 2)], self.p1[(1, 2)])
+        Intrinsics::new(
+            self.p1[(0, 0)],
+            self.p1[(1, 1)],
+            self.p1[(0, 2)],
+            self.p1[(1, 2)],
+        )
     }
 
     /// The intrinsics of the rectified right camera.
     pub fn right_intrinsics(&self) -> Intrinsics {
-        Intrinsics::new(self.p2[(0, 0)], self.p2[(1, 1)], self.p2[(0, 2)], self.p2[(1, 2)])
+        Intrinsics::new(
+            self.p2[(0, 0)],
+            self.p2[(1, 1)],
+            self.p2[(0, 2)],
+            self.p2[(1, 2)],
+        )
     }
 
     /// The disparity `x_l - x_r` of a point at depth `z` (mm) in the rectified frame.
@@ -296,7 +315,7 @@ impl Rectification {
     /// The rectified left pixel and disparity of a point in the rectified left frame
     /// (the inverse of [`Rectification::reproject`]).
     pub fn project(&self, x: &Vector3<f64>) -> Option<(Vector2<f64>, f64)> {
-        if !(x.z > 0.0) {
+        if x.z.is_nan() || x.z <= 0.0 {
             return None;
         }
         let h = Vector4::new(x.x, x.y, x.z, 1.0);
@@ -306,16 +325,26 @@ impl Rectification {
     }
 }
 
-fn rectify_point(cam: &Camera, r: &Matrix3<f64>, k: &Intrinsics, pixel: Vector2<f64>) -> Vector2<f64> {
+fn rectify_point(
+    cam: &Camera,
+    r: &Matrix3<f64>,
+    k: &Intrinsics,
+    pixel: Vector2<f64>,
+) -> Vector2<f64> {
     let n = cam.undistort_point(pixel);
     let x = r * Vector3::new(n.x, n.y, 1.0);
     k.to_pixel(Vector2::new(x.x / x.z, x.y / x.z))
 }
 
-fn unrectify_point(cam: &Camera, r: &Matrix3<f64>, k: &Intrinsics, pixel: Vector2<f64>) -> Vector2<f64> {
+fn unrectify_point(
+    cam: &Camera,
+    r: &Matrix3<f64>,
+    k: &Intrinsics,
+    pixel: Vector2<f64>,
+) -> Vector2<f64> {
     let n = k.to_normalised(pixel);
     let x = r.transpose() * Vector3::new(n.x, n.y, 1.0);
-    if !(x.z > 0.0) {
+    if x.z.is_nan() || x.z <= 0.0 {
         return Vector2::new(f64::NAN, f64::NAN);
     }
     cam.project_normalised(Vector2::new(x.x / x.z, x.y / x.z))
@@ -335,8 +364,14 @@ mod tests {
         let mut n = 0;
         for i in 0..200 {
             let a = i as f64 * 0.37;
-            let x = Vector3::new(120.0 * a.sin(), 90.0 * (1.3 * a).cos(), 500.0 + 150.0 * (0.7 * a).sin());
-            let (Some(pl), Some(pr)) = rig.project(&x) else { continue };
+            let x = Vector3::new(
+                120.0 * a.sin(),
+                90.0 * (1.3 * a).cos(),
+                500.0 + 150.0 * (0.7 * a).sin(),
+            );
+            let (Some(pl), Some(pr)) = rig.project(&x) else {
+                continue;
+            };
             let ql = rect.rectify_left_point(&rig, pl);
             let qr = rect.rectify_right_point(&rig, pr);
             sum += (ql.y - qr.y).abs();
@@ -345,7 +380,11 @@ mod tests {
             assert!((rect.unrectify_left_point(&rig, ql) - pl).norm() < 1e-7);
             // Q reprojects the pair into the rectified left frame.
             let xr = rect.reproject(ql.x, ql.y, ql.x - qr.x).unwrap();
-            assert!((xr - rect.r1 * x).norm() < 1e-6 * x.norm(), "{xr} vs {}", rect.r1 * x);
+            assert!(
+                (xr - rect.r1 * x).norm() < 1e-6 * x.norm(),
+                "{xr} vs {}",
+                rect.r1 * x
+            );
         }
         assert!(n > 150);
         let mean = sum / n as f64;
@@ -380,7 +419,11 @@ mod tests {
                 n += 1;
             }
         }
-        assert!(diff / (n as f64) < 3.0, "mean grey difference {}", diff / n as f64);
+        assert!(
+            diff / (n as f64) < 3.0,
+            "mean grey difference {}",
+            diff / n as f64
+        );
     }
 
     #[test]

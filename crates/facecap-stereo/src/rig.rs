@@ -57,7 +57,8 @@ impl StereoRig {
     /// The left camera's projection matrix for distortion-free pixels, `K1 [I | 0]`.
     pub fn left_projection(&self) -> Matrix3x4<f64> {
         let mut rt = Matrix3x4::zeros();
-        rt.fixed_view_mut::<3, 3>(0, 0).copy_from(&Matrix3::identity());
+        rt.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&Matrix3::identity());
         self.left.k() * rt
     }
 
@@ -95,7 +96,10 @@ impl StereoRig {
     pub fn validate(&self) -> Result<(), String> {
         for (name, c) in [("left", &self.left), ("right", &self.right)] {
             if !c.intrinsics.is_valid() {
-                return Err(format!("{name} camera: invalid intrinsics {:?}", c.intrinsics));
+                return Err(format!(
+                    "{name} camera: invalid intrinsics {:?}",
+                    c.intrinsics
+                ));
             }
             if !c.distortion.to_array().iter().all(|v| v.is_finite()) {
                 return Err(format!("{name} camera: non-finite distortion"));

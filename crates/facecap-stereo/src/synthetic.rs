@@ -166,7 +166,13 @@ impl Scene {
     }
 
     /// Renders what `cam`, at `pose` (reference to camera: `X_cam = R X + t`), sees.
-    pub fn render(&self, cam: &Camera, rotation: &Matrix3<f64>, t: &Vector3<f64>, size: ImageSize) -> GrayF32 {
+    pub fn render(
+        &self,
+        cam: &Camera,
+        rotation: &Matrix3<f64>,
+        t: &Vector3<f64>,
+        size: ImageSize,
+    ) -> GrayF32 {
         let rt = rotation.transpose();
         let origin = -(rt * t);
         GrayF32::from_fn(size.width, size.height, |u, v| {
@@ -182,13 +188,22 @@ impl Scene {
 
     /// Renders the left and right images of the rig.
     pub fn render_pair(&self, rig: &StereoRig) -> (GrayF32, GrayF32) {
-        let l = self.render(&rig.left, &Matrix3::identity(), &Vector3::zeros(), rig.image_size);
+        let l = self.render(
+            &rig.left,
+            &Matrix3::identity(),
+            &Vector3::zeros(),
+            rig.image_size,
+        );
         let r = self.render(&rig.right, &rig.rotation, &rig.translation, rig.image_size);
         (l, r)
     }
 
     /// The 3D point (left camera frame) seen at a pixel of the left image.
-    pub fn point_at_left_pixel(&self, rig: &StereoRig, pixel: Vector2<f64>) -> Option<Vector3<f64>> {
+    pub fn point_at_left_pixel(
+        &self,
+        rig: &StereoRig,
+        pixel: Vector2<f64>,
+    ) -> Option<Vector3<f64>> {
         self.hit(&Vector3::zeros(), &rig.left.ray(pixel))
     }
 

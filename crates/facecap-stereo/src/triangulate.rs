@@ -82,7 +82,11 @@ mod tests {
         let (p1, p2) = (rig.left_projection(), rig.right_projection());
         for i in 0..50 {
             let a = i as f64;
-            let x = Vector3::new(100.0 * (0.3 * a).sin(), 80.0 * (0.5 * a).cos(), 450.0 + 4.0 * a);
+            let x = Vector3::new(
+                100.0 * (0.3 * a).sin(),
+                80.0 * (0.5 * a).cos(),
+                450.0 + 4.0 * a,
+            );
             let (l, r) = rig.project(&x);
             // Undistort the observed pixels first.
             let l = rig.left.undistort_pixel(l.unwrap());
@@ -96,7 +100,13 @@ mod tests {
     #[test]
     fn q_and_dlt_agree_on_rectified_points() {
         let rig = unrectified_rig();
-        let rect = Rectification::compute(&rig, &RectifyOptions { zero_disparity: false }).unwrap();
+        let rect = Rectification::compute(
+            &rig,
+            &RectifyOptions {
+                zero_disparity: false,
+            },
+        )
+        .unwrap();
         let x = Vector3::new(20.0, -35.0, 610.0);
         let xr = rect.r1 * x;
         let (pl, pr) = rig.project(&x);

@@ -140,11 +140,9 @@ pub fn write_calibration(path: &Path, calib: &CalibrationFile) -> Result<(), Cal
     let format = CalibFormat::from_path(path)
         .ok_or_else(|| CalibFileError::UnknownFormat(path.to_path_buf()))?;
     let text = to_string(calib, format)?;
-    facecap_core::fsutil::write_atomic(path, text.as_bytes()).map_err(|source| {
-        CalibFileError::Io {
-            path: path.to_path_buf(),
-            source,
-        }
+    facecap_core::fsutil::write_atomic(path, text.as_bytes()).map_err(|source| CalibFileError::Io {
+        path: path.to_path_buf(),
+        source,
     })
 }
 

@@ -104,19 +104,32 @@ impl YamlDoc {
                     j += 1;
                     continue;
                 }
-                if indent_of(l) > 0 || l.trim_start().starts_with('-') && !l.trim().starts_with("---") {
+                if indent_of(l) > 0
+                    || l.trim_start().starts_with('-') && !l.trim().starts_with("---")
+                {
                     j += 1;
                 } else {
                     break;
                 }
             }
-            let block: Vec<(usize, &str)> = (i + 1..j).map(|k| (k + 1, strip_comment(lines[k]))).collect();
+            let block: Vec<(usize, &str)> = (i + 1..j)
+                .map(|k| (k + 1, strip_comment(lines[k])))
+                .collect();
             let value = if rest.starts_with("!!opencv-matrix") {
                 Self::parse_matrix(&key, line_no, &block)?
             } else if rest.is_empty() {
-                let items: Vec<&str> = block.iter().map(|(_, l)| l.trim()).filter(|l| !l.is_empty()).collect();
+                let items: Vec<&str> = block
+                    .iter()
+                    .map(|(_, l)| l.trim())
+                    .filter(|l| !l.is_empty())
+                    .collect();
                 if !items.is_empty() && items.iter().all(|l| l.starts_with('-')) {
-                    YamlValue::Seq(items.iter().map(|l| l[1..].trim().trim_matches('"').to_string()).collect())
+                    YamlValue::Seq(
+                        items
+                            .iter()
+                            .map(|l| l[1..].trim().trim_matches('"').to_string())
+                            .collect(),
+                    )
                 } else {
                     YamlValue::Other(items.join("\n"))
                 }
@@ -145,7 +158,11 @@ impl YamlDoc {
         Ok(doc)
     }
 
-    fn parse_matrix(key: &str, line_no: usize, block: &[(usize, &str)]) -> Result<YamlValue, CalibFileError> {
+    fn parse_matrix(
+        key: &str,
+        line_no: usize,
+        block: &[(usize, &str)],
+    ) -> Result<YamlValue, CalibFileError> {
         let mut rows = None;
         let mut cols = None;
         let mut dt = None;
@@ -161,7 +178,9 @@ impl YamlDoc {
             let Some((field, v)) = t.split_once(':') else {
                 return Err(CalibFileError::Syntax {
                     line: ln,
-                    message: format!("key '{key}': expected 'field: value' in the matrix, found '{t}'"),
+                    message: format!(
+                        "key '{key}': expected 'field: value' in the matrix, found '{t}'"
+                    ),
                 });
             };
             let v = v.trim();
@@ -188,7 +207,8 @@ impl YamlDoc {
                         k += 1;
                     }
                     let inner = s.trim();
-                    let Some(inner) = inner.strip_prefix('[').and_then(|x| x.strip_suffix(']')) else {
+                    let Some(inner) = inner.strip_prefix('[').and_then(|x| x.strip_suffix(']'))
+                    else {
                         return Err(CalibFileError::Syntax {
                             line: ln,
                             message: format!("key '{key}': data must be '[ ... ]'"),
@@ -219,26 +239,50 @@ impl YamlDoc {
         if data.len() != rows * cols {
             return Err(CalibFileError::Syntax {
                 line: line_no,
-                message: format!("key '{key}': {rows}x{cols} matrix with {} numbers in data", data.len()),
+                message: format!(
+                    "key '{key}': {rows}x{cols} matrix with {} numbers in data",
+                    data.len()
+                ),
             });
         }
-        Ok(YamlValue::Matrix { rows, cols, dt, data })
+        Ok(YamlValue::Matrix {
+            rows,
+            cols,
+            dt,
+            data,
+        })
     }
 
     /// The value of a top-level key.
     pub fn get(&self, key: &str) -> Option<&YamlValue> {
-        self.entries.iter().find(|(k, _, _)| k == key).map(|(_, v, _)| v)
+        self.entries
+            .iter()
+            .find(|(k, _, _)| k == key)
+            .map(|(_, v, _)| v)
     }
 
     fn line_of(&self, key: &str) -> usize {
-        self.entries.iter().find(|(k, _, _)| k == key).map_or(0, |e| e.2)
+        self.entries
+            .iter()
+            .find(|(k, _, _)| k == key)
+            .map_or(0, |e| e.2)
     }
 
     /// The matrix of a key, checked to be `rows x cols`; `Ok(None)` if the key is absent.
-    pub fn matrix_opt(&self, key: &str, rows: usize, cols: usize) -> Result<Option<DMatrix<f64>>, CalibFileError> {
+    pub fn matrix_opt(
+        &self,
+        key: &str,
+        rows: usize,
+        cols: usize,
+    ) -> Result<Option<DMatrix<f64>>, CalibFileError> {
         match self.get(key) {
             None => Ok(None),
-            Some(YamlValue::Matrix { rows: r, cols: c, data, .. }) => {
+            Some(YamlValue::Matrix {
+                rows: r,
+                cols: c,
+                data,
+                ..
+            }) => {
                 if (*r, *c) != (rows, cols) {
                     return Err(CalibFileError::MatrixSize {
                         key: key.into(),
@@ -264,11 +308,17 @@ impl YamlDoc {
     }
 
     /// A required matrix (see [`YamlDoc::matrix_opt`]).
-    pub fn matrix(&self, key: &str, rows: usize, cols: usize) -> Result<DMatrix<f64>, CalibFileError> {
-        self.matrix_opt(key, rows, cols)?.ok_or_else(|| CalibFileError::MissingKey {
-            key: key.into(),
-            section: None,
-        })
+    pub fn matrix(
+        &self,
+        key: &str,
+        rows: usize,
+        cols: usize,
+    ) -> Result<DMatrix<f64>, CalibFileError> {
+        self.matrix_opt(key, rows, cols)?
+            .ok_or_else(|| CalibFileError::MissingKey {
+                key: key.into(),
+                section: None,
+            })
     }
 
     /// A distortion vector (1xN or Nx1 with N of 4, 5, 8, 12 or 14; coefficients past
@@ -299,21 +349,33 @@ impl YamlDoc {
         if d.iter().skip(5).any(|&x| x != 0.0) {
             return Err(CalibFileError::BadValue {
                 key: key.into(),
-                message: "rational or thin-prism distortion (coefficients past k3) is not supported".into(),
+                message:
+                    "rational or thin-prism distortion (coefficients past k3) is not supported"
+                        .into(),
             });
         }
-        Ok(Distortion::from_array([d[0], d[1], d[2], d[3], d.get(4).copied().unwrap_or(0.0)]))
+        Ok(Distortion::from_array([
+            d[0],
+            d[1],
+            d[2],
+            d[3],
+            d.get(4).copied().unwrap_or(0.0),
+        ]))
     }
 
     fn scalar_u32(&self, key: &str) -> Result<Option<u32>, CalibFileError> {
         match self.get(key) {
             None => Ok(None),
-            Some(YamlValue::Scalar(s)) => s.parse::<u32>().map(Some).map_err(|_| CalibFileError::NotANumber {
-                key: key.into(),
-                section: None,
-                value: s.clone(),
-                line: self.line_of(key),
-            }),
+            Some(YamlValue::Scalar(s)) => {
+                s.parse::<u32>()
+                    .map(Some)
+                    .map_err(|_| CalibFileError::NotANumber {
+                        key: key.into(),
+                        section: None,
+                        value: s.clone(),
+                        line: self.line_of(key),
+                    })
+            }
             Some(_) => Err(CalibFileError::BadValue {
                 key: key.into(),
                 message: "expected a whole number".into(),
@@ -344,7 +406,9 @@ impl OpenCvCalibration {
     pub fn parse(text: &str) -> Result<Self, CalibFileError> {
         let doc = YamlDoc::parse(text)?;
         let m3 = |k: &str| -> Result<Option<Matrix3<f64>>, CalibFileError> {
-            Ok(doc.matrix_opt(k, 3, 3)?.map(|m| Matrix3::from_iterator(m.iter().copied())))
+            Ok(doc
+                .matrix_opt(k, 3, 3)?
+                .map(|m| Matrix3::from_iterator(m.iter().copied())))
         };
         let req = |k: &str, m: Option<Matrix3<f64>>| {
             m.ok_or_else(|| CalibFileError::MissingKey {
@@ -353,14 +417,19 @@ impl OpenCvCalibration {
             })
         };
         let p = |k: &str| -> Result<Option<Matrix3x4<f64>>, CalibFileError> {
-            Ok(doc.matrix_opt(k, 3, 4)?.map(|m| Matrix3x4::from_iterator(m.iter().copied())))
+            Ok(doc
+                .matrix_opt(k, 3, 4)?
+                .map(|m| Matrix3x4::from_iterator(m.iter().copied())))
         };
         let t = match doc.get("T") {
             Some(YamlValue::Matrix { rows: 1, .. }) => doc.matrix_opt("T", 1, 3)?,
             _ => doc.matrix_opt("T", 3, 1)?,
         }
         .map(|m| Vector3::new(m[0], m[1], m[2]));
-        let mut image_size = match (doc.scalar_u32("image_width")?, doc.scalar_u32("image_height")?) {
+        let mut image_size = match (
+            doc.scalar_u32("image_width")?,
+            doc.scalar_u32("image_height")?,
+        ) {
             (Some(w), Some(h)) => Some(ImageSize::new(w, h)),
             (Some(_), None) => {
                 return Err(CalibFileError::MissingKey {
@@ -376,21 +445,23 @@ impl OpenCvCalibration {
             }
             (None, None) => None,
         };
-        if image_size.is_none() {
-            if let Some(YamlValue::Seq(v)) = doc.get("imageSize") {
-                let n: Vec<Option<u32>> = v.iter().map(|s| s.parse().ok()).collect();
-                match n.as_slice() {
-                    [Some(w), Some(h)] => image_size = Some(ImageSize::new(*w, *h)),
-                    _ => {
-                        return Err(CalibFileError::BadValue {
-                            key: "imageSize".into(),
-                            message: "expected [width, height]".into(),
-                        });
-                    }
+        if image_size.is_none()
+            && let Some(YamlValue::Seq(v)) = doc.get("imageSize")
+        {
+            let n: Vec<Option<u32>> = v.iter().map(|s| s.parse().ok()).collect();
+            match n.as_slice() {
+                [Some(w), Some(h)] => image_size = Some(ImageSize::new(*w, *h)),
+                _ => {
+                    return Err(CalibFileError::BadValue {
+                        key: "imageSize".into(),
+                        message: "expected [width, height]".into(),
+                    });
                 }
             }
         }
-        let q = doc.matrix_opt("Q", 4, 4)?.map(|m| Matrix4::from_iterator(m.iter().copied()));
+        let q = doc
+            .matrix_opt("Q", 4, 4)?
+            .map(|m| Matrix4::from_iterator(m.iter().copied()));
         Ok(OpenCvCalibration {
             m1: req("M1", m3("M1")?)?,
             d1: doc.distortion("D1")?,
@@ -439,9 +510,11 @@ impl OpenCvCalibration {
         let rig = self.to_rig()?;
         let rectification = match (self.r1, self.r2, self.p1, self.p2) {
             (Some(r1), Some(r2), Some(p1), Some(p2)) => Some(
-                Rectification::from_matrices(r1, r2, p1, p2, rig.image_size).map_err(|e| CalibFileError::BadValue {
-                    key: "P2".into(),
-                    message: e.to_string(),
+                Rectification::from_matrices(r1, r2, p1, p2, rig.image_size).map_err(|e| {
+                    CalibFileError::BadValue {
+                        key: "P2".into(),
+                        message: e.to_string(),
+                    }
                 })?,
             ),
             _ => None,
@@ -468,14 +541,27 @@ impl OpenCvCalibration {
     }
 }
 
-fn write_matrix(s: &mut String, key: &str, rows: usize, cols: usize, data: impl Iterator<Item = f64>) {
+fn write_matrix(
+    s: &mut String,
+    key: &str,
+    rows: usize,
+    cols: usize,
+    data: impl Iterator<Item = f64>,
+) {
     use std::fmt::Write;
     let vals: Vec<String> = data.map(num).collect();
-    let _ = writeln!(s, "{key}: !!opencv-matrix\n   rows: {rows}\n   cols: {cols}\n   dt: d");
+    let _ = writeln!(
+        s,
+        "{key}: !!opencv-matrix\n   rows: {rows}\n   cols: {cols}\n   dt: d"
+    );
     let mut line = String::from("   data: [ ");
     let mut out = String::new();
     for (i, v) in vals.iter().enumerate() {
-        let piece = if i + 1 < vals.len() { format!("{v}, ") } else { format!("{v} ]") };
+        let piece = if i + 1 < vals.len() {
+            format!("{v}, ")
+        } else {
+            format!("{v} ]")
+        };
         if line.len() + piece.len() > 78 {
             out.push_str(line.trim_end());
             out.push('\n');
@@ -490,7 +576,9 @@ fn write_matrix(s: &mut String, key: &str, rows: usize, cols: usize, data: impl 
     let _ = writeln!(s, "{out}");
 }
 
-fn row_major<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> impl Iterator<Item = f64> + '_ {
+fn row_major<const R: usize, const C: usize>(
+    m: &nalgebra::SMatrix<f64, R, C>,
+) -> impl Iterator<Item = f64> + '_ {
     (0..R).flat_map(move |r| (0..C).map(move |c| m[(r, c)]))
 }
 
@@ -499,7 +587,10 @@ impl std::fmt::Display for OpenCvCalibration {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let mut s = String::from("%YAML:1.0\n---\n");
         if let Some(sz) = self.image_size {
-            s.push_str(&format!("image_width: {}\nimage_height: {}\n", sz.width, sz.height));
+            s.push_str(&format!(
+                "image_width: {}\nimage_height: {}\n",
+                sz.width, sz.height
+            ));
         }
         write_matrix(&mut s, "M1", 3, 3, row_major(&self.m1));
         write_matrix(&mut s, "D1", 1, 5, self.d1.to_array().into_iter());
@@ -529,20 +620,26 @@ impl std::fmt::Display for OpenCvCalibration {
 }
 
 #[cfg(test)]
+#[allow(clippy::excessive_precision)] // the values exactly as the files write them
 mod tests {
     use super::*;
 
     fn shared_data() -> std::path::PathBuf {
         std::env::var_os("FACECAP_DATA")
             .map(Into::into)
-            .unwrap_or_else(|| std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"))
+            .unwrap_or_else(|| {
+                std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data")
+            })
     }
 
     #[test]
     fn reads_opencv_sample_intrinsics() {
         let p = shared_data().join("opencv-stereo/intrinsics.yml");
         let Ok(text) = std::fs::read_to_string(&p) else {
-            panic!("missing {} (set FACECAP_DATA to the shared data folder)", p.display());
+            panic!(
+                "missing {} (set FACECAP_DATA to the shared data folder)",
+                p.display()
+            );
         };
         let c = OpenCvCalibration::parse(&text).unwrap();
         assert_eq!(c.m1[(0, 0)], 5.3480326845051309e+02);
@@ -558,18 +655,24 @@ mod tests {
         let e = c.to_rig().unwrap_err().to_string();
         assert!(e.contains("'R'"), "{e}");
         // calibration.yml is an image list: no intrinsics.
-        if let Ok(t) = std::fs::read_to_string(shared_data().join("opencv-stereo/calibration.yml")) {
+        if let Ok(t) = std::fs::read_to_string(shared_data().join("opencv-stereo/calibration.yml"))
+        {
             let e = OpenCvCalibration::parse(&t).unwrap_err().to_string();
             assert!(e.contains("'M1'"), "{e}");
             let doc = YamlDoc::parse(&t).unwrap();
             assert!(matches!(doc.get("images"), Some(YamlValue::Seq(v)) if v.len() == 13));
         }
         // The single-camera file of OpenCV's calibration sample parses too.
-        if let Ok(t) = std::fs::read_to_string(shared_data().join("opencv-stereo/left_intrinsics.yml")) {
+        if let Ok(t) =
+            std::fs::read_to_string(shared_data().join("opencv-stereo/left_intrinsics.yml"))
+        {
             let doc = YamlDoc::parse(&t).unwrap();
             let k = doc.matrix("camera_matrix", 3, 3).unwrap();
             assert_eq!(k[(0, 0)], 5.3591573396163199e+02);
-            assert_eq!(doc.distortion("distortion_coefficients").unwrap().k3, 2.3839153080878486e-01);
+            assert_eq!(
+                doc.distortion("distortion_coefficients").unwrap().k3,
+                2.3839153080878486e-01
+            );
             assert!(doc.matrix("extrinsic_parameters", 13, 6).is_ok());
         }
     }
@@ -579,20 +682,40 @@ mod tests {
     #[test]
     fn errors_name_the_key() {
         assert!(OpenCvCalibration::parse(SMALL).is_ok());
-        let e = OpenCvCalibration::parse(&SMALL.replace("M2:", "MM:")).unwrap_err().to_string();
-        assert!(e.contains("'M2'"), "{e}");
-        let e = OpenCvCalibration::parse(&SMALL.replacen("rows: 3", "rows: 2", 1)).unwrap_err().to_string();
-        assert!(e.contains("M1"), "{e}");
-        let bad = SMALL.replacen("data: [ 500., 0., 320., 0.,", "data: [ 500., 0., abc, 0.,", 1);
-        let e = OpenCvCalibration::parse(&bad).unwrap_err().to_string();
-        assert!(e.contains("'M1'") && e.contains("abc"), "{e}");
-        let with_r = format!("{SMALL}R: !!opencv-matrix\n   rows: 2\n   cols: 2\n   dt: d\n   data: [ 1., 0., 0., 1. ]\n");
-        let e = OpenCvCalibration::parse(&with_r).unwrap_err().to_string();
-        assert!(e.contains("'R'") && e.contains("3x3") && e.contains("2x2"), "{e}");
-        assert!(matches!(OpenCvCalibration::parse("M1: 3"), Err(CalibFileError::NotYaml)));
-        let e = OpenCvCalibration::parse(&SMALL.replace("cols: 4", "cols: 3").replace("[ 0.1, 0., 0., 0. ]", "[ 0.1, 0., 0. ]"))
+        let e = OpenCvCalibration::parse(&SMALL.replace("M2:", "MM:"))
             .unwrap_err()
             .to_string();
+        assert!(e.contains("'M2'"), "{e}");
+        let e = OpenCvCalibration::parse(&SMALL.replacen("rows: 3", "rows: 2", 1))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("M1"), "{e}");
+        let bad = SMALL.replacen(
+            "data: [ 500., 0., 320., 0.,",
+            "data: [ 500., 0., abc, 0.,",
+            1,
+        );
+        let e = OpenCvCalibration::parse(&bad).unwrap_err().to_string();
+        assert!(e.contains("'M1'") && e.contains("abc"), "{e}");
+        let with_r = format!(
+            "{SMALL}R: !!opencv-matrix\n   rows: 2\n   cols: 2\n   dt: d\n   data: [ 1., 0., 0., 1. ]\n"
+        );
+        let e = OpenCvCalibration::parse(&with_r).unwrap_err().to_string();
+        assert!(
+            e.contains("'R'") && e.contains("3x3") && e.contains("2x2"),
+            "{e}"
+        );
+        assert!(matches!(
+            OpenCvCalibration::parse("M1: 3"),
+            Err(CalibFileError::NotYaml)
+        ));
+        let e = OpenCvCalibration::parse(
+            &SMALL
+                .replace("cols: 4", "cols: 3")
+                .replace("[ 0.1, 0., 0., 0. ]", "[ 0.1, 0., 0. ]"),
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("'D2'"), "{e}");
     }
 

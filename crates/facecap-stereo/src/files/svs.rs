@@ -163,7 +163,12 @@ impl Doc {
         }
     }
 
-    fn numbers(&self, section: &str, key: &str, count: usize) -> Result<Option<Vec<f64>>, CalibFileError> {
+    fn numbers(
+        &self,
+        section: &str,
+        key: &str,
+        count: usize,
+    ) -> Result<Option<Vec<f64>>, CalibFileError> {
         let Some(e) = self.entry(section, key) else {
             return Ok(None);
         };
@@ -206,7 +211,12 @@ impl Doc {
         self.num_or(section, key, None)
     }
 
-    fn num_or(&self, section: &str, key: &str, default: Option<f64>) -> Result<f64, CalibFileError> {
+    fn num_or(
+        &self,
+        section: &str,
+        key: &str,
+        default: Option<f64>,
+    ) -> Result<f64, CalibFileError> {
         match self.numbers(section, key, 1)? {
             Some(v) => Ok(v[0]),
             None => default.ok_or_else(|| Self::missing(section, key)),
@@ -257,7 +267,10 @@ impl Doc {
             p1: self.num_or(section, "tau1", z)?,
             p2: self.num_or(section, "tau2", z)?,
         };
-        Ok((Camera::new(intrinsics, distortion), ImageSize::new(width, height)))
+        Ok((
+            Camera::new(intrinsics, distortion),
+            ImageSize::new(width, height),
+        ))
     }
 
     fn proj_rect(&self, section: &str) -> Result<(Matrix3x4<f64>, Matrix3<f64>), CalibFileError> {
@@ -277,8 +290,16 @@ pub fn parse(text: &str) -> Result<CalibrationFile, CalibFileError> {
         sections: tokenize(text)?,
     };
     let ext = "external";
-    let t = Vector3::new(doc.num(ext, "Tx")?, doc.num(ext, "Ty")?, doc.num(ext, "Tz")?);
-    let om = Vector3::new(doc.num(ext, "Rx")?, doc.num(ext, "Ry")?, doc.num(ext, "Rz")?);
+    let t = Vector3::new(
+        doc.num(ext, "Tx")?,
+        doc.num(ext, "Ty")?,
+        doc.num(ext, "Tz")?,
+    );
+    let om = Vector3::new(
+        doc.num(ext, "Rx")?,
+        doc.num(ext, "Ry")?,
+        doc.num(ext, "Rz")?,
+    );
     let (left, size_l) = doc.camera("left camera")?;
     let (right, size_r) = doc.camera("right camera")?;
     if size_l != size_r {
@@ -303,11 +324,12 @@ pub fn parse(text: &str) -> Result<CalibrationFile, CalibFileError> {
         let (p1, r1) = doc.proj_rect("left camera")?;
         let (p2, r2) = doc.proj_rect("right camera")?;
         Some(
-            Rectification::from_matrices(r1, r2, p1, p2, size_l)
-                .map_err(|e| CalibFileError::BadValue {
+            Rectification::from_matrices(r1, r2, p1, p2, size_l).map_err(|e| {
+                CalibFileError::BadValue {
                     key: "proj".into(),
                     message: e.to_string(),
-                })?,
+                }
+            })?,
         )
     } else {
         None
@@ -322,11 +344,21 @@ pub fn to_string(rig: &StereoRig, rect: Option<&Rectification>) -> String {
     let om = rodrigues_inverse(&rig.rotation);
     let t = rig.translation;
     let _ = writeln!(s, "# SVS Engine v 4.0 Stereo Camera Parameter File");
-    let _ = writeln!(s, "# written by facecap-stereo: [external] is X_right = R X_left + T, T in mm, R = Rodrigues(Rx, Ry, Rz)");
+    let _ = writeln!(
+        s,
+        "# written by facecap-stereo: [external] is X_right = R X_left + T, T in mm, R = Rodrigues(Rx, Ry, Rz)"
+    );
     let _ = writeln!(s, "\n[image]\nhave_rect {}", u8::from(rect.is_some()));
     let _ = writeln!(s, "\n[stereo]\nframe 1.0");
     let _ = writeln!(s, "\n[external]");
-    for (k, v) in [("Tx", t.x), ("Ty", t.y), ("Tz", t.z), ("Rx", om.x), ("Ry", om.y), ("Rz", om.z)] {
+    for (k, v) in [
+        ("Tx", t.x),
+        ("Ty", t.y),
+        ("Tz", t.z),
+        ("Rx", om.x),
+        ("Ry", om.y),
+        ("Rz", om.z),
+    ] {
         let _ = writeln!(s, "{k} {}", num(v));
     }
     for (name, cam, pr) in [
@@ -336,7 +368,11 @@ pub fn to_string(rig: &StereoRig, rect: Option<&Rectification>) -> String {
         let i = &cam.intrinsics;
         let d = &cam.distortion;
         let _ = writeln!(s, "\n[{name}]");
-        let _ = writeln!(s, "pwidth {}\npheight {}", rig.image_size.width, rig.image_size.height);
+        let _ = writeln!(
+            s,
+            "pwidth {}\npheight {}",
+            rig.image_size.width, rig.image_size.height
+        );
         let _ = writeln!(s, "dpx 0.006\ndpy 0.006\nsx 1.0");
         for (k, v) in [
             ("Cx", i.cx),
@@ -455,7 +491,10 @@ GRz 0.000000
     #[test]
     fn reads_an_svs_file() {
         let c = parse(EXAMPLE).unwrap();
-        assert_eq!(c.rig.translation, Vector3::new(-89.306282, 0.025221, 0.431321));
+        assert_eq!(
+            c.rig.translation,
+            Vector3::new(-89.306282, 0.025221, 0.431321)
+        );
         assert_eq!(c.rig.left.intrinsics.fx, 702.213623);
         assert_eq!(c.rig.left.intrinsics.fy, 702.576355);
         assert_eq!(c.rig.right.distortion.p1, 0.001);
@@ -475,16 +514,25 @@ GRz 0.000000
 
         let bad = EXAMPLE.replace("Cy 238.498749", "Cy 238.4x");
         let e = parse(&bad).unwrap_err().to_string();
-        assert!(e.contains("'Cy'") && e.contains("238.4x") && e.contains("left camera"), "{e}");
+        assert!(
+            e.contains("'Cy'") && e.contains("238.4x") && e.contains("left camera"),
+            "{e}"
+        );
 
-        let short = EXAMPLE.replacen("  0.000000e+00 0.000000e+00 1.000000e+00 0.000000e+00\n", "", 1);
+        let short = EXAMPLE.replacen(
+            "  0.000000e+00 0.000000e+00 1.000000e+00 0.000000e+00\n",
+            "",
+            1,
+        );
         let e = parse(&short).unwrap_err().to_string();
         assert!(e.contains("proj") && e.contains("12"), "{e}");
 
         let e = parse(&EXAMPLE.replace("# SVS Engine", "# Something")).unwrap_err();
         assert!(matches!(e, CalibFileError::NotSvs));
 
-        let e = parse(&EXAMPLE.replace("[right camera]", "[rightcam]")).unwrap_err().to_string();
+        let e = parse(&EXAMPLE.replace("[right camera]", "[rightcam]"))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("right camera"), "{e}");
     }
 
