@@ -24,8 +24,7 @@ use facecap_core::scheme::Scheme;
 use facecap_core::shape::{Coordinates, Shape3};
 use facecap_mesh::TriMesh;
 use facecap_puppet::{
-    Animator, DeformKind, IdwOptions, Puppet, RbfOptions, Strings, open_mouth, pc2,
-    to_puppet_axes,
+    Animator, DeformKind, IdwOptions, Puppet, RbfOptions, Strings, open_mouth, pc2, to_puppet_axes,
 };
 use facecap_render::{Camera, Overlay, RenderOptions, Renderer};
 use nalgebra::Vector3;
@@ -72,6 +71,10 @@ struct Cli {
     /// Neutral base control shape (default: the first frame).
     #[arg(long)]
     base: Option<PathBuf>,
+    /// Landmarks to compute the Procrustes alignments on, comma-separated indices (default:
+    /// all). Landmarks that expressions hardly move (eye corners, nose) work best.
+    #[arg(long, value_delimiter = ',')]
+    align_on: Option<Vec<usize>>,
     /// Remove the triangles that close the mouth (all corners on the scheme's inner lips).
     #[arg(long)]
     open_mouth: bool,
@@ -105,6 +108,9 @@ struct Cli {
     /// Orbit pitch in degrees (--camera orbit).
     #[arg(long, default_value_t = 0.0)]
     pitch: f64,
+    /// Multisampling of the rendered frames (1 or 4; 1 is several times faster on lavapipe).
+    #[arg(long, default_value_t = 4)]
+    samples: u32,
     /// Draw the mesh edges.
     #[arg(long)]
     wireframe: bool,
@@ -119,8 +125,14 @@ fn parse_size(s: &str, what: &str) -> Result<(u32, u32)> {
     let (w, h) = s
         .split_once(['x', 'X'])
         .with_context(|| format!("{what}: '{s}' is not WxH"))?;
-    let w: u32 = w.trim().parse().with_context(|| format!("{what}: bad width '{w}'"))?;
-    let h: u32 = h.trim().parse().with_context(|| format!("{what}: bad height '{h}'"))?;
+    let w: u32 = w
+        .trim()
+        .parse()
+        .with_context(|| format!("{what}: bad width '{w}'"))?;
+    let h: u32 = h
+        .trim()
+        .parse()
+        .with_context(|| format!("{what}: bad height '{h}'"))?;
     if w == 0 || h == 0 {
         bail!("{what}: {s} has a zero side");
     }
@@ -136,9 +148,13 @@ fn parse_stream_line(line: &str, no: usize) -> Result<Option<(String, Shape3)>> 
     }
     let f: Vec<&str> = t.split('\t').collect();
     if f.len() != 6 || f[0] != "frame" {
-        bail!("stdin line {no}: expected 'frame<TAB>name<TAB>status<TAB>error<TAB>n<TAB>x y z ...'");
+        bail!(
+            "stdin line {no}: expected 'frame<TAB>name<TAB>status<TAB>error<TAB>n<TAB>x y z ...'"
+        );
     }
-    let n: usize = f[4].parse().with_context(|| format!("stdin line {no}: bad point count '{}'", f[4]))?;
+    let n: usize = f[4]
+        .parse()
+        .with_context(|| format!("stdin line {no}: bad point count '{}'", f[4]))?;
     let nums: Vec<f64> = f[5]
         .split_whitespace()
         .map(|x| x.parse::<f64>())
@@ -147,12 +163,19 @@ fn parse_stream_line(line: &str, no: usize) -> Result<Option<(String, Shape3)>> 
     if nums.len() != 3 * n {
         bail!("stdin line {no}: {} numbers for {n} points", nums.len());
     }
-    let pts = nums.chunks_exact(3).map(|c| Vector3::new(c[0], c[1], c[2])).collect();
-    Ok(Some((f[1].to_string(), Shape3::from_points(pts, Coordinates::Relative))))
+    let pts = nums
+        .chunks_exact(3)
+        .map(|c| Vector3::new(c[0], c[1], c[2]))
+        .collect();
+    Ok(Some((
+        f[1].to_string(),
+        Shape3::from_points(pts, Coordinates::Relative),
+    )))
 }
 
 fn read_frame(path: &Path) -> Result<Shape3> {
-    facecap_core::formats::read_shape(path).with_context(|| format!("cannot read control shape {}", path.display()))
+    facecap_core::formats::read_shape(path)
+        .with_context(|| format!("cannot read control shape {}", path.display()))
 }
 
 fn main() {
@@ -177,28 +200,50 @@ fn run(cli: Cli) -> Result<()> {
     }
     let (iw, ih) = parse_size(&cli.image_size, "--image-size")?;
     let (rw, rh) = parse_size(&cli.size, "--size")?;
-    let mut mesh = TriMesh::load_obj(&cli.puppet).with_context(|| format!("cannot load puppet {}", cli.puppet.display()))?;
-    let strings = Strings::read(&cli.strings).with_context(|| format!("cannot read strings {}", cli.strings.display()))?;
-    strings.check_mesh(&mesh).with_context(|| format!("{} does not fit {}", cli.strings.display(), cli.puppet.display()))?;
+    let mut mesh = TriMesh::load_obj(&cli.puppet)
+        .with_context(|| format!("cannot load puppet {}", cli.puppet.display()))?;
+    let strings = Strings::read(&cli.strings)
+        .with_context(|| format!("cannot read strings {}", cli.strings.display()))?;
+    strings.check_mesh(&mesh).with_context(|| {
+        format!(
+            "{} does not fit {}",
+            cli.strings.display(),
+            cli.puppet.display()
+        )
+    })?;
     let scheme_name = cli.scheme.clone().unwrap_or_else(|| strings.scheme.clone());
     let scheme = Scheme::builtin_or_file(&scheme_name).ok();
     if let Some(s) = &scheme
         && s.points() != strings.len()
     {
-        bail!("scheme '{}' has {} points but {} has {}", s.name(), s.points(), cli.strings.display(), strings.len());
+        bail!(
+            "scheme '{}' has {} points but {} has {}",
+            s.name(),
+            s.points(),
+            cli.strings.display(),
+            strings.len()
+        );
     }
     if cli.open_mouth {
-        let s = scheme.as_ref().with_context(|| format!("--open-mouth needs the scheme '{scheme_name}'"))?;
-        let inner = s.group("inner_lips").with_context(|| format!("scheme '{}' has no inner_lips group", s.name()))?;
+        let s = scheme
+            .as_ref()
+            .with_context(|| format!("--open-mouth needs the scheme '{scheme_name}'"))?;
+        let inner = s
+            .group("inner_lips")
+            .with_context(|| format!("scheme '{}' has no inner_lips group", s.name()))?;
         let verts: Vec<u32> = inner.iter().map(|&i| strings.vertices[i]).collect();
         let n = open_mouth(&mut mesh, &verts);
         eprintln!("puppet-render: removed {n} mouth triangles");
     }
     let kind = match cli.deform {
         Deform::Rbf => DeformKind::Rbf(RbfOptions::default()),
-        Deform::Idw => DeformKind::Idw(IdwOptions { power: cli.idw_power, ..Default::default() }),
+        Deform::Idw => DeformKind::Idw(IdwOptions {
+            power: cli.idw_power,
+            ..Default::default()
+        }),
     };
-    let puppet = Puppet::bind(mesh, strings, scheme.as_ref(), kind).context("cannot bind the puppet")?;
+    let puppet =
+        Puppet::bind(mesh, strings, scheme.as_ref(), kind).context("cannot bind the puppet")?;
 
     // Frames: (name, shape) in order.
     let mut frames: Vec<(String, Shape3)> = Vec::new();
@@ -211,7 +256,10 @@ fn run(cli: Cli) -> Result<()> {
         }
     } else {
         for p in &cli.frames {
-            let name = p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| format!("frame{}", frames.len()));
+            let name = p
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| format!("frame{}", frames.len()));
             frames.push((name, read_frame(p)?));
         }
     }
@@ -223,13 +271,19 @@ fn run(cli: Cli) -> Result<()> {
         Some(p) => read_frame(p)?,
         None => frames[0].1.clone(),
     };
-    let base_what = cli.base.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| format!("the first frame ({})", frames[0].0));
-    let animator = Animator::new(&puppet.l_base, &to_puppet_axes(&base, w, h)).with_context(|| format!("base control shape {base_what}"))?;
+    let base_what = cli
+        .base
+        .as_ref()
+        .map(|p| p.display().to_string())
+        .unwrap_or_else(|| format!("the first frame ({})", frames[0].0));
+    let animator = Animator::new(&puppet.l_base, &to_puppet_axes(&base, w, h))
+        .with_context(|| format!("base control shape {base_what}"))?;
 
     let mut renderer = match &cli.out {
         Some(dir) => {
-            std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-            let mut r = Renderer::new_offscreen(rw, rh)?;
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("cannot create {}", dir.display()))?;
+            let mut r = Renderer::new_offscreen_with_samples(rw, rh, cli.samples)?;
             r.set_mesh(&puppet.mesh);
             eprintln!("puppet-render: rendering on {}", r.adapter_info());
             Some(r)
@@ -246,30 +300,52 @@ fn run(cli: Cli) -> Result<()> {
     };
     let brows: Vec<Vec<usize>> = scheme
         .as_ref()
-        .map(|s| ["right_eyebrow", "left_eyebrow"].iter().filter_map(|g| s.group(g).map(|x| x.to_vec())).collect())
+        .map(|s| {
+            ["right_eyebrow", "left_eyebrow"]
+                .iter()
+                .filter_map(|g| s.group(g).map(|x| x.to_vec()))
+                .collect()
+        })
         .unwrap_or_default();
     let mut cache: Vec<Vec<[f32; 3]>> = Vec::new();
     let mut posed = Vec::new();
     for (i, (name, shape)) in frames.iter().enumerate() {
-        let t = animator.translations(&to_puppet_axes(shape, w, h)).with_context(|| format!("frame {i} ({name})"))?;
+        let t = animator
+            .translations(&to_puppet_axes(shape, w, h))
+            .with_context(|| format!("frame {i} ({name})"))?;
         puppet.pose_into(&t, &mut posed)?;
         let p32: Vec<[f32; 3]> = posed.iter().map(|p| [p.x, p.y, p.z]).collect();
         if let (Some(r), Some(dir)) = (renderer.as_mut(), &cli.out) {
             r.set_positions(&p32)?;
             let mut overlay = Overlay::default();
             if cli.markers {
-                let lm: Vec<Vector3<f64>> = puppet.strings.vertices.iter().map(|&v| posed[v as usize].cast()).collect();
-                overlay.polylines = brows.iter().map(|g| g.iter().map(|&k| lm[k]).collect()).collect();
+                let lm: Vec<Vector3<f64>> = puppet
+                    .strings
+                    .vertices
+                    .iter()
+                    .map(|&v| posed[v as usize].cast())
+                    .collect();
+                overlay.polylines = brows
+                    .iter()
+                    .map(|g| g.iter().map(|&k| lm[k]).collect())
+                    .collect();
                 overlay.markers = lm;
                 overlay.marker_colour = [1.0, 0.2, 0.1];
                 overlay.line_colour = [0.1, 0.9, 0.2];
             }
-            let opts = RenderOptions { wireframe: cli.wireframe, ..Default::default() };
+            let opts = RenderOptions {
+                wireframe: cli.wireframe,
+                ..Default::default()
+            };
             let img = r.render(&camera, &opts, &overlay)?;
             let out = dir.join(format!("{name}.png"));
             let mut bytes = Vec::new();
-            img.write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)?;
-            facecap_core::fsutil::write_atomic(&out, &bytes).with_context(|| format!("cannot write {}", out.display()))?;
+            img.write_to(
+                &mut std::io::Cursor::new(&mut bytes),
+                image::ImageFormat::Png,
+            )?;
+            facecap_core::fsutil::write_atomic(&out, &bytes)
+                .with_context(|| format!("cannot write {}", out.display()))?;
         }
         if cli.pc2.is_some() {
             cache.push(p32);

@@ -30,15 +30,29 @@ fn setup(dir: &Path) -> (PathBuf, PathBuf, Vec<Vector3<f64>>) {
     let o = dir.join("grid.obj");
     std::fs::write(&o, obj).unwrap();
     let s = dir.join("grid.strings");
-    std::fs::write(&s, "facecap-strings 1\nscheme grid-4\nlandmarks 4\n0 0\n1 5\n2 30\n3 21\n").unwrap();
+    std::fs::write(
+        &s,
+        "facecap-strings 1\nscheme grid-4\nlandmarks 4\n0 0\n1 5\n2 30\n3 21\n",
+    )
+    .unwrap();
     let lm = [0usize, 5, 30, 21].iter().map(|&v| pos[v]).collect();
     (o, s, lm)
 }
 
 /// A control shape in .asf3d conventions (x, y relative to 640x480, y down, z away).
 fn write_frame(path: &Path, lm: &[Vector3<f64>]) {
-    let pts = lm.iter().map(|p| Vector3::new((100.0 + 20.0 * p.x) / 640.0, (300.0 - 20.0 * p.y) / 480.0, -20.0 * p.z)).collect();
-    facecap_core::formats::write_shape(path, &Shape3::from_points(pts, Coordinates::Relative)).unwrap();
+    let pts = lm
+        .iter()
+        .map(|p| {
+            Vector3::new(
+                (100.0 + 20.0 * p.x) / 640.0,
+                (300.0 - 20.0 * p.y) / 480.0,
+                -20.0 * p.z,
+            )
+        })
+        .collect();
+    facecap_core::formats::write_shape(path, &Shape3::from_points(pts, Coordinates::Relative))
+        .unwrap();
 }
 
 fn stderr_of(cmd: &mut Command) -> String {
@@ -56,18 +70,54 @@ fn bad_input_is_reported_clearly() {
     // An .obj without faces.
     let pts = d.path().join("points.obj");
     std::fs::write(&pts, "v 0 0 0\nv 1 0 0\nv 0 1 0\n").unwrap();
-    let e = stderr_of(bin().args(["--puppet", pts.to_str().unwrap(), "--strings", strings.to_str().unwrap(), "--pc2", "x.pc2", f0.to_str().unwrap()]));
+    let e = stderr_of(bin().args([
+        "--puppet",
+        pts.to_str().unwrap(),
+        "--strings",
+        strings.to_str().unwrap(),
+        "--pc2",
+        "x.pc2",
+        f0.to_str().unwrap(),
+    ]));
     assert!(e.contains("points.obj") && e.contains("no faces"), "{e}");
     // Strings naming vertices the mesh lacks.
     let bad = d.path().join("bad.strings");
-    std::fs::write(&bad, "facecap-strings 1\nscheme grid-4\nlandmarks 4\n0 0\n1 5\n2 300\n3 21\n").unwrap();
-    let e = stderr_of(bin().args(["--puppet", obj.to_str().unwrap(), "--strings", bad.to_str().unwrap(), "--pc2", "x.pc2", f0.to_str().unwrap()]));
-    assert!(e.contains("bad.strings") && e.contains("landmark 2 is tied to vertex 300 but the mesh has only 36 vertices"), "{e}");
+    std::fs::write(
+        &bad,
+        "facecap-strings 1\nscheme grid-4\nlandmarks 4\n0 0\n1 5\n2 300\n3 21\n",
+    )
+    .unwrap();
+    let e = stderr_of(bin().args([
+        "--puppet",
+        obj.to_str().unwrap(),
+        "--strings",
+        bad.to_str().unwrap(),
+        "--pc2",
+        "x.pc2",
+        f0.to_str().unwrap(),
+    ]));
+    assert!(
+        e.contains("bad.strings")
+            && e.contains("landmark 2 is tied to vertex 300 but the mesh has only 36 vertices"),
+        "{e}"
+    );
     // Control shapes with a different landmark count.
     let f3 = d.path().join("three.asf3d");
     write_frame(&f3, &lm[..3]);
-    let e = stderr_of(bin().args(["--puppet", obj.to_str().unwrap(), "--strings", strings.to_str().unwrap(), "--pc2", "x.pc2", f0.to_str().unwrap(), f3.to_str().unwrap()]));
-    assert!(e.contains("frame 1 (three)") && e.contains("3 landmarks") && e.contains("have 4"), "{e}");
+    let e = stderr_of(bin().args([
+        "--puppet",
+        obj.to_str().unwrap(),
+        "--strings",
+        strings.to_str().unwrap(),
+        "--pc2",
+        "x.pc2",
+        f0.to_str().unwrap(),
+        f3.to_str().unwrap(),
+    ]));
+    assert!(
+        e.contains("frame 1 (three)") && e.contains("3 landmarks") && e.contains("have 4"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -84,11 +134,23 @@ fn a_take_gives_a_pc2_cache_and_pngs() {
     }
     let pc2 = d.path().join("take.pc2");
     let out_dir = d.path().join("png");
-    let mut args: Vec<String> = vec!["--puppet".into(), obj.display().to_string(), "--strings".into(), strings.display().to_string(),
-        "--pc2".into(), pc2.display().to_string(), "--deform".into(), "idw".into()];
+    let mut args: Vec<String> = vec![
+        "--puppet".into(),
+        obj.display().to_string(),
+        "--strings".into(),
+        strings.display().to_string(),
+        "--pc2".into(),
+        pc2.display().to_string(),
+        "--deform".into(),
+        "idw".into(),
+    ];
     let render = std::env::var_os("PUPPET_RENDER_NO_GPU").is_none();
     if render {
-        args.extend(["--out".into(), out_dir.display().to_string(), "--markers".into()]);
+        args.extend([
+            "--out".into(),
+            out_dir.display().to_string(),
+            "--markers".into(),
+        ]);
     }
     args.extend(frames.iter().map(|f| f.display().to_string()));
     let out = bin().args(&args).output().unwrap();
@@ -107,13 +169,88 @@ fn a_take_gives_a_pc2_cache_and_pngs() {
     assert!((z(0, 21) - lm[3].z).abs() < 1e-4);
     let dz1 = z(1, 21) - z(0, 21);
     let dz2 = z(2, 21) - z(0, 21);
-    assert!(dz1 > 0.2 && dz1 < 0.55 && (dz2 - 2.0 * dz1).abs() < 0.1, "{dz1} {dz2}");
+    assert!(
+        dz1 > 0.2 && dz1 < 0.55 && (dz2 - 2.0 * dz1).abs() < 0.1,
+        "{dz1} {dz2}"
+    );
     if render {
         for k in 0..3 {
             let p = out_dir.join(format!("f{k}.png"));
             let img = image::open(&p).unwrap().to_rgba8();
             assert_eq!(img.dimensions(), (640, 480));
-            assert!(img.pixels().filter(|q| q.0[0] > 100).count() > 1000, "{} looks empty", p.display());
+            assert!(
+                img.pixels().filter(|q| q.0[0] > 100).count() > 1000,
+                "{} looks empty",
+                p.display()
+            );
         }
     }
+}
+
+/// The project's own sample puppet (data/puppet: face-synth's procedural head with
+/// facecap-sparse strings) renders a small take: neutral, then the jaw dropped.
+#[test]
+fn the_sample_puppet_renders() {
+    let root = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/puppet"));
+    let (obj, strings) = (root.join("head.obj"), root.join("head.strings"));
+    let mesh = facecap_mesh::TriMesh::load_obj(&obj).unwrap();
+    let s = facecap_puppet::Strings::read(&strings).unwrap();
+    let scheme = facecap_core::scheme::Scheme::builtin("facecap-sparse").unwrap();
+    let l = s.l_base(&mesh).unwrap();
+    let bb = facecap_mesh::Aabb::of_points(&l).unwrap();
+    let d = tempfile::tempdir().unwrap();
+    let lower = scheme.lower_lip().unwrap().to_vec();
+    let corners = scheme.mouth_corners().unwrap();
+    let mut frames = Vec::new();
+    for k in 0..2 {
+        let pts: Vec<Vector3<f64>> = l
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let drop = if k == 1 && lower.contains(&i) && !corners.contains(&i) {
+                    0.08 * bb.size().y
+                } else {
+                    0.0
+                };
+                // Image axes: x right, y down, z away from the camera; 4 px per mesh unit.
+                Vector3::new(
+                    (320.0 + 4.0 * p.x) / 640.0,
+                    (240.0 - 4.0 * (p.y - drop)) / 480.0,
+                    -4.0 * p.z,
+                )
+            })
+            .collect();
+        let f = d.path().join(format!("take{k}.asf3d"));
+        facecap_core::formats::write_shape(&f, &Shape3::from_points(pts, Coordinates::Relative))
+            .unwrap();
+        frames.push(f);
+    }
+    let out_dir = std::env::var_os("SAMPLE_PUPPET_OUT")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| d.path().join("png"));
+    let out = bin()
+        .args([
+            "--puppet",
+            obj.to_str().unwrap(),
+            "--strings",
+            strings.to_str().unwrap(),
+            "--out",
+            out_dir.to_str().unwrap(),
+            "--markers",
+        ])
+        .args(&frames)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    if !out.status.success() && err.contains("no graphics adapter") {
+        eprintln!("skipping: {err}");
+        return;
+    }
+    assert!(out.status.success(), "{err}");
+    let a = image::open(out_dir.join("take0.png")).unwrap().to_rgba8();
+    let b = image::open(out_dir.join("take1.png")).unwrap().to_rgba8();
+    let lit = a.pixels().filter(|p| p.0[0] > 80).count();
+    assert!(lit > 20_000, "the head covers only {lit} pixels");
+    let changed = a.pixels().zip(b.pixels()).filter(|(x, y)| x != y).count();
+    assert!(changed > 200, "the jaw drop changed only {changed} pixels");
 }

@@ -30,6 +30,10 @@ pub struct Animator {
     pub ratios: Vector3<f64>,
     /// The Procrustes fit used for the alignments (similarity by default).
     pub fit: FitKind,
+    /// The landmarks the alignments are computed on (`None`: all). Aligning on landmarks
+    /// that expressions hardly move (eye corners, nose) keeps a jaw drop from being
+    /// partly "explained" as a head motion.
+    pub align_on: Option<Vec<usize>>,
 }
 
 impl Animator {
@@ -45,8 +49,27 @@ impl Animator {
         base: &Shape3,
         fit: FitKind,
     ) -> Result<Animator, PuppetError> {
+        Self::with_alignment(l_base, base, fit, None)
+    }
+
+    /// [`Animator::new`] with a chosen fit, computed on the landmarks `align_on` only (the
+    /// transform found is applied to all landmarks).
+    pub fn with_alignment(
+        l_base: &[Vector3<f64>],
+        base: &Shape3,
+        fit: FitKind,
+        align_on: Option<Vec<usize>>,
+    ) -> Result<Animator, PuppetError> {
         check_count(base, l_base.len(), "the base control shape")?;
-        let a = align_points(&base.points, l_base, fit)
+        if let Some(sub) = &align_on
+            && let Some(&bad) = sub.iter().find(|&&i| i >= l_base.len())
+        {
+            return Err(PuppetError::Invalid(format!(
+                "alignment landmark {bad} is out of range ({} landmarks)",
+                l_base.len()
+            )));
+        }
+        let a = align_subset(&base.points, l_base, fit, align_on.as_deref())
             .map_err(|e| PuppetError::Align(format!("the base control shape: {e}")))?;
         let base_aligned = a.transform.apply_points(&base.points);
         let extent = |p: &[Vector3<f64>]| {
@@ -73,20 +96,42 @@ impl Animator {
             base_aligned,
             ratios,
             fit,
+            align_on,
         })
     }
 
     /// The landmark translations of one frame (see the module docs).
     pub fn translations(&self, frame: &Shape3) -> Result<Vec<Vector3<f64>>, PuppetError> {
         check_count(frame, self.l_base.len(), "the control shape")?;
-        let a = align_points(&frame.points, &self.l_base, self.fit)
-            .map_err(|e| PuppetError::Align(format!("the control shape: {e}")))?;
+        let a = align_subset(
+            &frame.points,
+            &self.l_base,
+            self.fit,
+            self.align_on.as_deref(),
+        )
+        .map_err(|e| PuppetError::Align(format!("the control shape: {e}")))?;
         Ok(frame
             .points
             .iter()
             .zip(&self.base_aligned)
             .map(|(p, b)| (a.transform.apply_point(p) - b).component_mul(&self.ratios))
             .collect())
+    }
+}
+
+fn align_subset(
+    src: &[Vector3<f64>],
+    dst: &[Vector3<f64>],
+    fit: FitKind,
+    subset: Option<&[usize]>,
+) -> Result<facecap_core::procrustes::Alignment<3>, facecap_core::procrustes::ProcrustesError> {
+    match subset {
+        None => align_points(src, dst, fit),
+        Some(s) => {
+            let a: Vec<Vector3<f64>> = s.iter().map(|&i| src[i]).collect();
+            let b: Vec<Vector3<f64>> = s.iter().map(|&i| dst[i]).collect();
+            align_points(&a, &b, fit)
+        }
     }
 }
 

@@ -21,7 +21,7 @@
 //! The default deformer is [`DeformKind::Rbf`]: driving the ICT FaceKit neutral mesh with
 //! the landmarks of its own 57 expression blendshapes, it reproduces the true blendshape
 //! meshes with a lower mean and 95th-percentile vertex error than the thesis's Shepard
-//! weights (mean 0.026 cm vs 0.040 cm, 95th percentile 0.137 vs 0.213 cm over the
+//! weights (mean 0.026 cm vs 0.040 cm, 95th percentile 0.134 vs 0.213 cm over the
 //! full face area; see the crate README and the `ict_blendshapes` test).
 //!
 //! ```

@@ -26,11 +26,13 @@
 //!   the neck, the ears) do not move with expressions. A farthest-point sample of them
 //!   joins the centres with displacement zero, so that the affine part cannot swing the
 //!   back of the head.
-//! * **Mouth split.** With [`RbfOptions::lip_split`] the vertices of one lip (the
-//!   [`LipSplit`] of the Shepard weights) lose their coefficients of the other lip's
-//!   landmarks; the row sum is kept.
+//! * **Mouth split.** With [`RbfOptions::lip_split`] (and a [`LipSplit`]) two splines are
+//!   solved, one without the lower lip's landmarks and one without the upper lip's: the
+//!   upper lip follows the first, the lower lip the second, other vertices a blend by
+//!   their edge distances to the two lips. This also keeps the coincident inner-lip
+//!   landmarks of a closed mouth out of one system (which would be singular).
 //! * **Pruning.** Coefficients below [`RbfOptions::prune`] are dropped (the row sum kept),
-//!   leaving about 6 per vertex on the ICT mesh (68 landmarks), so a frame costs little more than the
+//!   leaving a few per vertex on the ICT mesh (68 landmarks), so a frame costs little more than the
 //!   Shepard weights' 4.
 //!
 //! Distances are Euclidean by default. [`RbfMetric::Surface`] measures them along mesh
@@ -42,7 +44,8 @@
 //! With [`RbfOptions::max_landmarks`] each vertex keeps only its largest coefficients, which
 //! are then corrected by the least-norm change that restores `Σ c = 1` and `Σ c x_i = v`,
 //! so that the truncated deformer still reproduces affine motion exactly (without static
-//! centres).
+//! centres). This option is experimental: with static centres or the mouth split it can
+//! overshoot badly; pruning is the robust way to make frames cheap.
 
 use crate::PuppetError;
 use crate::weights::{IdwWeights, LipSide, LipSplit};
@@ -106,13 +109,12 @@ pub struct RbfOptions {
     /// How many static centres to place (farthest-point sampling over the static region).
     pub static_centres: usize,
     /// Drop coefficients whose magnitude is below this (they move a vertex by less than
-    /// this fraction of a landmark's translation) and rescale the rest to keep the row sum;
+    /// this fraction of a landmark's translation), handing their sum to the others;
     /// `0` keeps the dense rows. Pruned rows are stored sparsely, which makes a frame
     /// several times cheaper.
     pub prune: f32,
-    /// Apply the mouth split (when the puppet has one): a lip vertex's coefficients of the
-    /// other lip's landmarks are zeroed and their sum is given to its remaining coefficients
-    /// in proportion to their magnitude.
+    /// Apply the mouth split (when the puppet has one): separate splines for the two lips
+    /// (see the module docs).
     pub lip_split: bool,
 }
 
@@ -251,70 +253,90 @@ impl RbfDeformer {
                 .is_none_or(|d| d.iter().all(|r| r[v].is_finite()))
         };
 
-        let m = nc + 4;
-        let mut sys = DMatrix::<f64>::zeros(m, m);
-        for i in 0..nc {
-            for j in 0..nc {
-                let r = 0.5 * (dist(i, centres[j] as usize) + dist(j, centres[i] as usize));
-                sys[(i, j)] = kernel.eval(r);
-            }
-            let p = norm(&anchors[i]);
-            let row = [1.0, p.x, p.y, p.z];
-            for k in 0..4 {
-                sys[(i, nc + k)] = row[k];
-                sys[(nc + k, i)] = row[k];
-            }
-        }
-        let inv = sys.clone().try_inverse().ok_or_else(|| {
-            PuppetError::Invalid(
-                "the RBF system is singular (are the landmarks coplanar or repeated?)".into(),
-            )
-        })?;
-        if !inv.iter().all(|x| x.is_finite()) {
-            return Err(PuppetError::Invalid(
-                "the RBF system is numerically singular".into(),
-            ));
-        }
-        // Only the landmark columns: static centres always have zero displacement.
-        let b = inv.columns(0, n).into_owned(); // (nc+4) x n
-
-        // Per-vertex coefficients, in blocks of vertices to bound memory.
         let stride = n.div_ceil(8) * 8;
-        let mut dense = vec![0f32; nv * stride];
-        const BLOCK: usize = 2048;
-        let mut start = 0;
-        while start < nv {
-            let end = (start + BLOCK).min(nv);
-            let mut q = DMatrix::<f64>::zeros(end - start, m);
-            for (r, pos) in positions[start..end].iter().enumerate() {
-                let v = start + r;
-                let reached = all_reached(v);
-                for i in 0..nc {
-                    let d = if reached {
-                        dist(i, v)
-                    } else {
-                        (pos - anchors[i]).norm() / scale
-                    };
-                    q[(r, i)] = kernel.eval(d);
+        // Solves the spline through the landmarks `active` (and the static centres) and
+        // returns its coefficient rows (columns of inactive landmarks stay zero).
+        let solve = |active: &[usize]| -> Result<Vec<f32>, PuppetError> {
+            let cidx: Vec<usize> = active.iter().copied().chain(n..nc).collect();
+            let k = cidx.len();
+            let m = k + 4;
+            let mut sys = DMatrix::<f64>::zeros(m, m);
+            for (a, &i) in cidx.iter().enumerate() {
+                for (b, &j) in cidx.iter().enumerate() {
+                    let r = 0.5 * (dist(i, centres[j] as usize) + dist(j, centres[i] as usize));
+                    sys[(a, b)] = kernel.eval(r);
                 }
-                let p = norm(pos);
-                q[(r, nc)] = 1.0;
-                q[(r, nc + 1)] = p.x;
-                q[(r, nc + 2)] = p.y;
-                q[(r, nc + 3)] = p.z;
-            }
-            let c = q * &b;
-            for (r, row) in dense[start * stride..end * stride]
-                .chunks_exact_mut(stride)
-                .enumerate()
-            {
-                for (i, x) in row[..n].iter_mut().enumerate() {
-                    *x = c[(r, i)] as f32;
+                let p = norm(&anchors[i]);
+                let row = [1.0, p.x, p.y, p.z];
+                for q in 0..4 {
+                    sys[(a, k + q)] = row[q];
+                    sys[(k + q, a)] = row[q];
                 }
             }
-            start = end;
-        }
-        // Exactly the unit row at the landmark vertices.
+            let inv = sys.try_inverse().ok_or_else(|| {
+                PuppetError::Invalid(
+                    "the RBF system is singular (landmarks repeated or coplanar; on a closed \
+                     mouth, give a scheme with lip groups so that the lips are solved apart)"
+                        .into(),
+                )
+            })?;
+            if !inv.iter().all(|x| x.is_finite()) {
+                return Err(PuppetError::Invalid(
+                    "the RBF system is numerically singular".into(),
+                ));
+            }
+            // Only the landmark columns: static centres always have zero displacement.
+            let na = active.len();
+            let b = inv.columns(0, na).into_owned(); // (k+4) x na
+            let mut dense = vec![0f32; nv * stride];
+            const BLOCK: usize = 2048;
+            let mut start = 0;
+            while start < nv {
+                let end = (start + BLOCK).min(nv);
+                let mut q = DMatrix::<f64>::zeros(end - start, m);
+                for (r, pos) in positions[start..end].iter().enumerate() {
+                    let v = start + r;
+                    let reached = all_reached(v);
+                    for (a, &i) in cidx.iter().enumerate() {
+                        let d = if reached {
+                            dist(i, v)
+                        } else {
+                            (pos - anchors[i]).norm() / scale
+                        };
+                        q[(r, a)] = kernel.eval(d);
+                    }
+                    let p = norm(pos);
+                    q[(r, k)] = 1.0;
+                    q[(r, k + 1)] = p.x;
+                    q[(r, k + 2)] = p.y;
+                    q[(r, k + 3)] = p.z;
+                }
+                let c = q * &b;
+                for (r, row) in dense[start * stride..end * stride]
+                    .chunks_exact_mut(stride)
+                    .enumerate()
+                {
+                    for (a, &i) in active.iter().enumerate() {
+                        row[i] = c[(r, a)] as f32;
+                    }
+                }
+                start = end;
+            }
+            Ok(dense)
+        };
+        let all: Vec<usize> = (0..n).collect();
+        let mut dense = match (options.lip_split, split) {
+            (true, Some(split)) if split.side.len() == nv => combine_lips(
+                positions,
+                adjacency,
+                landmark_vertices,
+                split,
+                stride,
+                &solve,
+            )?,
+            _ => solve(&all)?,
+        };
+        // Exactly the unit row at the landmark vertices, zero at the static centres.
         for (i, &a) in landmark_vertices.iter().enumerate() {
             let row = &mut dense[a as usize * stride..a as usize * stride + stride];
             row.fill(0.0);
@@ -322,9 +344,6 @@ impl RbfDeformer {
         }
         for &a in &centres[n..] {
             dense[a as usize * stride..a as usize * stride + stride].fill(0.0);
-        }
-        if let (true, Some(split)) = (options.lip_split, split) {
-            apply_lip_split(&mut dense, stride, n, split);
         }
         let coefficients = match options.max_landmarks {
             Some(k) if k < n => {
@@ -351,11 +370,16 @@ impl RbfDeformer {
                             weights.push(c);
                         }
                     }
-                    // Keep the row sum (the share of a common translation the vertex follows).
+                    // Keep the row sum (the share of a common translation the vertex
+                    // follows): hand the dropped sum to the kept coefficients in proportion
+                    // to their magnitude (bounded: the dropped sum is small).
                     let kept: f64 = weights[start..].iter().map(|&c| c as f64).sum();
-                    if kept.abs() > 1e-3 && (full / kept).is_finite() {
-                        let f = (full / kept) as f32;
-                        weights[start..].iter_mut().for_each(|c| *c *= f);
+                    let mag: f64 = weights[start..].iter().map(|&c| c.abs() as f64).sum();
+                    if mag > 0.0 {
+                        let dropped = full - kept;
+                        weights[start..]
+                            .iter_mut()
+                            .for_each(|c| *c += (dropped * c.abs() as f64 / mag) as f32);
                     }
                     offsets.push(weights.len() as u32);
                 }
@@ -599,27 +623,63 @@ fn static_centres(
     out
 }
 
-/// Zeroes, for lip vertices, the coefficients of the other lip's landmarks and hands their
-/// sum to the remaining coefficients in proportion to their magnitude (so the row sum, the
-/// share of a common translation the vertex follows, is kept).
-fn apply_lip_split(dense: &mut [f32], stride: usize, n: usize, split: &LipSplit) {
+/// Solves the spline through a set of active landmarks (see [`RbfDeformer::bind`]).
+type SolveFn<'a> = dyn Fn(&[usize]) -> Result<Vec<f32>, PuppetError> + 'a;
+
+/// The mouth split for the spline: one spline through every landmark except the lower
+/// lip's (the "upper" spline) and one through every landmark except the upper lip's (the
+/// "lower" spline), so that coincident inner-lip landmarks of a closed mouth never meet in
+/// one system. Upper-lip vertices take the upper spline, lower-lip vertices the lower one,
+/// and all others a blend `α·lower + (1 − α)·upper` with `α = h_u² / (h_u² + h_l²)` from
+/// their edge hop counts `h_u`, `h_l` to the two lips' landmark vertices (Euclidean
+/// distances where no edges lead there). Both splines are linear in the translations, so
+/// the blend is one coefficient row per vertex.
+fn combine_lips(
+    positions: &[Vector3<f64>],
+    adjacency: &Adjacency,
+    landmark_vertices: &[u32],
+    split: &LipSplit,
+    stride: usize,
+    solve: &SolveFn<'_>,
+) -> Result<Vec<f32>, PuppetError> {
+    let n = landmark_vertices.len();
+    let upper_set: Vec<usize> = (0..n).filter(|i| !split.lower_only.contains(i)).collect();
+    let lower_set: Vec<usize> = (0..n).filter(|i| !split.upper_only.contains(i)).collect();
+    let du = solve(&upper_set)?;
+    let dl = solve(&lower_set)?;
+    let seeds = |s: &[usize]| {
+        s.iter()
+            .map(|&i| landmark_vertices[i])
+            .collect::<Vec<u32>>()
+    };
+    let (su, sl) = (seeds(&split.upper_only), seeds(&split.lower_only));
+    let hu = adjacency.bfs_hops(&su);
+    let hl = adjacency.bfs_hops(&sl);
+    let near = |p: &Vector3<f64>, s: &[u32]| {
+        s.iter()
+            .map(|&v| (positions[v as usize] - p).norm())
+            .fold(f64::INFINITY, f64::min)
+    };
+    let mut out = vec![0f32; du.len()];
     for (v, side) in split.side.iter().enumerate() {
-        let banned: &[usize] = match side {
-            LipSide::Upper => &split.lower_only,
-            LipSide::Lower => &split.upper_only,
-            LipSide::Outside => continue,
-        };
-        let row = &mut dense[v * stride..v * stride + n];
-        let mut removed = 0.0f64;
-        for &l in banned {
-            removed += row[l] as f64;
-            row[l] = 0.0;
-        }
-        let mag: f64 = row.iter().map(|c| c.abs() as f64).sum();
-        if mag > 0.0 {
-            for c in row.iter_mut() {
-                *c += (removed * c.abs() as f64 / mag) as f32;
+        let alpha = match side {
+            LipSide::Upper => 0.0,
+            LipSide::Lower => 1.0,
+            LipSide::Outside => {
+                let (a, b) = if hu[v] != facecap_mesh::UNREACHED && hl[v] != facecap_mesh::UNREACHED
+                {
+                    (hu[v] as f64, hl[v] as f64)
+                } else {
+                    (near(&positions[v], &su), near(&positions[v], &sl))
+                };
+                let (a2, b2) = (a * a, b * b);
+                if a2 + b2 > 0.0 { a2 / (a2 + b2) } else { 0.5 }
             }
+        } as f32;
+        let r = v * stride..(v + 1) * stride;
+        for ((o, u), l) in out[r.clone()].iter_mut().zip(&du[r.clone()]).zip(&dl[r]) {
+            *o = (1.0 - alpha) * u + alpha * l;
         }
     }
+    Ok(out)
 }

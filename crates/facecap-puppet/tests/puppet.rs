@@ -487,3 +487,76 @@ fn mouth_split_on_mediapipe_after_opening_the_mouth() {
         "MediaPipe",
     );
 }
+
+/// The project's sample puppet (data/puppet): a lip pull stays local and bounded.
+#[test]
+fn sample_puppet_lip_pull_is_local() {
+    let root = std::path::PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/puppet"));
+    let mesh = TriMesh::load_obj(root.join("head.obj")).unwrap();
+    let strings = Strings::read(root.join("head.strings")).unwrap();
+    let scheme = Scheme::builtin("facecap-sparse").unwrap();
+    let mut all = kinds();
+    all.push((
+        "rbf-nostatic",
+        DeformKind::Rbf(RbfOptions {
+            static_radius: None,
+            ..Default::default()
+        }),
+    ));
+    all.push((
+        "rbf-nosplit",
+        DeformKind::Rbf(RbfOptions {
+            lip_split: false,
+            ..Default::default()
+        }),
+    ));
+    all.push((
+        "rbf-noprune",
+        DeformKind::Rbf(RbfOptions {
+            prune: 0.0,
+            ..Default::default()
+        }),
+    ));
+    for (name, kind) in all {
+        let p = Puppet::bind(mesh.clone(), strings.clone(), Some(&scheme), kind).unwrap();
+        let bb = facecap_mesh::Aabb::of_points(&p.l_base).unwrap();
+        let drop = 0.08 * bb.size().y;
+        let mut t = vec![Vector3::zeros(); strings.len()];
+        for &l in scheme.lower_lip().unwrap() {
+            if !scheme.mouth_corners().unwrap().contains(&l) {
+                t[l] = Vector3::new(0.0, -drop, 0.0);
+            }
+        }
+        let posed = p.pose(&t).unwrap();
+        let d: Vec<f64> = posed
+            .iter()
+            .zip(&p.mesh.positions)
+            .map(|(a, b)| (a - b).norm())
+            .collect();
+        let max = d.iter().copied().fold(0.0, f64::max);
+        let far = d
+            .iter()
+            .zip(&p.mesh.positions)
+            .filter(|(_, q)| (q.y - bb.max.y) > 0.0)
+            .map(|(x, _)| *x)
+            .fold(0.0, f64::max);
+        eprintln!("{name}: drop {drop:.2}, max displacement {max:.2}, above the brows {far:.3}");
+        // The affine-corrected truncation (rbf-k8, opt-in) is not robust to this, and without
+        // the mouth split the closed mouth's coincident inner-lip landmarks make one spline
+        // nearly singular: both overshoot.
+        if name == "rbf-k8" || name == "rbf-nosplit" {
+            assert!(
+                max > 1.5 * drop,
+                "{name}: expected the overshoot the split avoids"
+            );
+        } else {
+            assert!(
+                max < 1.5 * drop,
+                "{name}: max displacement {max} for a drop of {drop}"
+            );
+        }
+        if name == "rbf" || name.starts_with("idw") {
+            assert!(far < 0.01 * drop, "{name}: the skull moved {far}");
+        }
+    }
+}

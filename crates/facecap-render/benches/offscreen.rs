@@ -13,7 +13,10 @@ fn sphere(n: u32) -> TriMesh {
     let mut pos = Vec::new();
     for i in 0..=n {
         for j in 0..=2 * n {
-            let (t, p) = (std::f64::consts::PI * i as f64 / n as f64, std::f64::consts::PI * j as f64 / n as f64);
+            let (t, p) = (
+                std::f64::consts::PI * i as f64 / n as f64,
+                std::f64::consts::PI * j as f64 / n as f64,
+            );
             pos.push(Vector3::new(t.sin() * p.cos(), t.cos(), t.sin() * p.sin()));
         }
     }
@@ -32,32 +35,40 @@ fn sphere(n: u32) -> TriMesh {
 fn bench(c: &mut Criterion) {
     let ict = std::env::var_os("FACECAP_SHARED")
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data")))
+        .unwrap_or_else(|| {
+            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"))
+        })
         .join("ict-facekit/generic_neutral_mesh.obj");
     let mut meshes = vec![("sphere_6k", sphere(39))];
     if let Ok(m) = TriMesh::load_obj(&ict) {
         meshes.push(("ict_53k", m));
     }
-    let mut r = match Renderer::new_offscreen(640, 480) {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("skipping offscreen benchmark: {e}");
-            return;
+    for samples in [1u32, 4] {
+        let mut r = match Renderer::new_offscreen_with_samples(640, 480, samples) {
+            Ok(r) => r,
+            Err(e) => {
+                eprintln!("skipping offscreen benchmark: {e}");
+                return;
+            }
+        };
+        eprintln!("adapter: {}", r.adapter_info());
+        for (name, m) in &meshes {
+            let name = format!("{name}_msaa{samples}");
+            r.set_mesh(m);
+            let bb = m.bounding_box().expect("bbox");
+            let cam = Camera::frontal(bb.center(), 0.5 * bb.diagonal());
+            let pos = m.positions_f32();
+            eprintln!("{name}: {} triangles", m.triangle_count());
+            c.bench_function(&format!("offscreen_640x480_{name}"), |b| {
+                b.iter(|| {
+                    r.set_positions(&pos).expect("positions");
+                    black_box(
+                        r.render(&cam, &RenderOptions::default(), &Overlay::default())
+                            .expect("render"),
+                    );
+                })
+            });
         }
-    };
-    eprintln!("adapter: {}", r.adapter_info());
-    for (name, m) in meshes {
-        r.set_mesh(&m);
-        let bb = m.bounding_box().expect("bbox");
-        let cam = Camera::frontal(bb.center(), 0.5 * bb.diagonal());
-        let pos = m.positions_f32();
-        eprintln!("{name}: {} triangles", m.triangle_count());
-        c.bench_function(&format!("offscreen_640x480_{name}"), |b| {
-            b.iter(|| {
-                r.set_positions(&pos).expect("positions");
-                black_box(r.render(&cam, &RenderOptions::default(), &Overlay::default()).expect("render"));
-            })
-        });
     }
 }
 

@@ -32,7 +32,9 @@ use nalgebra::{Matrix4, Point3, Vector3};
 pub enum RenderError {
     /// No usable adapter (on a machine without GPU: install Mesa's lavapipe, e.g.
     /// `apt-get install mesa-vulkan-drivers libvulkan1`).
-    #[error("no graphics adapter: {0} (without a GPU, install Mesa's lavapipe: mesa-vulkan-drivers libvulkan1)")]
+    #[error(
+        "no graphics adapter: {0} (without a GPU, install Mesa's lavapipe: mesa-vulkan-drivers libvulkan1)"
+    )]
     NoAdapter(String),
     /// Device creation failed.
     #[error("cannot create a graphics device: {0}")]
@@ -106,10 +108,22 @@ impl Camera {
         let (near, far) = (dist * 0.05, dist * 4.0);
         let f = 1.0 / (0.5 * self.fov_y_deg.to_radians()).tan();
         Matrix4::new(
-            f / aspect, 0.0, 0.0, 0.0,
-            0.0, f, 0.0, 0.0,
-            0.0, 0.0, far / (near - far), near * far / (near - far),
-            0.0, 0.0, -1.0, 0.0,
+            f / aspect,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            f,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            far / (near - far),
+            near * far / (near - far),
+            0.0,
+            0.0,
+            -1.0,
+            0.0,
         )
     }
 
@@ -258,6 +272,7 @@ pub struct Renderer {
     width: u32,
     height: u32,
     msaa: wgpu::TextureView,
+    samples: u32,
     resolve: wgpu::Texture,
     depth: wgpu::TextureView,
     readback: wgpu::Buffer,
@@ -266,8 +281,24 @@ pub struct Renderer {
 }
 
 impl Renderer {
-    /// A headless renderer drawing `width` x `height` frames.
+    /// A headless renderer drawing `width` x `height` frames with [`SAMPLES`]-fold
+    /// multisampling.
     pub fn new_offscreen(width: u32, height: u32) -> Result<Renderer, RenderError> {
+        Self::new_offscreen_with_samples(width, height, SAMPLES)
+    }
+
+    /// A headless renderer with a chosen multisample count (1 or 4; 1 is several times
+    /// faster on the CPU rasteriser).
+    pub fn new_offscreen_with_samples(
+        width: u32,
+        height: u32,
+        samples: u32,
+    ) -> Result<Renderer, RenderError> {
+        if samples != 1 && samples != 4 {
+            return Err(RenderError::Invalid(format!(
+                "multisample count {samples}: use 1 or 4"
+            )));
+        }
         if width == 0 || height == 0 || width > 8192 || height > 8192 {
             return Err(RenderError::Invalid(format!(
                 "frame size {width}x{height} is not in 1..=8192"
@@ -337,7 +368,7 @@ impl Renderer {
             write_mask: wgpu::ColorWrites::ALL,
         })];
         let ms = wgpu::MultisampleState {
-            count: SAMPLES,
+            count: samples,
             ..Default::default()
         };
         let mesh_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
@@ -451,15 +482,23 @@ impl Renderer {
                 view_formats: &[],
             })
         };
-        let msaa = tex(COLOUR_FORMAT, SAMPLES, wgpu::TextureUsages::RENDER_ATTACHMENT)
-            .create_view(&Default::default());
+        let msaa = tex(
+            COLOUR_FORMAT,
+            samples,
+            wgpu::TextureUsages::RENDER_ATTACHMENT,
+        )
+        .create_view(&Default::default());
         let resolve = tex(
             COLOUR_FORMAT,
             1,
             wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
         );
-        let depth = tex(DEPTH_FORMAT, SAMPLES, wgpu::TextureUsages::RENDER_ATTACHMENT)
-            .create_view(&Default::default());
+        let depth = tex(
+            DEPTH_FORMAT,
+            samples,
+            wgpu::TextureUsages::RENDER_ATTACHMENT,
+        )
+        .create_view(&Default::default());
         let padded_row = (width * 4).div_ceil(256) * 256;
         let readback = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("readback"),
@@ -483,6 +522,7 @@ impl Renderer {
             width,
             height,
             msaa,
+            samples,
             resolve,
             depth,
             readback,
@@ -530,10 +570,26 @@ impl Renderer {
         let pos = mesh.positions_f32();
         let normals = mesh.normals_f32();
         let idx = mesh.indices_flat();
-        let positions = make("positions", bytemuck::cast_slice(&pos), wgpu::BufferUsages::VERTEX);
-        let normals = make("normals", bytemuck::cast_slice(&normals), wgpu::BufferUsages::VERTEX);
-        let colours = make("colours", bytemuck::cast_slice(&colours), wgpu::BufferUsages::VERTEX);
-        let indices = make("indices", bytemuck::cast_slice(&idx), wgpu::BufferUsages::INDEX);
+        let positions = make(
+            "positions",
+            bytemuck::cast_slice(&pos),
+            wgpu::BufferUsages::VERTEX,
+        );
+        let normals = make(
+            "normals",
+            bytemuck::cast_slice(&normals),
+            wgpu::BufferUsages::VERTEX,
+        );
+        let colours = make(
+            "colours",
+            bytemuck::cast_slice(&colours),
+            wgpu::BufferUsages::VERTEX,
+        );
+        let indices = make(
+            "indices",
+            bytemuck::cast_slice(&idx),
+            wgpu::BufferUsages::INDEX,
+        );
         self.mesh = Some(GpuMesh {
             positions,
             normals,
@@ -630,8 +686,14 @@ impl Renderer {
         let to32 = |p: &Vector3<f64>| [p.x as f32, p.y as f32, p.z as f32];
         for line in &overlay.polylines {
             for w in line.windows(2) {
-                over.push(LineVertex { pos: to32(&w[0]), colour: overlay.line_colour });
-                over.push(LineVertex { pos: to32(&w[1]), colour: overlay.line_colour });
+                over.push(LineVertex {
+                    pos: to32(&w[0]),
+                    colour: overlay.line_colour,
+                });
+                over.push(LineVertex {
+                    pos: to32(&w[1]),
+                    colour: overlay.line_colour,
+                });
             }
         }
         let view = camera.view();
@@ -644,8 +706,14 @@ impl Renderer {
         };
         for p in &overlay.markers {
             for d in [right + up, right - up] {
-                over.push(LineVertex { pos: to32(&(p - d * size)), colour: overlay.marker_colour });
-                over.push(LineVertex { pos: to32(&(p + d * size)), colour: overlay.marker_colour });
+                over.push(LineVertex {
+                    pos: to32(&(p - d * size)),
+                    colour: overlay.marker_colour,
+                });
+                over.push(LineVertex {
+                    pos: to32(&(p + d * size)),
+                    colour: overlay.marker_colour,
+                });
             }
         }
         let wire_buf = self.line_buffer(&wire);
@@ -660,9 +728,13 @@ impl Renderer {
             let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("frame"),
                 color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &self.msaa,
+                    view: if self.samples > 1 {
+                        &self.msaa
+                    } else {
+                        &resolve_view
+                    },
                     depth_slice: None,
-                    resolve_target: Some(&resolve_view),
+                    resolve_target: (self.samples > 1).then_some(&resolve_view),
                     ops: wgpu::Operations {
                         load: wgpu::LoadOp::Clear(wgpu::Color {
                             r: bgc[0] as f64,
@@ -670,7 +742,11 @@ impl Renderer {
                             b: bgc[2] as f64,
                             a: bgc[3] as f64,
                         }),
-                        store: wgpu::StoreOp::Discard,
+                        store: if self.samples > 1 {
+                            wgpu::StoreOp::Discard
+                        } else {
+                            wgpu::StoreOp::Store
+                        },
                     },
                 })],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
@@ -762,7 +838,11 @@ impl Renderer {
 /// Area-weighted vertex normals in f32 (see `facecap_mesh::compute_vertex_normals`).
 pub fn vertex_normals_f32(positions: &[[f32; 3]], triangles: &[[u32; 3]]) -> Vec<[f32; 3]> {
     let mut acc = vec![Vector3::<f32>::zeros(); positions.len()];
-    let p = |i: u32| positions.get(i as usize).map(|q| Vector3::new(q[0], q[1], q[2]));
+    let p = |i: u32| {
+        positions
+            .get(i as usize)
+            .map(|q| Vector3::new(q[0], q[1], q[2]))
+    };
     for &[a, b, c] in triangles {
         let (Some(pa), Some(pb), Some(pc)) = (p(a), p(b), p(c)) else {
             continue;

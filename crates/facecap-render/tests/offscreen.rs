@@ -19,15 +19,41 @@ fn renderer(w: u32, h: u32) -> Option<Renderer> {
 /// Two quads facing +z: a red one on the left (x < 0), a green one on the right.
 fn two_quads() -> TriMesh {
     let p = |x: f64, y: f64| Vector3::new(x, y, 0.0);
-    let pos = vec![p(-1.0, -1.0), p(0.0, -1.0), p(0.0, 1.0), p(-1.0, 1.0), p(0.0, -1.0), p(1.0, -1.0), p(1.0, 1.0), p(0.0, 1.0)];
-    let mut m = TriMesh::from_triangles(pos, vec![[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]]).unwrap();
+    let pos = vec![
+        p(-1.0, -1.0),
+        p(0.0, -1.0),
+        p(0.0, 1.0),
+        p(-1.0, 1.0),
+        p(0.0, -1.0),
+        p(1.0, -1.0),
+        p(1.0, 1.0),
+        p(0.0, 1.0),
+    ];
+    let mut m =
+        TriMesh::from_triangles(pos, vec![[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]]).unwrap();
     m.materials = vec![
-        Material { name: "red".into(), diffuse: [1.0, 0.0, 0.0], diffuse_texture: None },
-        Material { name: "green".into(), diffuse: [0.0, 1.0, 0.0], diffuse_texture: None },
+        Material {
+            name: "red".into(),
+            diffuse: [1.0, 0.0, 0.0],
+            diffuse_texture: None,
+        },
+        Material {
+            name: "green".into(),
+            diffuse: [0.0, 1.0, 0.0],
+            diffuse_texture: None,
+        },
     ];
     m.parts = vec![
-        Part { name: "left".into(), triangles: 0..2, material: Some(0) },
-        Part { name: "right".into(), triangles: 2..4, material: Some(1) },
+        Part {
+            name: "left".into(),
+            triangles: 0..2,
+            material: Some(0),
+        },
+        Part {
+            name: "right".into(),
+            triangles: 2..4,
+            material: Some(1),
+        },
     ];
     m.validate().unwrap();
     m
@@ -35,7 +61,9 @@ fn two_quads() -> TriMesh {
 
 #[test]
 fn frontal_view_shows_both_parts_in_their_colours() {
-    let Some(mut r) = renderer(160, 120) else { return };
+    let Some(mut r) = renderer(160, 120) else {
+        return;
+    };
     eprintln!("adapter: {}", r.adapter_info());
     let m = two_quads();
     r.set_mesh(&m);
@@ -46,34 +74,84 @@ fn frontal_view_shows_both_parts_in_their_colours() {
     let px = |x: u32, y: u32| img.get_pixel(x, y).0;
     let left = px(55, 60);
     let right = px(105, 60);
-    assert!(left[0] > 150 && left[0] > left[1] + 120 && left[0] > left[2] + 120, "left {left:?}");
-    assert!(right[1] > 150 && right[1] > right[0] + 120 && right[1] > right[2] + 120, "right {right:?}");
+    assert!(
+        left[0] > 150 && left[0] > left[1] + 120 && left[0] > left[2] + 120,
+        "left {left:?}"
+    );
+    assert!(
+        right[1] > 150 && right[1] > right[0] + 120 && right[1] > right[2] + 120,
+        "right {right:?}"
+    );
     let corner = px(2, 2);
     assert!(corner[0] < 60 && corner[1] < 60, "corner {corner:?}");
     // Wireframe darkens some pixels on the surface; markers draw in their colour.
-    let wire = r.render(&cam, &RenderOptions { wireframe: true, ..opts }, &Overlay::default()).unwrap();
-    let diff = img.pixels().zip(wire.pixels()).filter(|(a, b)| a != b).count();
+    let wire = r
+        .render(
+            &cam,
+            &RenderOptions {
+                wireframe: true,
+                ..opts
+            },
+            &Overlay::default(),
+        )
+        .unwrap();
+    let diff = img
+        .pixels()
+        .zip(wire.pixels())
+        .filter(|(a, b)| a != b)
+        .count();
     assert!(diff > 100, "wireframe changed {diff} pixels");
-    let ov = Overlay { markers: vec![Vector3::new(0.5, 0.5, 0.0)], marker_colour: [0.0, 0.0, 1.0], marker_size: 0.1, ..Default::default() };
+    let ov = Overlay {
+        markers: vec![Vector3::new(0.5, 0.5, 0.0)],
+        marker_colour: [0.0, 0.0, 1.0],
+        marker_size: 0.1,
+        ..Default::default()
+    };
     let with = r.render(&cam, &opts, &ov).unwrap();
-    assert!(with.pixels().any(|p| p.0[2] > 200 && p.0[0] < 50), "no blue marker");
+    assert!(
+        with.pixels().any(|p| p.0[2] > 200 && p.0[0] < 50),
+        "no blue marker"
+    );
 }
 
 #[test]
 fn moving_vertices_moves_the_picture_and_profile_differs() {
-    let Some(mut r) = renderer(160, 120) else { return };
+    let Some(mut r) = renderer(160, 120) else {
+        return;
+    };
     let m = two_quads();
     r.set_mesh(&m);
     let cam = Camera::frontal(Vector3::zeros(), 1.2);
-    let a = r.render(&cam, &RenderOptions::default(), &Overlay::default()).unwrap();
+    let a = r
+        .render(&cam, &RenderOptions::default(), &Overlay::default())
+        .unwrap();
     // Shift everything up by 0.5: the bottom rows become background.
-    let shifted: Vec<[f32; 3]> = m.positions_f32().iter().map(|p| [p[0], p[1] + 0.5, p[2]]).collect();
+    let shifted: Vec<[f32; 3]> = m
+        .positions_f32()
+        .iter()
+        .map(|p| [p[0], p[1] + 0.5, p[2]])
+        .collect();
     r.set_positions(&shifted).unwrap();
-    let b = r.render(&cam, &RenderOptions::default(), &Overlay::default()).unwrap();
-    let low = |img: &image::RgbaImage| (0..160).filter(|&x| img.get_pixel(x, 100).0[0] > 150).count();
+    let b = r
+        .render(&cam, &RenderOptions::default(), &Overlay::default())
+        .unwrap();
+    let low = |img: &image::RgbaImage| {
+        (0..160)
+            .filter(|&x| img.get_pixel(x, 100).0[0] > 150)
+            .count()
+    };
     assert!(low(&a) > 10 && low(&b) == 0, "{} {}", low(&a), low(&b));
     assert!(r.set_positions(&shifted[..3]).is_err());
-    let p = r.render(&Camera::near_profile(Vector3::zeros(), 1.2), &RenderOptions::default(), &Overlay::default()).unwrap();
+    let p = r
+        .render(
+            &Camera::near_profile(Vector3::zeros(), 1.2),
+            &RenderOptions::default(),
+            &Overlay::default(),
+        )
+        .unwrap();
     let red = |img: &image::RgbaImage| img.pixels().filter(|q| q.0[0] > 100 && q.0[1] < 60).count();
-    assert!(red(&p) < red(&b), "the side view should foreshorten the quads");
+    assert!(
+        red(&p) < red(&b),
+        "the side view should foreshorten the quads"
+    );
 }
