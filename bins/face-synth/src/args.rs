@@ -75,9 +75,19 @@ pub struct Args {
     #[arg(long)]
     pub corner_target: bool,
 
+    /// Samples per pixel and axis of the chessboard ray tracer, 1-8 (pixels on an edge get
+    /// 4x more per axis).
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..=8))]
+    pub board_supersampling: u32,
+
     /// Render no face pairs (only the sequence and chessboards asked for).
     #[arg(long)]
     pub no_faces: bool,
+
+    /// Landmark scheme of the written shapes: facecap-sparse (both heads), ibug-68 (the
+    /// ICT head only, from the kit's vertex_indices.json), or a scheme .toml file.
+    #[arg(long, default_value = "facecap-sparse")]
+    pub scheme: String,
 
     /// Write the procedural head of subject 0 (neutral) as a Wavefront .obj to this file.
     #[arg(long, value_name = "FILE")]

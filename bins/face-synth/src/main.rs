@@ -43,7 +43,9 @@ fn config(a: &Args) -> Result<DatabaseConfig> {
                     obj.display()
                 );
             }
-            HeadChoice::Ict { dir: a.ict_dir.clone() }
+            HeadChoice::Ict {
+                dir: a.ict_dir.clone(),
+            }
         }
     };
     Ok(DatabaseConfig {
@@ -66,8 +68,9 @@ fn config(a: &Args) -> Result<DatabaseConfig> {
         sequence_frames: a.sequence,
         chessboards: a.chessboards,
         corner_target: a.corner_target,
+        board_supersampling: a.board_supersampling,
         no_faces: a.no_faces,
-        scheme: "facecap-sparse".into(),
+        scheme: a.scheme.clone(),
     })
 }
 
@@ -76,11 +79,13 @@ fn run(a: Args) -> Result<()> {
         rayon_threads(n)?;
     }
     let cfg = config(&a)?;
-    std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create {}", a.out.display()))?;
     if let Some(path) = &a.export_obj {
         let head = ProceduralHead::new(Subject::generate(a.seed, 0).shape);
         let mesh = head.to_trimesh(&BTreeMap::new())?;
-        mesh.write_obj(path).with_context(|| format!("cannot write {}", path.display()))?;
+        mesh.write_obj(path)
+            .with_context(|| format!("cannot write {}", path.display()))?;
     }
     let bar = if a.quiet {
         indicatif::ProgressBar::hidden()

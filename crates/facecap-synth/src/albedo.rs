@@ -66,7 +66,13 @@ impl SkinParams {
         let iris = irises[rng.below(irises.len() as u64) as usize];
         let nm = 2 + rng.below(4) as usize;
         let marks = (0..nm)
-            .map(|_| [rng.range(-55.0, 55.0), rng.range(-95.0, 50.0), rng.range(0.6, 1.6)])
+            .map(|_| {
+                [
+                    rng.range(-55.0, 55.0),
+                    rng.range(-95.0, 50.0),
+                    rng.range(0.6, 1.6),
+                ]
+            })
             .collect();
         SkinParams {
             skin,
@@ -129,7 +135,7 @@ fn segment_distance(p: Vector2<f64>, a: Vector2<f64>, b: Vector2<f64>) -> f64 {
 }
 
 /// Texture resolution of the procedural skin (texels along u and v).
-pub const SKIN_TEXTURE: (usize, usize) = (900, 1020);
+pub const SKIN_TEXTURE: (usize, usize) = (900, 1260);
 
 /// The three textures of the procedural head, in material order (skin, eye, mouth).
 pub fn procedural_textures(head: &ProceduralHead, p: &SkinParams) -> Vec<Texture> {
@@ -174,11 +180,20 @@ impl FeatureLayout {
             size: [s1 - s0, t1 - t0],
             ..Default::default()
         };
-        l.lips = head.lip_outline_uv().into_iter().map(|q| l.to_mm(q)).collect();
+        l.lips = head
+            .lip_outline_uv()
+            .into_iter()
+            .map(|q| l.to_mm(q))
+            .collect();
         l.lip_line = head.lip_line_uv().into_iter().map(|q| l.to_mm(q)).collect();
         l.eyes = [1.0, -1.0]
             .iter()
-            .map(|&s| head.eye_ring_uv(s, 0).into_iter().map(|q| l.to_mm(q)).collect())
+            .map(|&s| {
+                head.eye_ring_uv(s, 0)
+                    .into_iter()
+                    .map(|q| l.to_mm(q))
+                    .collect()
+            })
             .collect();
         l.brows = [1.0, -1.0]
             .iter()
@@ -208,6 +223,30 @@ pub fn paint_skin(layout: &FeatureLayout, p: &SkinParams, w: usize, h: usize) ->
     let seed = p.seed;
     let lips = &layout.lips;
     let lip_line = &layout.lip_line;
+    // Bounding boxes (grown by the features' reach) to skip distance computations.
+    let bbox = |pts: &[Vector2<f64>], grow: f64| -> [f64; 4] {
+        pts.iter().fold(
+            [
+                f64::INFINITY,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::NEG_INFINITY,
+            ],
+            |b, q| {
+                [
+                    b[0].min(q.x - grow),
+                    b[1].min(q.y - grow),
+                    b[2].max(q.x + grow),
+                    b[3].max(q.y + grow),
+                ]
+            },
+        )
+    };
+    let inside =
+        |b: &[f64; 4], q: Vector2<f64>| q.x >= b[0] && q.x <= b[2] && q.y >= b[1] && q.y <= b[3];
+    let lips_box = bbox(lips, 2.0);
+    let brow_boxes: Vec<[f64; 4]> = layout.brows.iter().map(|b| bbox(b, 5.0)).collect();
+    let eye_boxes: Vec<[f64; 4]> = layout.eyes.iter().map(|e| bbox(e, 3.0)).collect();
     Texture::from_fn(w, h, |u, v| {
         let c = layout.to_mm([u as f32, v as f32]);
         let (s, t) = (c.x, c.y);
@@ -219,7 +258,8 @@ pub fn paint_skin(layout: &FeatureLayout, p: &SkinParams, w: usize, h: usize) ->
         let mut col = [p.skin[0] * k, p.skin[1] * k, p.skin[2] * k];
         // Cheek redness.
         for side in [1.0, -1.0] {
-            let g = libm::exp(-(((s - side * 42.0) / 20.0).powi(2) + ((t + 28.0) / 15.0).powi(2))) as f32;
+            let g = libm::exp(-(((s - side * 42.0) / 20.0).powi(2) + ((t + 28.0) / 15.0).powi(2)))
+                as f32;
             col[0] *= 1.0 + 0.06 * g;
             col[1] *= 1.0 - 0.04 * g;
         }
@@ -230,12 +270,19 @@ pub fn paint_skin(layout: &FeatureLayout, p: &SkinParams, w: usize, h: usize) ->
             let hair_w = smoothstep(edge - 1.0, edge + 3.0, t).max(side_hair) as f32;
             if hair_w > 0.0 {
                 let strands = (0.7 + 0.6 * value_noise2(s / 0.5, t / 6.0, seed ^ 0x99)) as f32;
-                let hc = [p.hair[0] * strands, p.hair[1] * strands, p.hair[2] * strands];
+                let hc = [
+                    p.hair[0] * strands,
+                    p.hair[1] * strands,
+                    p.hair[2] * strands,
+                ];
                 col = lerp3(col, hc, hair_w);
             }
         }
         // Eyebrows: thicker at the inner end, hair-like strokes.
-        for b in &layout.brows {
+        for (b, bb) in layout.brows.iter().zip(&brow_boxes) {
+            if !inside(bb, c) {
+                continue;
+            }
             let mut best = (f64::INFINITY, 0.0);
             for i in 0..b.len().saturating_sub(1) {
                 let d = segment_distance(c, b[i], b[i + 1]);
@@ -252,22 +299,30 @@ pub fn paint_skin(layout: &FeatureLayout, p: &SkinParams, w: usize, h: usize) ->
             }
         }
         // Lips: inside the vermilion border, with fine vertical lines; darker lip line.
-        if lips.len() >= 3 {
+        if lips.len() >= 3 && inside(&lips_box, c) {
             let dl = polygon_signed_distance(c, lips);
             let wl = (1.0 - smoothstep(-0.6, 0.6, dl)) as f32;
             if wl > 0.0 {
-                let lines = (1.0 + 0.08 * (value_noise2(s / 0.5, t / 4.0, seed ^ 0x11) - 0.5)) as f32;
+                let lines =
+                    (1.0 + 0.08 * (value_noise2(s / 0.5, t / 4.0, seed ^ 0x11) - 0.5)) as f32;
                 let lc = [p.lips[0] * lines, p.lips[1] * lines, p.lips[2] * lines];
                 col = lerp3(col, lc, wl);
             }
         }
-        if lip_line.len() >= 3 {
+        if lip_line.len() >= 3 && inside(&lips_box, c) {
             let dll = polygon_signed_distance(c, lip_line).abs();
             let wll = (1.0 - smoothstep(0.3, 1.5, dll)) as f32;
-            col = lerp3(col, [p.lips[0] * 0.45, p.lips[1] * 0.35, p.lips[2] * 0.35], wll * 0.8);
+            col = lerp3(
+                col,
+                [p.lips[0] * 0.45, p.lips[1] * 0.35, p.lips[2] * 0.35],
+                wll * 0.8,
+            );
         }
         // Lid margins: dark lash line, stronger on the upper lid.
-        for e in &layout.eyes {
+        for (e, eb) in layout.eyes.iter().zip(&eye_boxes) {
+            if !inside(eb, c) {
+                continue;
+            }
             let d = polygon_signed_distance(c, e);
             if d > -0.5 && d < 2.5 {
                 let cy = e.iter().map(|q| q.y).sum::<f64>() / e.len() as f64;
@@ -286,9 +341,17 @@ pub fn paint_skin(layout: &FeatureLayout, p: &SkinParams, w: usize, h: usize) ->
         for m in &p.marks {
             let d = ((s - m[0]).powi(2) + (t - m[1]).powi(2)).sqrt();
             let a = (1.0 - smoothstep(m[2] * 0.6, m[2], d)) as f32 * 0.7;
-            col = lerp3(col, [p.skin[0] * 0.45, p.skin[1] * 0.35, p.skin[2] * 0.3], a);
+            col = lerp3(
+                col,
+                [p.skin[0] * 0.45, p.skin[1] * 0.35, p.skin[2] * 0.3],
+                a,
+            );
         }
-        [col[0].clamp(0.0, 1.0), col[1].clamp(0.0, 1.0), col[2].clamp(0.0, 1.0)]
+        [
+            col[0].clamp(0.0, 1.0),
+            col[1].clamp(0.0, 1.0),
+            col[2].clamp(0.0, 1.0),
+        ]
     })
 }
 

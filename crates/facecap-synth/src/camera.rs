@@ -45,6 +45,7 @@ pub fn rotation_ypr_deg(yaw: f64, pitch: f64, roll: f64) -> Matrix3<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Vector2;
 
     #[test]
     fn undistort_inverts_distort_and_rodrigues_is_a_rotation() {

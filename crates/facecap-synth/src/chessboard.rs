@@ -137,7 +137,10 @@ pub fn planar_scene(name: &str, square_mm: f64, pose: &Pose, rvec: Vector3<f64>)
 /// rectified Videre rigs.
 pub fn random_planar_scene(rng: &mut Rng, name: &str) -> BoardScene {
     let sq = 25.0;
-    let rigs = [crate::rig::videre_rectified(), crate::rig::videre_unrectified()];
+    let rigs = [
+        crate::rig::videre_rectified(),
+        crate::rig::videre_unrectified(),
+    ];
     let mut last = None;
     for _ in 0..200 {
         let rvec = Vector3::new(
@@ -167,12 +170,12 @@ pub fn random_planar_scene(rng: &mut Rng, name: &str) -> BoardScene {
 fn corners_inside(s: &BoardScene, rig: &StereoRig, margin: f64) -> bool {
     let (w, h) = (rig.image_size.width as f64, rig.image_size.height as f64);
     stereo_views(rig).iter().all(|v| {
-        s.corners_mm.iter().all(|c| {
-            match v.camera.project(&v.pose.transform(&Vector3::from(*c))) {
+        s.corners_mm.iter().all(
+            |c| match v.camera.project(&v.pose.transform(&Vector3::from(*c))) {
                 Some(p) => p.x > margin && p.y > margin && p.x < w - margin && p.y < h - margin,
                 None => false,
-            }
-        })
+            },
+        )
     })
 }
 
@@ -231,6 +234,15 @@ pub fn corner_target_scene(name: &str) -> BoardScene {
     }
 }
 
+/// A board face prepared for ray casting: origin, u and v axes, normal, extents.
+type FaceFrame = (
+    Vector3<f64>,
+    Vector3<f64>,
+    Vector3<f64>,
+    Vector3<f64>,
+    BoardFace,
+);
+
 /// Ray traces a board scene in one view: tent-filtered pixels from `2s × 2s` samples, and
 /// `8s × 8s` where an edge passes (grey values; see the module docs).
 pub fn render_board(scene: &BoardScene, view: &View, s: u32) -> Frame {
@@ -238,17 +250,26 @@ pub fn render_board(scene: &BoardScene, view: &View, s: u32) -> Frame {
     let (w, h) = (view.width as usize, view.height as usize);
     let rt = view.pose.rotation.transpose();
     let origin = -(rt * view.pose.translation);
-    let faces: Vec<(Vector3<f64>, Vector3<f64>, Vector3<f64>, Vector3<f64>, BoardFace)> = scene
+    let faces: Vec<FaceFrame> = scene
         .faces
         .iter()
         .map(|f| {
-            let (o, u, v) = (Vector3::from(f.origin), Vector3::from(f.u_axis), Vector3::from(f.v_axis));
+            let (o, u, v) = (
+                Vector3::from(f.origin),
+                Vector3::from(f.u_axis),
+                Vector3::from(f.v_axis),
+            );
             (o, u, v, u.cross(&v), *f)
         })
         .collect();
     // Pixels outside the board's image (bounding box of a grid of board points, plus the
     // filter's reach) see only the wall.
-    let mut bb = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+    let mut bb = [
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    ];
     for (o, u, v, _, f) in &faces {
         for a in 0..=8 {
             for b in 0..=8 {
@@ -256,9 +277,19 @@ pub fn render_board(scene: &BoardScene, view: &View, s: u32) -> Frame {
                 let bv = f.v_range[0] + (f.v_range[1] - f.v_range[0]) * b as f64 / 8.0;
                 let p = o + u * bu + v * bv;
                 if let Some(q) = view.camera.project(&view.pose.transform(&p)) {
-                    bb = [bb[0].min(q.x), bb[1].min(q.y), bb[2].max(q.x), bb[3].max(q.y)];
+                    bb = [
+                        bb[0].min(q.x),
+                        bb[1].min(q.y),
+                        bb[2].max(q.x),
+                        bb[3].max(q.y),
+                    ];
                 } else {
-                    bb = [f64::NEG_INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::INFINITY];
+                    bb = [
+                        f64::NEG_INFINITY,
+                        f64::NEG_INFINITY,
+                        f64::INFINITY,
+                        f64::INFINITY,
+                    ];
                 }
             }
         }
@@ -294,7 +325,11 @@ pub fn render_board(scene: &BoardScene, view: &View, s: u32) -> Frame {
                         }
                         let p = origin + d * t - o;
                         let (bu, bv) = (p.dot(u), p.dot(v));
-                        if bu < f.u_range[0] || bu > f.u_range[1] || bv < f.v_range[0] || bv > f.v_range[1] {
+                        if bu < f.u_range[0]
+                            || bu > f.u_range[1]
+                            || bv < f.v_range[0]
+                            || bv > f.v_range[1]
+                        {
                             continue;
                         }
                         if best.is_none_or(|b| t < b.0) {
@@ -359,9 +394,14 @@ pub fn corner_pixels(scene: &BoardScene, view: &View) -> Vec<[f64; 2]> {
     scene
         .corners_mm
         .iter()
-        .map(|c| match view.camera.project(&view.pose.transform(&Vector3::from(*c))) {
-            Some(p) => [p.x, p.y],
-            None => [f64::NAN, f64::NAN],
+        .map(|c| {
+            match view
+                .camera
+                .project(&view.pose.transform(&Vector3::from(*c)))
+            {
+                Some(p) => [p.x, p.y],
+                None => [f64::NAN, f64::NAN],
+            }
         })
         .collect()
 }
@@ -379,7 +419,12 @@ pub struct BoardTruthFile {
 
 /// Renders a scene with a stereo rig and writes `NAME.left.png`, `NAME.right.png` and
 /// `NAME.gt.json` into `out/chessboards`.
-pub fn write_scene(out: &Path, scene: &BoardScene, rig: &StereoRig, s: u32) -> Result<(), SynthError> {
+pub fn write_scene(
+    out: &Path,
+    scene: &BoardScene,
+    rig: &StereoRig,
+    s: u32,
+) -> Result<(), SynthError> {
     let base = out.join("chessboards");
     let views = stereo_views(rig);
     let mut images = Vec::new();
@@ -435,7 +480,8 @@ pub fn refine_corner(
                 let gy = (at(x, y + 1) - at(x, y - 1)) * 0.5;
                 let dx = x as f64 - q.x;
                 let dy = y as f64 - q.y;
-                let wgt = libm::exp(-(dx * dx + dy * dy) / (half_window as f64 * half_window as f64));
+                let wgt =
+                    libm::exp(-(dx * dx + dy * dy) / (half_window as f64 * half_window as f64));
                 let g = Vector2::new(gx, gy);
                 let ggt = g * g.transpose() * wgt;
                 a += ggt;
@@ -476,7 +522,8 @@ pub fn refine_corner_symmetric(
         let b = img[iy * width + ix + 1] as f64;
         let c = img[(iy + 1) * width + ix] as f64;
         let d = img[(iy + 1) * width + ix + 1] as f64;
-        let v = a * (1.0 - tx) * (1.0 - ty) + b * tx * (1.0 - ty) + c * (1.0 - tx) * ty + d * tx * ty;
+        let v =
+            a * (1.0 - tx) * (1.0 - ty) + b * tx * (1.0 - ty) + c * (1.0 - tx) * ty + d * tx * ty;
         let gx = (b - a) * (1.0 - ty) + (d - c) * ty;
         let gy = (c - a) * (1.0 - tx) + (d - b) * tx;
         Some((v, gx, gy))
@@ -503,7 +550,11 @@ pub fn refine_corner_symmetric(
             }
         }
         let step = jtj.try_inverse()? * jtr;
-        let step = if step.norm() > 1.0 { step / step.norm() } else { step };
+        let step = if step.norm() > 1.0 {
+            step / step.norm()
+        } else {
+            step
+        };
         q -= step;
         if step.norm() < 1e-6 {
             break;

@@ -35,11 +35,14 @@ use crate::camera::StereoRig;
 use crate::chessboard::{self, BoardScene};
 use crate::expression::{Expression, Weights, blend, random_mixture};
 use crate::head::{Head, ProceduralFace, Subject};
-use crate::output::{self, annotation, scheme_point_info, training_shape, write_asf, write_asf3d, write_json, write_png};
+use crate::output::{
+    self, annotation, scheme_point_info, training_shape, write_asf, write_asf3d, write_json,
+    write_png,
+};
 use crate::raster::{Background, RenderOptions};
 use crate::rig::{RigKind, webcam};
 use crate::rng::Rng;
-use crate::scene::{self, HeadPose, Look, LandmarkTruth, mono_view, render_shot, stereo_views};
+use crate::scene::{self, HeadPose, LandmarkTruth, Look, mono_view, render_shot, stereo_views};
 
 /// Which head to render.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -83,6 +86,8 @@ pub struct DatabaseConfig {
     pub chessboards: usize,
     /// Render the right-angle corner target.
     pub corner_target: bool,
+    /// Samples per pixel and axis of the chessboard ray tracer (edges get 4x more).
+    pub board_supersampling: u32,
     /// Skip the face pairs (only sequence / chessboards).
     pub no_faces: bool,
     /// The landmark scheme (facecap-sparse).
@@ -105,6 +110,7 @@ impl Default for DatabaseConfig {
             sequence_frames: 0,
             chessboards: 0,
             corner_target: false,
+            board_supersampling: 4,
             no_faces: false,
             scheme: "facecap-sparse".into(),
         }
@@ -158,7 +164,11 @@ pub type Progress<'a> = &'a (dyn Fn(&str, usize, usize) + Sync);
 const CONVENTIONS: &str = "3D points in mm in the left camera frame (x right, y down, z forward; the rig's reference frame); pixels through the lens with the centre of the top-left pixel at (0, 0); visibility from the z-buffer with a 3 mm tolerance";
 
 /// Generates a database into `out` (created if needed).
-pub fn generate(config: &DatabaseConfig, out: &Path, progress: Progress) -> Result<Manifest, SynthError> {
+pub fn generate(
+    config: &DatabaseConfig,
+    out: &Path,
+    progress: Progress,
+) -> Result<Manifest, SynthError> {
     if config.supersampling == 0 || config.supersampling > 8 {
         return Err(SynthError::Invalid(format!(
             "supersampling {} is not in 1..=8",
@@ -166,13 +176,18 @@ pub fn generate(config: &DatabaseConfig, out: &Path, progress: Progress) -> Resu
         )));
     }
     if !(config.strength.is_finite() && config.strength >= 0.0) {
-        return Err(SynthError::Invalid(format!("strength {} is not a non-negative number", config.strength)));
+        return Err(SynthError::Invalid(format!(
+            "strength {} is not a non-negative number",
+            config.strength
+        )));
     }
     let scheme = facecap_core::scheme::Scheme::builtin_or_file(&config.scheme)
         .map_err(|e| SynthError::Invalid(format!("scheme '{}': {e}", config.scheme)))?;
     let names: Vec<String> = scheme
         .names()
-        .ok_or_else(|| SynthError::Invalid(format!("scheme '{}' has no point names", config.scheme)))?
+        .ok_or_else(|| {
+            SynthError::Invalid(format!("scheme '{}' has no point names", config.scheme))
+        })?
         .to_vec();
     let info = scheme_point_info(&scheme);
     for d in ["faces", "sequence", "chessboards"] {
@@ -184,17 +199,24 @@ pub fn generate(config: &DatabaseConfig, out: &Path, progress: Progress) -> Resu
     let rect = facecap_stereo::rectify::Rectification::compute(&rig, &Default::default()).ok();
     for name in ["rig.ini", "rig.yml"] {
         let p = out.join(name);
-        facecap_stereo::files::write_rig(&p, &rig).map_err(|e| SynthError::Format(format!("{}: {e}", p.display())))?;
+        facecap_stereo::files::write_rig(&p, &rig)
+            .map_err(|e| SynthError::Format(format!("{}: {e}", p.display())))?;
         files.push(name.into());
     }
-    if let Some(text) = facecap_core::scheme::Scheme::builtin_text(&config.scheme) {
-        let name = format!("{}.toml", config.scheme);
+    let scheme_text = match facecap_core::scheme::Scheme::builtin_text(&config.scheme) {
+        Some(t) => Some(t.to_string()),
+        None => std::fs::read_to_string(&config.scheme).ok(),
+    };
+    if let Some(text) = scheme_text {
+        let name = format!("{}.toml", scheme.name());
         output::write_bytes(&out.join(&name), text.as_bytes())?;
         files.push(name);
     }
 
     // Subjects and their heads.
-    let subjects: Vec<Subject> = (0..config.subjects).map(|i| Subject::generate(config.seed, i)).collect();
+    let subjects: Vec<Subject> = (0..config.subjects)
+        .map(|i| Subject::generate(config.seed, i))
+        .collect();
     let needs_heads = (!config.no_faces && config.subjects > 0) || config.sequence_frames > 0;
     progress("heads", 0, subjects.len());
     let heads: Vec<Box<dyn Head>> = if needs_heads {
@@ -237,7 +259,12 @@ pub fn generate(config: &DatabaseConfig, out: &Path, progress: Progress) -> Resu
                 .collect();
             for m in 0..config.mixtures {
                 let mut rng = Rng::derive(config.seed, "mixture", (s.index * 1000 + m) as u64);
-                jobs.push((format!("s{:02}_mix{:02}", s.index, m), "mixture".into(), 1.0, random_mixture(&mut rng)));
+                jobs.push((
+                    format!("s{:02}_mix{:02}", s.index, m),
+                    "mixture".into(),
+                    1.0,
+                    random_mixture(&mut rng),
+                ));
             }
             for (name, expression, strength, weights) in jobs {
                 let mut rng = Rng::derive(config.seed, &format!("face/{name}"), 0);
@@ -279,7 +306,17 @@ pub fn generate(config: &DatabaseConfig, out: &Path, progress: Progress) -> Resu
                 &views,
                 &look_for(item.light, &item.name),
             );
-            write_face(out, "faces", item, &shot, &info, &config.scheme, config.colour, &rig, rect.as_ref())?;
+            write_face(
+                out,
+                "faces",
+                item,
+                &shot,
+                &info,
+                &config.scheme,
+                config.colour,
+                &rig,
+                rect.as_ref(),
+            )?;
             let d = done.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
             progress("faces", d, faces.len());
             Ok(())
@@ -321,12 +358,20 @@ pub fn generate(config: &DatabaseConfig, out: &Path, progress: Progress) -> Resu
         let mut light_rng = Rng::derive(config.seed, "sequence/light", 0);
         let light = scene::random_light(&mut light_rng);
         for i in 0..n {
-            let t = if n > 1 { i as f64 / (n - 1) as f64 } else { 0.0 };
+            let t = if n > 1 {
+                i as f64 / (n - 1) as f64
+            } else {
+                0.0
+            };
             let seg = t * (keys.len() - 1) as f64;
             let k = (seg.floor() as usize).min(keys.len() - 2);
             let u = seg - k as f64;
             let u = u * u * (3.0 - 2.0 * u);
-            let weights = blend(&keys[k].weights(config.strength), &keys[k + 1].weights(config.strength), u);
+            let weights = blend(
+                &keys[k].weights(config.strength),
+                &keys[k + 1].weights(config.strength),
+                u,
+            );
             let ph = 2.0 * std::f64::consts::PI * t;
             let mut pose = HeadPose::facing(
                 12.0 * libm::sin(ph),
@@ -337,7 +382,12 @@ pub fn generate(config: &DatabaseConfig, out: &Path, progress: Progress) -> Resu
             sequence.push(FaceItem {
                 name: format!("frame_{i:04}"),
                 subject: 0,
-                expression: if u < 0.5 { keys[k].name() } else { keys[k + 1].name() }.to_string(),
+                expression: if u < 0.5 {
+                    keys[k].name()
+                } else {
+                    keys[k + 1].name()
+                }
+                .to_string(),
                 strength: config.strength,
                 weights,
                 pose,
@@ -375,7 +425,10 @@ pub fn generate(config: &DatabaseConfig, out: &Path, progress: Progress) -> Resu
     let mut boards = Vec::new();
     for i in 0..config.chessboards {
         let mut rng = Rng::derive(config.seed, "chessboard", i as u64);
-        boards.push(chessboard::random_planar_scene(&mut rng, &format!("board_{i:02}")));
+        boards.push(chessboard::random_planar_scene(
+            &mut rng,
+            &format!("board_{i:02}"),
+        ));
     }
     if config.corner_target {
         boards.push(chessboard::corner_target_scene("corner"));
@@ -384,7 +437,7 @@ pub fn generate(config: &DatabaseConfig, out: &Path, progress: Progress) -> Resu
     boards
         .par_iter()
         .map(|b| {
-            chessboard::write_scene(out, b, &rig, config.supersampling.max(4))?;
+            chessboard::write_scene(out, b, &rig, config.board_supersampling.max(1))?;
             let d = done.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
             progress("chessboards", d, boards.len());
             Ok(())
@@ -414,21 +467,30 @@ fn background(config: &DatabaseConfig, name: &str) -> Background {
     match config.background {
         BackgroundChoice::Plain => Background::default(),
         BackgroundChoice::Textured => {
+            // One wall pattern per database (cached), placed and coloured per item.
             let mut rng = Rng::derive(config.seed, &format!("background/{name}"), 0);
             let g = rng.range(0.3, 0.5) as f32;
             Background::Textured {
                 distance: rng.range(900.0, 1300.0),
-                rgb: [g, g * rng.range(0.95, 1.05) as f32, g * rng.range(0.9, 1.1) as f32],
+                rgb: [
+                    g,
+                    g * rng.range(0.95, 1.05) as f32,
+                    g * rng.range(0.9, 1.1) as f32,
+                ],
                 contrast: rng.range(0.15, 0.3) as f32,
-                scale_mm: rng.range(40.0, 80.0),
-                seed: rng.next_u64(),
+                scale_mm: 60.0,
+                seed: config.seed,
+                offset_mm: [rng.range(-300.0, 300.0), rng.range(-300.0, 300.0)],
             }
         }
     }
 }
 
 /// Builds one head per subject.
-pub fn build_heads(config: &DatabaseConfig, subjects: &[Subject]) -> Result<Vec<Box<dyn Head>>, SynthError> {
+pub fn build_heads(
+    config: &DatabaseConfig,
+    subjects: &[Subject],
+) -> Result<Vec<Box<dyn Head>>, SynthError> {
     match &config.head {
         HeadChoice::Procedural => Ok(subjects
             .par_iter()
@@ -467,16 +529,21 @@ fn write_face(
     let ts = training_shape(&ann, &shot.truth.points_mm, w, h)?;
     write_asf3d(&base.join(format!("{}.asf3d", item.name)), &ts)?;
     let rectified = match rect {
-        Some(r) if !(rig.rotation == nalgebra::Matrix3::identity() && rig.left.distortion.is_zero()) => Some(
-            shot.truth
-                .points_mm
-                .iter()
-                .map(|p| {
-                    let q = r.r1 * nalgebra::Vector3::from(*p);
-                    [q.x, q.y, q.z]
-                })
-                .collect(),
-        ),
+        Some(r)
+            if !(rig.rotation == nalgebra::Matrix3::identity()
+                && rig.left.distortion.is_zero()) =>
+        {
+            Some(
+                shot.truth
+                    .points_mm
+                    .iter()
+                    .map(|p| {
+                        let q = r.r1 * nalgebra::Vector3::from(*p);
+                        [q.x, q.y, q.z]
+                    })
+                    .collect(),
+            )
+        }
         _ => None,
     };
     write_json(
@@ -505,7 +572,12 @@ fn write_frame(
     let img = format!("{}.png", item.name);
     write_png(&base.join(&img), &shot.frames[0], colour)?;
     let ann = annotation(&shot.truth.pixels[0], info, Some(&img));
-    write_asf(&base.join(format!("{}.asf", item.name)), &ann, shot.frames[0].width, shot.frames[0].height)?;
+    write_asf(
+        &base.join(format!("{}.asf", item.name)),
+        &ann,
+        shot.frames[0].width,
+        shot.frames[0].height,
+    )?;
     write_json(
         &base.join(format!("{}.gt.json", item.name)),
         &FaceTruthFile {

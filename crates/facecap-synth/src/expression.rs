@@ -15,7 +15,9 @@ use std::collections::BTreeMap;
 use crate::rng::Rng;
 
 /// The neutral face and the six universal expressions.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum Expression {
     Neutral,

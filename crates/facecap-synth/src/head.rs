@@ -57,7 +57,11 @@ impl IdentityWarp {
 
     /// Applies the warp to a point.
     pub fn apply(&self, p: &Vector3<f64>) -> Vector3<f64> {
-        let mut q = Vector3::new(p.x * self.scale[0], p.y * self.scale[1], p.z * self.scale[2]);
+        let mut q = Vector3::new(
+            p.x * self.scale[0],
+            p.y * self.scale[1],
+            p.z * self.scale[2],
+        );
         for (c, r, d) in &self.bumps {
             let dd = (p - Vector3::from(*c)).norm_squared() / (r * r);
             let g = libm::exp(-dd);

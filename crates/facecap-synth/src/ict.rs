@@ -54,7 +54,8 @@ pub struct IctModel {
     pub neutral: Vec<Vector3<f64>>,
     pub triangles: Vec<[u32; 3]>,
     pub tri_uv: Vec<[[f32; 2]; 3]>,
-    /// Texture slot per triangle (index into [`KEEP`]).
+    /// Texture slot per triangle: face, back of the head, gums and tongue, teeth, left
+    /// sclera, left iris, right sclera, right iris.
     pub tri_material: Vec<u16>,
     /// Blendshape offsets (mm) by name.
     pub blendshapes: BTreeMap<String, Vec<[f32; 3]>>,
@@ -83,7 +84,8 @@ impl IctModel {
         if !tgz.is_file() {
             return Err(missing(&tgz, "the ICT-FaceKit blendshapes"));
         }
-        let mesh = facecap_mesh::TriMesh::load_obj(&obj).map_err(|e| SynthError::Format(e.to_string()))?;
+        let mesh =
+            facecap_mesh::TriMesh::load_obj(&obj).map_err(|e| SynthError::Format(e.to_string()))?;
         let nv = mesh.positions.len();
 
         // Landmarks: the committed sparse map and the kit's 68-point list.
@@ -104,9 +106,15 @@ impl IctModel {
             let v: serde_json::Value = serde_json::from_str(&text)
                 .map_err(|e| SynthError::Format(format!("{}: {e}", vi.display())))?;
             if let Some(list) = v.get("idx_to_landmark_verts").and_then(|l| l.as_array()) {
+                // The 68-point set under its index names and under the names of the
+                // ibug-68 scheme (so that `--scheme ibug-68` works with this head).
+                let ibug = facecap_core::scheme::Scheme::builtin("ibug-68").ok();
                 for (k, i) in list.iter().enumerate() {
                     if let Some(i) = i.as_u64() {
                         landmarks.insert(format!("ibug68_{k:02}"), i as u32);
+                        if let Some(name) = ibug.as_ref().and_then(|s| s.point_name(k)) {
+                            landmarks.entry(name.to_string()).or_insert(i as u32);
+                        }
                     }
                 }
             }
@@ -119,7 +127,12 @@ impl IctModel {
         }
 
         // Frame: cm -> mm, origin between the eyes at FACE_DEPTH_MM behind the corners.
-        let corners = ["right_eye_outer", "right_eye_inner", "left_eye_inner", "left_eye_outer"];
+        let corners = [
+            "right_eye_outer",
+            "right_eye_inner",
+            "left_eye_inner",
+            "left_eye_outer",
+        ];
         let mut c = Vector3::zeros();
         for n in corners {
             let i = *landmarks
@@ -137,10 +150,11 @@ impl IctModel {
         let mut tri_material = Vec::new();
         let ttc = mesh.triangle_texcoords.as_ref();
         let mut landmark_uv = BTreeMap::new();
-        let lm_of_vertex: BTreeMap<u32, Vec<String>> = landmarks.iter().fold(BTreeMap::new(), |mut m, (k, &v)| {
-            m.entry(v).or_insert_with(Vec::new).push(k.clone());
-            m
-        });
+        let lm_of_vertex: BTreeMap<u32, Vec<String>> =
+            landmarks.iter().fold(BTreeMap::new(), |mut m, (k, &v)| {
+                m.entry(v).or_insert_with(Vec::new).push(k.clone());
+                m
+            });
         for part in &mesh.parts {
             let mname = part
                 .material
@@ -156,7 +170,11 @@ impl IctModel {
                     Some(ttc) => {
                         let c = ttc[t];
                         let f = |k: usize| -> [f32; 2] {
-                            let q = mesh.texcoords.get(c[k] as usize).copied().unwrap_or_else(Vector2::zeros);
+                            let q = mesh
+                                .texcoords
+                                .get(c[k] as usize)
+                                .copied()
+                                .unwrap_or_else(Vector2::zeros);
                             [(q.x - q.x.floor()) as f32, q.y as f32]
                         };
                         [f(0), f(1), f(2)]
@@ -177,11 +195,58 @@ impl IctModel {
                 tri_material.push(slot as u16);
             }
         }
+        // The sclera meshes include the cornea, which would hide the iris (it is meant to
+        // be transparent): drop the sclera triangles within 38° of the eye's forward axis.
+        for slot in [4u16, 6] {
+            let mut c = Vector3::zeros();
+            let mut n = 0.0;
+            for (t, _) in triangles
+                .iter()
+                .zip(&tri_material)
+                .filter(|(_, m)| **m == slot)
+            {
+                for &v in t {
+                    c += neutral[v as usize];
+                    n += 1.0;
+                }
+            }
+            if n == 0.0 {
+                continue;
+            }
+            c /= n;
+            let cos_max = libm::cos(38.0f64.to_radians());
+            let keep: Vec<bool> = triangles
+                .iter()
+                .zip(&tri_material)
+                .map(|(t, &m)| {
+                    m != slot
+                        || !t.iter().all(|&v| {
+                            let d = neutral[v as usize] - c;
+                            d.z / d.norm().max(1e-12) > cos_max
+                        })
+                })
+                .collect();
+            let mut k = keep.iter();
+            triangles.retain(|_| *k.next().unwrap_or(&true));
+            let mut k = keep.iter();
+            tri_uv.retain(|_| *k.next().unwrap_or(&true));
+            let mut k = keep.iter();
+            tri_material.retain(|_| *k.next().unwrap_or(&true));
+        }
         // Millimetres per face UV unit: median edge length ratio.
         let mut ratios: Vec<f64> = Vec::new();
-        for (t, uv) in triangles.iter().zip(&tri_uv).zip(&tri_material).filter(|(_, m)| **m == 0).map(|(x, _)| x).step_by(7) {
+        for (t, uv) in triangles
+            .iter()
+            .zip(&tri_uv)
+            .zip(&tri_material)
+            .filter(|(_, m)| **m == 0)
+            .map(|(x, _)| x)
+            .step_by(7)
+        {
             let d3 = (neutral[t[0] as usize] - neutral[t[1] as usize]).norm();
-            let d2 = (Vector2::new(uv[0][0] as f64, uv[0][1] as f64) - Vector2::new(uv[1][0] as f64, uv[1][1] as f64)).norm();
+            let d2 = (Vector2::new(uv[0][0] as f64, uv[0][1] as f64)
+                - Vector2::new(uv[1][0] as f64, uv[1][1] as f64))
+            .norm();
             if d2 > 1e-9 {
                 ratios.push(d3 / d2);
             }
@@ -231,7 +296,8 @@ fn read_blendshapes(
         path: tgz.to_path_buf(),
         source,
     })?;
-    let mut archive = tar::Archive::new(flate2::read::GzDecoder::new(std::io::BufReader::new(file)));
+    let mut archive =
+        tar::Archive::new(flate2::read::GzDecoder::new(std::io::BufReader::new(file)));
     let io = |e: std::io::Error| SynthError::Format(format!("{}: {e}", tgz.display()));
     let mut out = BTreeMap::new();
     for entry in archive.entries().map_err(io)? {
@@ -261,7 +327,11 @@ fn read_blendshapes(
             };
             let i = d.len();
             let n = neutral_cm.get(i).copied().unwrap_or_else(Vector3::zeros);
-            d.push([((x - n.x) * 10.0) as f32, ((y - n.y) * 10.0) as f32, ((z - n.z) * 10.0) as f32]);
+            d.push([
+                ((x - n.x) * 10.0) as f32,
+                ((y - n.y) * 10.0) as f32,
+                ((z - n.z) * 10.0) as f32,
+            ]);
         }
         if d.len() != neutral_cm.len() {
             return Err(SynthError::Format(format!(
@@ -275,7 +345,10 @@ fn read_blendshapes(
         out.insert(stem, d);
     }
     if out.is_empty() {
-        return Err(SynthError::Format(format!("{}: no blendshapes found", tgz.display())));
+        return Err(SynthError::Format(format!(
+            "{}: no blendshapes found",
+            tgz.display()
+        )));
     }
     Ok(out)
 }
@@ -301,7 +374,10 @@ impl IctFace {
 
 fn ict_textures(m: &IctModel, p: &SkinParams) -> Vec<Texture> {
     let s = m.face_mm_per_uv;
-    let mid = match (m.landmark_uv.get("right_eye_inner"), m.landmark_uv.get("left_eye_inner")) {
+    let mid = match (
+        m.landmark_uv.get("right_eye_inner"),
+        m.landmark_uv.get("left_eye_inner"),
+    ) {
         (Some(a), Some(b)) => [(a[0] + b[0]) * 0.5, (a[1] + b[1]) * 0.5],
         _ => [0.5, 0.6],
     };
@@ -317,11 +393,16 @@ fn ict_textures(m: &IctModel, p: &SkinParams) -> Vec<Texture> {
             .filter_map(|n| m.landmark_uv.get(n).map(|q| base.to_mm(*q)))
             .collect()
     };
-    let ib = |r: std::ops::Range<usize>| -> Vec<String> { r.map(|k| format!("ibug68_{k:02}")).collect() };
+    let ib = |r: std::ops::Range<usize>| -> Vec<String> {
+        r.map(|k| format!("ibug68_{k:02}")).collect()
+    };
     l.lips = pts(&ib(48..60));
     l.lip_line = pts(&ib(60..68));
     l.eyes = vec![pts(&ib(36..42)), pts(&ib(42..48))];
-    l.brows = vec![pts(&ib(17..22)).into_iter().rev().collect(), pts(&ib(22..27))];
+    l.brows = vec![
+        pts(&ib(17..22)).into_iter().rev().collect(),
+        pts(&ib(22..27)),
+    ];
     l.nostrils = pts(&["right_nostril".to_string(), "left_nostril".to_string()]);
     let face = paint_skin(&l, p, 1024, 1024);
     let back = paint_skin(

@@ -23,6 +23,18 @@
 //! Everything random comes from seeded streams ([`rng`]), so a seed gives byte-identical
 //! files.
 //!
+//! # Ground truth and files
+//! The landmarks are mesh vertices; their 2D truth is the same projection call the
+//! rasterizer makes ([`scene`]), so reprojecting the written 3D points through the written
+//! calibration gives the written pixels to rounding (about 1e-13 px in the tests). Per
+//! face pair the [`database`] writes `NAME.left.png`, `NAME.right.png`, `NAME.asf` (left
+//! landmarks, AAM-API relative coordinates), `NAME.asf3d` (the true training shape, see
+//! [`output::training_shape`]: the thesis's aspect-ratio step exactly as `stereo-annotate`
+//! applies it) and `NAME.gt.json` ([`database::FaceTruthFile`]: 3D landmarks in mm in the
+//! left camera frame, pixels and visibility per view, weights, pose, light); per database
+//! `rig.ini` (SVS), `rig.yml` (OpenCV), the scheme `.toml` and `manifest.json`
+//! ([`database::Manifest`]: every parameter, the seed, the subjects, every file).
+//!
 //! ```
 //! use facecap_synth::expression::Expression;
 //! use facecap_synth::head::{Head, ProceduralFace, Subject};

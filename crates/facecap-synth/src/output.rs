@@ -51,7 +51,8 @@ pub fn write_bytes(path: &Path, bytes: &[u8]) -> Result<(), SynthError> {
 
 /// Writes a value as pretty JSON (with a final newline), atomically.
 pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<(), SynthError> {
-    let mut s = serde_json::to_string_pretty(value).map_err(|e| SynthError::Invalid(e.to_string()))?;
+    let mut s =
+        serde_json::to_string_pretty(value).map_err(|e| SynthError::Invalid(e.to_string()))?;
     s.push('\n');
     write_bytes(path, s.as_bytes())
 }
@@ -87,8 +88,16 @@ pub fn scheme_point_info(scheme: &facecap_core::scheme::Scheme) -> Vec<PointInfo
             if hole {
                 t |= PointType::HOLE;
             }
-            let from = if open && k == 0 { i } else { idx[(k + m - 1) % m] };
-            let to = if open && k + 1 == m { i } else { idx[(k + 1) % m] };
+            let from = if open && k == 0 {
+                i
+            } else {
+                idx[(k + m - 1) % m]
+            };
+            let to = if open && k + 1 == m {
+                i
+            } else {
+                idx[(k + 1) % m]
+            };
             info[i] = Some(PointInfo {
                 path,
                 point_type: PointType(t),
@@ -131,7 +140,9 @@ pub fn write_asf(path: &Path, shape: &Shape2, width: u32, height: u32) -> Result
     let rel = shape
         .to_relative(width, height)
         .map_err(|e| SynthError::Invalid(e.to_string()))?;
-    let s3 = rel.lift(None).map_err(|e| SynthError::Invalid(e.to_string()))?;
+    let s3 = rel
+        .lift(None)
+        .map_err(|e| SynthError::Invalid(e.to_string()))?;
     facecap_core::formats::write_shape(path, &s3).map_err(|e| SynthError::Format(e.to_string()))
 }
 

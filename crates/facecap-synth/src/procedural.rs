@@ -82,7 +82,7 @@ pub const CONTROLS: &[&str] = &[
     "noseSneer_R",
 ];
 
-/// Overall proportions of a procedural head (the identity; see [`crate::subject`]).
+/// Overall proportions of a procedural head (the identity; see [`crate::head::Subject`]).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct HeadShape {
     /// Half-width of the skull (mm).
@@ -141,15 +141,31 @@ impl Default for HeadShape {
 enum Kind {
     Skin,
     /// Eye loop `ring` (0 = lid margin) at angle `alpha` of eye `side` (+1 left, -1 right).
-    EyeRing { side: f64, ring: usize, alpha: f64 },
+    EyeRing {
+        side: f64,
+        ring: usize,
+        alpha: f64,
+    },
     /// Mouth loop `ring` (0 = lip line) at angle `alpha`.
-    MouthRing { ring: usize, alpha: f64 },
+    MouthRing {
+        ring: usize,
+        alpha: f64,
+    },
     /// A point of an eyeball: its direction from the ball's centre.
-    Eyeball { side: f64, dir: Vector3<f64> },
+    Eyeball {
+        side: f64,
+        dir: Vector3<f64>,
+    },
     /// Mouth cavity (`jaw` = how much it follows the jaw), local position.
-    Mouth { jaw: f64, local: Vector3<f64> },
+    Mouth {
+        jaw: f64,
+        local: Vector3<f64>,
+    },
     /// Back of an eye socket, position relative to the eyeball centre.
-    Socket { side: f64, local: Vector3<f64> },
+    Socket {
+        side: f64,
+        local: Vector3<f64>,
+    },
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -192,7 +208,7 @@ fn gauss(dx: f64, sx: f64, dy: f64, sy: f64) -> f64 {
 
 /// The chart region used for skin texture coordinates: s and t ranges (mm).
 pub const CHART_S: (f64, f64) = (-150.0, 150.0);
-pub const CHART_T: (f64, f64) = (-200.0, 140.0);
+pub const CHART_T: (f64, f64) = (-280.0, 140.0);
 
 /// Texture coordinate of a chart point (skin occupies the whole texture).
 pub fn chart_uv(st: Vector2<f64>) -> [f32; 2] {
@@ -338,7 +354,11 @@ impl ProceduralHead {
                     let y = c.y + hh * sa;
                     verts.push(Vert {
                         st: Vector2::new(shape.chart_s(x, y), y),
-                        kind: Kind::EyeRing { side, ring: k, alpha },
+                        kind: Kind::EyeRing {
+                            side,
+                            ring: k,
+                            alpha,
+                        },
                     });
                     constraints.push([start + j, start + (j + 1) % EYE_SEG]);
                 }
@@ -530,11 +550,13 @@ impl ProceduralHead {
             .map(|v| spade::Point2::new(v.st.x, v.st.y))
             .collect();
         let mut triangles: Vec<[u32; 3]> = Vec::new();
-        if let Ok(cdt) = spade::ConstrainedDelaunayTriangulation::<spade::Point2<f64>>::try_bulk_load_cdt(
-            points,
-            constraints,
-            |_| {},
-        ) {
+        if let Ok(cdt) =
+            spade::ConstrainedDelaunayTriangulation::<spade::Point2<f64>>::try_bulk_load_cdt(
+                points,
+                constraints,
+                |_| {},
+            )
+        {
             use spade::Triangulation;
             for f in cdt.inner_faces() {
                 let vs = f.vertices();
@@ -545,12 +567,17 @@ impl ProceduralHead {
                 ];
                 // Drop triangles inside the lid margins and the lip line (the holes).
                 let hole = |ring_of: &dyn Fn(&Kind) -> Option<(usize, u8)>| {
-                    let r: Vec<_> = ids.iter().map(|&i| ring_of(&verts[i as usize].kind)).collect();
+                    let r: Vec<_> = ids
+                        .iter()
+                        .map(|&i| ring_of(&verts[i as usize].kind))
+                        .collect();
                     r.iter().all(|x| matches!(x, Some((0, _))))
                         && r.windows(2).all(|w| w[0].map(|a| a.1) == w[1].map(|a| a.1))
                 };
                 let in_eye = hole(&|k: &Kind| match k {
-                    Kind::EyeRing { side, ring, .. } => Some((*ring, if *side > 0.0 { 1 } else { 2 })),
+                    Kind::EyeRing { side, ring, .. } => {
+                        Some((*ring, if *side > 0.0 { 1 } else { 2 }))
+                    }
                     _ => None,
                 });
                 let in_mouth = hole(&|k: &Kind| match k {
@@ -613,7 +640,11 @@ impl ProceduralHead {
                 [j as f32 / ns as f32, 1.0 - r as f32 / nr as f32]
             };
             let idx = |r: usize, j: usize| -> u32 {
-                if r == 0 { base } else { base + 1 + ((r - 1) * ns + j % ns) as u32 }
+                if r == 0 {
+                    base
+                } else {
+                    base + 1 + ((r - 1) * ns + j % ns) as u32
+                }
             };
             for r in 0..nr {
                 for j in 0..ns {
@@ -637,7 +668,13 @@ impl ProceduralHead {
         // Mouth cavity (back wall), upper and lower teeth: grids in a local frame around
         // the mouth centre; texture v in [0, 1/3) cavity, [1/3, 2/3) upper teeth, [2/3, 1]
         // lower teeth (see `crate::albedo`).
-        let mut grid = |x0: f64, x1: f64, y0: f64, y1: f64, z: &dyn Fn(f64, f64) -> f64, mk: &dyn Fn(Vector3<f64>) -> Kind, v0: f32| {
+        let mut grid = |x0: f64,
+                        x1: f64,
+                        y0: f64,
+                        y1: f64,
+                        z: &dyn Fn(f64, f64) -> f64,
+                        mk: &dyn Fn(Vector3<f64>) -> Kind,
+                        v0: f32| {
             let (nx, ny) = (16usize, 6usize);
             let base = verts.len() as u32;
             for j in 0..=ny {
@@ -670,13 +707,45 @@ impl ProceduralHead {
         };
         let w = mw + 6.0;
         let mouth = |jaw: f64| move |local: Vector3<f64>| Kind::Mouth { jaw, local };
-        grid(-w, w, -18.0, 10.0, &|x, _| -19.0 - 0.012 * x * x, &mouth(0.5), 0.0);
-        grid(-mw * 0.8, mw * 0.8, -1.5, 7.0, &|x, _| -5.5 - 0.014 * x * x, &mouth(0.0), 0.3333);
-        grid(-mw * 0.75, mw * 0.75, -7.0, 1.0, &|x, _| -6.5 - 0.014 * x * x, &mouth(1.0), 0.6667);
+        grid(
+            -w,
+            w,
+            -18.0,
+            10.0,
+            &|x, _| -19.0 - 0.012 * x * x,
+            &mouth(0.5),
+            0.0,
+        );
+        grid(
+            -mw * 0.8,
+            mw * 0.8,
+            -1.5,
+            7.0,
+            &|x, _| -5.5 - 0.014 * x * x,
+            &mouth(0.0),
+            0.3333,
+        );
+        grid(
+            -mw * 0.75,
+            mw * 0.75,
+            -7.0,
+            1.0,
+            &|x, _| -6.5 - 0.014 * x * x,
+            &mouth(1.0),
+            0.6667,
+        );
         // Eye sockets behind the eyeballs, so that the lid corners never show through.
         for side in [1.0f64, -1.0] {
             let hw = shape.eye_half_width + 5.0;
-            grid(-hw, hw, -shape.eye_lower - 6.0, shape.eye_upper + 6.0, &|x, _| 5.0 - 0.02 * x * x, &|local| Kind::Socket { side, local }, 0.0);
+            grid(
+                -hw,
+                hw,
+                -shape.eye_lower - 6.0,
+                shape.eye_upper + 6.0,
+                &|x, _| 5.0 - 0.02 * x * x,
+                &|local| Kind::Socket { side, local },
+                0.0,
+            );
         }
 
         ProceduralHead {
@@ -720,7 +789,9 @@ impl ProceduralHead {
 
     /// Rest chart outline of an eye loop as texture coordinates.
     pub fn eye_ring_uv(&self, side: f64, ring: usize) -> Vec<[f32; 2]> {
-        self.ring_uv(|k| matches!(k, Kind::EyeRing { side: s, ring: r, .. } if *s == side && *r == ring))
+        self.ring_uv(
+            |k| matches!(k, Kind::EyeRing { side: s, ring: r, .. } if *s == side && *r == ring),
+        )
     }
 
     fn ring_uv(&self, f: impl Fn(&Kind) -> bool) -> Vec<[f32; 2]> {
@@ -755,9 +826,7 @@ impl ProceduralHead {
                     let j = jaw_disp * jaw;
                     Vector3::new(local.x, mc.y + local.y, base.z + local.z) + j
                 }
-                Kind::Socket { side, local } => {
-                    eyeballs[if side > 0.0 { 0 } else { 1 }] + local
-                }
+                Kind::Socket { side, local } => eyeballs[if side > 0.0 { 0 } else { 1 }] + local,
                 _ => self.skin_position(v, &w, jaw_disp, &eyeballs),
             })
             .collect()
@@ -793,7 +862,7 @@ impl ProceduralHead {
                 _ => 0.0,
             };
             let corner = 1.0 - 0.7 * ca.powi(4);
-            let lower = if sa < 0.0 { 1.1 } else { 1.0 };
+            let lower = if sa < 0.0 && ring > 0 { 1.1 } else { 1.0 };
             dz += sh.lip_fullness * lip * corner * lower;
         }
 
@@ -941,9 +1010,9 @@ impl ProceduralHead {
         // Keep the lids in front of the eyeball.
         if let Some((i, _side, ring, _)) = eye {
             let c = eyeballs[i];
-            let rr = EYEBALL_RADIUS + 0.9;
+            let rr = EYEBALL_RADIUS + 1.5;
             let q2 = (p.x - c.x).powi(2) + (p.y - c.y).powi(2);
-            let wk = [1.0, 0.8, 0.45, 0.15, 0.0][ring.min(4)];
+            let wk = [1.0, 1.0, 0.5, 0.15, 0.0][ring.min(4)];
             if q2 < rr * rr {
                 let zs = c.z + libm::sqrt(rr * rr - q2);
                 if zs > p.z {
@@ -982,7 +1051,8 @@ impl ProceduralHead {
         &self,
         weights: &BTreeMap<String, f64>,
     ) -> Result<facecap_mesh::TriMesh, facecap_mesh::MeshError> {
-        let mut m = facecap_mesh::TriMesh::from_triangles(self.positions(weights), self.triangles.clone())?;
+        let mut m =
+            facecap_mesh::TriMesh::from_triangles(self.positions(weights), self.triangles.clone())?;
         let mut tc = Vec::with_capacity(self.triangles.len() * 3);
         let mut ttc = Vec::with_capacity(self.triangles.len());
         for uv in &self.tri_uv {
@@ -1030,9 +1100,16 @@ mod tests {
         let mut w = BTreeMap::new();
         w.insert("eyeBlink_L".to_string(), 1.0);
         let q = h.positions(&w);
-        assert!(open > 7.0 && q[t].y - q[b].y < 1.0, "{open} {}", q[t].y - q[b].y);
+        assert!(
+            open > 7.0 && q[t].y - q[b].y < 1.0,
+            "{open} {}",
+            q[t].y - q[b].y
+        );
         // Left is +x (subject's left).
         assert!(p[h.landmarks["left_eye_outer"] as usize].x > 40.0);
-        assert!(p[h.landmarks["nose_tip"] as usize].z > p[h.landmarks["left_eye_top"] as usize].z + 15.0);
+        assert!(
+            p[h.landmarks["nose_tip"] as usize].z
+                > p[h.landmarks["left_eye_top"] as usize].z + 15.0
+        );
     }
 }

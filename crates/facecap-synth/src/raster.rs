@@ -16,7 +16,10 @@
 //! (Pineda, "A parallel algorithm for polygon rasterization", SIGGRAPH 1988). Depth and the
 //! attributes are interpolated perspective-correctly: the screen-space barycentrics `b_i`
 //! are weighted by `1/z_i` and renormalised, and the z-test keeps the largest `1/z` (the
-//! nearest surface). A pixel's colour is the mean of its samples' colours.
+//! nearest surface). Coverage and depth are per sample; shading is per pixel and triangle,
+//! at the mean barycentrics of that triangle's samples, weighted by their number (the
+//! multisample anti-aliasing scheme), so a pixel's colour is the coverage-weighted mean of
+//! the surfaces and background it sees.
 //!
 //! # Pixel convention
 //! Pixel coordinates put the centre of the top-left pixel at (0, 0), x to the right, y
@@ -113,8 +116,12 @@ impl RenderMesh {
         let off = self.positions.len() as u32;
         self.positions.extend_from_slice(&other.positions);
         self.normals.extend_from_slice(&other.normals);
-        self.triangles
-            .extend(other.triangles.iter().map(|t| [t[0] + off, t[1] + off, t[2] + off]));
+        self.triangles.extend(
+            other
+                .triangles
+                .iter()
+                .map(|t| [t[0] + off, t[1] + off, t[2] + off]),
+        );
         self.tri_uv.extend_from_slice(&other.tri_uv);
         self.tri_material.extend_from_slice(&other.tri_material);
     }
@@ -178,14 +185,48 @@ pub enum Background {
     /// One colour.
     Plain { rgb: [f32; 3] },
     /// A wall with a procedural texture (fractal value noise), facing the cameras: the
-    /// plane `z = distance` of the reference frame, texture in millimetres on the wall.
+    /// plane `z = distance` of the reference frame. The texture is a function of the point
+    /// on the wall (so both views see the same wall): `seed` and `scale_mm` choose a noise
+    /// pattern (computed once and cached, 2 mm texels over 2 m × 2 m), `offset_mm` shifts
+    /// it, `rgb` and `contrast` colour it.
     Textured {
         distance: f64,
         rgb: [f32; 3],
         contrast: f32,
         scale_mm: f64,
         seed: u64,
+        #[serde(default)]
+        offset_mm: [f64; 2],
     },
+}
+
+/// The cached wall pattern of a seed and scale: fractal noise in [-0.5, 0.5] stored in the
+/// red channel, 1024 × 1024 texels over [-1024, 1024] mm.
+fn wall_pattern(seed: u64, scale_mm: f64) -> std::sync::Arc<Texture> {
+    use std::sync::{Arc, Mutex, OnceLock};
+    type Cache = Mutex<Vec<((u64, u64), Arc<Texture>)>>;
+    static CACHE: OnceLock<Cache> = OnceLock::new();
+    let key = (seed, scale_mm.to_bits());
+    let cache = CACHE.get_or_init(|| Mutex::new(Vec::new()));
+    if let Some(t) = cache
+        .lock()
+        .ok()
+        .and_then(|c| c.iter().find(|(k, _)| *k == key).map(|(_, t)| t.clone()))
+    {
+        return t;
+    }
+    let sc = scale_mm.max(1e-6);
+    let t = Arc::new(Texture::from_fn(1024, 1024, |u, v| {
+        let (x, y) = (-1024.0 + 2048.0 * u, -1024.0 + 2048.0 * v);
+        [crate::rng::fbm2(x / sc, y / sc, 5, seed) as f32, 0.0, 0.0]
+    }));
+    if let Ok(mut c) = cache.lock() {
+        if c.len() > 16 {
+            c.clear();
+        }
+        c.push((key, t.clone()));
+    }
+    t
 }
 
 impl Default for Background {
@@ -303,7 +344,7 @@ pub fn render(
     let proj: Vec<Option<Projected>> = cam_pos
         .iter()
         .map(|x| {
-            if !(x.z > NEAR) {
+            if x.z.is_nan() || x.z <= NEAR {
                 return None;
             }
             let p = view.camera.project(x)?;
@@ -377,42 +418,60 @@ pub fn render(
                 ) else {
                     continue;
                 };
-                raster_triangle(
-                    a, b, c, ti, sw, sy0, rows_s, &mut zbuf, &mut tri, &mut bary,
-                );
+                raster_triangle(a, b, c, ti, sw, sy0, rows_s, &mut zbuf, &mut tri, &mut bary);
             }
-            // Shade.
+            // Shade: once per pixel and triangle (at the mean barycentrics of the
+            // triangle's samples in the pixel), weighted by its sample count; coverage and
+            // visibility stay per sample (as multisample anti-aliasing does).
+            let mut groups: Vec<(u32, [f32; 2], u32)> = Vec::with_capacity(s * s);
             for row in 0..rows_px {
                 let py = py0 + row;
                 for px in 0..w {
-                    let mut acc = [0.0f32; 3];
+                    groups.clear();
                     let mut nearest = 0.0f64;
-                    let mut bg: Option<[f32; 3]> = None;
+                    let mut n_bg = 0u32;
                     for j in 0..s {
                         let base = (row * s + j) * sw + px * s;
                         for i in 0..s {
                             let k = base + i;
-                            let c = if tri[k] != u32::MAX {
-                                nearest = nearest.max(zbuf[k]);
-                                shade(
-                                    mesh,
-                                    textures,
-                                    &grey,
-                                    &cam_pos,
-                                    &cam_normals,
-                                    &l,
-                                    light,
-                                    tri[k] as usize,
-                                    bary[k],
-                                )
-                            } else {
-                                *bg.get_or_insert_with(|| {
-                                    background_colour(background, view, px as f64, py as f64)
-                                })
-                            };
-                            for q in 0..3 {
-                                acc[q] += c[q];
+                            let t = tri[k];
+                            if t == u32::MAX {
+                                n_bg += 1;
+                                continue;
                             }
+                            nearest = nearest.max(zbuf[k]);
+                            match groups.iter_mut().find(|g| g.0 == t) {
+                                Some(g) => {
+                                    g.1[0] += bary[k][0];
+                                    g.1[1] += bary[k][1];
+                                    g.2 += 1;
+                                }
+                                None => groups.push((t, bary[k], 1)),
+                            }
+                        }
+                    }
+                    let mut acc = [0.0f32; 3];
+                    for &(t, b, n) in &groups {
+                        let nb = n as f32;
+                        let c = shade(
+                            mesh,
+                            textures,
+                            &grey,
+                            &cam_pos,
+                            &cam_normals,
+                            &l,
+                            light,
+                            t as usize,
+                            [b[0] / nb, b[1] / nb],
+                        );
+                        for q in 0..3 {
+                            acc[q] += c[q] * nb;
+                        }
+                    }
+                    if n_bg > 0 {
+                        let c = background_colour(background, view, px as f64, py as f64);
+                        for q in 0..3 {
+                            acc[q] += c[q] * n_bg as f32;
                         }
                     }
                     let inv = 1.0 / (s * s) as f32;
@@ -446,12 +505,16 @@ fn raster_triangle(
     bary: &mut [[f32; 2]],
 ) {
     let area = (b.u - a.u) * (c.v - a.v) - (b.v - a.v) * (c.u - a.u);
-    if !(area.abs() > 1e-12) {
+    if area.is_nan() || area.abs() <= 1e-12 {
         return;
     }
     let inv_area = 1.0 / area;
     let ymin = (a.v.min(b.v).min(c.v).ceil().max(sy0 as f64)) as i64;
-    let ymax = (a.v.max(b.v).max(c.v).floor().min((sy0 + rows_s) as f64 - 1.0)) as i64;
+    let ymax =
+        (a.v.max(b.v)
+            .max(c.v)
+            .floor()
+            .min((sy0 + rows_s) as f64 - 1.0)) as i64;
     let xmin = (a.u.min(b.u).min(c.u).ceil().max(0.0)) as i64;
     let xmax = (a.u.max(b.u).max(c.u).floor().min(sw as f64 - 1.0)) as i64;
     if ymin > ymax || xmin > xmax {
@@ -507,9 +570,7 @@ fn shade(
     let uv = mesh.tri_uv[ti];
     let u = b0 * uv[0][0] + b1 * uv[1][0] + b2 * uv[2][0];
     let v = b0 * uv[0][1] + b1 * uv[1][1] + b2 * uv[2][1];
-    let tex = textures
-        .get(mesh.tri_material[ti] as usize)
-        .unwrap_or(grey);
+    let tex = textures.get(mesh.tri_material[ti] as usize).unwrap_or(grey);
     let albedo = tex.sample(u, v);
     let (i0, i1, i2) = (t[0] as usize, t[1] as usize, t[2] as usize);
     let (fb0, fb1, fb2) = (b0 as f64, b1 as f64, b2 as f64);
@@ -519,7 +580,11 @@ fn shade(
         n = -n; // two-sided: the side facing the camera
     }
     let nl = n.norm();
-    let lambert = if nl > 0.0 { (n.dot(l) / nl).max(0.0) } else { 0.0 };
+    let lambert = if nl > 0.0 {
+        (n.dot(l) / nl).max(0.0)
+    } else {
+        0.0
+    };
     let k = (light.ambient + light.intensity * lambert) as f32;
     [albedo[0] * k, albedo[1] * k, albedo[2] * k]
 }
@@ -534,6 +599,7 @@ pub fn background_colour(bg: &Background, view: &View, px: f64, py: f64) -> [f32
             contrast,
             scale_mm,
             seed,
+            offset_mm,
         } => {
             // Ray in the camera frame, into the reference frame; meet z = distance.
             let n = view.camera.undistort_point(Vector2::new(px, py));
@@ -546,8 +612,10 @@ pub fn background_colour(bg: &Background, view: &View, px: f64, py: f64) -> [f32
             }
             let t = (distance - origin.z) / d.z;
             let hit = origin + d * t;
-            let sc = scale_mm.max(1e-6);
-            let f = crate::rng::fbm2(hit.x / sc, hit.y / sc, 5, *seed) as f32;
+            let pat = wall_pattern(*seed, *scale_mm);
+            let u = ((hit.x + offset_mm[0] + 1024.0) / 2048.0) as f32;
+            let v = ((hit.y + offset_mm[1] + 1024.0) / 2048.0) as f32;
+            let f = pat.sample(u, v)[0];
             let k = 1.0 + 2.0 * contrast * f;
             [rgb[0] * k, rgb[1] * k, rgb[2] * k]
         }
@@ -570,7 +638,10 @@ mod tests {
             positions,
             normals: vec![],
             triangles: vec![[0, 1, 2], [0, 2, 3]],
-            tri_uv: vec![[[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]], [[0.0, 0.0], [1.0, 1.0], [0.0, 1.0]]],
+            tri_uv: vec![
+                [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]],
+                [[0.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
+            ],
             tri_material: vec![mat, mat],
         };
         m.recompute_normals();
@@ -667,7 +738,10 @@ mod tests {
             positions,
             normals: vec![],
             triangles: vec![[0, 1, 2], [0, 2, 3]],
-            tri_uv: vec![[[0.0, 0.5], [1.0, 0.5], [1.0, 0.5]], [[0.0, 0.5], [1.0, 0.5], [0.0, 0.5]]],
+            tri_uv: vec![
+                [[0.0, 0.5], [1.0, 0.5], [1.0, 0.5]],
+                [[0.0, 0.5], [1.0, 0.5], [0.0, 0.5]],
+            ],
             tri_material: vec![0, 0],
         };
         m.recompute_normals();

@@ -138,7 +138,12 @@ pub fn render_shot(
     let mesh = head.render_mesh(weights, &pose.pose());
     let points: Vec<Vector3<f64>> = landmarks
         .iter()
-        .map(|&i| mesh.positions.get(i as usize).copied().unwrap_or_else(Vector3::zeros))
+        .map(|&i| {
+            mesh.positions
+                .get(i as usize)
+                .copied()
+                .unwrap_or_else(Vector3::zeros)
+        })
         .collect();
     let mut frames = Vec::with_capacity(views.len());
     let mut pixels = Vec::with_capacity(views.len());

@@ -2,13 +2,19 @@
 //! (OpenCV's cornerSubPix iteration, and a point-symmetry fit) started half a pixel away
 //! converges to the true image positions within 0.1 px, through lens distortion.
 
-use facecap_synth::chessboard::{corner_pixels, corner_target_scene, refine_corner, refine_corner_symmetric, render_board};
+use facecap_synth::chessboard::{
+    corner_pixels, corner_target_scene, refine_corner, refine_corner_symmetric, render_board,
+};
 use facecap_synth::rig::{videre_rectified, videre_unrectified};
 use facecap_synth::rng::Rng;
 use facecap_synth::scene::stereo_views;
 use nalgebra::Vector2;
 
-fn worst_error(scene: &facecap_synth::chessboard::BoardScene, rig: &facecap_synth::camera::StereoRig, skip_fold: bool) -> (f64, f64, usize) {
+fn worst_error(
+    scene: &facecap_synth::chessboard::BoardScene,
+    rig: &facecap_synth::camera::StereoRig,
+    skip_fold: bool,
+) -> (f64, f64, usize) {
     let mut worst: f64 = 0.0;
     let mut sum = 0.0;
     let mut n = 0;
@@ -39,7 +45,10 @@ fn worst_error(scene: &facecap_synth::chessboard::BoardScene, rig: &facecap_synt
 #[test]
 fn planar_board_corners_match_truth_through_distortion() {
     let mut rng = Rng::new(5);
-    for (name, rig) in [("rectified", videre_rectified()), ("unrectified", videre_unrectified())] {
+    for (name, rig) in [
+        ("rectified", videre_rectified()),
+        ("unrectified", videre_unrectified()),
+    ] {
         let scene = facecap_synth::chessboard::random_planar_scene(&mut rng, "t");
         let (worst, mean, n) = worst_error(&scene, &rig, false);
         eprintln!("{name}: {n} corners, mean error {mean:.4} px, worst {worst:.4} px");
@@ -59,7 +68,9 @@ fn corner_target_corners_match_truth() {
         assert!((c[2] - 400.0).abs() < 1e-9 && (c[0] - 44.5).abs() < 1e-9);
     }
     // Neighbouring corners across a face are 27 mm apart in 3D.
-    let d = |a: [f64; 3], b: [f64; 3]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+    let d = |a: [f64; 3], b: [f64; 3]| {
+        ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+    };
     assert!((d(scene.corners_mm[0], scene.corners_mm[1]) - 27.0).abs() < 1e-9);
     assert!((d(scene.corners_mm[3], scene.corners_mm[4]) - 27.0).abs() < 1e-9);
     assert!((d(scene.corners_mm[0], scene.corners_mm[8]) - 27.0).abs() < 1e-9);

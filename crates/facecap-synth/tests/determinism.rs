@@ -44,6 +44,7 @@ fn config() -> DatabaseConfig {
         supersampling: 2,
         sequence_frames: 2,
         chessboards: 1,
+        board_supersampling: 1,
         ..Default::default()
     }
 }
@@ -52,8 +53,12 @@ fn config() -> DatabaseConfig {
 fn same_seed_same_bytes_on_one_and_two_threads() {
     let run = |threads: usize| {
         let dir = tempfile::tempdir().unwrap();
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        pool.install(|| generate(&config(), dir.path(), &|_, _, _| {})).unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| generate(&config(), dir.path(), &|_, _, _| {}))
+            .unwrap();
         (files(dir.path()), dir)
     };
     let (a, _da) = run(1);
@@ -69,9 +74,15 @@ fn same_seed_same_bytes_on_one_and_two_threads() {
     c.seed = 43;
     generate(&c, dir.path(), &|_, _, _| {}).unwrap();
     let other = files(dir.path());
-    assert_ne!(other["faces/s01_happiness.left.png"], a["faces/s01_happiness.left.png"]);
+    assert_ne!(
+        other["faces/s01_happiness.left.png"],
+        a["faces/s01_happiness.left.png"]
+    );
     // Subject 0 is the default head for every seed: only pose, light and background change.
-    assert_ne!(other["faces/s00_neutral.left.png"], a["faces/s00_neutral.left.png"]);
+    assert_ne!(
+        other["faces/s00_neutral.left.png"],
+        a["faces/s00_neutral.left.png"]
+    );
 }
 
 #[test]
@@ -86,18 +97,25 @@ fn golden_checksums() {
     };
     generate(&cfg, dir.path(), &|_, _, _| {}).unwrap();
     let f = files(dir.path());
-    let got: Vec<(String, String)> = ["faces/s00_surprise.left.png", "faces/s00_surprise.gt.json", "rig.ini"]
-        .iter()
-        .map(|k| (k.to_string(), format!("{:016x}", fnv(&f[*k]))))
-        .collect();
+    let got: Vec<(String, String)> = [
+        "faces/s00_surprise.left.png",
+        "faces/s00_surprise.gt.json",
+        "rig.ini",
+    ]
+    .iter()
+    .map(|k| (k.to_string(), format!("{:016x}", fnv(&f[*k]))))
+    .collect();
     eprintln!("{got:?}");
     let expected = [
-        ("faces/s00_surprise.left.png", "GOLDEN_PNG"),
-        ("faces/s00_surprise.gt.json", "GOLDEN_GT"),
-        ("rig.ini", "GOLDEN_INI"),
+        ("faces/s00_surprise.left.png", "8f4270a3673375b7"),
+        ("faces/s00_surprise.gt.json", "a957309db3ac7c73"),
+        ("rig.ini", "59e505e9c4ebf261"),
     ];
     for ((k, g), (ek, e)) in got.iter().zip(expected) {
         assert_eq!(k, ek);
-        assert_eq!(g, e, "{k}: checksum changed (if the change is intended, update the golden value)");
+        assert_eq!(
+            g, e,
+            "{k}: checksum changed (if the change is intended, update the golden value)"
+        );
     }
 }

@@ -34,7 +34,8 @@ fn check(dir: &Path) -> (f64, f64, usize) {
             if !p.to_string_lossy().ends_with(".gt.json") {
                 continue;
             }
-            let gt: FaceTruthFile = serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+            let gt: FaceTruthFile =
+                serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
             let lm = &gt.landmarks;
             assert_eq!(lm.names.len(), 36);
             for (i, x) in lm.points_mm.iter().enumerate() {
@@ -60,14 +61,19 @@ fn check(dir: &Path) -> (f64, f64, usize) {
                 .to_pixels(640, 480)
                 .unwrap();
             let z = a3.z();
-            let range = z.iter().cloned().fold(f64::MIN, f64::max) - z.iter().cloned().fold(f64::MAX, f64::min);
+            let range = z.iter().cloned().fold(f64::MIN, f64::max)
+                - z.iter().cloned().fold(f64::MAX, f64::min);
             assert!(range > 10.0 && range < 120.0, "{stem}: z range {range} px");
             for (a, b) in a3.points.iter().zip(&asf.points) {
                 assert!((a.x - b.x).abs() < 1e-9 && (a.y - b.y).abs() < 1e-9);
             }
             // Neutral faces: every landmark is visible in both views.
             if stem.ends_with("neutral") {
-                assert!(lm.visible.iter().all(|v| v.iter().all(|&b| b)), "{stem}: {:?}", lm.visible);
+                assert!(
+                    lm.visible.iter().all(|v| v.iter().all(|&b| b)),
+                    "{stem}: {:?}",
+                    lm.visible
+                );
             }
         }
     }
@@ -80,7 +86,9 @@ fn reprojection_through_written_calibration_is_exact() {
         let dir = tempfile::tempdir().unwrap();
         generate(&small(rig), dir.path(), &|_, _, _| {}).unwrap();
         let (reproj, asf, n) = check(dir.path());
-        eprintln!("{rig:?}: {n} landmark reprojections, worst {reproj:e} px; worst .asf difference {asf:e} px");
+        eprintln!(
+            "{rig:?}: {n} landmark reprojections, worst {reproj:e} px; worst .asf difference {asf:e} px"
+        );
         assert!(n >= 2 * 2 * 3 * 36);
         assert!(reproj < 1e-6, "{rig:?}: reprojection error {reproj} px");
         assert!(asf < 1e-6, "{rig:?}: .asf differs by {asf} px");
@@ -104,7 +112,9 @@ fn landmarks_sit_on_the_drawn_face() {
             &std::fs::read_to_string(dir.path().join("faces/s00_surprise.gt.json")).unwrap(),
         )
         .unwrap();
-        let img = image::open(dir.path().join("faces").join(&gt.images[view])).unwrap().to_luma8();
+        let img = image::open(dir.path().join("faces").join(&gt.images[view]))
+            .unwrap()
+            .to_luma8();
         let at = |name: &str| -> [f64; 2] {
             let i = gt.landmarks.names.iter().position(|n| n == name).unwrap();
             gt.landmarks.pixels[view][i]
@@ -112,15 +122,24 @@ fn landmarks_sit_on_the_drawn_face() {
         let grey = |p: [f64; 2]| img.get_pixel(p[0].round() as u32, p[1].round() as u32)[0] as f32;
         let mid = |a: [f64; 2], b: [f64; 2]| [(a[0] + b[0]) * 0.5, (a[1] + b[1]) * 0.5];
         for side in ["left", "right"] {
-            let (o, i) = (at(&format!("{side}_eye_outer")), at(&format!("{side}_eye_inner")));
+            let (o, i) = (
+                at(&format!("{side}_eye_outer")),
+                at(&format!("{side}_eye_inner")),
+            );
             let eye = grey(mid(o, i));
             let below = at(&format!("{side}_eye_lower_outer"));
             let cheek = grey([below[0], below[1] + 16.0]);
-            assert!(eye + 40.0 < cheek, "view {view} {side} eye: iris {eye}, cheek {cheek}");
+            assert!(
+                eye + 40.0 < cheek,
+                "view {view} {side} eye: iris {eye}, cheek {cheek}"
+            );
             let (u, l) = (at("upper_lip_inner_centre"), at("lower_lip_inner_centre"));
             assert!(l[1] > u[1] + 5.0, "the mouth is open");
             let mouth = grey(mid(u, l));
-            assert!(mouth + 40.0 < cheek, "view {view}: mouth {mouth}, cheek {cheek}");
+            assert!(
+                mouth + 40.0 < cheek,
+                "view {view}: mouth {mouth}, cheek {cheek}"
+            );
         }
     }
 }
