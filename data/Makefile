@@ -2,6 +2,7 @@
 #
 #   make -C data sample        the sample database under data/sample (procedural head)
 #   make -C data clean-sample  remove it
+#   make -C data demo          the whole pipeline on the procedural head (demo.mk)
 #
 # The sample is deterministic: the same command gives byte-identical files on every
 # machine (see data/sample/manifest.json for every parameter and the seed).
@@ -18,3 +19,6 @@ sample:
 
 clean-sample:
 	rm -rf $(SAMPLE_DIR)
+
+# The whole pipeline demo: `make -C data demo` (see demo.mk).
+include demo.mk

@@ -57,6 +57,10 @@ struct Cli {
     /// A frame is lost when its error exceeds this multiple of the training error.
     #[arg(long, default_value_t = 4.0)]
     lost_factor: f64,
+    /// Fit every frame on its own (from --init or the automatic initialiser), not from
+    /// the previous frame's result: for folders of unrelated photos rather than video.
+    #[arg(long)]
+    independent: bool,
     /// Write .asf instead of .asf3d.
     #[arg(long)]
     flat: bool,
@@ -122,6 +126,9 @@ fn run(cli: &Cli) -> Result<()> {
                 tracker.init = Some(read_init(arg, tracker.fitter(), w, h)?);
             }
             first = false;
+        }
+        if cli.independent {
+            tracker.reset();
         }
         let (result, status) = tracker
             .track(&frame)

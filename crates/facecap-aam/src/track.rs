@@ -199,6 +199,12 @@ impl<'m> Tracker<'m> {
         self.settings.lost_factor * m.levels[0].training_error.max(1e-6)
     }
 
+    /// Forgets the previous frame: the next frame starts from `init` or the automatic
+    /// initialiser, as the first one does.
+    pub fn reset(&mut self) {
+        self.previous = None;
+    }
+
     /// Tracks one frame.
     pub fn track(&mut self, frame: &Frame) -> Result<(FitResult, FrameStatus)> {
         // Only the levels the fit will use: tracking from the previous frame at a fine

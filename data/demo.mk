@@ -1,0 +1,102 @@
+# The whole thesis pipeline (Figure 6.1) on the project's own procedural head.
+# Included by data/Makefile; run from the repository root as `make -C data demo`.
+#
+#   face-synth        stereo face database: 4 subjects x 7 expressions, a webcam sequence
+#   stereo-annotate   left landmarks + stereo pairs -> .asf3d training shapes
+#   aam-build         subjects s00-s02 -> model.amf (s03 is held out)
+#   aam-track         the webcam sequence and s03's expressions -> one .asf3d per frame
+#   puppet-render     the sample puppet driven by the tracked shapes -> PNG frames
+#   contact-sheet     demo/contact-sheet.png and demo/expressions-*.png
+#
+# Every target is a real file, so `make -j2 demo` redoes only what changed.
+
+SHELL := /bin/bash
+DEMO ?= demo
+SEED ?= 1
+BIN := ../target/release
+TOOLS := face-synth stereo-annotate aam-build aam-track puppet-render contact-sheet
+BINARIES := $(addprefix $(BIN)/,$(TOOLS))
+PUPPET := puppet/head.obj
+STRINGS := puppet/head.strings
+EXPRESSIONS := happiness sadness fear anger surprise disgust
+comma := ,
+
+# Headless wgpu (lavapipe) wants a private runtime folder.
+export XDG_RUNTIME_DIR ?= $(shell d=/tmp/facecap-xdg-$$(id -u); mkdir -p $$d && chmod 700 $$d && echo $$d)
+
+# $(call timed,STAGE,COMMAND): run COMMAND and print how long it took.
+define timed
+@s=$$(date +%s%N); $(2) || exit $$?; e=$$(date +%s%N); \
+	awk -v s=$$s -v e=$$e 'BEGIN { printf "  %-34s %7.1f s\n", "$(1)", (e - s) / 1e9 }' | tee -a $(DEMO)/timings.txt
+endef
+
+.PHONY: demo binaries clean-demo
+.PRECIOUS: $(DEMO)/expr-puppet/%/.done
+
+demo: $(DEMO)/contact-sheet.png $(DEMO)/expressions-input.png \
+      $(DEMO)/expressions-frontal.png $(DEMO)/expressions-near-profile.png
+	@echo
+	@echo "Pictures to look at (in data/$(DEMO)/):"
+	@echo "  contact-sheet.png             webcam frame | fitted landmarks | puppet, every 3rd frame"
+	@echo "  expressions-input.png         the held-out subject's six expressions, tracked"
+	@echo "  expressions-frontal.png       the puppet driven by them, frontal (thesis Fig. 12.5)"
+	@echo "  expressions-near-profile.png  the same, near profile (thesis Fig. 12.6)"
+	@echo "  track/overlay/, puppet/       every frame"
+	@echo "Stage timings: data/$(DEMO)/timings.txt"
+
+binaries:
+	cd .. && cargo build --release $(addprefix -p ,$(TOOLS))
+
+$(BINARIES): binaries
+	@true
+
+$(DEMO)/db/manifest.json: $(BIN)/face-synth
+	@mkdir -p $(DEMO)
+	$(call timed,face-synth (db + sequence),$(BIN)/face-synth --out $(DEMO)/db --seed $(SEED) --subjects 4 --sequence 24 -q)
+
+$(DEMO)/shapes/report.json: $(DEMO)/db/manifest.json $(BIN)/stereo-annotate
+	@mkdir -p $(DEMO)/shapes
+	$(call timed,stereo-annotate batch,$(BIN)/stereo-annotate batch --calib $(DEMO)/db/rig.ini \
+		--left-landmarks '$(DEMO)/db/faces/*.asf' --use-low-confidence --out $(DEMO)/shapes \
+		--json $(DEMO)/shapes/report.json -q)
+
+$(DEMO)/model.amf: $(DEMO)/shapes/report.json $(BIN)/aam-build
+	$(call timed,aam-build (s00-s02),$(BIN)/aam-build $(DEMO)/shapes/s0[0-2]_*.asf3d \
+		--scheme facecap-sparse -o $@)
+
+$(DEMO)/track/summary.csv: $(DEMO)/model.amf $(BIN)/aam-track
+	$(call timed,aam-track (sequence),$(BIN)/aam-track $(DEMO)/model.amf --out $(DEMO)/track \
+		--overlay $(DEMO)/track/overlay '$(DEMO)/db/sequence/*.png' -q)
+
+$(DEMO)/expr-track/summary.csv: $(DEMO)/model.amf $(BIN)/aam-track
+	$(call timed,aam-track (s03 expressions),$(BIN)/aam-track $(DEMO)/model.amf --out $(DEMO)/expr-track \
+		--independent --overlay $(DEMO)/expr-track/overlay '$(DEMO)/db/faces/s03_*.left.png' -q)
+
+$(DEMO)/puppet/.done: $(DEMO)/track/summary.csv $(BIN)/puppet-render $(PUPPET) $(STRINGS)
+	$(call timed,puppet-render (sequence),$(BIN)/puppet-render --puppet $(PUPPET) --strings $(STRINGS) \
+		--out $(DEMO)/puppet $(DEMO)/track/*.asf3d)
+	@touch $@
+
+$(DEMO)/expr-puppet/%/.done: $(DEMO)/expr-track/summary.csv $(BIN)/puppet-render $(PUPPET) $(STRINGS)
+	$(call timed,puppet-render (expressions $*),$(BIN)/puppet-render --puppet $(PUPPET) --strings $(STRINGS) \
+		--camera $* --base $(DEMO)/expr-track/s03_neutral.left.asf3d \
+		--out $(DEMO)/expr-puppet/$* $(DEMO)/expr-track/s03_*.left.asf3d)
+	@touch $@
+
+SHEET_FRAMES = $(shell seq -f '%04g' 0 3 23)
+
+$(DEMO)/contact-sheet.png: $(DEMO)/puppet/.done $(BIN)/contact-sheet
+	$(call timed,contact-sheet,$(BIN)/contact-sheet -o $@ --columns 3 --title "facecap: webcam -> sparse 2D-to-3D AAM -> puppet" \
+		--captions input$(comma)fitted$(comma)puppet --name-captions \
+		$(foreach f,$(SHEET_FRAMES),$(DEMO)/db/sequence/frame_$(f).png $(DEMO)/track/overlay/frame_$(f).png $(DEMO)/puppet/frame_$(f).png))
+
+$(DEMO)/expressions-input.png: $(DEMO)/expr-track/summary.csv $(BIN)/contact-sheet
+	$(BIN)/contact-sheet -o $@ --columns 3 --title "tracked input (held-out subject s03)" --name-captions \
+		$(foreach e,$(EXPRESSIONS),$(DEMO)/expr-track/overlay/s03_$(e).left.png)
+
+$(DEMO)/expressions-%.png: $(DEMO)/expr-puppet/%/.done $(BIN)/contact-sheet
+	$(BIN)/contact-sheet -o $@ --columns 3 --title "puppet, $* view" --name-captions \
+		$(foreach e,$(EXPRESSIONS),$(DEMO)/expr-puppet/$*/s03_$(e).left.png)
+
+clean-demo:
+	rm -rf $(DEMO)
