@@ -30,7 +30,7 @@ define timed
 	awk -v s=$$s -v e=$$e 'BEGIN { printf "  %-34s %7.1f s\n", "$(1)", (e - s) / 1e9 }' | tee -a $(DEMO)/timings.txt
 endef
 
-.PHONY: demo binaries clean-demo
+.PHONY: demo binaries clean-demo readme-picture
 .PRECIOUS: $(DEMO)/expr-puppet/%/.done
 
 demo: $(DEMO)/contact-sheet.png $(DEMO)/expressions-input.png \
@@ -100,3 +100,11 @@ $(DEMO)/expressions-%.png: $(DEMO)/expr-puppet/%/.done $(BIN)/contact-sheet
 
 clean-demo:
 	rm -rf $(DEMO)
+
+# The smaller contact sheet shown in the README (committed): `make -C data readme-picture`.
+README_FRAMES = 0000 0007 0014 0021
+readme-picture: $(DEMO)/puppet/.done $(BIN)/contact-sheet
+	@mkdir -p readme
+	$(BIN)/contact-sheet -o readme/contact-sheet.png --columns 3 --cell 240x180 \
+		--title "webcam -> sparse 2D-to-3D AAM -> puppet" --captions input$(comma)fitted$(comma)puppet --name-captions \
+		$(foreach f,$(README_FRAMES),$(DEMO)/db/sequence/frame_$(f).png $(DEMO)/track/overlay/frame_$(f).png $(DEMO)/puppet/frame_$(f).png)
