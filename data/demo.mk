@@ -57,7 +57,7 @@ $(DEMO)/db/manifest.json: $(BIN)/face-synth
 $(DEMO)/shapes/report.json: $(DEMO)/db/manifest.json $(BIN)/stereo-annotate
 	@mkdir -p $(DEMO)/shapes
 	$(call timed,stereo-annotate batch,$(BIN)/stereo-annotate batch --calib $(DEMO)/db/rig.ini \
-		--left-landmarks '$(DEMO)/db/faces/*.asf' --use-low-confidence --out $(DEMO)/shapes \
+		--left-landmarks '$(DEMO)/db/faces/*.asf' --depth-range 320:700 --use-low-confidence --out $(DEMO)/shapes \
 		--json $(DEMO)/shapes/report.json -q)
 
 $(DEMO)/model.amf: $(DEMO)/shapes/report.json $(BIN)/aam-build
