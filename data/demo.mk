@@ -13,7 +13,8 @@
 SHELL := /bin/bash
 DEMO ?= demo
 SEED ?= 1
-BIN := ../target/release
+# Where cargo puts the release binaries (honours CARGO_TARGET_DIR).
+BIN := $(or $(CARGO_TARGET_DIR),../target)/release
 TOOLS := face-synth stereo-annotate aam-build aam-track puppet-render contact-sheet
 BINARIES := $(addprefix $(BIN)/,$(TOOLS))
 PUPPET := puppet/head.obj
