@@ -12,7 +12,12 @@
 //! (`.asf3d` files, or with `--stdin` the `aam-track --stdout` stream) writes the posed
 //! puppet rendered offscreen as `DIR/<frame name>.png` (headless: Mesa's lavapipe is
 //! enough). `--pc2 take.pc2` also writes the animated vertices as a Blender PC2 point
-//! cache for the same `.obj`. `--window` (interactive playback) is not built yet.
+//! cache for the same `.obj`. `--window` plays the posed frames in a window at `--fps`
+//! (X11; under Xvfb on a headless machine): Space pauses and resumes, Right/Left (or
+//! `.`/`,`) step one frame while paused, Up/Down and left-button drags orbit the camera,
+//! `1`/`2`/`3` choose the frontal, near-profile and orbit cameras, `R` restarts and
+//! Esc/`Q` quits; playback loops. `--exit-after-frames N` closes the window after N drawn
+//! frames (for tests and demos).
 //!
 //! Control shapes have x and y relative to an image of `--image-size` (default 640x480)
 //! and z in pixels growing away from the camera (`.asf3d`); they are brought into the
@@ -26,10 +31,13 @@ use facecap_mesh::TriMesh;
 use facecap_puppet::{
     Animator, DeformKind, IdwOptions, Puppet, RbfOptions, Strings, open_mouth, pc2, to_puppet_axes,
 };
+use facecap_render::playback::{CameraPreset, Playback};
 use facecap_render::{Camera, Overlay, RenderOptions, Renderer};
 use nalgebra::Vector3;
 use std::io::BufRead;
 use std::path::{Path, PathBuf};
+
+mod window;
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
 enum Deform {
@@ -84,9 +92,13 @@ struct Cli {
     /// Read the aam-track stream from standard input instead of FRAMES.
     #[arg(long)]
     stdin: bool,
-    /// Play in a window (not built yet).
+    /// Play the frames in a window (keys: Space pause, Right/Left step, Up/Down or mouse
+    /// drag orbit, 1/2/3 cameras, R restart, Esc/Q quit).
     #[arg(long)]
     window: bool,
+    /// With --window: close after drawing N frames (for tests and demos).
+    #[arg(long, value_name = "N")]
+    exit_after_frames: Option<u64>,
     /// Frame rate of the input (PC2 sampling, window playback).
     #[arg(long, default_value_t = 25.0)]
     fps: f64,
@@ -186,11 +198,11 @@ fn main() {
 }
 
 fn run(cli: Cli) -> Result<()> {
-    if cli.window {
-        bail!("--window is not built yet; render PNGs with --out DIR");
+    if !cli.window && cli.out.is_none() && cli.pc2.is_none() {
+        bail!("nothing to do: give --out DIR, --pc2 FILE and/or --window");
     }
-    if cli.out.is_none() && cli.pc2.is_none() {
-        bail!("nothing to do: give --out DIR and/or --pc2 FILE");
+    if cli.exit_after_frames.is_some() && !cli.window {
+        bail!("--exit-after-frames only applies to --window");
     }
     if !cli.stdin && cli.frames.is_empty() {
         bail!("no control shapes: give FRAMES... or --stdin");
@@ -307,6 +319,31 @@ fn run(cli: Cli) -> Result<()> {
                 .collect()
         })
         .unwrap_or_default();
+    let overlay_of = |p32: &[[f32; 3]]| -> Overlay {
+        let mut overlay = Overlay::default();
+        if cli.markers {
+            let lm: Vec<Vector3<f64>> = puppet
+                .strings
+                .vertices
+                .iter()
+                .filter_map(|&v| p32.get(v as usize))
+                .map(|p| Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64))
+                .collect();
+            overlay.polylines = brows
+                .iter()
+                .map(|g| g.iter().filter_map(|&k| lm.get(k).copied()).collect())
+                .collect();
+            overlay.markers = lm;
+            overlay.marker_colour = [1.0, 0.2, 0.1];
+            overlay.line_colour = [0.1, 0.9, 0.2];
+        }
+        overlay
+    };
+    let opts = RenderOptions {
+        wireframe: cli.wireframe,
+        ..Default::default()
+    };
+    let keep = cli.pc2.is_some() || cli.window;
     let mut cache: Vec<Vec<[f32; 3]>> = Vec::new();
     let mut posed = Vec::new();
     for (i, (name, shape)) in frames.iter().enumerate() {
@@ -317,27 +354,7 @@ fn run(cli: Cli) -> Result<()> {
         let p32: Vec<[f32; 3]> = posed.iter().map(|p| [p.x, p.y, p.z]).collect();
         if let (Some(r), Some(dir)) = (renderer.as_mut(), &cli.out) {
             r.set_positions(&p32)?;
-            let mut overlay = Overlay::default();
-            if cli.markers {
-                let lm: Vec<Vector3<f64>> = puppet
-                    .strings
-                    .vertices
-                    .iter()
-                    .map(|&v| posed[v as usize].cast())
-                    .collect();
-                overlay.polylines = brows
-                    .iter()
-                    .map(|g| g.iter().map(|&k| lm[k]).collect())
-                    .collect();
-                overlay.markers = lm;
-                overlay.marker_colour = [1.0, 0.2, 0.1];
-                overlay.line_colour = [0.1, 0.9, 0.2];
-            }
-            let opts = RenderOptions {
-                wireframe: cli.wireframe,
-                ..Default::default()
-            };
-            let img = r.render(&camera, &opts, &overlay)?;
+            let img = r.render(&camera, &opts, &overlay_of(&p32))?;
             let out = dir.join(format!("{name}.png"));
             let mut bytes = Vec::new();
             img.write_to(
@@ -347,12 +364,39 @@ fn run(cli: Cli) -> Result<()> {
             facecap_core::fsutil::write_atomic(&out, &bytes)
                 .with_context(|| format!("cannot write {}", out.display()))?;
         }
-        if cli.pc2.is_some() {
+        if keep {
             cache.push(p32);
         }
     }
     if let Some(p) = &cli.pc2 {
         pc2::write_pc2(p, puppet.mesh.vertex_count(), 0.0, 1.0, &cache)?;
+    }
+    if cli.window {
+        drop(renderer);
+        let names: Vec<String> = frames.iter().map(|(n, _)| n.clone()).collect();
+        let overlay = |i: usize| cache.get(i).map(|p| overlay_of(p)).unwrap_or_default();
+        let take = window::Take {
+            mesh: &puppet.mesh,
+            frames: &cache,
+            names: &names,
+            overlay: &overlay,
+            center,
+            radius,
+        };
+        let preset = match cli.camera {
+            View::Frontal => CameraPreset::Frontal,
+            View::NearProfile => CameraPreset::NearProfile,
+            View::Orbit => CameraPreset::Orbit,
+        };
+        let playback = Playback::new(cache.len(), cli.fps)?.with_camera(preset, cli.yaw, cli.pitch);
+        let wopts = window::WindowOptions {
+            size: (rw, rh),
+            samples: cli.samples,
+            render: opts,
+            exit_after_frames: cli.exit_after_frames,
+        };
+        let drawn = window::play(&take, playback, &wopts)?;
+        eprintln!("puppet-render: window closed after {drawn} drawn frames");
     }
     eprintln!("puppet-render: {} frames", frames.len());
     Ok(())

@@ -11,6 +11,13 @@
 //! Vertex positions can be replaced every frame ([`Renderer::set_positions`]); normals are
 //! recomputed on the CPU (area-weighted) from the new positions.
 //!
+//! Two targets share the same pipelines and draw code: offscreen frames read back as
+//! images ([`Renderer::new_offscreen`], [`Renderer::render`]) and a window surface
+//! ([`Renderer::new_for_surface`] with a surface made by [`vulkan_instance`];
+//! [`Renderer::present`] draws and shows a frame, [`Renderer::resize`] follows the
+//! window). The [`playback`] module holds the viewer's state machine (pause, step, loop,
+//! camera presets and orbit), free of any window library.
+//!
 //! ```no_run
 //! use facecap_mesh::TriMesh;
 //! use facecap_render::{Camera, Overlay, Renderer, RenderOptions};
@@ -23,6 +30,8 @@
 //! let img = r.render(&cam, &RenderOptions::default(), &Overlay::default()).unwrap();
 //! img.save("frame.png").unwrap();
 //! ```
+
+pub mod playback;
 
 use facecap_mesh::TriMesh;
 use nalgebra::{Matrix4, Point3, Vector3};
@@ -45,6 +54,9 @@ pub enum RenderError {
     /// Invalid input.
     #[error("{0}")]
     Invalid(String),
+    /// The window surface cannot be drawn to.
+    #[error("window surface: {0}")]
+    Surface(String),
 }
 
 /// A perspective camera.
@@ -65,6 +77,8 @@ impl Camera {
     pub const DEFAULT_FOV: f64 = 30.0;
     /// Yaw of the near-profile preset, degrees (to the subject's left, i.e. seen from +x).
     pub const NEAR_PROFILE_YAW: f64 = 60.0;
+    /// Pitch of the near-profile preset, degrees (slightly from above).
+    pub const NEAR_PROFILE_PITCH: f64 = 5.0;
 
     /// A camera orbiting `center` at a distance that fits a sphere of `radius` in view,
     /// rotated by `yaw_deg` about the vertical (y) axis and `pitch_deg` up. Yaw 0, pitch 0
@@ -89,7 +103,12 @@ impl Camera {
 
     /// The near-profile view (thesis Figure 12.6): 60 degrees to the side, slightly above.
     pub fn near_profile(center: Vector3<f64>, radius: f64) -> Camera {
-        Self::orbit(center, radius, Self::NEAR_PROFILE_YAW, 5.0)
+        Self::orbit(
+            center,
+            radius,
+            Self::NEAR_PROFILE_YAW,
+            Self::NEAR_PROFILE_PITCH,
+        )
     }
 
     /// The view matrix (right-handed, camera looking down -z).
@@ -273,11 +292,146 @@ pub struct Renderer {
     height: u32,
     msaa: wgpu::TextureView,
     samples: u32,
-    resolve: wgpu::Texture,
+    format: wgpu::TextureFormat,
     depth: wgpu::TextureView,
+    target: Target,
+    adapter_info: String,
+}
+
+/// Where frames go: a texture read back to the CPU, or a window surface.
+enum Target {
+    Offscreen(OffscreenTarget),
+    Surface {
+        surface: wgpu::Surface<'static>,
+        config: wgpu::SurfaceConfiguration,
+    },
+}
+
+/// The single-sampled colour texture of offscreen frames and its read-back buffer.
+struct OffscreenTarget {
+    resolve: wgpu::Texture,
     readback: wgpu::Buffer,
     padded_row: u32,
-    adapter_info: String,
+}
+
+impl OffscreenTarget {
+    fn new(device: &wgpu::Device, width: u32, height: u32) -> OffscreenTarget {
+        let resolve = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("resolve"),
+            size: wgpu::Extent3d {
+                width,
+                height,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: COLOUR_FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            view_formats: &[],
+        });
+        let padded_row = (width * 4).div_ceil(256) * 256;
+        let readback = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size: padded_row as u64 * height as u64,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        OffscreenTarget {
+            resolve,
+            readback,
+            padded_row,
+        }
+    }
+}
+
+/// The multisampled colour and the depth attachments of a frame size.
+fn attachments(
+    device: &wgpu::Device,
+    format: wgpu::TextureFormat,
+    samples: u32,
+    width: u32,
+    height: u32,
+) -> (wgpu::TextureView, wgpu::TextureView) {
+    let tex = |label, format, usage| {
+        device
+            .create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
+                size: wgpu::Extent3d {
+                    width,
+                    height,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: samples,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage,
+                view_formats: &[],
+            })
+            .create_view(&Default::default())
+    };
+    (
+        tex("msaa", format, wgpu::TextureUsages::RENDER_ATTACHMENT),
+        tex(
+            "depth",
+            DEPTH_FORMAT,
+            wgpu::TextureUsages::RENDER_ATTACHMENT,
+        ),
+    )
+}
+
+fn check_samples_and_size(samples: u32, width: u32, height: u32) -> Result<(), RenderError> {
+    if samples != 1 && samples != 4 {
+        return Err(RenderError::Invalid(format!(
+            "multisample count {samples}: use 1 or 4"
+        )));
+    }
+    if width == 0 || height == 0 || width > 8192 || height > 8192 {
+        return Err(RenderError::Invalid(format!(
+            "frame size {width}x{height} is not in 1..=8192"
+        )));
+    }
+    Ok(())
+}
+
+/// A wgpu instance on the Vulkan backend (options from the `WGPU_*` environment
+/// variables), as the renderer uses; create window surfaces with it for
+/// [`Renderer::new_for_surface`].
+pub fn vulkan_instance() -> wgpu::Instance {
+    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+    desc.backends = wgpu::Backends::VULKAN;
+    wgpu::Instance::new(desc)
+}
+
+fn request_device(
+    instance: &wgpu::Instance,
+    surface: Option<&wgpu::Surface<'_>>,
+) -> Result<(wgpu::Device, wgpu::Queue, String), RenderError> {
+    request_device_for(instance, surface).map(|(d, q, i, _)| (d, q, i))
+}
+
+fn request_device_for(
+    instance: &wgpu::Instance,
+    surface: Option<&wgpu::Surface<'_>>,
+) -> Result<(wgpu::Device, wgpu::Queue, String, wgpu::Adapter), RenderError> {
+    let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+        power_preference: wgpu::PowerPreference::HighPerformance,
+        force_fallback_adapter: false,
+        compatible_surface: surface,
+        apply_limit_buckets: false,
+    }))
+    .map_err(|e| RenderError::NoAdapter(e.to_string()))?;
+    let info = adapter.get_info();
+    let adapter_info = format!("{} ({:?}, {:?})", info.name, info.device_type, info.backend);
+    let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+        label: Some("facecap-render"),
+        required_features: wgpu::Features::empty(),
+        required_limits: adapter.limits(),
+        ..Default::default()
+    }))
+    .map_err(|e| RenderError::Device(e.to_string()))?;
+    Ok((device, queue, adapter_info, adapter))
 }
 
 impl Renderer {
@@ -294,36 +448,88 @@ impl Renderer {
         height: u32,
         samples: u32,
     ) -> Result<Renderer, RenderError> {
-        if samples != 1 && samples != 4 {
-            return Err(RenderError::Invalid(format!(
-                "multisample count {samples}: use 1 or 4"
-            )));
-        }
-        if width == 0 || height == 0 || width > 8192 || height > 8192 {
-            return Err(RenderError::Invalid(format!(
-                "frame size {width}x{height} is not in 1..=8192"
-            )));
-        }
-        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
-        desc.backends = wgpu::Backends::VULKAN;
-        let instance = wgpu::Instance::new(desc);
-        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-            power_preference: wgpu::PowerPreference::HighPerformance,
-            force_fallback_adapter: false,
-            compatible_surface: None,
-            apply_limit_buckets: false,
-        }))
-        .map_err(|e| RenderError::NoAdapter(e.to_string()))?;
-        let info = adapter.get_info();
-        let adapter_info = format!("{} ({:?}, {:?})", info.name, info.device_type, info.backend);
-        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
-            label: Some("facecap-render"),
-            required_features: wgpu::Features::empty(),
-            required_limits: adapter.limits(),
-            ..Default::default()
-        }))
-        .map_err(|e| RenderError::Device(e.to_string()))?;
+        check_samples_and_size(samples, width, height)?;
+        let instance = vulkan_instance();
+        let (device, queue, adapter_info) = request_device(&instance, None)?;
+        let target = Target::Offscreen(OffscreenTarget::new(&device, width, height));
+        Ok(Self::build(
+            device,
+            queue,
+            adapter_info,
+            COLOUR_FORMAT,
+            samples,
+            width,
+            height,
+            target,
+        ))
+    }
 
+    /// A renderer drawing into a window surface of `width` x `height` (the window's inner
+    /// size in pixels) with `samples`-fold multisampling (1 or 4), sharing the pipelines
+    /// and draw code of the offscreen path. `instance` must be the one that created
+    /// `surface` (e.g. [`vulkan_instance`] and `instance.create_surface(window)`). Draw
+    /// frames with [`Renderer::present`]; call [`Renderer::resize`] when the window does.
+    pub fn new_for_surface(
+        instance: &wgpu::Instance,
+        surface: wgpu::Surface<'static>,
+        width: u32,
+        height: u32,
+        samples: u32,
+    ) -> Result<Renderer, RenderError> {
+        check_samples_and_size(samples, width, height)?;
+        let (device, queue, adapter_info, adapter) = request_device_for(instance, Some(&surface))?;
+        let caps = surface.get_capabilities(&adapter);
+        let format = caps
+            .formats
+            .iter()
+            .copied()
+            .find(|f| f.is_srgb())
+            .or_else(|| caps.formats.first().copied())
+            .ok_or_else(|| {
+                RenderError::Surface(format!(
+                    "the surface offers no colour format on {adapter_info}"
+                ))
+            })?;
+        let alpha_mode = caps
+            .alpha_modes
+            .first()
+            .copied()
+            .unwrap_or(wgpu::CompositeAlphaMode::Auto);
+        let config = wgpu::SurfaceConfiguration {
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+            format,
+            width,
+            height,
+            present_mode: wgpu::PresentMode::AutoVsync,
+            desired_maximum_frame_latency: 2,
+            alpha_mode,
+            view_formats: vec![],
+            color_space: Default::default(),
+        };
+        surface.configure(&device, &config);
+        Ok(Self::build(
+            device,
+            queue,
+            adapter_info,
+            format,
+            samples,
+            width,
+            height,
+            Target::Surface { surface, config },
+        ))
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn build(
+        device: wgpu::Device,
+        queue: wgpu::Queue,
+        adapter_info: String,
+        format: wgpu::TextureFormat,
+        samples: u32,
+        width: u32,
+        height: u32,
+        target: Target,
+    ) -> Renderer {
         let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("facecap shader"),
             source: wgpu::ShaderSource::Wgsl(SHADER.into()),
@@ -362,8 +568,8 @@ impl Renderer {
             stencil: wgpu::StencilState::default(),
             bias: wgpu::DepthBiasState::default(),
         };
-        let target = [Some(wgpu::ColorTargetState {
-            format: COLOUR_FORMAT,
+        let colour_targets = [Some(wgpu::ColorTargetState {
+            format,
             blend: None,
             write_mask: wgpu::ColorWrites::ALL,
         })];
@@ -390,7 +596,7 @@ impl Renderer {
             fragment: Some(wgpu::FragmentState {
                 module: &shader,
                 entry_point: Some("fs_mesh"),
-                targets: &target,
+                targets: &colour_targets,
                 compilation_options: Default::default(),
             }),
             multiview_mask: None,
@@ -432,7 +638,7 @@ impl Renderer {
                 fragment: Some(wgpu::FragmentState {
                     module: &shader,
                     entry_point: Some("fs_line"),
-                    targets: &target,
+                    targets: &colour_targets,
                     compilation_options: Default::default(),
                 }),
                 multiview_mask: None,
@@ -466,47 +672,8 @@ impl Renderer {
         let wire_bind = bg(&wire_uniforms);
         let overlay_bind = bg(&overlay_uniforms);
 
-        let tex = |format, samples, usage| {
-            device.create_texture(&wgpu::TextureDescriptor {
-                label: None,
-                size: wgpu::Extent3d {
-                    width,
-                    height,
-                    depth_or_array_layers: 1,
-                },
-                mip_level_count: 1,
-                sample_count: samples,
-                dimension: wgpu::TextureDimension::D2,
-                format,
-                usage,
-                view_formats: &[],
-            })
-        };
-        let msaa = tex(
-            COLOUR_FORMAT,
-            samples,
-            wgpu::TextureUsages::RENDER_ATTACHMENT,
-        )
-        .create_view(&Default::default());
-        let resolve = tex(
-            COLOUR_FORMAT,
-            1,
-            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-        );
-        let depth = tex(
-            DEPTH_FORMAT,
-            samples,
-            wgpu::TextureUsages::RENDER_ATTACHMENT,
-        )
-        .create_view(&Default::default());
-        let padded_row = (width * 4).div_ceil(256) * 256;
-        let readback = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size: padded_row as u64 * height as u64,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        Ok(Renderer {
+        let (msaa, depth) = attachments(&device, format, samples, width, height);
+        Renderer {
             device,
             queue,
             mesh_pipeline,
@@ -523,12 +690,11 @@ impl Renderer {
             height,
             msaa,
             samples,
-            resolve,
+            format,
             depth,
-            readback,
-            padded_row,
+            target,
             adapter_info,
-        })
+        }
     }
 
     /// The adapter in use, e.g. `llvmpipe (LLVM 15.0.6, 256 bits) (Cpu, Vulkan)`.
@@ -659,13 +825,106 @@ impl Renderer {
         Some(b)
     }
 
-    /// Renders one frame and reads it back as an RGBA image (sRGB).
+    /// Renders one frame and reads it back as an RGBA image (sRGB). Only for offscreen
+    /// renderers; a window renderer draws with [`Renderer::present`].
     pub fn render(
         &mut self,
         camera: &Camera,
         options: &RenderOptions,
         overlay: &Overlay,
     ) -> Result<image::RgbaImage, RenderError> {
+        let Target::Offscreen(off) = &self.target else {
+            return Err(RenderError::Invalid(
+                "render() reads frames back from an offscreen renderer; this one draws to a window surface (use present())".into(),
+            ));
+        };
+        let resolve_view = off.resolve.create_view(&Default::default());
+        let mut enc = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
+        self.encode_frame(&mut enc, &resolve_view, camera, options, overlay);
+        self.finish_readback(enc)
+    }
+
+    /// Draws one frame into the window surface and presents it. Returns `Ok(false)` when
+    /// no frame could be drawn this time (window hidden, or the surface was outdated and
+    /// has been reconfigured): try again on the next redraw.
+    pub fn present(
+        &mut self,
+        camera: &Camera,
+        options: &RenderOptions,
+        overlay: &Overlay,
+    ) -> Result<bool, RenderError> {
+        let Target::Surface { surface, config } = &self.target else {
+            return Err(RenderError::Invalid(
+                "present() needs a window renderer (Renderer::new_for_surface)".into(),
+            ));
+        };
+        let frame = match surface.get_current_texture() {
+            wgpu::CurrentSurfaceTexture::Success(t)
+            | wgpu::CurrentSurfaceTexture::Suboptimal(t) => t,
+            wgpu::CurrentSurfaceTexture::Timeout | wgpu::CurrentSurfaceTexture::Occluded => {
+                return Ok(false);
+            }
+            wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
+                surface.configure(&self.device, config);
+                return Ok(false);
+            }
+            other => {
+                return Err(RenderError::Surface(format!(
+                    "cannot get the next frame: {other:?}"
+                )));
+            }
+        };
+        let view = frame.texture.create_view(&Default::default());
+        let mut enc = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
+        self.encode_frame(&mut enc, &view, camera, options, overlay);
+        self.queue.submit([enc.finish()]);
+        self.queue.present(frame);
+        Ok(true)
+    }
+
+    /// Changes the frame size (the window's new inner size): re-creates the attachments
+    /// and reconfigures the surface, or the read-back buffers of an offscreen renderer.
+    pub fn resize(&mut self, width: u32, height: u32) -> Result<(), RenderError> {
+        check_samples_and_size(self.samples, width, height)?;
+        if (width, height) == (self.width, self.height) {
+            return Ok(());
+        }
+        let (msaa, depth) = attachments(&self.device, self.format, self.samples, width, height);
+        self.msaa = msaa;
+        self.depth = depth;
+        match &mut self.target {
+            Target::Offscreen(off) => *off = OffscreenTarget::new(&self.device, width, height),
+            Target::Surface { surface, config } => {
+                config.width = width;
+                config.height = height;
+                surface.configure(&self.device, config);
+            }
+        }
+        self.width = width;
+        self.height = height;
+        Ok(())
+    }
+
+    /// The colour format drawn in ([`COLOUR_FORMAT`] offscreen; the surface's for a window).
+    pub fn format(&self) -> wgpu::TextureFormat {
+        self.format
+    }
+
+    /// Records the frame's render pass (mesh, wireframe, overlay) into `enc`, drawing
+    /// into `colour` (resolving the multisampled attachment into it). Shared by the
+    /// offscreen and the window paths.
+    fn encode_frame(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        colour: &wgpu::TextureView,
+        camera: &Camera,
+        options: &RenderOptions,
+        overlay: &Overlay,
+    ) {
         self.write_uniforms(&self.uniforms, camera, 0.0);
         self.write_uniforms(&self.wire_uniforms, camera, 2e-5);
         self.write_uniforms(&self.overlay_uniforms, camera, 0.0);
@@ -719,10 +978,7 @@ impl Renderer {
         let wire_buf = self.line_buffer(&wire);
         let over_buf = self.line_buffer(&over);
 
-        let mut enc = self
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
-        let resolve_view = self.resolve.create_view(&Default::default());
+        let resolve_view = colour;
         {
             let bgc = options.background;
             let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -731,10 +987,10 @@ impl Renderer {
                     view: if self.samples > 1 {
                         &self.msaa
                     } else {
-                        &resolve_view
+                        resolve_view
                     },
                     depth_slice: None,
-                    resolve_target: (self.samples > 1).then_some(&resolve_view),
+                    resolve_target: (self.samples > 1).then_some(resolve_view),
                     ops: wgpu::Operations {
                         load: wgpu::LoadOp::Clear(wgpu::Color {
                             r: bgc[0] as f64,
@@ -783,18 +1039,28 @@ impl Renderer {
                 pass.draw(0..over.len() as u32, 0..1);
             }
         }
+    }
+
+    /// Copies the offscreen frame to the read-back buffer, submits and maps it.
+    fn finish_readback(
+        &self,
+        mut enc: wgpu::CommandEncoder,
+    ) -> Result<image::RgbaImage, RenderError> {
+        let Target::Offscreen(off) = &self.target else {
+            return Err(RenderError::Invalid("no offscreen target".into()));
+        };
         enc.copy_texture_to_buffer(
             wgpu::TexelCopyTextureInfo {
-                texture: &self.resolve,
+                texture: &off.resolve,
                 mip_level: 0,
                 origin: wgpu::Origin3d::ZERO,
                 aspect: wgpu::TextureAspect::All,
             },
             wgpu::TexelCopyBufferInfo {
-                buffer: &self.readback,
+                buffer: &off.readback,
                 layout: wgpu::TexelCopyBufferLayout {
                     offset: 0,
-                    bytes_per_row: Some(self.padded_row),
+                    bytes_per_row: Some(off.padded_row),
                     rows_per_image: Some(self.height),
                 },
             },
@@ -805,7 +1071,7 @@ impl Renderer {
             },
         );
         self.queue.submit([enc.finish()]);
-        let slice = self.readback.slice(..);
+        let slice = off.readback.slice(..);
         let (tx, rx) = std::sync::mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
@@ -826,11 +1092,11 @@ impl Renderer {
                 .map_err(|e| RenderError::Readback(e.to_string()))?;
             let row = (self.width * 4) as usize;
             for (y, out) in img.chunks_exact_mut(row).enumerate() {
-                let start = y * self.padded_row as usize;
+                let start = y * off.padded_row as usize;
                 out.copy_from_slice(&data[start..start + row]);
             }
         }
-        self.readback.unmap();
+        off.readback.unmap();
         Ok(img)
     }
 }

@@ -155,3 +155,29 @@ fn moving_vertices_moves_the_picture_and_profile_differs() {
         "the side view should foreshorten the quads"
     );
 }
+
+/// Resizing re-creates the attachments: the next frame has the new size and still shows
+/// the red half on the left, the green half on the right. `present()` is refused on an
+/// offscreen renderer, and a zero size on resize.
+#[test]
+fn resize_changes_the_frame_size() {
+    let Some(mut r) = renderer(64, 48) else {
+        return;
+    };
+    r.set_mesh(&two_quads());
+    let cam = Camera::frontal(Vector3::zeros(), 1.5);
+    let opts = RenderOptions::default();
+    let img = r.render(&cam, &opts, &Overlay::default()).unwrap();
+    assert_eq!(img.dimensions(), (64, 48));
+    r.resize(100, 40).unwrap();
+    assert_eq!(r.size(), (100, 40));
+    let img = r.render(&cam, &opts, &Overlay::default()).unwrap();
+    assert_eq!(img.dimensions(), (100, 40));
+    let left = img.get_pixel(42, 20).0;
+    let right = img.get_pixel(58, 20).0;
+    // Lit colours pick up some white highlight: compare the dominant channel.
+    assert!(left[0] as i32 > left[1] as i32 + 100, "left {left:?}");
+    assert!(right[1] as i32 > right[0] as i32 + 100, "right {right:?}");
+    assert!(r.resize(0, 10).is_err());
+    assert!(r.present(&cam, &opts, &Overlay::default()).is_err());
+}
