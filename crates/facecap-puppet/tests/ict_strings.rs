@@ -1,0 +1,58 @@
+//! The committed ICT strings file (`data/puppet/ict-facekit.strings`, made from
+//! face-synth's landmark map) binds to the real ICT-FaceKit head, and its strings move
+//! with their landmarks. Skips when ../shared/data/ict-facekit is absent.
+
+mod common;
+
+use common::need;
+use facecap_core::scheme::Scheme;
+use facecap_mesh::TriMesh;
+use facecap_puppet::strings::Strings;
+use facecap_puppet::{DeformKind, IdwOptions, Puppet, RbfOptions};
+use nalgebra::Vector3;
+
+const STRINGS: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../data/puppet/ict-facekit.strings"
+);
+
+#[test]
+fn ict_strings_from_face_synth_map_drive_the_ict_head() {
+    let strings = Strings::read(STRINGS).unwrap();
+    assert_eq!(strings.scheme, "facecap-sparse");
+    let scheme = Scheme::builtin("facecap-sparse").unwrap();
+    assert_eq!(strings.len(), scheme.points());
+    let Some(obj) = need("ict-facekit/generic_neutral_mesh.obj") else {
+        return;
+    };
+    let mesh = TriMesh::load_obj(obj).unwrap();
+    strings.check_mesh(&mesh).unwrap();
+    // The outer eye corners are further apart than the mouth corners, and the brows are
+    // above the eyes (ICT is y up): the map ties the landmarks to the right places.
+    let l = strings.l_base(&mesh).unwrap();
+    let [re, le] = scheme.eye_corners_outer().unwrap();
+    let [rm, lm] = scheme.mouth_corners().unwrap();
+    assert!((l[re] - l[le]).norm() > (l[rm] - l[lm]).norm());
+    let brow_y = scheme
+        .require("right_eyebrow")
+        .unwrap()
+        .iter()
+        .map(|&i| l[i].y)
+        .sum::<f64>()
+        / 5.0;
+    assert!(brow_y > l[re].y && l[re].y > l[rm].y);
+    for kind in [
+        DeformKind::Idw(IdwOptions::default()),
+        DeformKind::Rbf(RbfOptions::default()),
+    ] {
+        let puppet = Puppet::bind(mesh.clone(), strings.clone(), Some(&scheme), kind).unwrap();
+        let mut t = vec![Vector3::zeros(); strings.len()];
+        t[rm] = Vector3::new(0.3, -0.2, 0.1);
+        let posed = puppet.pose(&t).unwrap();
+        let v = strings.vertices[rm] as usize;
+        assert!((posed[v] - mesh.positions[v] - t[rm]).norm() < 1e-4);
+        // Strings of other landmarks stay where they are.
+        let v0 = strings.vertices[re] as usize;
+        assert!((posed[v0] - mesh.positions[v0]).norm() < 1e-4);
+    }
+}
