@@ -3,6 +3,7 @@
 #   make -C data sample        the sample database under data/sample (procedural head)
 #   make -C data clean-sample  remove it
 #   make -C data demo          the whole pipeline on the procedural head (demo.mk)
+#   make -C data demo-ict      the same on the ICT-FaceKit head from ../shared
 #
 # The sample is deterministic: the same command gives byte-identical files on every
 # machine (see data/sample/manifest.json for every parameter and the seed).

@@ -17,8 +17,15 @@ SEED ?= 1
 BIN := $(or $(CARGO_TARGET_DIR),../target)/release
 TOOLS := face-synth stereo-annotate aam-build aam-track puppet-render contact-sheet
 BINARIES := $(addprefix $(BIN)/,$(TOOLS))
-PUPPET := puppet/head.obj
-STRINGS := puppet/head.strings
+PUPPET ?= puppet/head.obj
+STRINGS ?= puppet/head.strings
+# Extra face-synth options (the ICT variant sets --head ict).
+SYNTH_ARGS ?=
+# Depth range searched by the stereo matcher (mm), and whether a pair that fails (a
+# landmark with no match in range) may be left out of the training set.
+DEPTH_RANGE ?= 320:700
+ALLOW_FAILED_PAIRS ?=
+ICT ?= ../../shared/data/ict-facekit
 EXPRESSIONS := happiness sadness fear anger surprise disgust
 comma := ,
 
@@ -31,7 +38,8 @@ define timed
 	awk -v s=$$s -v e=$$e 'BEGIN { printf "  %-34s %7.1f s\n", "$(1)", (e - s) / 1e9 }' | tee -a $(DEMO)/timings.txt
 endef
 
-.PHONY: demo binaries clean-demo readme-picture
+.DELETE_ON_ERROR:
+.PHONY: demo demo-ict binaries clean-demo readme-picture
 .PRECIOUS: $(DEMO)/expr-puppet/%/.done
 
 demo: $(DEMO)/contact-sheet.png $(DEMO)/expressions-input.png \
@@ -53,13 +61,13 @@ $(BINARIES): binaries
 
 $(DEMO)/db/manifest.json: $(BIN)/face-synth
 	@mkdir -p $(DEMO)
-	$(call timed,face-synth (db + sequence),$(BIN)/face-synth --out $(DEMO)/db --seed $(SEED) --subjects 4 --sequence 24 -q)
+	$(call timed,face-synth (db + sequence),$(BIN)/face-synth --out $(DEMO)/db --seed $(SEED) --subjects 4 --sequence 24 $(SYNTH_ARGS) -q)
 
 $(DEMO)/shapes/report.json: $(DEMO)/db/manifest.json $(BIN)/stereo-annotate
 	@mkdir -p $(DEMO)/shapes
 	$(call timed,stereo-annotate batch,$(BIN)/stereo-annotate batch --calib $(DEMO)/db/rig.ini \
-		--left-landmarks '$(DEMO)/db/faces/*.asf' --depth-range 320:700 --use-low-confidence --out $(DEMO)/shapes \
-		--json $(DEMO)/shapes/report.json -q)
+		--left-landmarks '$(DEMO)/db/faces/*.asf' --depth-range $(DEPTH_RANGE) --use-low-confidence --out $(DEMO)/shapes \
+		--json $(DEMO)/shapes/report.json -q $(if $(ALLOW_FAILED_PAIRS),|| echo "  (some pairs failed; training on the others)"))
 
 $(DEMO)/model.amf: $(DEMO)/shapes/report.json $(BIN)/aam-build
 	$(call timed,aam-build (s00-s02),$(BIN)/aam-build $(DEMO)/shapes/s0[0-2]_*.asf3d \
@@ -109,3 +117,14 @@ readme-picture: $(DEMO)/puppet/.done $(BIN)/contact-sheet
 	$(BIN)/contact-sheet -o readme/contact-sheet.png --columns 3 --cell 240x180 \
 		--title "webcam -> sparse 2D-to-3D AAM -> puppet" --captions input$(comma)fitted$(comma)puppet --name-captions \
 		$(foreach f,$(README_FRAMES),$(DEMO)/db/sequence/frame_$(f).png $(DEMO)/track/overlay/frame_$(f).png $(DEMO)/puppet/frame_$(f).png)
+
+# The same pipeline on the ICT-FaceKit head from ../shared (when it is there): the
+# database is rendered from the ICT head and the ICT head is the puppet.
+demo-ict:
+	@if [ -f $(ICT)/generic_neutral_mesh.obj ]; then \
+		$(MAKE) demo DEMO=demo-ict SYNTH_ARGS="--head ict --ict-dir $(ICT)" \
+			PUPPET=$(ICT)/generic_neutral_mesh.obj STRINGS=puppet/ict-facekit.strings \
+			DEPTH_RANGE=300:900 ALLOW_FAILED_PAIRS=1; \
+	else \
+		echo "demo-ict: $(ICT)/generic_neutral_mesh.obj is missing (the ICT-FaceKit head from ../shared/data)"; exit 1; \
+	fi
