@@ -29,7 +29,7 @@ use crate::error::{AamError, Result};
 use crate::fit::{FitResult, FitSettings, FitState, Fitter};
 use crate::init::{AutoInitSettings, auto_init};
 use crate::model::AamModel;
-use crate::training::{expand_glob, list_folder};
+use crate::training::{expand_glob, is_glob, list_folder};
 
 /// One frame: a name (file stem or index) and its grey image.
 #[derive(Debug, Clone)]
@@ -67,7 +67,7 @@ pub struct ImageFolderSource {
 }
 
 impl ImageFolderSource {
-    /// Expands the inputs (folders: their image files; globs in the file name; files).
+    /// Expands the inputs (folders: their image files; glob patterns; files).
     pub fn new(inputs: &[String]) -> Result<Self> {
         let mut files = Vec::new();
         for input in inputs {
@@ -76,7 +76,7 @@ impl ImageFolderSource {
                 files.extend(list_folder(p, is_image_file)?);
             } else if p.is_file() {
                 files.push(p.to_path_buf());
-            } else if input.contains(['*', '?']) {
+            } else if is_glob(input) {
                 files.extend(expand_glob(input, is_image_file)?);
             } else {
                 return Err(AamError::Fit(format!("{input}: no such file or folder")));

@@ -24,34 +24,6 @@ fn is_shape_file(p: &Path) -> bool {
         .is_some_and(|e| SHAPE_EXTS.contains(&e.as_str()))
 }
 
-/// Whether `name` matches a wildcard pattern (`*` any run, `?` one character).
-pub fn wildcard_match(pattern: &str, name: &str) -> bool {
-    let p: Vec<char> = pattern.chars().collect();
-    let s: Vec<char> = name.chars().collect();
-    let (mut pi, mut si) = (0, 0);
-    let (mut star, mut mark) = (None, 0);
-    while si < s.len() {
-        if pi < p.len() && (p[pi] == '?' || p[pi] == s[si]) {
-            pi += 1;
-            si += 1;
-        } else if pi < p.len() && p[pi] == '*' {
-            star = Some(pi);
-            mark = si;
-            pi += 1;
-        } else if let Some(st) = star {
-            pi = st + 1;
-            mark += 1;
-            si = mark;
-        } else {
-            return false;
-        }
-    }
-    while pi < p.len() && p[pi] == '*' {
-        pi += 1;
-    }
-    pi == p.len()
-}
-
 /// Files of a folder, sorted, keeping those `keep` accepts.
 pub fn list_folder(dir: &Path, keep: impl Fn(&Path) -> bool) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
@@ -65,28 +37,25 @@ pub fn list_folder(dir: &Path, keep: impl Fn(&Path) -> bool) -> Result<Vec<PathB
     Ok(out)
 }
 
-/// Expands a glob in the last path component (`dir/*.asf`); the folder part may not
-/// hold wildcards.
+/// Expands a glob pattern (`dir/*.asf`, `shapes/s0[0-2]_*.asf3d`, `**/*.png`) with the
+/// `glob` crate, as the other facecap tools do; returns the files `keep` accepts, sorted.
 pub fn expand_glob(pattern: &str, keep: impl Fn(&Path) -> bool) -> Result<Vec<PathBuf>> {
-    let path = Path::new(pattern);
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    if dir.to_string_lossy().contains(['*', '?']) {
-        return Err(AamError::Training(format!(
-            "{pattern}: wildcards are only supported in the file name, not in folders"
-        )));
+    let paths = glob::glob(pattern)
+        .map_err(|e| AamError::Training(format!("{pattern}: bad pattern: {e}")))?;
+    let mut out = Vec::new();
+    for entry in paths {
+        let p = entry.map_err(|e| AamError::Training(format!("{pattern}: {e}")))?;
+        if p.is_file() && keep(&p) {
+            out.push(p);
+        }
     }
-    list_folder(dir, |p| {
-        keep(p)
-            && p.file_name()
-                .is_some_and(|n| wildcard_match(&name, &n.to_string_lossy()))
-    })
+    out.sort();
+    Ok(out)
+}
+
+/// Whether a command-line input is a glob pattern rather than a path.
+pub fn is_glob(input: &str) -> bool {
+    input.contains(['*', '?', '['])
 }
 
 /// Drops `.asf` and `.pts` files that have an `.asf3d` beside them with the same stem
@@ -124,7 +93,7 @@ pub fn expand_inputs(inputs: &[String]) -> Result<Vec<PathBuf>> {
             out.extend(files);
         } else if p.is_file() {
             out.push(p.to_path_buf());
-        } else if input.contains(['*', '?']) {
+        } else if is_glob(input) {
             let files = expand_glob(input, is_shape_file)?;
             if files.is_empty() {
                 return Err(AamError::Training(format!(
@@ -307,12 +276,29 @@ mod tests {
     use super::*;
 
     #[test]
-    fn wildcards() {
-        assert!(wildcard_match("*.asf", "01_01.asf"));
-        assert!(!wildcard_match("*.asf", "01_01.asf3d"));
-        assert!(wildcard_match("0?_*.asf*", "01_01.asf3d"));
-        assert!(wildcard_match("*", ""));
-        assert!(!wildcard_match("a*b", "acbd"));
+    fn glob_patterns_with_classes_and_folders() {
+        let d = tempfile::tempdir().unwrap();
+        std::fs::create_dir(d.path().join("sub")).unwrap();
+        for n in [
+            "s00_a.asf3d",
+            "s01_a.asf3d",
+            "s03_a.asf3d",
+            "sub/s02_b.asf3d",
+        ] {
+            std::fs::write(d.path().join(n), "x").unwrap();
+        }
+        let dir = d.path().to_string_lossy().into_owned();
+        assert!(is_glob("a/s0[0-2]_*.asf3d") && !is_glob("a/b.asf"));
+        let g = expand_inputs(&[format!("{dir}/s0[0-2]_*.asf3d")]).unwrap();
+        let names: Vec<_> = g
+            .iter()
+            .map(|p| p.file_name().unwrap().to_owned())
+            .collect();
+        assert_eq!(names, ["s00_a.asf3d", "s01_a.asf3d"]);
+        let g = expand_inputs(&[format!("{dir}/*/s0?_*.asf3d")]).unwrap();
+        assert_eq!(g.len(), 1);
+        let e = expand_inputs(&[format!("{dir}/s0[0-2_*.asf3d")]).unwrap_err();
+        assert!(e.to_string().contains("bad pattern"), "{e}");
     }
 
     #[test]
