@@ -223,20 +223,7 @@ pub fn run_pair(
                 if write {
                     let out = output_path(landmarks, out_dir);
                     let out_parent = out.parent().unwrap_or(Path::new(""));
-                    let same_dir = std::fs::canonicalize(out_parent).ok()
-                        == left.parent().and_then(|p| {
-                            std::fs::canonicalize(if p.as_os_str().is_empty() {
-                                Path::new(".")
-                            } else {
-                                p
-                            })
-                            .ok()
-                        });
-                    s3.host_image = Some(if same_dir {
-                        PathBuf::from(left.file_name().unwrap_or_default())
-                    } else {
-                        std::fs::canonicalize(&left).unwrap_or(left.clone())
-                    });
+                    s3.host_image = Some(host_image_relative_to(out_parent, &left));
                     write_shape(&out, &s3).map_err(|e| e.to_string())?;
                     report.output = Some(out);
                 }
@@ -286,6 +273,66 @@ mod tests {
         assert_eq!(
             output_path(Path::new("d/face-L.pts"), Some(Path::new("o"))),
             PathBuf::from("o/face-L.asf3d")
+        );
+    }
+}
+
+/// The host image path to write into a shape file in `dir`: relative to `dir` (as
+/// AAM-API resolves host images), or absolute when no relative path exists (e.g. on
+/// another drive).
+pub fn host_image_relative_to(dir: &Path, image: &Path) -> PathBuf {
+    let canon = |p: &Path| {
+        std::fs::canonicalize(if p.as_os_str().is_empty() {
+            Path::new(".")
+        } else {
+            p
+        })
+    };
+    let (Ok(dir), Ok(image)) = (canon(dir), canon(image)) else {
+        return image.to_path_buf();
+    };
+    let d: Vec<_> = dir.components().collect();
+    let i: Vec<_> = image.components().collect();
+    let common = d.iter().zip(&i).take_while(|(a, b)| a == b).count();
+    if common == 0 {
+        return image;
+    }
+    let mut rel = PathBuf::new();
+    for _ in common..d.len() {
+        rel.push("..");
+    }
+    for c in &i[common..] {
+        rel.push(c);
+    }
+    rel
+}
+
+#[cfg(test)]
+mod host_image_tests {
+    use super::*;
+
+    #[test]
+    fn host_image_paths_are_relative_to_the_shape_folder() {
+        let t = tempfile::tempdir().unwrap();
+        let faces = t.path().join("db/faces");
+        let shapes = t.path().join("shapes");
+        std::fs::create_dir_all(&faces).unwrap();
+        std::fs::create_dir_all(&shapes).unwrap();
+        let img = faces.join("a.left.png");
+        std::fs::write(&img, b"x").unwrap();
+        assert_eq!(
+            host_image_relative_to(&shapes, &img),
+            PathBuf::from("../db/faces/a.left.png")
+        );
+        assert_eq!(
+            host_image_relative_to(&faces, &img),
+            PathBuf::from("a.left.png")
+        );
+        // The relative path resolves to the image from the shape folder.
+        let back = shapes.join(host_image_relative_to(&shapes, &img));
+        assert_eq!(
+            std::fs::canonicalize(back).unwrap(),
+            std::fs::canonicalize(&img).unwrap()
         );
     }
 }
