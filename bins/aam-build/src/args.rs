@@ -35,6 +35,9 @@ pub struct BuildOpts {
     /// Photometric normalisation [default standardise].
     #[arg(long, value_enum)]
     pub normalisation: Option<Normalisation>,
+    /// Texture channels [default grey].
+    #[arg(long, value_enum)]
+    pub channels: Option<Channels>,
     /// Triangulation file (0-based triangles, one per line) instead of Delaunay.
     #[arg(long, value_name = "FILE")]
     pub triangulation: Option<PathBuf>,
@@ -62,6 +65,15 @@ pub enum Region {
     Shape,
     /// The convex hull.
     ConvexHull,
+}
+
+/// `--channels`.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum Channels {
+    /// One grey (luma) value per pixel.
+    Grey,
+    /// Red, green and blue per pixel (three times the samples).
+    Rgb,
 }
 
 /// `--normalisation`.

@@ -13,7 +13,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::Parser;
 use facecap_aam::eval::{EvalOptions, Folds, Start, evaluate};
-use facecap_aam::settings::{BuildSettings, PredictionMethod, TextureRegion};
+use facecap_aam::settings::{BuildSettings, PredictionMethod, TextureChannels, TextureRegion};
 use facecap_aam::texture::TextureNormalisation;
 use facecap_aam::training::expand_inputs;
 use facecap_aam::{AamModel, FitSettings, TrainingSet};
@@ -21,7 +21,9 @@ use facecap_core::fsutil::write_atomic;
 use facecap_core::scheme::Scheme;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use args::{BuildCli, BuildOpts, DescribeCli, EvalCli, Normalisation, Prediction, Region};
+use args::{
+    BuildCli, BuildOpts, Channels, DescribeCli, EvalCli, Normalisation, Prediction, Region,
+};
 
 fn main() -> ExitCode {
     let argv: Vec<String> = std::env::args().collect();
@@ -81,6 +83,12 @@ fn settings(o: &BuildOpts) -> Result<BuildSettings> {
             Normalisation::AlignToMean => TextureNormalisation::AlignToMean,
         };
     }
+    if let Some(v) = o.channels {
+        s.channels = match v {
+            Channels::Grey => TextureChannels::Grey,
+            Channels::Rgb => TextureChannels::Rgb,
+        };
+    }
     if let Some(v) = &o.triangulation {
         s.triangulation = Some(v.clone());
     }
@@ -120,9 +128,13 @@ fn load_set(
     let files = expand_inputs(inputs)?;
     let b = bar(quiet, files.len() as u64);
     b.set_message("loading training images");
-    let set = TrainingSet::load_with(&files, s.levels, scheme.as_ref(), &mut |done, _| {
-        b.set_position(done as u64)
-    })?;
+    let set = TrainingSet::load_with(
+        &files,
+        s.levels,
+        s.channels,
+        scheme.as_ref(),
+        &mut |done, _| b.set_position(done as u64),
+    )?;
     b.finish_and_clear();
     Ok((set, scheme))
 }

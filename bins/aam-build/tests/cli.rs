@@ -124,3 +124,54 @@ fn build_describe_eval_and_errors() {
     );
     assert!(!d.path().join("x.amf").exists());
 }
+
+#[test]
+fn rgb_textures_from_the_command_line() {
+    let d = tempfile::tempdir().unwrap();
+    let data = d.path().join("train");
+    let spec = SyntheticSpec {
+        images: 6,
+        ..SyntheticSpec::default()
+    };
+    write_training_folder(&spec, &data, false).unwrap();
+    let model = d.path().join("rgb.amf");
+    let out = bin()
+        .args([
+            data.to_str().unwrap(),
+            "-o",
+            model.to_str().unwrap(),
+            "--levels",
+            "1",
+            "--reference-width",
+            "40",
+            "--channels",
+            "rgb",
+            "-q",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = bin()
+        .args(["describe", model.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("channels = \"rgb\""), "{text}");
+    // Three values per frame pixel.
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("level 0:"))
+        .unwrap_or_else(|| panic!("{text}"));
+    let nums: Vec<usize> = line
+        .split(|c: char| !c.is_ascii_digit())
+        .filter_map(|t| t.parse().ok())
+        .collect();
+    // "level 0: frame WxH, S texture samples (P pixels, rgb)"
+    assert_eq!(nums.len(), 5, "{line}");
+    assert_eq!(nums[3], 3 * nums[4], "{line}");
+    assert!(line.ends_with("rgb)"), "{line}");
+}

@@ -81,7 +81,7 @@ fn main() -> ExitCode {
 
 fn run(cli: &Cli) -> Result<()> {
     let model = AamModel::load(&cli.model)?;
-    let mut source = ImageFolderSource::new(&cli.frames)?;
+    let mut source = ImageFolderSource::new(&cli.frames)?.with_channels(model.settings.channels);
     std::fs::create_dir_all(&cli.out).with_context(|| format!("{}", cli.out.display()))?;
     if let Some(o) = &cli.overlay {
         std::fs::create_dir_all(o).with_context(|| format!("{}", o.display()))?;
@@ -120,7 +120,7 @@ fn run(cli: &Cli) -> Result<()> {
     let mut first = true;
     for frame in source.by_ref() {
         let frame = frame?;
-        let (w, h) = (frame.image.width(), frame.image.height());
+        let (w, h) = frame.image.size();
         if first {
             if let Some(arg) = &cli.init {
                 tracker.init = Some(read_init(arg, tracker.fitter(), w, h)?);

@@ -1,6 +1,6 @@
 //! Benchmarks of facecap-aam: one fit on a 640x480 frame with a model of about 10,000
-//! texture samples (from a perturbed start, and in tracking: level 0 only, from a nearby
-//! previous answer), and building the IMM model from 100 images.
+//! texture pixels, grey and RGB (from a perturbed start, and in tracking: level 0 only,
+//! from a nearby previous answer), and building the IMM model from 100 images.
 //!
 //! Real data come from `../shared/data` (or `FACECAP_SHARED`); without it the fits run
 //! on a synthetic 640x480 set and the IMM build is skipped with a message.
@@ -13,7 +13,9 @@ use facecap_aam::eval::{Start, perturbed_state};
 use facecap_aam::settings::BuildSettings;
 use facecap_aam::synthetic::{SyntheticSpec, make_training_set};
 use facecap_aam::training::expand_inputs;
-use facecap_aam::{AamModel, FitSettings, Fitter, TrainingSet};
+use facecap_aam::{
+    AamModel, FitSettings, Fitter, FrameImage, ImagePyramid, TextureChannels, TrainingSet,
+};
 use facecap_core::scheme::Scheme;
 
 fn shared() -> PathBuf {
@@ -24,14 +26,15 @@ fn shared() -> PathBuf {
         })
 }
 
-/// A 640x480 training set and a model of about 10,000 samples.
-fn frame_model() -> (TrainingSet, AamModel, &'static str) {
+/// A 640x480 training set and a model of about 10,000 texture pixels.
+fn frame_model(channels: TextureChannels) -> (TrainingSet, AamModel, &'static str) {
     let cootes = shared().join("icaam-cootes");
     if cootes.is_dir() {
         let files = expand_inputs(&[cootes.to_string_lossy().into_owned()]).unwrap();
         let scheme = Scheme::builtin("cootes-58").unwrap();
-        let set = TrainingSet::load(&files, 3, Some(&scheme)).unwrap();
+        let set = TrainingSet::load(&files, 3, channels, Some(&scheme)).unwrap();
         let s = BuildSettings {
+            channels,
             reference_width: 100,
             triangulation: Some(cootes.join("triangulation.txt")),
             ..BuildSettings::default()
@@ -51,8 +54,15 @@ fn frame_model() -> (TrainingSet, AamModel, &'static str) {
             levels: 3,
             ..SyntheticSpec::default()
         };
-        let set = make_training_set(&spec).unwrap();
+        let mut set = make_training_set(&spec).unwrap();
+        for e in &mut set.examples {
+            if let ImagePyramid::Grey(p) = &e.pyramid {
+                let img = FrameImage::Grey(p.levels()[0].clone()).to_channels(channels);
+                e.pyramid = ImagePyramid::new(img, 3).unwrap();
+            }
+        }
         let s = BuildSettings {
+            channels,
             reference_width: 116,
             ..BuildSettings::default()
         };
@@ -62,19 +72,27 @@ fn frame_model() -> (TrainingSet, AamModel, &'static str) {
 }
 
 fn fits(c: &mut Criterion) {
-    let (set, model, what) = frame_model();
+    fits_in(c, TextureChannels::Grey);
+    fits_in(c, TextureChannels::Rgb);
+}
+
+fn fits_in(c: &mut Criterion, channels: TextureChannels) {
+    let (set, model, what) = frame_model(channels);
+    let ch = channels.name();
     eprintln!(
-        "bench: {what}: level 0 has {} texture samples, {} combined modes",
+        "bench: {what}, {ch}: level 0 has {} texture values ({} pixels), {} combined modes",
         model.levels[0].n_samples(),
+        model.levels[0].frame.num_samples(),
         model.levels[0].n_c()
     );
     let ex = &set.examples[set.len() / 2];
     let truth = ex.shape.xy();
     let mut fitter = Fitter::new(&model, FitSettings::default());
     let start = perturbed_state(&fitter, &truth, &Start::aam_api_set()[0], true).unwrap();
-    c.bench_function("fit: perturbed start (x +10%), all levels, 640x480", |b| {
-        b.iter(|| black_box(fitter.fit(&ex.pyramid, &start).unwrap().error))
-    });
+    c.bench_function(
+        &format!("fit {ch}: perturbed start (x +10%), all levels, 640x480"),
+        |b| b.iter(|| black_box(fitter.fit(&ex.pyramid, &start).unwrap().error)),
+    );
     // Tracking: the previous frame's answer, 2 px away, level 0 only.
     let answer = fitter.fit(&ex.pyramid, &start).unwrap();
     let mut prev = answer.state.clone();
@@ -94,18 +112,21 @@ fn fits(c: &mut Criterion) {
         answer.iterations, once.iterations, all.iterations, answer.error, once.error, all.error
     );
     c.bench_function(
-        "fit: tracking from the previous answer, level 0, 640x480",
+        &format!("fit {ch}: tracking from the previous answer, level 0, 640x480"),
         |b| b.iter(|| black_box(tracking.fit(&ex.pyramid, &prev).unwrap().error)),
     );
     // Tracking from the previous answer through all levels (the tracker's default).
     c.bench_function(
-        "fit: tracking from the previous answer, all levels, 640x480",
+        &format!("fit {ch}: tracking from the previous answer, all levels, 640x480"),
         |b| b.iter(|| black_box(fitter.fit(&ex.pyramid, &prev).unwrap().error)),
     );
     // The image pyramid of a new frame (3 levels), which aam-track builds per frame.
-    let img = ex.pyramid.level(0).unwrap().clone();
-    c.bench_function("pyramid: 3 levels of a 640x480 frame", |b| {
-        b.iter(|| black_box(fitter.pyramid(img.clone()).unwrap().len()))
+    let img = match &ex.pyramid {
+        ImagePyramid::Grey(p) => FrameImage::Grey(p.levels()[0].clone()),
+        ImagePyramid::Rgb(v) => FrameImage::Rgb(v[0].clone()),
+    };
+    c.bench_function(&format!("pyramid {ch}: 3 levels of a 640x480 frame"), |b| {
+        b.iter(|| black_box(fitter.pyramid(&img).unwrap().len()))
     });
 }
 
@@ -119,7 +140,7 @@ fn build_imm(c: &mut Criterion) {
         return;
     }
     let files = expand_inputs(&[imm.to_string_lossy().into_owned()]).unwrap();
-    let set = TrainingSet::load(&files, 3, None).unwrap();
+    let set = TrainingSet::load(&files, 3, TextureChannels::Grey, None).unwrap();
     let s = BuildSettings::default();
     let mut g = c.benchmark_group("build");
     g.sample_size(10);

@@ -403,6 +403,11 @@ pub struct EvalReport {
     pub records: Vec<FitRecord>,
     /// Model build time per fold, seconds.
     pub build_seconds: Vec<f64>,
+    /// Per held-out image: the point-to-point error (px) of the truth's own projection
+    /// onto the fold's shape model (pose and clamped shape parameters fitted to it by
+    /// least squares). No fit can be expected to beat it on average: it is the part of
+    /// the error the truncated shape model cannot represent.
+    pub shape_floor: Vec<f64>,
 }
 
 /// The fold key of an example.
@@ -450,9 +455,30 @@ pub fn evaluate(
         report
             .records
             .extend(evaluate_model(&model, &test, key, options)?);
+        for e in &test {
+            report
+                .shape_floor
+                .push(shape_model_floor(&model, &e.shape.xy())?);
+        }
     }
     progress("done", keys.len(), keys.len());
     Ok(report)
+}
+
+/// The point-to-point error (px) of the best shape-model explanation of `truth`: the
+/// pose and (±3 sd clamped) shape parameters fitted to its xy by least squares.
+pub fn shape_model_floor(model: &AamModel, truth: &Shape2) -> Result<f64> {
+    let (b, pose) = model.shape.params_from_xy(&truth.points)?;
+    let inst = model.shape.instance(&b)?;
+    let pts: Vec<Vector2<f64>> = inst
+        .as_slice()
+        .chunks_exact(3)
+        .map(|p| pose.apply(p[0], p[1]))
+        .collect();
+    let shape = truth
+        .with_points(pts)
+        .map_err(|e| AamError::Eval(e.to_string()))?;
+    point_to_point(&shape, truth)
 }
 
 /// Fits held-out examples with a model from every start of `options`.
@@ -556,6 +582,14 @@ impl EvalReport {
                 s,
                 "| {group}: time per fit (ms) | {} | {:.2} | {:.2} | {:.2} | {:.2} |",
                 t.n, t.mean, t.median, t.sd, t.max
+            );
+        }
+        let f = stats(&self.shape_floor);
+        if f.n > 0 {
+            let _ = writeln!(
+                s,
+                "| shape-model floor: truth projected on the model, pt-pt (px) | {} | {:.3} | {:.3} | {:.3} | {:.3} |",
+                f.n, f.mean, f.median, f.sd, f.max
             );
         }
         let b = stats(&self.build_seconds);

@@ -21,7 +21,7 @@
 
 use std::time::Instant;
 
-use facecap_core::imageops::Pyramid;
+use crate::pyramid::{FrameImage, ImagePyramid};
 use facecap_core::shape::Shape3;
 use nalgebra::{DVector, Vector2};
 
@@ -133,12 +133,16 @@ impl<'m> Fitter<'m> {
         Ok(FitState { b_s, pose })
     }
 
-    /// Builds the image pyramid a fit needs from a level-0 image.
-    pub fn pyramid(&self, image: facecap_core::imageops::ImageF32) -> Result<Pyramid> {
-        Ok(Pyramid::new(image, self.model.levels.len())?)
+    /// Builds the image pyramid a fit needs from a level-0 image, converted to the
+    /// model's channels.
+    pub fn pyramid(&self, image: &FrameImage) -> Result<ImagePyramid> {
+        ImagePyramid::new(
+            image.to_channels(self.model.settings.channels),
+            self.model.levels.len(),
+        )
     }
 
-    fn check_pyramid(&self, pyramid: &Pyramid, from: usize) -> Result<()> {
+    fn check_pyramid(&self, pyramid: &ImagePyramid, from: usize) -> Result<()> {
         if pyramid.len() <= from {
             return Err(AamError::Fit(format!(
                 "the image pyramid has {} levels, the fit starts at level {from}",
@@ -149,7 +153,7 @@ impl<'m> Fitter<'m> {
     }
 
     /// Fits from `start`, coarse to fine.
-    pub fn fit(&mut self, pyramid: &Pyramid, start: &FitState) -> Result<FitResult> {
+    pub fn fit(&mut self, pyramid: &ImagePyramid, start: &FitState) -> Result<FitResult> {
         let t0 = Instant::now();
         let n_levels = self.model.levels.len();
         let from = self
@@ -193,7 +197,12 @@ impl<'m> Fitter<'m> {
 
     /// The error of a state at a level without searching (the combined parameters are
     /// estimated as on entering a level).
-    pub fn error_at(&mut self, pyramid: &Pyramid, level: usize, state: &FitState) -> Result<f64> {
+    pub fn error_at(
+        &mut self,
+        pyramid: &ImagePyramid,
+        level: usize,
+        state: &FitState,
+    ) -> Result<f64> {
         self.check_pyramid(pyramid, level)?;
         self.enter_level(pyramid, level, state)?;
         let lm = &self.model.levels[level];
@@ -209,7 +218,7 @@ impl<'m> Fitter<'m> {
         )
     }
 
-    fn enter_level(&mut self, pyramid: &Pyramid, l: usize, state: &FitState) -> Result<()> {
+    fn enter_level(&mut self, pyramid: &ImagePyramid, l: usize, state: &FitState) -> Result<()> {
         let model = self.model;
         let lm = model
             .levels
@@ -240,7 +249,7 @@ impl<'m> Fitter<'m> {
     /// state, its error, the iterations and whether it converged.
     pub fn fit_level(
         &mut self,
-        pyramid: &Pyramid,
+        pyramid: &ImagePyramid,
         l: usize,
         state: &FitState,
         max_iterations: usize,

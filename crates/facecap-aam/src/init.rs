@@ -8,8 +8,8 @@
 
 use std::path::Path;
 
+use crate::pyramid::ImagePyramid;
 use facecap_core::formats::read_shape2;
-use facecap_core::imageops::Pyramid;
 use facecap_core::shape::Coordinates;
 use nalgebra::Vector2;
 
@@ -94,14 +94,15 @@ impl Default for AutoInitSettings {
 /// Finds the face automatically and fits it; returns the best refined fit.
 pub fn auto_init(
     fitter: &mut Fitter,
-    pyramid: &Pyramid,
+    pyramid: &ImagePyramid,
     settings: &AutoInitSettings,
 ) -> Result<FitResult> {
     let model = fitter.model();
     let img = pyramid
         .level(0)
         .ok_or_else(|| AamError::Fit("empty pyramid".into()))?;
-    let (w, h) = (img.width() as f64, img.height() as f64);
+    let (w, h) = img.size();
+    let (w, h) = (w as f64, h as f64);
     let coarse = (model.levels.len() - 1).min(pyramid.len() - 1);
     let mp = model.shape.mean_pose;
     let mut candidates: Vec<(f64, FitState)> = Vec::new();

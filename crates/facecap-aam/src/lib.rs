@@ -11,6 +11,7 @@
 //! |---|---|
 //! | [`training`] | training sets: folders/globs of shape files, host images, checks |
 //! | [`settings`] | every build option with its default (TOML) |
+//! | [`pyramid`] | grey and RGB images and image pyramids the models sample |
 //! | [`texture`] | photometric normalisation |
 //! | [`model`] | shape, texture and combined models per pyramid level; `.amf` sections |
 //! | [`predict`] | displacement experiments, regression / Jacobian prediction matrices |
@@ -53,6 +54,7 @@ pub mod init;
 mod linalg;
 pub mod model;
 pub mod predict;
+pub mod pyramid;
 pub mod settings;
 pub mod synthetic;
 pub mod texture;
@@ -62,5 +64,6 @@ pub mod training;
 pub use error::{AamError, Result};
 pub use fit::{FitResult, FitSettings, FitState, Fitter};
 pub use model::{AamModel, Pose};
+pub use pyramid::{FrameImage, ImagePyramid, TextureChannels};
 pub use settings::BuildSettings;
 pub use training::TrainingSet;

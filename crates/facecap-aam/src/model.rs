@@ -18,8 +18,9 @@
 //!
 //! # Texture model (4.4)
 //! At pyramid level `l` the reference frame is the mean shape's xy scaled by `2^-l`; a
-//! texture is the grey value at every frame pixel inside the triangulation, sampled from
-//! the image pyramid level under the shape, photometrically normalised
+//! texture is the grey value (or the red, green and blue values, interleaved; see
+//! [`crate::pyramid`]) at every frame pixel inside the triangulation, sampled from the
+//! image pyramid level under the shape, photometrically normalised
 //! ([`crate::texture`]) and modelled by PCA through the Gram matrix (Eckart-Young).
 //!
 //! # Combined model (4.4)
@@ -53,7 +54,7 @@
 
 use std::path::Path;
 
-use facecap_core::imageops::ImageF32;
+use crate::pyramid::LevelImage;
 use facecap_core::pca::{Pca, PcaOptions, Truncation};
 use facecap_core::procrustes::{FitKind, GpaOptions, align_points, generalized_procrustes};
 use facecap_core::shape::{Coordinates, PointInfo, PointType, Shape2, Shape3};
@@ -286,7 +287,9 @@ pub struct LevelModel {
     pub frame: ReferenceFrame,
     /// Offset of the frame: frame point = reference units · 2^-level + offset.
     pub frame_offset: Vector2<f64>,
-    /// Texture PCA (dimension = samples).
+    /// Texture values per frame pixel (1 grey, 3 RGB).
+    pub channels: usize,
+    /// Texture PCA (dimension = texture values: frame pixels × channels).
     pub texture: Pca,
     /// The mean texture as f32 (zero mean, unit variance).
     pub mean_texture: Vec<f32>,
@@ -325,9 +328,22 @@ impl LevelModel {
     pub fn n_params(&self) -> usize {
         self.n_c() + 4
     }
-    /// Number of texture samples.
+    /// Number of texture values: frame pixels × channels.
     pub fn n_samples(&self) -> usize {
-        self.frame.num_samples()
+        self.frame.num_samples() * self.channels
+    }
+
+    /// Checks that an image has the channels of this model.
+    pub(crate) fn check_channels(&self, image: &LevelImage) -> Result<()> {
+        if image.channels().count() != self.channels {
+            return Err(AamError::Fit(format!(
+                "the model samples {} channel(s), the image has {} ({})",
+                self.channels,
+                image.channels().count(),
+                image.channels().name()
+            )));
+        }
+        Ok(())
     }
 
     pub(crate) fn derive(&mut self, shape: &ShapeModel) -> Result<()> {
@@ -393,13 +409,14 @@ impl LevelModel {
     pub fn sample(
         &self,
         warp: &mut PiecewiseAffine,
-        image: &ImageF32,
+        image: LevelImage,
         pts: &[Vector2<f64>],
         normalisation: crate::texture::TextureNormalisation,
         out: &mut [f32],
     ) -> Result<usize> {
+        self.check_channels(&image)?;
         warp.set_target(&self.frame, pts)?;
-        let outside = warp.sample(&self.frame, image, out)?;
+        let outside = image.sample(warp, &self.frame, out)?;
         normalise(out, normalisation, &self.mean_texture);
         Ok(outside)
     }
@@ -742,12 +759,14 @@ impl AamModel {
             );
             let frame = ReferenceFrame::with_size(&fshape, shape.triangulation.clone(), fw, fh)?;
             let texture = read_pca(&mut r, "texture PCA")?;
-            let ns = frame.num_samples();
+            let channels = settings.channels.count();
+            let ns = frame.num_samples() * channels;
             if texture.dim() != ns {
                 return Err(r
                     .error(format!(
-                        "texture PCA has dimension {}, the frame {ns} samples",
-                        texture.dim()
+                        "texture PCA has dimension {}, the frame {} pixels x {channels} channel(s) = {ns}",
+                        texture.dim(),
+                        frame.num_samples()
                     ))
                     .into());
             }
@@ -778,6 +797,7 @@ impl AamModel {
                 level,
                 frame,
                 frame_offset: Vector2::new(off[0], off[1]),
+                channels,
                 texture,
                 mean_texture,
                 combined,
@@ -843,11 +863,13 @@ impl AamModel {
         for l in &self.levels {
             let _ = writeln!(
                 s,
-                "level {}: frame {}x{}, {} texture samples",
+                "level {}: frame {}x{}, {} texture samples ({} pixels, {})",
                 l.level,
                 l.frame.width(),
                 l.frame.height(),
-                l.n_samples()
+                l.n_samples(),
+                l.frame.num_samples(),
+                self.settings.channels.name()
             );
             let _ = writeln!(
                 s,
@@ -1057,7 +1079,8 @@ fn build_level(
     );
     let fshape = Shape2::from_points(pts, Coordinates::Pixels);
     let frame = ReferenceFrame::with_size(&fshape, shape.triangulation.clone(), fw, fh)?;
-    let ns = frame.num_samples();
+    let channels = settings.channels.count();
+    let ns = frame.num_samples() * channels;
     let mut warp = PiecewiseAffine::default();
     let mut textures = Vec::with_capacity(examples.len());
     for e in examples {
@@ -1067,10 +1090,18 @@ fn build_level(
                 e.image_path.display()
             ))
         })?;
+        if img.channels() != settings.channels {
+            return Err(AamError::Training(format!(
+                "{}: image loaded as {}, the build wants {} textures",
+                e.image_path.display(),
+                img.channels().name(),
+                settings.channels.name()
+            )));
+        }
         let pts = annotated_level_points(e, l);
         warp.set_target(&frame, &pts)?;
         let mut g = vec![0.0f32; ns];
-        warp.sample(&frame, img, &mut g)?;
+        img.sample(&warp, &frame, &mut g)?;
         textures.push(g);
     }
     let mean_texture = align_training_textures(&mut textures, settings.normalisation, 30);
@@ -1114,6 +1145,7 @@ fn build_level(
         level: l,
         frame,
         frame_offset: offset,
+        channels,
         texture,
         mean_texture,
         combined,
@@ -1151,7 +1183,7 @@ impl LevelModel {
     pub fn evaluate(
         &self,
         ws: &mut Workspace,
-        image: &ImageF32,
+        image: LevelImage,
         c: &[f64],
         pose: &Pose,
         normalisation: crate::texture::TextureNormalisation,
@@ -1163,8 +1195,9 @@ impl LevelModel {
         ws.residual.resize(ns, 0.0);
         self.shape_instance(c, &mut ws.shape);
         self.image_points(&ws.shape, pose, &mut ws.points);
+        self.check_channels(&image)?;
         ws.warp.set_target(&self.frame, &ws.points)?;
-        ws.warp.sample(&self.frame, image, &mut ws.texture)?;
+        image.sample(&ws.warp, &self.frame, &mut ws.texture)?;
         normalise(&mut ws.texture, normalisation, &self.mean_texture);
         self.texture_instance(c, &mut ws.model_texture);
         let mut e = 0.0f64;

@@ -149,7 +149,7 @@ pub(crate) fn truth(
     })
 }
 
-fn level_image(e: &TrainingExample, l: usize) -> Result<&facecap_core::imageops::ImageF32> {
+fn level_image(e: &TrainingExample, l: usize) -> Result<crate::pyramid::LevelImage<'_>> {
     e.pyramid.level(l).ok_or_else(|| {
         AamError::Training(format!(
             "{}: missing pyramid level {l}",

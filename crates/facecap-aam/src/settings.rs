@@ -12,6 +12,7 @@
 //! reference_width = 120        # level-0 reference frame width, pixels
 //! levels = 3                   # pyramid levels (one model per level)
 //! region = "shape"             # "shape" (holes removed) or "convex-hull"
+//! channels = "grey"            # or "rgb" (three values per texture pixel)
 //! normalisation = "standardise"     # or "align-to-mean" (AAM-API)
 //! prediction = "jacobian"      # or "regression"
 //! [displacements]
@@ -27,6 +28,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{AamError, Result};
+pub use crate::pyramid::TextureChannels;
 use crate::texture::TextureNormalisation;
 
 /// Which pixels make up the texture.
@@ -110,6 +112,9 @@ pub struct BuildSettings {
     pub levels: usize,
     /// The texture region. Default [`TextureRegion::Shape`].
     pub region: TextureRegion,
+    /// Grey or RGB textures. Default [`TextureChannels::Grey`] (see
+    /// [`crate::pyramid`]; BENCHMARKS.md compares the two on IMM).
+    pub channels: TextureChannels,
     /// A triangulation file (0-based triangles, one per line) instead of Delaunay.
     pub triangulation: Option<PathBuf>,
     /// Photometric normalisation. Default [`TextureNormalisation::Standardise`]
@@ -137,6 +142,7 @@ impl Default for BuildSettings {
             reference_width: 120,
             levels: 3,
             region: TextureRegion::Shape,
+            channels: TextureChannels::Grey,
             triangulation: None,
             normalisation: TextureNormalisation::Standardise,
             prediction: PredictionMethod::Jacobian,

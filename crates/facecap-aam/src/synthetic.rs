@@ -8,7 +8,9 @@
 //! and the first shape mode moves the jaw forward as it opens, so 3D models can be
 //! checked too.
 
-use facecap_core::imageops::{ImageF32, Pyramid};
+use facecap_core::imageops::ImageF32;
+
+use crate::pyramid::ImagePyramid;
 use facecap_core::shape::{Coordinates, PointInfo, PointType, Shape2, Shape3};
 use facecap_core::triangulation::delaunay;
 use facecap_core::warp::{ReferenceFrame, paint_texture};
@@ -332,7 +334,7 @@ pub fn make_training_set_with_truth(
     let mut out = Vec::new();
     for (i, (t, gain, offset)) in truths(spec).into_iter().enumerate() {
         let (img, shape) = render(spec, &t, gain, offset)?;
-        let pyramid = Pyramid::new(img, spec.levels.max(1))?;
+        let pyramid = ImagePyramid::grey(img, spec.levels.max(1))?;
         examples.push(TrainingExample {
             shape_path: format!("synthetic/{i:03}.asf3d").into(),
             image_path: format!("synthetic/{i:03}.png").into(),

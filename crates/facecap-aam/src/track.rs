@@ -21,7 +21,6 @@
 
 use std::path::{Path, PathBuf};
 
-use facecap_core::imageops::{ImageF32, load_gray};
 use facecap_core::shape::{Coordinates, PointInfo, Shape3};
 use nalgebra::Vector3;
 
@@ -29,17 +28,19 @@ use crate::error::{AamError, Result};
 use crate::fit::{FitResult, FitSettings, FitState, Fitter};
 use crate::init::{AutoInitSettings, auto_init};
 use crate::model::AamModel;
+use crate::pyramid::{FrameImage, ImagePyramid, TextureChannels};
 use crate::training::{expand_glob, is_glob, list_folder};
 
-/// One frame: a name (file stem or index) and its grey image.
+/// One frame: a name (file stem or index) and its image.
 #[derive(Debug, Clone)]
 pub struct Frame {
     /// The frame's name (used for output file names).
     pub name: String,
     /// Where it came from, when it is a file.
     pub path: Option<PathBuf>,
-    /// The grey image (8-bit scale).
-    pub image: ImageF32,
+    /// The image (8-bit scale), grey or RGB; the tracker converts it to the model's
+    /// channels.
+    pub image: FrameImage,
 }
 
 /// A source of frames, in order.
@@ -64,6 +65,7 @@ pub fn is_image_file(p: &Path) -> bool {
 pub struct ImageFolderSource {
     files: Vec<PathBuf>,
     next: usize,
+    channels: TextureChannels,
 }
 
 impl ImageFolderSource {
@@ -87,7 +89,18 @@ impl ImageFolderSource {
                 "no frames: the inputs hold no image file".into(),
             ));
         }
-        Ok(ImageFolderSource { files, next: 0 })
+        Ok(ImageFolderSource {
+            files,
+            next: 0,
+            channels: TextureChannels::Grey,
+        })
+    }
+
+    /// Decodes frames in `channels` (default grey; give a model's channels to avoid a
+    /// conversion per frame).
+    pub fn with_channels(mut self, channels: TextureChannels) -> Self {
+        self.channels = channels;
+        self
     }
 
     /// The files, in order.
@@ -105,7 +118,7 @@ impl Iterator for ImageFolderSource {
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_else(|| format!("{:06}", self.next - 1));
-        Some(load_gray(&p).map_err(AamError::from).map(|image| Frame {
+        Some(FrameImage::load(&p, self.channels).map(|image| Frame {
             name,
             path: Some(p),
             image,
@@ -215,7 +228,13 @@ impl<'m> Tracker<'m> {
             (Some(_), Some(l)) => (l + 1).min(n_levels),
             _ => n_levels,
         };
-        let pyramid = facecap_core::imageops::Pyramid::new(frame.image.clone(), levels)?;
+        let channels = self.fitter.model().settings.channels;
+        let image = if frame.image.channels() == channels {
+            frame.image.clone()
+        } else {
+            frame.image.to_channels(channels)
+        };
+        let pyramid = ImagePyramid::new(image, levels)?;
         let result = match (&self.previous, &self.init) {
             (Some(prev), _) => {
                 self.fitter.settings.start_level = self.settings.track_start_level;
@@ -338,16 +357,12 @@ pub fn parse_stream_line(line: &str, line_no: usize) -> Result<Option<StreamFram
 
 /// The frame with the fitted mesh (triangles, green) and landmarks (red) drawn on it.
 pub fn draw_overlay(
-    image: &ImageF32,
+    image: &FrameImage,
     shape: &Shape3,
     triangulation: &facecap_core::triangulation::Triangulation,
 ) -> image::RgbImage {
-    let (w, h) = (image.width() as u32, image.height() as u32);
-    let grey = image.to_gray();
-    let mut out = image::RgbImage::from_fn(w, h, |x, y| {
-        let v = grey.get_pixel(x, y).0[0];
-        image::Rgb([v, v, v])
-    });
+    let mut out = image.to_rgb8();
+    let (w, h) = (out.width(), out.height());
     let put = |x: i64, y: i64, c: [u8; 3], out: &mut image::RgbImage| {
         if x >= 0 && y >= 0 && (x as u32) < w && (y as u32) < h {
             out.put_pixel(x as u32, y as u32, image::Rgb(c));

@@ -9,8 +9,8 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::pyramid::{FrameImage, ImagePyramid, TextureChannels};
 use facecap_core::formats::{host_image_path, read_shape};
-use facecap_core::imageops::{ImageF32, Pyramid, load_gray};
 use facecap_core::scheme::Scheme;
 use facecap_core::shape::{Coordinates, Shape3};
 
@@ -121,16 +121,14 @@ pub struct TrainingExample {
     pub image_path: PathBuf,
     /// The shape in pixels of its image (z as in the file).
     pub shape: Shape3,
-    /// The grey image pyramid (level 0 is the image).
-    pub pyramid: Pyramid,
+    /// The image pyramid in the model's channels (level 0 is the image).
+    pub pyramid: ImagePyramid,
 }
 
 impl TrainingExample {
     /// Image width and height.
     pub fn size(&self) -> (usize, usize) {
-        self.pyramid
-            .level(0)
-            .map_or((0, 0), |i| (i.width(), i.height()))
+        self.pyramid.size()
     }
 
     /// The file stem of the shape file (used for grouping and reports).
@@ -150,15 +148,22 @@ pub struct TrainingSet {
 }
 
 impl TrainingSet {
-    /// Loads shapes and their images, building `levels` pyramid levels per image.
-    pub fn load(files: &[PathBuf], levels: usize, scheme: Option<&Scheme>) -> Result<Self> {
-        Self::load_with(files, levels, scheme, &mut |_, _| {})
+    /// Loads shapes and their images in `channels`, building `levels` pyramid levels per
+    /// image.
+    pub fn load(
+        files: &[PathBuf],
+        levels: usize,
+        channels: TextureChannels,
+        scheme: Option<&Scheme>,
+    ) -> Result<Self> {
+        Self::load_with(files, levels, channels, scheme, &mut |_, _| {})
     }
 
     /// [`TrainingSet::load`] with a progress callback `(done, total)` per file.
     pub fn load_with(
         files: &[PathBuf],
         levels: usize,
+        channels: TextureChannels,
         scheme: Option<&Scheme>,
         progress: &mut dyn FnMut(usize, usize),
     ) -> Result<Self> {
@@ -174,7 +179,7 @@ impl TrainingSet {
                     f.display()
                 ))
             })?;
-            let image = load_gray(&image_path)?;
+            let image = FrameImage::load(&image_path, channels)?;
             let ex = Self::example(f, &image_path, shape, image, levels)?;
             if let Some(first) = examples.first()
                 && first.shape.len() != ex.shape.len()
@@ -208,10 +213,10 @@ impl TrainingSet {
         shape_path: &Path,
         image_path: &Path,
         shape: Shape3,
-        image: ImageF32,
+        image: FrameImage,
         levels: usize,
     ) -> Result<TrainingExample> {
-        let (w, h) = (image.width(), image.height());
+        let (w, h) = image.size();
         if w < 2 || h < 2 {
             return Err(AamError::Training(format!(
                 "{}: image is {w}x{h}, too small",
@@ -250,7 +255,7 @@ impl TrainingSet {
                 image_path.display()
             )));
         }
-        let pyramid = Pyramid::new(image, levels.max(1))
+        let pyramid = ImagePyramid::new(image, levels.max(1))
             .map_err(|e| AamError::Training(format!("{}: {e}", image_path.display())))?;
         Ok(TrainingExample {
             shape_path: shape_path.to_path_buf(),

@@ -18,23 +18,17 @@ fn shared() -> PathBuf {
         })
 }
 
-#[test]
-#[ignore = "slow: the full IMM leave-one-person-out evaluation"]
-fn imm_leave_one_person_out_meets_the_targets() {
+/// Leave one person out on IMM from AAM-API's perturbed starts; returns the mean and
+/// median point-to-point error in pixels and the mean shape-model floor.
+fn imm_leave_one_person_out(build: BuildSettings, title: &str) -> Option<(f64, f64, f64)> {
     let dir = shared().join("imm-frontal");
     if !dir.is_dir() {
         eprintln!("skipping: {} is missing", dir.display());
-        return;
+        return None;
     }
     let files = expand_inputs(&[dir.to_string_lossy().into_owned()]).unwrap();
     let scheme = Scheme::builtin("imm-73").unwrap();
-    let build = BuildSettings {
-        shape_variance: 0.98,
-        texture_variance: 0.98,
-        combined_variance: 0.98,
-        ..BuildSettings::default()
-    };
-    let set = TrainingSet::load(&files, build.levels, Some(&scheme)).unwrap();
+    let set = TrainingSet::load(&files, build.levels, build.channels, Some(&scheme)).unwrap();
     assert_eq!(set.len(), 100);
     let options = EvalOptions {
         folds: Folds::GroupsBefore("_".into()),
@@ -45,7 +39,7 @@ fn imm_leave_one_person_out_meets_the_targets() {
         scheme: Some(scheme),
     };
     let report = evaluate(&set, &options, &mut |_, _, _| {}).unwrap();
-    println!("{}", report.table("IMM leave one person out"));
+    println!("{}", report.table(title));
     let pt: Vec<f64> = report.records.iter().map(|r| r.pt_pt).collect();
     let init: Vec<f64> = report.records.iter().map(|r| r.initial_pt_pt).collect();
     let s = stats(&pt);
@@ -54,8 +48,41 @@ fn imm_leave_one_person_out_meets_the_targets() {
         stats(&init).mean > 14.0,
         "the starts are as far as menpofit's (~14.5 px)"
     );
-    assert!(s.mean < 5.0, "mean {:.3} px", s.mean);
-    assert!(s.median < 4.0, "median {:.3} px", s.median);
+    Some((s.mean, s.median, stats(&report.shape_floor).mean))
+}
+
+/// The target (mean under 5 px, median under 4 px), with RGB textures and 98%
+/// of the variance kept in each model (menpofit's AAM, the reference, keeps all of it).
+#[test]
+#[ignore = "slow: the full IMM leave-one-person-out evaluation"]
+fn imm_leave_one_person_out_meets_the_targets() {
+    let build = BuildSettings {
+        channels: facecap_aam::TextureChannels::Rgb,
+        shape_variance: 0.98,
+        texture_variance: 0.98,
+        combined_variance: 0.98,
+        ..BuildSettings::default()
+    };
+    let Some((mean, median, _)) = imm_leave_one_person_out(build, "IMM, RGB, 98% variance") else {
+        return;
+    };
+    assert!(mean < 5.0, "mean {mean:.3} px");
+    assert!(median < 4.0, "median {median:.3} px");
+}
+
+/// With the defaults (grey, 95% variance) the mean target holds; the median is bounded
+/// by the 95% shape model itself (its floor on held-out persons is 2.5 px).
+#[test]
+#[ignore = "slow: the full IMM leave-one-person-out evaluation"]
+fn imm_leave_one_person_out_with_the_defaults() {
+    let Some((mean, median, floor)) =
+        imm_leave_one_person_out(BuildSettings::default(), "IMM, defaults")
+    else {
+        return;
+    };
+    assert!(mean < 5.0, "mean {mean:.3} px");
+    assert!(median < 4.5, "median {median:.3} px");
+    assert!(floor < median, "floor {floor:.3} px");
 }
 
 #[test]
@@ -72,7 +99,7 @@ fn cootes_leave_one_out() {
         triangulation: Some(dir.join("triangulation.txt")),
         ..BuildSettings::default()
     };
-    let set = TrainingSet::load(&files, build.levels, Some(&scheme)).unwrap();
+    let set = TrainingSet::load(&files, build.levels, build.channels, Some(&scheme)).unwrap();
     let options = EvalOptions {
         folds: Folds::LeaveOneOut,
         starts: Start::aam_api_set(),

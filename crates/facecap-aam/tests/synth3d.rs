@@ -1,9 +1,11 @@
-//! 3D accuracy on a face-synth database (`FACECAP_SYNTH_DB`, made by `face-synth`):
-//! train on subjects 0-2, test on subject 3 and on the unseen webcam sequence. The fitted
-//! 3D shape (x, y in pixels, z in the same scale) is aligned to the true landmarks in mm
-//! by a 3D similarity; the mean 3D error and the z error alone are in mm.
+//! 3D accuracy on a face-synth database: train on subjects 0-2, test on subject 3 (an
+//! unseen person) and on the unseen webcam sequence. The fitted 3D shape (x, y in
+//! pixels, z in the same scale) is aligned to the true landmarks in mm by a 3D
+//! similarity; the mean 3D error and the z error alone are in mm.
 //!
-//! `face-synth --out DB --subjects 4 --mixtures 3 --sequence 8` then
+//! The database is generated in a temporary folder (4 subjects x 3 mixtures, an 8-frame
+//! sequence, no supersampling; as `face-synth --subjects 4 --mixtures 3 --sequence 8
+//! --supersampling 1`), or read from `FACECAP_SYNTH_DB` when that is set:
 //! `FACECAP_SYNTH_DB=DB cargo test --release -p facecap-aam --test synth3d -- --nocapture`
 
 use std::path::{Path, PathBuf};
@@ -13,8 +15,8 @@ use facecap_aam::settings::BuildSettings;
 use facecap_aam::training::{TrainingExample, TrainingSet, expand_inputs};
 use facecap_aam::{AamModel, FitSettings, Fitter};
 use facecap_core::formats::read_shape2;
-use facecap_core::imageops::load_gray;
 use facecap_core::procrustes::{FitKind, align_points};
+use facecap_synth::database::{DatabaseConfig, generate};
 use nalgebra::Vector3;
 
 fn truth_mm(json: &Path) -> Vec<Vector3<f64>> {
@@ -49,19 +51,51 @@ fn errors_mm(fit: &[Vector3<f64>], truth: &[Vector3<f64>]) -> (f64, f64) {
     (e3 / n, ez / n)
 }
 
+/// The database: `FACECAP_SYNTH_DB`, or a new one in `tmp`.
+fn database(tmp: &Path, colour: bool) -> PathBuf {
+    if let Some(db) = std::env::var_os("FACECAP_SYNTH_DB").map(PathBuf::from) {
+        assert!(
+            db.join("faces").is_dir(),
+            "FACECAP_SYNTH_DB={} has no faces/ folder",
+            db.display()
+        );
+        return db;
+    }
+    let config = DatabaseConfig {
+        subjects: 4,
+        mixtures: 3,
+        sequence_frames: 8,
+        supersampling: 1,
+        colour,
+        ..DatabaseConfig::default()
+    };
+    generate(&config, tmp, &|_, _, _| {}).unwrap();
+    tmp.to_path_buf()
+}
+
 #[test]
 fn three_d_error_on_face_synth_database() {
-    let Some(db) = std::env::var_os("FACECAP_SYNTH_DB").map(PathBuf::from) else {
-        eprintln!("skipping: set FACECAP_SYNTH_DB to a face-synth database folder");
-        return;
-    };
-    if !db.join("faces").is_dir() {
-        eprintln!("skipping: {} has no faces/ folder", db.display());
-        return;
-    }
+    let tmp = tempfile::tempdir().unwrap();
+    let db = database(tmp.path(), false);
+    three_d_errors(&db, BuildSettings::default());
+}
+
+#[test]
+fn three_d_error_with_rgb_textures() {
+    let tmp = tempfile::tempdir().unwrap();
+    let db = database(tmp.path(), true);
+    three_d_errors(
+        &db,
+        BuildSettings {
+            channels: facecap_aam::TextureChannels::Rgb,
+            ..BuildSettings::default()
+        },
+    );
+}
+
+fn three_d_errors(db: &Path, build: BuildSettings) {
     let files = expand_inputs(&[format!("{}/faces/*.asf3d", db.display())]).unwrap();
-    let build = BuildSettings::default();
-    let set = TrainingSet::load(&files, build.levels, None).unwrap();
+    let set = TrainingSet::load(&files, build.levels, build.channels, None).unwrap();
     let subject = |e: &TrainingExample| e.stem()[..3].to_string();
     let (test, train): (Vec<&TrainingExample>, Vec<&TrainingExample>) =
         set.examples.iter().partition(|e| subject(e) == "s03");
@@ -95,11 +129,10 @@ fn three_d_error_on_face_synth_database() {
     let (mut s3, mut sz, mut m) = (0.0, 0.0, 0.0);
     for f in &seq {
         let shape = read_shape2(f).unwrap();
-        let img = load_gray(&f.with_extension("png")).unwrap();
-        let px = shape
-            .to_pixels(img.width() as u32, img.height() as u32)
-            .unwrap();
-        let pyramid = fitter.pyramid(img).unwrap();
+        let img = facecap_aam::FrameImage::load(&f.with_extension("png"), build.channels).unwrap();
+        let (w, h) = img.size();
+        let px = shape.to_pixels(w as u32, h as u32).unwrap();
+        let pyramid = fitter.pyramid(&img).unwrap();
         let gt = truth_mm(&f.with_extension("gt.json"));
         let st = perturbed_state(&fitter, &px, &Start::aam_api_set()[0], true).unwrap();
         let r = fitter.fit(&pyramid, &st).unwrap();
@@ -108,14 +141,15 @@ fn three_d_error_on_face_synth_database() {
         sz += b;
         m += 1.0;
     }
-    if m > 0.0 {
+    assert!(m > 0.0, "{}: no sequence/*.asf frames", db.display());
+    {
         println!(
             "sequence: mean 3D error {:.2} mm, z error {:.2} mm ({m} frames)",
             s3 / m,
             sz / m
         );
-        assert!(s3 / m < 3.0, "sequence 3D error {:.2} mm", s3 / m);
+        assert!(s3 / m < 2.5, "sequence 3D error {:.2} mm", s3 / m);
     }
-    assert!(e3 < 4.5, "3D error {e3:.2} mm");
-    assert!(ez < 2.5, "z error {ez:.2} mm");
+    assert!(e3 < 4.0, "3D error {e3:.2} mm");
+    assert!(ez < 2.0, "z error {ez:.2} mm");
 }

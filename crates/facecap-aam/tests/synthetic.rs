@@ -303,7 +303,7 @@ fn tracker_follows_a_moving_face_and_marks_a_blank_frame_lost() {
             .track(&Frame {
                 name: format!("{i}"),
                 path: None,
-                image: img,
+                image: facecap_aam::FrameImage::Grey(img),
             })
             .unwrap();
         let e = point_to_point(&r.shape.xy(), &shape.xy()).unwrap();
@@ -315,8 +315,96 @@ fn tracker_follows_a_moving_face_and_marks_a_blank_frame_lost() {
         .track(&Frame {
             name: "blank".into(),
             path: None,
-            image: blank,
+            image: facecap_aam::FrameImage::Grey(blank),
         })
         .unwrap();
     assert_eq!(status, FrameStatus::Lost);
+}
+
+/// The synthetic faces recoloured so that their luma is the same everywhere: red and
+/// green vary against each other, `R = 128 + d`, `G = 128 - d·0.299/0.587`, `B = 128`,
+/// with `d` the grey value's deviation from 128. Only a colour model can see them.
+fn isoluminant(set: &TrainingSet, levels: usize) -> TrainingSet {
+    let mut out = set.clone();
+    for e in &mut out.examples {
+        let facecap_aam::ImagePyramid::Grey(p) = &e.pyramid else {
+            panic!("synthetic sets are grey")
+        };
+        let g = &p.levels()[0];
+        let raw: Vec<f32> = g
+            .data()
+            .iter()
+            .flat_map(|&v| {
+                let d = v - 128.0;
+                [128.0 + d, 128.0 - d * 0.299 / 0.587, 128.0]
+            })
+            .collect();
+        let rgb = facecap_aam::pyramid::RgbF32::from_raw(g.width() as u32, g.height() as u32, raw)
+            .unwrap();
+        e.pyramid =
+            facecap_aam::ImagePyramid::new(facecap_aam::FrameImage::Rgb(rgb), levels).unwrap();
+    }
+    out
+}
+
+#[test]
+fn rgb_model_fits_faces_that_only_colour_shows() {
+    let spec = SyntheticSpec {
+        images: 14,
+        levels: 2,
+        ..SyntheticSpec::default()
+    };
+    let (grey_set, _) = make_training_set_with_truth(&spec).unwrap();
+    let set = isoluminant(&grey_set, 2);
+    // The grey view of these images is flat: no grey model can find the face.
+    let ex0 = &set.examples[0];
+    let facecap_aam::ImagePyramid::Rgb(levels) = &ex0.pyramid else {
+        panic!()
+    };
+    let luma = facecap_aam::FrameImage::Rgb(levels[0].clone()).to_grey();
+    let (lo, hi) = luma
+        .data()
+        .iter()
+        .fold((f32::MAX, f32::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+    assert!(hi - lo < 0.5, "luma spans {lo}..{hi}");
+
+    let s = BuildSettings {
+        channels: facecap_aam::TextureChannels::Rgb,
+        ..settings(2)
+    };
+    let model = AamModel::build(&set, &s, &mut |_, _, _| {}).unwrap();
+    let l0 = &model.levels[0];
+    assert_eq!(l0.channels, 3);
+    assert_eq!(l0.n_samples(), 3 * l0.frame.num_samples());
+    assert!(
+        l0.texture.n_modes() >= 2,
+        "{} texture modes",
+        l0.texture.n_modes()
+    );
+    // The model survives its file.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("rgb.amf");
+    model.save(&path).unwrap();
+    let model = AamModel::load(&path).unwrap();
+    assert_eq!(model.settings.channels, facecap_aam::TextureChannels::Rgb);
+    assert!(model.describe().contains("rgb"), "{}", model.describe());
+
+    let mut fitter = Fitter::new(&model, FitSettings::default());
+    let mut worst: f64 = 0.0;
+    for ex in set.examples.iter().take(4) {
+        let truth = ex.shape.xy();
+        for start in Start::aam_api_set() {
+            let st = perturbed_state(&fitter, &truth, &start, false).unwrap();
+            let r = fitter.fit(&ex.pyramid, &st).unwrap();
+            worst = worst.max(point_to_point(&r.shape.xy(), &truth).unwrap());
+        }
+    }
+    assert!(worst < 0.5, "worst RGB fit {worst:.3} px");
+
+    // A pyramid must already have the model's channels (`Fitter::pyramid` and the
+    // tracker convert frames): a grey pyramid is refused with a message.
+    let grey_pyr = &grey_set.examples[0].pyramid;
+    let st = fitter.state_from_xy(&ex0.shape.xy().points).unwrap();
+    let e = fitter.fit(grey_pyr, &st).unwrap_err();
+    assert!(e.to_string().contains("channel"), "{e}");
 }

@@ -1,6 +1,6 @@
 //! Rendering one 640x480 stereo pair on one core: the ICT-FaceKit head (when
 //! ../shared/data/ict-facekit is present; target under 100 ms) and the procedural head.
-//! The 100-pair database is timed by `cargo run --release --example timing`.
+//! The 100-pair database is timed by `cargo run --release --example synth_timing`.
 
 use std::hint::black_box;
 use std::path::PathBuf;

@@ -1,6 +1,6 @@
 //! Per-operation timings of the benchmark workloads, as wall-clock and as this process's
 //! CPU time (from /proc/self/stat where available), which is steadier than wall-clock time
-//! on a loaded machine. `cargo run --release -p facecap-stereo --example timing`.
+//! on a loaded machine. `cargo run --release -p facecap-stereo --example stereo_timing`.
 
 use facecap_core::shape::{Coordinates, Shape2};
 use facecap_stereo::annotate::{AnnotateOptions, StereoAnnotator};

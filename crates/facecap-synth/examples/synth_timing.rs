@@ -1,5 +1,5 @@
 //! Timed report: a 100-pair database (procedural head, or the ICT head with `ict`) on
-//! 2 threads, with peak memory. `cargo run --release -p facecap-synth --example timing [ict]`
+//! 2 threads, with peak memory. `cargo run --release -p facecap-synth --example synth_timing [ict]`
 use facecap_synth::database::{DatabaseConfig, HeadChoice, generate};
 
 fn main() {
