@@ -148,6 +148,10 @@ pub struct EvalCli {
     /// Stop a level when an accepted step improves the error by less than this fraction.
     #[arg(long, default_value_t = 1e-3)]
     pub tolerance: f64,
+    /// Robust search: Huber error with threshold K times the model's training residual
+    /// RMS, residuals clipped for the prediction (1.5 is a good value; default off).
+    #[arg(long, value_name = "K", value_parser = positive)]
+    pub robust: Option<f64>,
     /// Table title.
     #[arg(long, default_value = "evaluation")]
     pub title: String,
@@ -156,4 +160,13 @@ pub struct EvalCli {
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
+}
+
+/// A finite positive number (for `--robust`).
+fn positive(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        Ok(v) => Err(format!("{v} must be a finite positive number")),
+        Err(e) => Err(format!("{s:?}: {e}")),
+    }
 }

@@ -196,6 +196,7 @@ fn eval(cli: &EvalCli) -> Result<()> {
         fit: FitSettings {
             max_iterations: cli.max_iterations,
             tolerance: cli.tolerance,
+            robust: cli.robust,
             ..FitSettings::default()
         },
         auto: Default::default(),

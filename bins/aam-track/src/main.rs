@@ -51,6 +51,10 @@ struct Cli {
     /// Stop a level when an accepted step improves the error by less than this fraction.
     #[arg(long, default_value_t = 1e-3)]
     tolerance: f64,
+    /// Robust search: Huber error with threshold K times the model's training residual
+    /// RMS, residuals clipped for the prediction (1.5 is a good value; default off).
+    #[arg(long, value_name = "K", value_parser = positive)]
+    robust: Option<f64>,
     /// Coarsest pyramid level when starting from the previous frame (default: all).
     #[arg(long, value_name = "L")]
     track_start_level: Option<usize>,
@@ -90,6 +94,7 @@ fn run(cli: &Cli) -> Result<()> {
         fit: FitSettings {
             max_iterations: cli.max_iterations,
             tolerance: cli.tolerance,
+            robust: cli.robust,
             ..FitSettings::default()
         },
         track_start_level: cli.track_start_level,
@@ -168,4 +173,13 @@ fn run(cli: &Cli) -> Result<()> {
     let p = cli.out.join("summary.csv");
     write_atomic(&p, csv.as_bytes()).with_context(|| format!("{}", p.display()))?;
     Ok(())
+}
+
+/// A finite positive number (for `--robust`).
+fn positive(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        Ok(v) => Err(format!("{v} must be a finite positive number")),
+        Err(e) => Err(format!("{s:?}: {e}")),
+    }
 }

@@ -89,6 +89,55 @@ fn tracks_frames_and_streams() {
     let csv = std::fs::read_to_string(out_dir.join("summary.csv")).unwrap();
     assert_eq!(csv.lines().count(), 5);
     assert!(csv.starts_with("frame,iterations,error,status,milliseconds"));
+    // The robust search tracks the same frames; a bad threshold is refused.
+    let robust_dir = d.path().join("robust");
+    let out = Command::new(env!("CARGO_BIN_EXE_aam-track"))
+        .args([
+            mp.to_str().unwrap(),
+            frames.to_str().unwrap(),
+            "--out",
+            robust_dir.to_str().unwrap(),
+            "--robust",
+            "1.5",
+            "-q",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for (k, t) in truth_files.iter().enumerate() {
+        let fitted = read_shape(&robust_dir.join(format!("{k:03}.asf3d"))).unwrap();
+        let truth = read_shape(t).unwrap();
+        let err: f64 = fitted
+            .points
+            .iter()
+            .zip(&truth.points)
+            .map(|(a, b)| ((a.x - b.x) * 160.0).hypot((a.y - b.y) * 120.0))
+            .sum::<f64>()
+            / truth.len() as f64;
+        // Measured: up to 1.57 px (the plain search: under 1.5).
+        assert!(err < 2.0, "robust, frame {k}: {err:.2} px");
+    }
+    let out = Command::new(env!("CARGO_BIN_EXE_aam-track"))
+        .args([
+            mp.to_str().unwrap(),
+            frames.to_str().unwrap(),
+            "--out",
+            robust_dir.to_str().unwrap(),
+            "--robust",
+            "0",
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("must be a finite positive number"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     // A missing model is a clear error.
     let out = Command::new(env!("CARGO_BIN_EXE_aam-track"))
         .args([

@@ -1,5 +1,6 @@
 //! Synthetic ground truth: known shape and texture modes, perturbed fits, prediction,
-//! the .amf round trip, 3D output, tracking and automatic initialisation.
+//! the .amf round trip, 3D output, tracking, automatic initialisation, RGB textures and
+//! the robust search.
 
 use facecap_aam::eval::{Start, perturbed_state, point_to_point};
 use facecap_aam::model::AamModel;
@@ -407,4 +408,84 @@ fn rgb_model_fits_faces_that_only_colour_shows() {
     let st = fitter.state_from_xy(&ex0.shape.xy().points).unwrap();
     let e = fitter.fit(grey_pyr, &st).unwrap_err();
     assert!(e.to_string().contains("channel"), "{e}");
+}
+
+#[test]
+fn robust_search_resists_an_occluder() {
+    let spec = SyntheticSpec {
+        images: 14,
+        levels: 2,
+        ..SyntheticSpec::default()
+    };
+    let (set, model) = build(&spec, &settings(2));
+    // Occlude a block over one cheek and mouth corner of each test face with a flat
+    // bright patch the model has never seen.
+    let occluded: Vec<(facecap_aam::ImagePyramid, facecap_core::shape::Shape2)> = set
+        .examples
+        .iter()
+        .take(5)
+        .map(|ex| {
+            let facecap_aam::ImagePyramid::Grey(p) = &ex.pyramid else {
+                panic!()
+            };
+            let mut img = p.levels()[0].clone();
+            let truth = ex.shape.xy();
+            let (lo, hi) = truth.bounds().unwrap();
+            let (w, h) = (hi.x - lo.x, hi.y - lo.y);
+            for y in (lo.y + 0.6 * h) as usize..(lo.y + 0.9 * h) as usize {
+                for x in (lo.x + 0.6 * w) as usize..(lo.x + 0.9 * w) as usize {
+                    if let Some(v) = img.get_mut(x, y) {
+                        *v = 250.0;
+                    }
+                }
+            }
+            (facecap_aam::ImagePyramid::grey(img, 2).unwrap(), truth)
+        })
+        .collect();
+    let mean_error = |robust: Option<f64>| -> f64 {
+        let mut fitter = Fitter::new(
+            &model,
+            FitSettings {
+                robust,
+                ..FitSettings::default()
+            },
+        );
+        let mut sum = 0.0;
+        let mut n = 0.0;
+        for (pyr, truth) in &occluded {
+            for start in Start::aam_api_set() {
+                let st = perturbed_state(&fitter, truth, &start, false).unwrap();
+                let r = fitter.fit(pyr, &st).unwrap();
+                sum += point_to_point(&r.shape.xy(), truth).unwrap();
+                n += 1.0;
+            }
+        }
+        sum / n
+    };
+    let plain = mean_error(None);
+    let robust = mean_error(Some(1.5));
+    eprintln!("occluded: plain {plain:.3} px, robust {robust:.3} px");
+    // Measured: plain 4.41 px, robust 2.65 px.
+    assert!(
+        robust < 0.7 * plain,
+        "robust {robust:.3} px, plain {plain:.3} px"
+    );
+    // On the clean images the robust search still lands on the truth.
+    let mut fitter = Fitter::new(
+        &model,
+        FitSettings {
+            robust: Some(1.5),
+            ..FitSettings::default()
+        },
+    );
+    let mut worst: f64 = 0.0;
+    for ex in set.examples.iter().take(5) {
+        let truth = ex.shape.xy();
+        for start in Start::aam_api_set() {
+            let st = perturbed_state(&fitter, &truth, &start, false).unwrap();
+            let r = fitter.fit(&ex.pyramid, &st).unwrap();
+            worst = worst.max(point_to_point(&r.shape.xy(), &truth).unwrap());
+        }
+    }
+    assert!(worst < 0.5, "clean images, robust: worst {worst:.3} px");
 }
