@@ -31,7 +31,9 @@
 //! as much variance as one unit of texture parameter on average. It is simple, needs no
 //! extra displacement experiment (Cootes's alternative estimates `r` by moving each
 //! shape parameter and measuring the texture change) and is invariant to the number of
-//! samples.
+//! samples. Measured on IMM (leave one person out, perturbed starts), Cootes's
+//! texture-change weight (about 1.9 times this `r` at level 0, equal at level 2) gave
+//! the same accuracy: 4.71 / 4.30 px mean / median against 4.68 / 4.32 px.
 //!
 //! # Pose
 //! [`Pose`] maps reference units to level-0 image pixels: `x' = a x - b y + t_x`,
@@ -47,7 +49,7 @@
 //! | `SETTINGS` | the [`BuildSettings`] as TOML text |
 //! | `TRAINING` | count, then per example: shape file name, image width, height |
 //! | `SHAPE` | point count, depth flag, per-point path/type/connects-from/connects-to, triangulation, shape PCA (mean, components column-major, eigenvalues, total variance), mean training pose, reference extent |
-//! | `LEVEL0`… | per level: level index, frame width/height and points, texture PCA, mean texture (f32), combined PCA, weight `r`, prediction matrix `R` (f32, row-major, `(n_c + 4) × n_samples`), mean training fit error, prediction diagnostics |
+//! | `LEVEL0`… | per level: level index, frame width/height and points, texture PCA (dimension: frame pixels × channels, RGB interleaved per pixel), mean texture (f32), combined PCA, weight `r`, prediction matrix `R` (f32, row-major, `(n_c + 4) × n_samples`), mean training fit error, prediction diagnostics |
 //!
 //! Everything else the fitter uses (the `c → shape` and `c → texture` matrices) is
 //! derived from these sections when the file is read.
