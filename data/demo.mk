@@ -66,7 +66,7 @@ $(DEMO)/db/manifest.json: $(BIN)/face-synth
 $(DEMO)/shapes/report.json: $(DEMO)/db/manifest.json $(BIN)/stereo-annotate
 	@mkdir -p $(DEMO)/shapes
 	$(call timed,stereo-annotate batch,$(BIN)/stereo-annotate batch --calib $(DEMO)/db/rig.ini \
-		--left-landmarks '$(DEMO)/db/faces/*.asf' --depth-range $(DEPTH_RANGE) --use-low-confidence --out $(DEMO)/shapes \
+		--left-landmarks '$(DEMO)/db/faces/*.asf' --depth-range $(DEPTH_RANGE) --fill-from-prior --out $(DEMO)/shapes \
 		--json $(DEMO)/shapes/report.json -q $(if $(ALLOW_FAILED_PAIRS),|| echo "  (some pairs failed; training on the others)"))
 
 $(DEMO)/model.amf: $(DEMO)/shapes/report.json $(BIN)/aam-build

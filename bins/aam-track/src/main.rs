@@ -61,6 +61,10 @@ struct Cli {
     /// A frame is lost when its error exceeds this multiple of the training error.
     #[arg(long, default_value_t = 4.0)]
     lost_factor: f64,
+    /// When the fit from the previous frame is lost, do not fit the same frame again from
+    /// the initialiser (only the next frame starts afresh).
+    #[arg(long)]
+    no_reinit_on_loss: bool,
     /// Fit every frame on its own (from --init or the automatic initialiser), not from
     /// the previous frame's result: for folders of unrelated photos rather than video.
     #[arg(long)]
@@ -99,6 +103,7 @@ fn run(cli: &Cli) -> Result<()> {
         },
         track_start_level: cli.track_start_level,
         lost_factor: cli.lost_factor,
+        reinit_on_loss: !cli.no_reinit_on_loss,
         ..TrackSettings::default()
     };
     let mut tracker = Tracker::new(&model, settings);

@@ -89,6 +89,22 @@ pub struct BatchArgs {
     /// Print only the summary and failures.
     #[arg(long, short)]
     pub quiet: bool,
+
+    /// Complete the pairs from a shape prior: the completely matched pairs make a robust
+    /// mean 3D face, and every landmark that did not match (or matched far from it) gets
+    /// its depth from it, with a warning, instead of failing its pair.
+    #[arg(long, conflicts_with = "use_low_confidence")]
+    pub fill_from_prior: bool,
+
+    /// With --fill-from-prior: an accepted landmark farther than this from the aligned
+    /// prior (mm) is replaced too.
+    #[arg(
+        long,
+        value_name = "MM",
+        default_value_t = 25.0,
+        requires = "fill_from_prior"
+    )]
+    pub prior_outlier_mm: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]

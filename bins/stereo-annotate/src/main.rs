@@ -10,7 +10,7 @@ use anyhow::{Context, Result, bail};
 use clap::Parser;
 use facecap_stereo::annotate::{AnnotateOptions, StereoAnnotator};
 use facecap_stereo::aspect::aspect_test;
-use facecap_stereo::batch::{NamingRule, PairReport, run_pair};
+use facecap_stereo::batch::{NamingRule, PairReport, complete_from_prior, run_pair};
 use facecap_stereo::matching::{MatchCost, MatchParams};
 use facecap_stereo::read_calibration;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -182,7 +182,29 @@ fn fmt_opt2(v: Option<[f64; 2]>) -> String {
 }
 
 fn batch(a: &BatchArgs) -> Result<ExitCode> {
-    let reports = run_all(&a.pairs, a.out.as_deref(), true)?;
+    let mut reports = run_all(&a.pairs, a.out.as_deref(), !a.fill_from_prior)?;
+    if a.fill_from_prior {
+        if !(a.prior_outlier_mm.is_finite() && a.prior_outlier_mm > 0.0) {
+            anyhow::bail!(
+                "--prior-outlier-mm {} must be a positive number",
+                a.prior_outlier_mm
+            );
+        }
+        let ann = annotator(&a.pairs)?;
+        let s = complete_from_prior(
+            &ann,
+            &mut reports,
+            a.out.as_deref(),
+            true,
+            a.prior_outlier_mm,
+        )
+        .map_err(anyhow::Error::msg)
+        .context("--fill-from-prior")?;
+        println!(
+            "shape prior from {} completely matched pairs: {} landmarks filled, {} replaced as outliers",
+            s.prior_shapes, s.filled, s.dropped
+        );
+    }
     if let Some(j) = &a.json {
         let text = serde_json::to_string_pretty(&reports)?;
         facecap_core::fsutil::write_atomic(j, text.as_bytes())
@@ -203,7 +225,7 @@ fn batch(a: &BatchArgs) -> Result<ExitCode> {
                     format!("{:.3} {:.3} {:.3}", v[0], v[1], v[2])
                 });
                 println!(
-                    "{:3}  {:.3} {:.3}  {:.3}  {:.3}  {:?}  {}  {}",
+                    "{:3}  {:.3} {:.3}  {:.3}  {:.3}  {:?}  {}  {}{}",
                     p.index,
                     p.left[0],
                     p.left[1],
@@ -211,7 +233,12 @@ fn batch(a: &BatchArgs) -> Result<ExitCode> {
                     p.confidence,
                     p.status,
                     fmt_opt2(p.right),
-                    xyz
+                    xyz,
+                    if p.from_prior {
+                        "  (depth from the prior)"
+                    } else {
+                        ""
+                    }
                 );
             }
         }

@@ -189,3 +189,106 @@ fn user_mistakes_are_errors_not_panics() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("matches no file"));
 }
+
+#[test]
+fn fill_from_prior_completes_a_pair_with_an_unmatched_landmark() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    facecap_stereo::write_rig(&d.join("rig.ini"), &unrectified_rig()).unwrap();
+    for (name, z) in [("a", 550.0), ("b", 580.0), ("c", 610.0), ("e", 600.0)] {
+        make_pair(d, name, z, true);
+    }
+    // Pair e's landmark 0 sits at the image border: its window leaves the image.
+    let asf = d.join("e-L.asf");
+    let mut s = read_shape(&asf).unwrap();
+    s.points[0].x = 4.0 / 640.0;
+    write_shape(&asf, &s).unwrap();
+    let args = |extra: &[&str], out: &str| {
+        let mut a = vec![
+            "batch",
+            "--calib",
+            "rig.ini",
+            "--depth-range",
+            "450:900",
+            "--left-landmarks",
+            "*-L.asf",
+            "--out",
+        ];
+        a.push(out);
+        a.extend_from_slice(extra);
+        a.iter().map(|s| s.to_string()).collect::<Vec<_>>()
+    };
+    // Strict: pair e fails.
+    let out = bin()
+        .current_dir(d)
+        .args(args(&["-q"], "strict"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("e-L.asf"));
+    assert!(!d.join("strict/e-L.asf3d").exists());
+    // With the prior every pair is written; the filled landmark is warned about and
+    // flagged in the JSON.
+    let out = bin()
+        .current_dir(d)
+        .args(args(&["--fill-from-prior", "--json", "r.json"], "prior"))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stdout}\n{stderr}");
+    assert!(stdout.contains("4 of 4 pairs written"), "{stdout}");
+    assert!(
+        stdout.contains("shape prior from 3 completely matched pairs: 1 landmarks filled"),
+        "{stdout}"
+    );
+    assert!(
+        stderr.contains("e-L.asf") && stderr.contains("landmark #0"),
+        "{stderr}"
+    );
+    let e3 = read_shape(&d.join("prior/e-L.asf3d")).unwrap();
+    assert_eq!(e3.len(), 12);
+    assert!(
+        (e3.points[0].x - 4.0 / 640.0).abs() < 1e-12,
+        "x stays annotated"
+    );
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("r.json")).unwrap()).unwrap();
+    let e = j
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["landmarks"].as_str().unwrap().ends_with("e-L.asf"))
+        .unwrap();
+    assert_eq!(e["points"][0]["from_prior"], true);
+    assert_eq!(e["points"][1]["from_prior"], false);
+    // Too few complete pairs for a prior is an error that says so.
+    let out = bin()
+        .current_dir(d)
+        .args([
+            "batch",
+            "--calib",
+            "rig.ini",
+            "--depth-range",
+            "450:900",
+            "--left-landmarks",
+            "a-L.asf",
+            "e-L.asf",
+            "--out",
+            "few",
+            "--fill-from-prior",
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("at least 3"), "{stderr}");
+    assert!(!d.join("few/a-L.asf3d").exists(), "nothing written");
+    // It does not combine with --use-low-confidence.
+    let out = bin()
+        .current_dir(d)
+        .args(args(&["--fill-from-prior", "--use-low-confidence"], "x"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+}

@@ -4,8 +4,9 @@
 //! folders, globs or lists (video files and cameras come with the capture work through the
 //! same trait). The [`Tracker`] fits each frame from the previous frame's result; when
 //! the fit error passes a threshold (a multiple of the model's mean training error) the
-//! frame is marked lost and the next one is re-initialised (from `--init` or
-//! automatically).
+//! same frame is fitted again from the initialiser (`--init` or automatic; see
+//! [`TrackSettings::reinit_on_loss`]) and the better fit kept; a frame whose fit still
+//! passes the threshold is marked lost and the next one starts from the initialiser.
 //!
 //! # Stream format (`aam-track --stdout`)
 //! One line per frame, tab-separated, UTF-8, flushed after each frame:
@@ -167,6 +168,11 @@ pub struct TrackSettings {
     pub lost_factor: f64,
     /// Automatic initialiser settings.
     pub auto: AutoInitSettings,
+    /// When the fit from the previous frame is lost, fit the same frame again from the
+    /// initialiser at once (rather than only the next frame) and keep the better fit.
+    /// Default true: a face that jumps (a cut, a fast move) is found again in the frame
+    /// where it jumped.
+    pub reinit_on_loss: bool,
 }
 
 impl Default for TrackSettings {
@@ -176,6 +182,7 @@ impl Default for TrackSettings {
             track_start_level: None,
             lost_factor: 4.0,
             auto: AutoInitSettings::default(),
+            reinit_on_loss: true,
         }
     }
 }
@@ -212,6 +219,18 @@ impl<'m> Tracker<'m> {
         self.settings.lost_factor * m.levels[0].training_error.max(1e-6)
     }
 
+    /// A fit from the initialiser: `init`, or the automatic search.
+    fn initialise(&mut self, pyramid: &ImagePyramid) -> Result<FitResult> {
+        self.fitter.settings.start_level = None;
+        match &self.init {
+            Some(init) => {
+                let init = init.clone();
+                self.fitter.fit(pyramid, &init)
+            }
+            None => auto_init(&mut self.fitter, pyramid, &self.settings.auto),
+        }
+    }
+
     /// Forgets the previous frame: the next frame starts from `init` or the automatic
     /// initialiser, as the first one does.
     pub fn reset(&mut self) {
@@ -234,24 +253,36 @@ impl<'m> Tracker<'m> {
         } else {
             frame.image.to_channels(channels)
         };
+        let tracking = self.previous.is_some();
         let pyramid = ImagePyramid::new(image, levels)?;
-        let result = match (&self.previous, &self.init) {
-            (Some(prev), _) => {
+        let lost = |r: &FitResult, t: f64| r.error.is_nan() || r.error > t;
+        let mut result = match &self.previous {
+            Some(prev) => {
                 self.fitter.settings.start_level = self.settings.track_start_level;
                 let prev = prev.clone();
                 self.fitter.fit(&pyramid, &prev)?
             }
-            (None, Some(init)) => {
-                self.fitter.settings.start_level = None;
-                let init = init.clone();
-                self.fitter.fit(&pyramid, &init)?
-            }
-            (None, None) => {
-                self.fitter.settings.start_level = None;
-                auto_init(&mut self.fitter, &pyramid, &self.settings.auto)?
-            }
+            None => self.initialise(&pyramid)?,
         };
-        let status = if result.error.is_nan() || result.error > self.lost_threshold() {
+        if tracking && self.settings.reinit_on_loss && lost(&result, self.lost_threshold()) {
+            let full;
+            let pyr = if pyramid.len() < n_levels {
+                let image = if frame.image.channels() == channels {
+                    frame.image.clone()
+                } else {
+                    frame.image.to_channels(channels)
+                };
+                full = ImagePyramid::new(image, n_levels)?;
+                &full
+            } else {
+                &pyramid
+            };
+            let again = self.initialise(pyr)?;
+            if again.error < result.error || result.error.is_nan() {
+                result = again;
+            }
+        }
+        let status = if lost(&result, self.lost_threshold()) {
             FrameStatus::Lost
         } else if result.converged {
             FrameStatus::Converged

@@ -489,3 +489,56 @@ fn robust_search_resists_an_occluder() {
     }
     assert!(worst < 0.5, "clean images, robust: worst {worst:.3} px");
 }
+
+#[test]
+fn tracker_finds_a_face_that_jumps_in_the_frame_where_it_jumps() {
+    let spec = SyntheticSpec {
+        images: 14,
+        levels: 2,
+        ..SyntheticSpec::default()
+    };
+    let (_set, model) = build(&spec, &settings(2));
+    let frame = |tx: f64, ty: f64| {
+        let truth = facecap_aam::synthetic::SyntheticTruth {
+            b: [0.0, 0.0],
+            t: [0.0, 0.0],
+            pose: (1.0, 0.0, tx, ty),
+        };
+        let (img, shape) = facecap_aam::synthetic::render(&spec, &truth, 1.0, 0.0).unwrap();
+        (
+            Frame {
+                name: format!("{tx}"),
+                path: None,
+                image: facecap_aam::FrameImage::Grey(img),
+            },
+            shape,
+        )
+    };
+    // Two frames on the left, then the face jumps 31 px to the right.
+    let frames = [frame(-16.0, 0.0), frame(-15.0, 0.0), frame(16.0, 0.0)];
+    let run = |reinit_on_loss: bool| {
+        let mut tracker = Tracker::new(
+            &model,
+            TrackSettings {
+                reinit_on_loss,
+                ..TrackSettings::default()
+            },
+        );
+        frames
+            .iter()
+            .map(|(f, truth)| {
+                let (r, status) = tracker.track(f).unwrap();
+                (point_to_point(&r.shape.xy(), &truth.xy()).unwrap(), status)
+            })
+            .collect::<Vec<_>>()
+    };
+    let with = run(true);
+    let without = run(false);
+    for (i, (e, status)) in with.iter().enumerate() {
+        assert!(*e < 1.0, "frame {i}: {e:.3} px ({status:?})");
+        assert_ne!(*status, FrameStatus::Lost, "frame {i}");
+    }
+    // Without the immediate re-initialisation the jump frame is lost.
+    assert_eq!(without[2].1, FrameStatus::Lost, "{without:?}");
+    assert!(without[2].0 > 5.0, "{without:?}");
+}

@@ -63,7 +63,9 @@
 //! Option<Rectification>, AnnotateOptions)`, `annotate(&left, &right, &landmarks_px) ->
 //! PairResult`, `training_shape(&left, &right, &Shape2) -> (Shape3, PairResult)`;
 //! [`batch::run_pair`], [`batch::NamingRule`] (`-L:-R`, `.left:.right`, ...),
-//! [`batch::PairReport`] (what `stereo-annotate batch --json` writes).
+//! [`batch::PairReport`] (what `stereo-annotate batch --json` writes),
+//! [`batch::complete_from_prior`] (`--fill-from-prior`: missing and outlying depths from
+//! the batch's robust mean face, [`prior::ShapePrior`]).
 //!
 //! **Images** ([`image`]): `GrayF32`, `to_gray_f32`, `to_gray_u8`, `sample_bilinear`,
 //! `remap`, `remap_rows`, `gradients`. **Tests and benchmarks** ([`synthetic`]): rigs and
@@ -91,6 +93,7 @@ pub mod camera;
 pub mod files;
 pub mod image;
 pub mod matching;
+pub mod prior;
 pub mod rectify;
 pub mod rig;
 pub mod synthetic;

@@ -276,3 +276,100 @@ fn thesis_precision_test_on_the_corner_target() {
         assert!(mean < 0.2, "{kind:?}: {mean} mm");
     }
 }
+
+/// 3D errors (mm) of every landmark of a batch's reports against the truth, and the
+/// number of pairs that succeeded.
+fn batch_errors(
+    reports: &[facecap_stereo::batch::PairReport],
+    rect: &facecap_stereo::Rectification,
+) -> (Vec<f64>, usize) {
+    let mut errs = Vec::new();
+    for r in reports.iter().filter(|r| r.ok()) {
+        let truth: FaceTruthFile = serde_json::from_str(
+            &std::fs::read_to_string(r.landmarks.with_extension("gt.json")).unwrap(),
+        )
+        .unwrap();
+        for (i, p) in r.points.iter().enumerate() {
+            let x = Vector3::from(truth.landmarks.points_mm[i]);
+            let got = Vector3::from(p.xyz_mm.expect("a written pair has every point"));
+            errs.push((rect.r1.transpose() * got - x).norm());
+        }
+    }
+    let ok = reports.iter().filter(|r| r.ok()).count();
+    (errs, ok)
+}
+
+#[test]
+fn shape_prior_mends_failed_and_wrong_landmarks() {
+    use facecap_stereo::batch::{NamingRule, complete_from_prior, run_pair};
+    let dir = tempfile::tempdir().unwrap();
+    let config = DatabaseConfig {
+        subjects: 3,
+        expressions: Expression::ALL.to_vec(),
+        supersampling: 2,
+        ..DatabaseConfig::default()
+    };
+    generate(&config, dir.path(), &|_, _, _| {}).unwrap();
+    let calib = read_calibration(&dir.path().join("rig.ini")).unwrap();
+    let faces = dir.path().join("faces");
+    let mut names: Vec<_> = std::fs::read_dir(&faces)
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "asf"))
+        .collect();
+    names.sort();
+    let rules = NamingRule::defaults();
+    let run = |opts: AnnotateOptions| {
+        let ann = StereoAnnotator::new(calib.rig, None, opts).unwrap();
+        let reports: Vec<_> = names
+            .iter()
+            .map(|f| run_pair(&ann, f, &rules, None, false))
+            .collect();
+        (ann, reports)
+    };
+    // Without the prior, low-confidence landmarks used (as the demo did before).
+    let mut low = AnnotateOptions::for_depths(300.0, 900.0);
+    low.use_low_confidence = true;
+    let (ann, low_reports) = run(low);
+    let (low_errs, low_ok) = batch_errors(&low_reports, &ann.rectification);
+    // Strict matching, then the prior.
+    let (ann, mut reports) = run(AnnotateOptions::for_depths(300.0, 900.0));
+    let strict_ok = reports.iter().filter(|r| r.ok()).count();
+    let out = dir.path().join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    let summary = complete_from_prior(&ann, &mut reports, Some(&out), true, 25.0).unwrap();
+    let (errs, ok) = batch_errors(&reports, &ann.rectification);
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+    eprintln!(
+        "{} pairs: strict {strict_ok} written; low confidence used: {low_ok} written, 3D mean {:.2} max {:.1} mm; \
+         shape prior ({} complete pairs, {} filled, {} dropped): {ok} written, 3D mean {:.2} max {:.1} mm",
+        names.len(),
+        mean(&low_errs),
+        max(&low_errs),
+        summary.prior_shapes,
+        summary.filled,
+        summary.dropped,
+        mean(&errs),
+        max(&errs)
+    );
+    // Measured (3 subjects x 7 expressions, 36 landmarks): strictly, 6 of 21 pairs
+    // written; low-confidence matches used, 21 written, 3D mean 3.48 mm, worst 424 mm; with
+    // the prior, 21 written, 3D mean 1.56 mm, worst 12.8 mm.
+    assert_eq!(ok, names.len(), "every pair is completed");
+    assert_eq!(summary.completed, names.len());
+    assert!(
+        mean(&errs) < mean(&low_errs),
+        "the prior lowers the mean 3D error"
+    );
+    assert!(
+        max(&errs) < 0.5 * max(&low_errs),
+        "and removes the gross errors"
+    );
+    // What was written is what the reports say: a flagged point per warning.
+    for r in &reports {
+        let flagged = r.points.iter().filter(|p| p.from_prior).count();
+        assert_eq!(flagged, r.warnings.len(), "{}", r.landmarks.display());
+        assert!(r.output.as_ref().is_some_and(|o| o.is_file()));
+    }
+}
