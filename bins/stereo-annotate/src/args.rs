@@ -86,7 +86,7 @@ pub struct BatchArgs {
     #[arg(long)]
     pub json: Option<PathBuf>,
 
-    /// Print only the summary and failures.
+    /// Print only the summary, failures and the number of landmark warnings.
     #[arg(long, short)]
     pub quiet: bool,
 

@@ -243,9 +243,14 @@ fn batch(a: &BatchArgs) -> Result<ExitCode> {
             }
         }
     }
-    for r in &reports {
-        for w in &r.warnings {
-            eprintln!("warning: {}: {w}", r.landmarks.display());
+    let n_warnings: usize = reports.iter().map(|r| r.warnings.len()).sum();
+    if a.quiet && n_warnings > 0 {
+        eprintln!("{n_warnings} landmark warning(s) (listed without -q, and in --json)");
+    } else {
+        for r in &reports {
+            for w in &r.warnings {
+                eprintln!("warning: {}: {w}", r.landmarks.display());
+            }
         }
     }
     let failed: Vec<&PairReport> = reports.iter().filter(|r| !r.ok()).collect();
