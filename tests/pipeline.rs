@@ -62,7 +62,7 @@ const STEREO_MEDIAN_PX: f64 = 1.9;
 const STEREO_GROSS_PX: f64 = 20.0;
 const STEREO_GROSS_MAX: usize = 1;
 /// Tracking of the webcam sequence (subject s00, trained on): 2D mean / max (measured
-/// 1.24 / 4.77 px), similarity-aligned RMS in 3D, mean / max (2.49 / 2.99 mm) and of x, y
+/// 1.28 / 4.77 px), similarity-aligned RMS in 3D, mean / max (2.53 / 2.99 mm) and of x, y
 /// alone, max (1.76 mm). (Before the shape prior: 2.52 / 9.55 px, 18.5 / 29.9 mm, from
 /// the wrong depths of the inner eye corners.) The last frame jumps back to the first
 /// pose: the fit from frame 6 is lost and the tracker re-initialises on the same frame.
@@ -73,13 +73,13 @@ const SEQ_3D_MAX_MM: f64 = 3.6;
 const SEQ_XY_MAX_MM: f64 = 2.2;
 /// Tracking of the unseen subject s02's seven expressions (each frame lost for the
 /// tracker's threshold is re-initialised automatically): the median of the per-expression
-/// 2D means (measured 5.27 px; "anger", the first frame, sits nearer the camera than the
-/// training faces and the automatic initialiser does not find it: 274 px; the other six
-/// are at 3.1-6.0 px), how many must stay under `S02_GOOD_PX` (measured 6), 3D RMS mean /
-/// max (4.96 / 5.75 mm), x, y RMS max (4.77 mm).
+/// 2D means (measured 5.27 px; all seven are at 3.1-6.0 px, mean 4.88), how many must
+/// stay under `S02_GOOD_PX` (measured 7; with 3 coarse iterations in the automatic
+/// initialiser the first frame, "anger", was missed at 274 px), 3D RMS mean / max (4.89 /
+/// 5.73 mm), x, y RMS max (4.75 mm).
 const S02_2D_MEDIAN_PX: f64 = 6.0;
 const S02_GOOD_PX: f64 = 7.5;
-const S02_GOOD_MIN: usize = 6;
+const S02_GOOD_MIN: usize = 7;
 const S02_3D_MEAN_MM: f64 = 6.0;
 const S02_3D_MAX_MM: f64 = 7.0;
 const S02_XY_MAX_MM: f64 = 5.5;

@@ -74,7 +74,10 @@ pub struct AutoInitSettings {
     pub scales: Vec<f64>,
     /// Grid step as a fraction of the face width at that scale. Default 0.25.
     pub step_fraction: f64,
-    /// Search iterations per candidate at the coarsest level. Default 3.
+    /// Search iterations per candidate at the coarsest level. Default 6: on IMM (leave
+    /// one person out) 3 iterations left one face of 100 unfound (worst 14.2 px, mean
+    /// 4.38) and 6 none (worst 7.3 px, mean 4.30) for 5% more time; in the end-to-end test
+    /// 3 missed the unseen subject's first frame.
     pub coarse_iterations: usize,
     /// How many of the best candidates are refined. Default 4.
     pub keep: usize,
@@ -85,7 +88,7 @@ impl Default for AutoInitSettings {
         AutoInitSettings {
             scales: vec![0.8, 1.0, 1.25],
             step_fraction: 0.25,
-            coarse_iterations: 3,
+            coarse_iterations: 6,
             keep: 4,
         }
     }
