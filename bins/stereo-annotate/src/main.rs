@@ -182,14 +182,14 @@ fn fmt_opt2(v: Option<[f64; 2]>) -> String {
 }
 
 fn batch(a: &BatchArgs) -> Result<ExitCode> {
+    if a.fill_from_prior && !(a.prior_outlier_mm.is_finite() && a.prior_outlier_mm > 0.0) {
+        anyhow::bail!(
+            "--prior-outlier-mm {} must be a positive number",
+            a.prior_outlier_mm
+        );
+    }
     let mut reports = run_all(&a.pairs, a.out.as_deref(), !a.fill_from_prior)?;
     if a.fill_from_prior {
-        if !(a.prior_outlier_mm.is_finite() && a.prior_outlier_mm > 0.0) {
-            anyhow::bail!(
-                "--prior-outlier-mm {} must be a positive number",
-                a.prior_outlier_mm
-            );
-        }
         let ann = annotator(&a.pairs)?;
         let s = complete_from_prior(
             &ann,

@@ -405,8 +405,9 @@ pub struct EvalReport {
     pub build_seconds: Vec<f64>,
     /// Per held-out image: the point-to-point error (px) of the truth's own projection
     /// onto the fold's shape model (pose and clamped shape parameters fitted to it by
-    /// least squares). No fit can be expected to beat it on average: it is the part of
-    /// the error the truncated shape model cannot represent.
+    /// least squares): an approximate floor, the part of the error the truncated shape
+    /// model cannot represent (a fit could beat it a little on the mean point-to-point
+    /// error, which least squares does not minimise).
     pub shape_floor: Vec<f64>,
 }
 

@@ -98,6 +98,10 @@ pub struct FitResult {
     pub converged: bool,
     /// Wall time of the fit.
     pub seconds: f64,
+    /// The error the search minimised at level 0: [`FitResult::error`] for the plain
+    /// search, Huber's mean loss with [`FitSettings::robust`] (the tracker judges a lost
+    /// frame by it, so that an occluder the robust search ignores does not lose it).
+    pub search_error: f64,
 }
 
 /// A fitter bound to a model, with reusable buffers.
@@ -111,6 +115,8 @@ pub struct Fitter<'m> {
     c: Vec<f64>,
     c_try: Vec<f64>,
     texture: Vec<f32>,
+    /// The searched error of the last level fitted.
+    search_error: f64,
 }
 
 impl<'m> Fitter<'m> {
@@ -124,6 +130,7 @@ impl<'m> Fitter<'m> {
             c: Vec::new(),
             c_try: Vec::new(),
             texture: Vec::new(),
+            search_error: f64::NAN,
         }
     }
 
@@ -205,6 +212,7 @@ impl<'m> Fitter<'m> {
             iterations,
             converged,
             seconds: t0.elapsed().as_secs_f64(),
+            search_error: self.search_error,
         })
     }
 
@@ -329,6 +337,7 @@ impl<'m> Fitter<'m> {
             }
         }
         let b_s = lm.b_s_from(&self.c, model.shape.n_modes());
+        self.search_error = e;
         Ok((FitState { b_s, pose }, plain, it, converged))
     }
 }

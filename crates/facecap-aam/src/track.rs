@@ -97,8 +97,8 @@ impl ImageFolderSource {
         })
     }
 
-    /// Decodes frames in `channels` (default grey; give a model's channels to avoid a
-    /// conversion per frame).
+    /// Decodes frames in `channels` (default grey). Give the model's channels: an RGB
+    /// model fed grey frames sees the grey value in all three channels, without colour.
     pub fn with_channels(mut self, channels: TextureChannels) -> Self {
         self.channels = channels;
         self
@@ -255,7 +255,8 @@ impl<'m> Tracker<'m> {
         };
         let tracking = self.previous.is_some();
         let pyramid = ImagePyramid::new(image, levels)?;
-        let lost = |r: &FitResult, t: f64| r.error.is_nan() || r.error > t;
+        // Judged by the error the search minimised (Huber's with a robust search).
+        let lost = |r: &FitResult, t: f64| r.search_error.is_nan() || r.search_error > t;
         let mut result = match &self.previous {
             Some(prev) => {
                 self.fitter.settings.start_level = self.settings.track_start_level;
@@ -277,8 +278,10 @@ impl<'m> Tracker<'m> {
             } else {
                 &pyramid
             };
-            let again = self.initialise(pyr)?;
-            if again.error < result.error || result.error.is_nan() {
+            // A failed re-initialisation keeps the tracked (lost) result.
+            if let Ok(again) = self.initialise(pyr)
+                && (again.search_error < result.search_error || result.search_error.is_nan())
+            {
                 result = again;
             }
         }

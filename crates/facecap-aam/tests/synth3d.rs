@@ -5,7 +5,8 @@
 //!
 //! The database is generated in a temporary folder (4 subjects x 3 mixtures, an 8-frame
 //! sequence, no supersampling; as `face-synth --subjects 4 --mixtures 3 --sequence 8
-//! --supersampling 1`), or read from `FACECAP_SYNTH_DB` when that is set:
+//! --supersampling 1`, in colour for the RGB test), or, for the grey test, read from
+//! `FACECAP_SYNTH_DB` when that is set:
 //! `FACECAP_SYNTH_DB=DB cargo test --release -p facecap-aam --test synth3d -- --nocapture`
 
 use std::path::{Path, PathBuf};
@@ -51,9 +52,12 @@ fn errors_mm(fit: &[Vector3<f64>], truth: &[Vector3<f64>]) -> (f64, f64) {
     (e3 / n, ez / n)
 }
 
-/// The database: `FACECAP_SYNTH_DB`, or a new one in `tmp`.
+/// The database: `FACECAP_SYNTH_DB` (grey tests only), or a new one in `tmp`.
 fn database(tmp: &Path, colour: bool) -> PathBuf {
-    if let Some(db) = std::env::var_os("FACECAP_SYNTH_DB").map(PathBuf::from) {
+    if let Some(db) = std::env::var_os("FACECAP_SYNTH_DB")
+        .filter(|_| !colour)
+        .map(PathBuf::from)
+    {
         assert!(
             db.join("faces").is_dir(),
             "FACECAP_SYNTH_DB={} has no faces/ folder",

@@ -288,6 +288,9 @@ pub fn complete_from_prior(
     write: bool,
     outlier_mm: f64,
 ) -> Result<PriorSummary, String> {
+    if !(outlier_mm.is_finite() && outlier_mm > 0.0) {
+        return Err(crate::prior::PriorError::BadThreshold(outlier_mm).to_string());
+    }
     let known = |r: &PairReport| -> Vec<Option<Vector3<f64>>> {
         r.points
             .iter()

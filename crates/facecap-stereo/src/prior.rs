@@ -50,6 +50,8 @@ pub enum PriorError {
     },
     #[error("alignment failed: {0}")]
     Procrustes(String),
+    #[error("the outlier threshold {0} mm must be a positive number")]
+    BadThreshold(f64),
 }
 
 /// A robust mean 3D face of a batch (see the module documentation).
@@ -223,6 +225,9 @@ impl ShapePrior {
         rays: &[Vector3<f64>],
         outlier_mm: f64,
     ) -> Result<Completion, PriorError> {
+        if !(outlier_mm.is_finite() && outlier_mm > 0.0) {
+            return Err(PriorError::BadThreshold(outlier_mm));
+        }
         let n = self.mean.len();
         for len in [known.len(), rays.len()] {
             if len != n {
@@ -392,5 +397,7 @@ mod tests {
         assert!(e.to_string().contains("only 0 of 20"), "{e}");
         let e = prior.complete(&known[..5], &rays, 25.0).unwrap_err();
         assert!(matches!(e, PriorError::PointCount { .. }), "{e}");
+        let e = prior.complete(&known, &rays, f64::NAN).unwrap_err();
+        assert!(e.to_string().contains("outlier threshold NaN"), "{e}");
     }
 }
