@@ -8,6 +8,20 @@ use facecap_aam::synthetic::{SyntheticSpec, make_training_set, write_training_fo
 use facecap_aam::track::parse_stream_line;
 use facecap_core::formats::read_shape;
 
+/// Mean landmark distance (pixels of the 160x120 synthetic frames) between a tracked
+/// shape file and its truth.
+fn frame_error(fitted: &std::path::Path, truth: &std::path::Path) -> f64 {
+    let fitted = read_shape(fitted).unwrap();
+    let truth = read_shape(truth).unwrap();
+    fitted
+        .points
+        .iter()
+        .zip(&truth.points)
+        .map(|(a, b)| ((a.x - b.x) * 160.0).hypot((a.y - b.y) * 120.0))
+        .sum::<f64>()
+        / truth.len() as f64
+}
+
 #[test]
 fn tracks_frames_and_streams() {
     let d = tempfile::tempdir().unwrap();
@@ -70,15 +84,7 @@ fn tracks_frames_and_streams() {
     assert_eq!(frames_out.len(), 4);
     for (k, t) in truth_files.iter().enumerate() {
         let name = format!("{k:03}");
-        let fitted = read_shape(&out_dir.join(format!("{name}.asf3d"))).unwrap();
-        let truth = read_shape(t).unwrap();
-        let err: f64 = fitted
-            .points
-            .iter()
-            .zip(&truth.points)
-            .map(|(a, b)| ((a.x - b.x) * 160.0).hypot((a.y - b.y) * 120.0))
-            .sum::<f64>()
-            / truth.len() as f64;
+        let err = frame_error(&out_dir.join(format!("{name}.asf3d")), t);
         // A frame the tracker reports lost (here the last: a face unlike the training
         // faces; measured 1.75 px) still has to be near the face.
         let bound = if frames_out[k].status == "lost" {
@@ -117,15 +123,7 @@ fn tracks_frames_and_streams() {
         String::from_utf8_lossy(&out.stderr)
     );
     for (k, t) in truth_files.iter().enumerate() {
-        let fitted = read_shape(&robust_dir.join(format!("{k:03}.asf3d"))).unwrap();
-        let truth = read_shape(t).unwrap();
-        let err: f64 = fitted
-            .points
-            .iter()
-            .zip(&truth.points)
-            .map(|(a, b)| ((a.x - b.x) * 160.0).hypot((a.y - b.y) * 120.0))
-            .sum::<f64>()
-            / truth.len() as f64;
+        let err = frame_error(&robust_dir.join(format!("{k:03}.asf3d")), t);
         // Measured: up to 1.57 px (the plain search: under 1.5).
         assert!(err < 2.0, "robust, frame {k}: {err:.2} px");
     }

@@ -14,7 +14,7 @@
 
 use std::path::Path;
 
-use facecap_core::imageops::{ImageF32, Pyramid, load_dynamic};
+use facecap_core::imageops::{ImageF32, LUMA_B, LUMA_G, LUMA_R, Pyramid, load_dynamic};
 use facecap_core::warp::{PiecewiseAffine, ReferenceFrame};
 use image::{DynamicImage, ImageBuffer, Rgb};
 use serde::{Deserialize, Serialize};
@@ -152,7 +152,7 @@ fn luma(c: &RgbF32) -> ImageF32 {
     let data: Vec<f32> = c
         .as_raw()
         .chunks_exact(3)
-        .map(|p| 0.299 * p[0] + 0.587 * p[1] + 0.114 * p[2])
+        .map(|p| LUMA_R * p[0] + LUMA_G * p[1] + LUMA_B * p[2])
         .collect();
     ImageF32::from_vec(w, h, data).unwrap_or_else(|_| ImageF32::new(w, h))
 }

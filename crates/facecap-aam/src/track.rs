@@ -248,13 +248,8 @@ impl<'m> Tracker<'m> {
             _ => n_levels,
         };
         let channels = self.fitter.model().settings.channels;
-        let image = if frame.image.channels() == channels {
-            frame.image.clone()
-        } else {
-            frame.image.to_channels(channels)
-        };
         let tracking = self.previous.is_some();
-        let pyramid = ImagePyramid::new(image, levels)?;
+        let pyramid = ImagePyramid::new(frame.image.to_channels(channels), levels)?;
         // Judged by the error the search minimised (Huber's with a robust search).
         let lost = |r: &FitResult, t: f64| r.search_error.is_nan() || r.search_error > t;
         let mut result = match &self.previous {
@@ -268,12 +263,7 @@ impl<'m> Tracker<'m> {
         if tracking && self.settings.reinit_on_loss && lost(&result, self.lost_threshold()) {
             let full;
             let pyr = if pyramid.len() < n_levels {
-                let image = if frame.image.channels() == channels {
-                    frame.image.clone()
-                } else {
-                    frame.image.to_channels(channels)
-                };
-                full = ImagePyramid::new(image, n_levels)?;
+                full = ImagePyramid::new(frame.image.to_channels(channels), n_levels)?;
                 &full
             } else {
                 &pyramid

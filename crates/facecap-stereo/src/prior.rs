@@ -100,6 +100,19 @@ fn median(v: &mut [f64]) -> f64 {
     }
 }
 
+/// The per-coordinate median of points (`None` when there are none).
+fn median_point(points: impl Iterator<Item = Vector3<f64>>) -> Option<Vector3<f64>> {
+    let pts: Vec<Vector3<f64>> = points.collect();
+    if pts.is_empty() {
+        return None;
+    }
+    let c = |d: usize| {
+        let mut v: Vec<f64> = pts.iter().map(|p| p[d]).collect();
+        median(&mut v)
+    };
+    Some(Vector3::new(c(0), c(1), c(2)))
+}
+
 fn procrustes_err(e: impl std::fmt::Display) -> PriorError {
     PriorError::Procrustes(e.to_string())
 }
@@ -150,12 +163,7 @@ impl ShapePrior {
             / complete.len() as f64;
         let mut mean: Vec<Vector3<f64>> = (0..k)
             .map(|i| {
-                let c = |d: usize| -> f64 {
-                    let mut v: Vec<f64> =
-                        gpa.aligned.iter().map(|s| s.points[i][d] * size).collect();
-                    median(&mut v)
-                };
-                Vector3::new(c(0), c(1), c(2))
+                median_point(gpa.aligned.iter().map(|s| s.points[i] * size)).unwrap_or_default()
             })
             .collect();
         let ok = |s: usize, i: usize| {
@@ -190,14 +198,9 @@ impl ShapePrior {
                 } else {
                     aligned.iter().filter_map(|s| s[i]).collect()
                 };
-                if values.is_empty() {
-                    continue;
+                if let Some(p) = median_point(values.into_iter()) {
+                    *m = p;
                 }
-                let c = |d: usize| -> f64 {
-                    let mut v: Vec<f64> = values.iter().map(|p| p[d]).collect();
-                    median(&mut v)
-                };
-                *m = Vector3::new(c(0), c(1), c(2));
             }
         }
         Ok(ShapePrior {
