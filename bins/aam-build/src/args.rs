@@ -47,6 +47,12 @@ pub struct BuildOpts {
     /// Use at most this many images for the displacement experiments (0 = all).
     #[arg(long, value_name = "N")]
     pub max_experiment_images: Option<usize>,
+    /// Also train on every image mirrored left to right (landmarks paired by symmetry).
+    #[arg(long, overrides_with = "no_mirror")]
+    pub mirror: bool,
+    /// Do not train on mirrored images.
+    #[arg(long)]
+    pub no_mirror: bool,
 }
 
 /// `--prediction`.
@@ -74,6 +80,8 @@ pub enum Channels {
     Grey,
     /// Red, green and blue per pixel (three times the samples).
     Rgb,
+    /// Edge features: the grey gradient, normalised (two values per pixel)
+    Edge,
 }
 
 /// `--normalisation`.

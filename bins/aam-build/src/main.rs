@@ -87,6 +87,7 @@ fn settings(o: &BuildOpts) -> Result<BuildSettings> {
         s.channels = match v {
             Channels::Grey => TextureChannels::Grey,
             Channels::Rgb => TextureChannels::Rgb,
+            Channels::Edge => TextureChannels::Edge,
         };
     }
     if let Some(v) = &o.triangulation {
@@ -97,6 +98,12 @@ fn settings(o: &BuildOpts) -> Result<BuildSettings> {
     }
     if let Some(v) = o.max_experiment_images {
         s.max_experiment_images = v;
+    }
+    if o.mirror {
+        s.mirror = true;
+    }
+    if o.no_mirror {
+        s.mirror = false;
     }
     s.validate()?;
     Ok(s)

@@ -1,5 +1,5 @@
 //! Benchmarks of facecap-aam: one fit on a 640x480 frame with a model of about 10,000
-//! texture pixels, grey and RGB (from a perturbed start, and in tracking: level 0 only,
+//! texture pixels, grey, RGB and edge features (from a perturbed start, and in tracking: level 0 only,
 //! from a nearby previous answer), and building the IMM model from 100 images.
 //!
 //! Real data come from `../shared/data` (or `FACECAP_SHARED`); without it the fits run
@@ -57,8 +57,8 @@ fn frame_model(channels: TextureChannels) -> (TrainingSet, AamModel, &'static st
         let mut set = make_training_set(&spec).unwrap();
         for e in &mut set.examples {
             if let ImagePyramid::Grey(p) = &e.pyramid {
-                let img = FrameImage::Grey(p.levels()[0].clone()).to_channels(channels);
-                e.pyramid = ImagePyramid::new(img, 3).unwrap();
+                let img = FrameImage::Grey(p.levels()[0].clone());
+                e.pyramid = ImagePyramid::with_channels(&img, channels, 3).unwrap();
             }
         }
         let s = BuildSettings {
@@ -74,6 +74,7 @@ fn frame_model(channels: TextureChannels) -> (TrainingSet, AamModel, &'static st
 fn fits(c: &mut Criterion) {
     fits_in(c, TextureChannels::Grey);
     fits_in(c, TextureChannels::Rgb);
+    fits_in(c, TextureChannels::Edge);
 }
 
 fn fits_in(c: &mut Criterion, channels: TextureChannels) {
@@ -124,6 +125,15 @@ fn fits_in(c: &mut Criterion, channels: TextureChannels) {
     let img = match &ex.pyramid {
         ImagePyramid::Grey(p) => FrameImage::Grey(p.levels()[0].clone()),
         ImagePyramid::Rgb(v) => FrameImage::Rgb(v[0].clone()),
+        // Edge pyramids keep no image: the frame is the file (or a synthetic stand-in).
+        ImagePyramid::Edge(_) => FrameImage::load(&ex.image_path, TextureChannels::Grey)
+            .unwrap_or_else(|_| {
+                FrameImage::Grey(facecap_core::imageops::ImageF32::from_fn(
+                    640,
+                    480,
+                    |x, y| ((x * 7 + y * 3) % 255) as f32,
+                ))
+            }),
     };
     c.bench_function(&format!("pyramid {ch}: 3 levels of a 640x480 frame"), |b| {
         b.iter(|| black_box(fitter.pyramid(&img).unwrap().len()))

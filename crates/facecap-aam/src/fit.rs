@@ -156,10 +156,7 @@ impl<'m> Fitter<'m> {
     /// Builds the image pyramid a fit needs from a level-0 image, converted to the
     /// model's channels.
     pub fn pyramid(&self, image: &FrameImage) -> Result<ImagePyramid> {
-        ImagePyramid::new(
-            image.to_channels(self.model.settings.channels),
-            self.model.levels.len(),
-        )
+        ImagePyramid::with_channels(image, self.model.settings.channels, self.model.levels.len())
     }
 
     fn check_pyramid(&self, pyramid: &ImagePyramid, from: usize) -> Result<()> {

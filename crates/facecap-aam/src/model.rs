@@ -417,8 +417,7 @@ impl LevelModel {
         out: &mut [f32],
     ) -> Result<usize> {
         self.check_channels(&image)?;
-        warp.set_target(&self.frame, pts)?;
-        let outside = image.sample(warp, &self.frame, out)?;
+        let outside = image.sample(warp, &self.frame, pts, out)?;
         normalise(out, normalisation, &self.mean_texture);
         Ok(outside)
     }
@@ -519,6 +518,14 @@ impl AamModel {
                 )));
             }
         }
+        let mirrored = if settings.mirror {
+            mirrored_copies(examples)?
+        } else {
+            Vec::new()
+        };
+        let originals = examples;
+        let all: Vec<&TrainingExample> = examples.iter().copied().chain(&mirrored).collect();
+        let examples = &all[..];
         let (shape, fit) = build_shape_model(examples, settings)?;
         let mut levels = Vec::with_capacity(settings.levels);
         for l in 0..settings.levels {
@@ -535,7 +542,7 @@ impl AamModel {
         progress("done", settings.levels, settings.levels);
         Ok(AamModel {
             settings: settings.clone(),
-            training: examples
+            training: originals
                 .iter()
                 .map(|e| {
                     let (w, h) = e.size();
@@ -949,6 +956,38 @@ fn pca_err(what: &'static str) -> impl Fn(facecap_core::pca::PcaError) -> AamErr
     move |source| AamError::Pca { what, source }
 }
 
+/// The mirrored copies of the examples, through the left-right correspondence of their
+/// mean shape (scale and position normalised, faces as they stand in the images).
+fn mirrored_copies(examples: &[&TrainingExample]) -> Result<Vec<TrainingExample>> {
+    let k = examples[0].shape.len();
+    let mut mean = vec![Vector2::zeros(); k];
+    for e in examples {
+        let xy: Vec<Vector2<f64>> = e
+            .shape
+            .points
+            .iter()
+            .map(|p| Vector2::new(p.x, p.y))
+            .collect();
+        let c = xy.iter().sum::<Vector2<f64>>() / k as f64;
+        let size = (xy.iter().map(|p| (p - c).norm_squared()).sum::<f64>() / k as f64).sqrt();
+        if size.is_nan() || size <= 0.0 {
+            return Err(AamError::Training(format!(
+                "{}: degenerate shape",
+                e.shape_path.display()
+            )));
+        }
+        for (m, p) in mean.iter_mut().zip(&xy) {
+            *m += (p - c) / size;
+        }
+    }
+    let mirror = facecap_core::shape::mirror_correspondence(&mean, 0.1).map_err(|e| {
+        AamError::Training(format!(
+            "mirror: the training shapes cannot be mirrored: {e}"
+        ))
+    })?;
+    examples.iter().map(|e| e.mirrored_copy(&mirror)).collect()
+}
+
 /// Shape model and the training shapes' parameters and poses.
 pub(crate) fn build_shape_model(
     examples: &[&TrainingExample],
@@ -1086,7 +1125,7 @@ fn build_level(
     let mut warp = PiecewiseAffine::default();
     let mut textures = Vec::with_capacity(examples.len());
     for e in examples {
-        let img = e.pyramid.level(l).ok_or_else(|| {
+        let img = e.level(l).ok_or_else(|| {
             AamError::Training(format!(
                 "{}: missing pyramid level {l}",
                 e.image_path.display()
@@ -1101,9 +1140,8 @@ fn build_level(
             )));
         }
         let pts = annotated_level_points(e, l);
-        warp.set_target(&frame, &pts)?;
         let mut g = vec![0.0f32; ns];
-        img.sample(&warp, &frame, &mut g)?;
+        img.sample(&mut warp, &frame, &pts, &mut g)?;
         textures.push(g);
     }
     let mean_texture = align_training_textures(&mut textures, settings.normalisation, 30);
@@ -1198,8 +1236,7 @@ impl LevelModel {
         self.shape_instance(c, &mut ws.shape);
         self.image_points(&ws.shape, pose, &mut ws.points);
         self.check_channels(&image)?;
-        ws.warp.set_target(&self.frame, &ws.points)?;
-        image.sample(&ws.warp, &self.frame, &mut ws.texture)?;
+        image.sample(&mut ws.warp, &self.frame, &ws.points, &mut ws.texture)?;
         normalise(&mut ws.texture, normalisation, &self.mean_texture);
         self.texture_instance(c, &mut ws.model_texture);
         let mut e = 0.0f64;

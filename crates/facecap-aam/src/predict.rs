@@ -150,7 +150,7 @@ pub(crate) fn truth(
 }
 
 fn level_image(e: &TrainingExample, l: usize) -> Result<crate::pyramid::LevelImage<'_>> {
-    e.pyramid.level(l).ok_or_else(|| {
+    e.level(l).ok_or_else(|| {
         AamError::Training(format!(
             "{}: missing pyramid level {l}",
             e.image_path.display()

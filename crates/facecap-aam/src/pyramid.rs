@@ -1,5 +1,5 @@
-//! Images in the channels a texture model samples: grey or RGB, as single images
-//! ([`FrameImage`]) and as Gaussian pyramids ([`ImagePyramid`]).
+//! Images in the channels a texture model samples: grey, RGB or edge features, as
+//! single images ([`FrameImage`]) and as Gaussian pyramids ([`ImagePyramid`]).
 //!
 //! Both keep the 8-bit intensity scale (0..=255). Grey is Rec. 601 luma
 //! ([`facecap_core::imageops::ImageF32::from_dynamic`]). An RGB pyramid is built channel by
@@ -11,18 +11,31 @@
 //! reference-frame pixel (`r0 g0 b0 r1 g1 b1 …`); photometric normalisation
 //! ([`crate::texture`]) treats the whole vector as one, as AAM-API does for colour
 //! models, so the relative colour of skin, lips and eyes is kept.
+//!
+//! Edge features ([`TextureChannels::Edge`]) are not a colour space: frames stay grey,
+//! and each level of an edge pyramid is [`edge_features`] of the same level of the grey
+//! pyramid (the normalised gradient, `x y` interleaved per pixel), so the features of a
+//! level see the blur of that level. They are the default for new models: on IMM and on
+//! a real video of a person outside the training set they fit better than grey or RGB
+//! textures (BENCHMARKS.md).
 
 use std::path::Path;
+use std::sync::Arc;
 
 use facecap_core::imageops::{ImageF32, LUMA_B, LUMA_G, LUMA_R, Pyramid, load_dynamic};
 use facecap_core::warp::{PiecewiseAffine, ReferenceFrame};
-use image::{DynamicImage, ImageBuffer, Rgb};
+use image::{DynamicImage, ImageBuffer, LumaA, Rgb};
+use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{AamError, Result};
 
 /// An RGB image of floats on the 8-bit scale, channels interleaved.
 pub type RgbF32 = ImageBuffer<Rgb<f32>, Vec<f32>>;
+
+/// A two-channel float image: the normalised x and y gradient of a grey level
+/// ([`edge_features`]).
+pub type EdgeF32 = ImageBuffer<LumaA<f32>, Vec<f32>>;
 
 /// Which channels a texture model samples.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -33,6 +46,9 @@ pub enum TextureChannels {
     Grey,
     /// Red, green and blue per pixel.
     Rgb,
+    /// Edge features: the grey image's gradient, normalised per pyramid level (two
+    /// values per pixel, see [`edge_features`]).
+    Edge,
 }
 
 impl TextureChannels {
@@ -41,6 +57,7 @@ impl TextureChannels {
         match self {
             TextureChannels::Grey => 1,
             TextureChannels::Rgb => 3,
+            TextureChannels::Edge => 2,
         }
     }
 
@@ -49,6 +66,7 @@ impl TextureChannels {
         match self {
             TextureChannels::Grey => "grey",
             TextureChannels::Rgb => "rgb",
+            TextureChannels::Edge => "edge",
         }
     }
 }
@@ -67,7 +85,9 @@ impl FrameImage {
     /// grey; grey images are repeated into the three channels for RGB).
     pub fn from_dynamic(img: &DynamicImage, channels: TextureChannels) -> Self {
         match channels {
-            TextureChannels::Grey => FrameImage::Grey(ImageF32::from_dynamic(img)),
+            TextureChannels::Grey | TextureChannels::Edge => {
+                FrameImage::Grey(ImageF32::from_dynamic(img))
+            }
             TextureChannels::Rgb => {
                 let mut c = img.to_rgb32f();
                 for v in c.iter_mut() {
@@ -102,9 +122,11 @@ impl FrameImage {
     /// The image in the given channels (a copy when it already has them).
     pub fn to_channels(&self, channels: TextureChannels) -> FrameImage {
         match (self, channels) {
-            (FrameImage::Grey(_), TextureChannels::Grey)
+            (FrameImage::Grey(_), TextureChannels::Grey | TextureChannels::Edge)
             | (FrameImage::Rgb(_), TextureChannels::Rgb) => self.clone(),
-            (FrameImage::Rgb(c), TextureChannels::Grey) => FrameImage::Grey(luma(c)),
+            (FrameImage::Rgb(c), TextureChannels::Grey | TextureChannels::Edge) => {
+                FrameImage::Grey(luma(c))
+            }
             (FrameImage::Grey(g), TextureChannels::Rgb) => {
                 let (w, h) = (g.width() as u32, g.height() as u32);
                 let raw: Vec<f32> = g.data().iter().flat_map(|&v| [v, v, v]).collect();
@@ -157,61 +179,125 @@ fn luma(c: &RgbF32) -> ImageF32 {
     ImageF32::from_vec(w, h, data).unwrap_or_else(|_| ImageF32::new(w, h))
 }
 
-/// One pyramid level, grey or RGB.
+/// The pixels of one pyramid level.
 #[derive(Debug, Clone, Copy)]
-pub enum LevelImage<'a> {
+pub enum LevelPixels<'a> {
     /// Grey values.
     Grey(&'a ImageF32),
     /// RGB values.
     Rgb(&'a RgbF32),
+    /// Edge features.
+    Edge(&'a EdgeF32),
 }
 
-impl LevelImage<'_> {
+/// One pyramid level as a model samples it: its pixels, seen as they are or mirrored left
+/// to right (the mirrored training copies of [`crate::settings::BuildSettings::mirror`]
+/// share the pixels of their originals).
+#[derive(Debug, Clone, Copy)]
+pub struct LevelImage<'a> {
+    pixels: LevelPixels<'a>,
+    /// Seen mirrored: the view's `x` is the pixels' `axis - x`.
+    axis: Option<f64>,
+}
+
+impl<'a> LevelImage<'a> {
+    /// A level seen as it is.
+    pub fn new(pixels: LevelPixels<'a>) -> Self {
+        LevelImage { pixels, axis: None }
+    }
+
+    /// The pixels.
+    pub fn pixels(&self) -> LevelPixels<'a> {
+        self.pixels
+    }
+
+    /// The same level mirrored left to right: position `x` of the view is position
+    /// `axis - x` of the pixels (for a whole image, `axis = width - 1`). Mirroring twice
+    /// about the same axis gives the level back.
+    pub fn mirrored(self, axis: f64) -> Self {
+        LevelImage {
+            axis: match self.axis {
+                Some(a) if a == axis => None,
+                _ => Some(axis),
+            },
+            ..self
+        }
+    }
+
+    /// Whether the view is mirrored.
+    pub fn is_mirrored(&self) -> bool {
+        self.axis.is_some()
+    }
+
     /// The channels held.
     pub fn channels(&self) -> TextureChannels {
-        match self {
-            LevelImage::Grey(_) => TextureChannels::Grey,
-            LevelImage::Rgb(_) => TextureChannels::Rgb,
+        match self.pixels {
+            LevelPixels::Grey(_) => TextureChannels::Grey,
+            LevelPixels::Rgb(_) => TextureChannels::Rgb,
+            LevelPixels::Edge(_) => TextureChannels::Edge,
         }
     }
 
     /// Width and height in pixels.
     pub fn size(&self) -> (usize, usize) {
-        match self {
-            LevelImage::Grey(g) => (g.width(), g.height()),
-            LevelImage::Rgb(c) => (c.width() as usize, c.height() as usize),
+        match self.pixels {
+            LevelPixels::Grey(g) => (g.width(), g.height()),
+            LevelPixels::Rgb(c) => (c.width() as usize, c.height() as usize),
+            LevelPixels::Edge(c) => (c.width() as usize, c.height() as usize),
         }
     }
 
-    /// Samples the texture under `warp` (`frame samples × channels` values); returns the
-    /// number of samples that fell outside the image.
+    /// Samples the texture of the reference frame warped onto `points` (positions in
+    /// this view, one per frame point) with `warp` (reused, no allocation for an
+    /// unmirrored view): `frame samples × channels` values into `out`. Returns the number
+    /// of samples that fell outside the image.
     pub fn sample(
         &self,
-        warp: &PiecewiseAffine,
+        warp: &mut PiecewiseAffine,
         frame: &ReferenceFrame,
+        points: &[Vector2<f64>],
         out: &mut [f32],
     ) -> Result<usize> {
-        Ok(match self {
-            LevelImage::Grey(g) => warp.sample(frame, *g, out)?,
-            LevelImage::Rgb(c) => warp.sample(frame, *c, out)?,
-        })
+        match self.axis {
+            None => warp.set_target(frame, points)?,
+            Some(a) => {
+                let flipped: Vec<Vector2<f64>> =
+                    points.iter().map(|p| Vector2::new(a - p.x, p.y)).collect();
+                warp.set_target(frame, &flipped)?;
+            }
+        }
+        let outside = match self.pixels {
+            LevelPixels::Grey(g) => warp.sample(frame, g, out)?,
+            LevelPixels::Rgb(c) => warp.sample(frame, c, out)?,
+            LevelPixels::Edge(c) => warp.sample(frame, c, out)?,
+        };
+        // A mirrored gradient points the other way along x.
+        if self.axis.is_some() && matches!(self.pixels, LevelPixels::Edge(_)) {
+            for v in out.iter_mut().step_by(2) {
+                *v = -*v;
+            }
+        }
+        Ok(outside)
     }
 }
 
-/// A Gaussian image pyramid in the channels of a model.
+/// A Gaussian image pyramid in the channels of a model. The levels are shared: a clone
+/// is cheap.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ImagePyramid {
     /// Grey levels.
-    Grey(Pyramid),
+    Grey(Arc<Pyramid>),
     /// RGB levels, finest first.
-    Rgb(Vec<RgbF32>),
+    Rgb(Arc<Vec<RgbF32>>),
+    /// Edge features of each level of the grey pyramid, finest first.
+    Edge(Arc<Vec<EdgeF32>>),
 }
 
 impl ImagePyramid {
     /// A pyramid of `levels` levels (at least 1) of an image in its own channels.
     pub fn new(image: FrameImage, levels: usize) -> Result<Self> {
         match image {
-            FrameImage::Grey(g) => Ok(ImagePyramid::Grey(Pyramid::new(g, levels)?)),
+            FrameImage::Grey(g) => Ok(ImagePyramid::Grey(Arc::new(Pyramid::new(g, levels)?))),
             FrameImage::Rgb(c) => {
                 let (w, h) = (c.width() as usize, c.height() as usize);
                 if levels <= 1 {
@@ -220,7 +306,7 @@ impl ImagePyramid {
                             "an image pyramid needs a non-empty image".into(),
                         ));
                     }
-                    return Ok(ImagePyramid::Rgb(vec![c]));
+                    return Ok(ImagePyramid::Rgb(Arc::new(vec![c])));
                 }
                 let planes: Vec<Pyramid> = (0..3)
                     .map(|k| {
@@ -249,8 +335,30 @@ impl ImagePyramid {
                         .ok_or_else(|| AamError::Fit(format!("RGB pyramid: level {l} size")))?;
                     out.push(img);
                 }
-                Ok(ImagePyramid::Rgb(out))
+                Ok(ImagePyramid::Rgb(Arc::new(out)))
             }
+        }
+    }
+
+    /// A pyramid in `channels`: the image converted, and for edge features the
+    /// features of each level of its grey pyramid.
+    pub fn with_channels(
+        image: &FrameImage,
+        channels: TextureChannels,
+        levels: usize,
+    ) -> Result<Self> {
+        match channels {
+            TextureChannels::Edge => {
+                let ImagePyramid::Grey(p) =
+                    ImagePyramid::new(image.to_channels(TextureChannels::Grey), levels)?
+                else {
+                    return Err(AamError::Fit("edge features need a grey pyramid".into()));
+                };
+                Ok(ImagePyramid::Edge(Arc::new(
+                    p.levels().iter().map(edge_features).collect(),
+                )))
+            }
+            c => ImagePyramid::new(image.to_channels(c), levels),
         }
     }
 
@@ -264,6 +372,7 @@ impl ImagePyramid {
         match self {
             ImagePyramid::Grey(_) => TextureChannels::Grey,
             ImagePyramid::Rgb(_) => TextureChannels::Rgb,
+            ImagePyramid::Edge(_) => TextureChannels::Edge,
         }
     }
 
@@ -272,6 +381,7 @@ impl ImagePyramid {
         match self {
             ImagePyramid::Grey(p) => p.len(),
             ImagePyramid::Rgb(v) => v.len(),
+            ImagePyramid::Edge(v) => v.len(),
         }
     }
 
@@ -282,16 +392,75 @@ impl ImagePyramid {
 
     /// Level `l` (0 is the full-resolution image).
     pub fn level(&self, l: usize) -> Option<LevelImage<'_>> {
-        match self {
-            ImagePyramid::Grey(p) => p.level(l).map(LevelImage::Grey),
-            ImagePyramid::Rgb(v) => v.get(l).map(LevelImage::Rgb),
-        }
+        let pixels = match self {
+            ImagePyramid::Grey(p) => p.level(l).map(LevelPixels::Grey),
+            ImagePyramid::Rgb(v) => v.get(l).map(LevelPixels::Rgb),
+            ImagePyramid::Edge(v) => v.get(l).map(LevelPixels::Edge),
+        };
+        pixels.map(LevelImage::new)
+    }
+
+    /// Level `l` of the image mirrored left to right. Level positions follow level 0's
+    /// mirror `x0' = w0 - 1 - x0` through [`facecap_core::imageops::Pyramid::map_point`]:
+    /// `x_l' = w0 / 2^l - 1 - x_l`.
+    pub fn mirrored_level(&self, l: usize) -> Option<LevelImage<'_>> {
+        let w0 = self.size().0 as f64;
+        let axis = w0 / (1u64 << l.min(62)) as f64 - 1.0;
+        self.level(l).map(|v| v.mirrored(axis))
     }
 
     /// Width and height of level 0.
     pub fn size(&self) -> (usize, usize) {
         self.level(0).map_or((0, 0), |l| l.size())
     }
+}
+
+/// How soft the edge normalisation is: `k` in [`edge_features`]. Measured with the IMM
+/// model on the franck video (mean distance to MediaPipe / eye-corner distance, 3 levels):
+/// k = 1: 0.0403, 2: 0.0392, 4: 0.0384, 8: 0.0382; on IMM leave one person out (4
+/// levels, perturbed starts) k = 1: 3.91 px, 2: 3.93 px mean. Larger `k` keeps more of
+/// the gradient's magnitude and narrows the search's capture range (3 levels: 2.4%, 3.4%
+/// and 4.6% failed fits for k = 1, 2, 4).
+pub const EDGE_SOFTNESS: f32 = 2.0;
+
+/// Edge features of a grey image, after Cootes and Taylor ("On representing edge
+/// structure for model matching", CVPR 2001): the gradient `g` (central differences)
+/// divided by `|g| + k m`, with `m` the mean gradient magnitude over the image and `k`
+/// [`EDGE_SOFTNESS`]. Weak gradients stay nearly linear, strong ones saturate towards
+/// unit length, and the result does not change with the image's contrast or brightness:
+/// what the texture model learns is the shape of the edges (eyes, brows, lips, nostrils)
+/// rather than skin tone and lighting, which is what lets a model generalise to people
+/// it was not built from (Tzimiropoulos et al., "Generic active appearance models
+/// revisited", ACCV 2012, make the same case for gradient orientations).
+///
+/// Two values per pixel, `(x, y)` interleaved.
+pub fn edge_features(img: &ImageF32) -> EdgeF32 {
+    let (gx, gy) = img.gradients(facecap_core::imageops::GradientKernel::Central);
+    let n = gx.data().len().max(1);
+    let mean = gx
+        .data()
+        .iter()
+        .zip(gy.data())
+        .map(|(a, b)| f64::from((a * a + b * b).sqrt()))
+        .filter(|v| v.is_finite())
+        .sum::<f64>()
+        / n as f64;
+    let soft = EDGE_SOFTNESS * (mean as f32).max(1e-3);
+    let raw: Vec<f32> = gx
+        .data()
+        .iter()
+        .zip(gy.data())
+        .flat_map(|(&a, &b)| {
+            let d = (a * a + b * b).sqrt() + soft;
+            if d.is_finite() {
+                [a / d, b / d]
+            } else {
+                [0.0, 0.0]
+            }
+        })
+        .collect();
+    EdgeF32::from_raw(img.width() as u32, img.height() as u32, raw)
+        .unwrap_or_else(|| EdgeF32::new(img.width() as u32, img.height() as u32))
 }
 
 #[cfg(test)]
@@ -319,7 +488,7 @@ mod tests {
             });
             let grey = Pyramid::new(plane, 3).unwrap();
             for l in 0..3 {
-                let Some(LevelImage::Rgb(c)) = p.level(l) else {
+                let Some(LevelPixels::Rgb(c)) = p.level(l).map(|v| v.pixels()) else {
                     panic!("level {l} is not RGB")
                 };
                 let g = grey.level(l).unwrap();
@@ -345,6 +514,56 @@ mod tests {
         // Round trip to 8 bits.
         let back = FrameImage::from_dynamic(&dynamic, TextureChannels::Rgb).to_rgb8();
         assert_eq!(back, rgb);
+    }
+
+    #[test]
+    fn edge_features_of_a_ramp_are_its_direction_and_ignore_contrast() {
+        // I = 3x - 4y + 10: gradient (3, -4), |g| = 5 everywhere, mean 5, so the feature
+        // is (3, -4) / (5 + k 5).
+        let ramp = ImageF32::from_fn(9, 7, |x, y| 3.0 * x as f32 - 4.0 * y as f32 + 10.0);
+        let e = edge_features(&ramp);
+        let d = 5.0 * (1.0 + EDGE_SOFTNESS);
+        for p in e.pixels() {
+            assert!((p.0[0] - 3.0 / d).abs() < 1e-5 && (p.0[1] + 4.0 / d).abs() < 1e-5);
+        }
+        // Brighter and with more contrast: the same features.
+        let img = ImageF32::from_fn(20, 16, |x, y| ((x * 7 + y * y * 3) % 23) as f32);
+        let bright = ImageF32::from_fn(20, 16, |x, y| 2.5 * img.get(x, y).unwrap() + 40.0);
+        let (a, b) = (edge_features(&img), edge_features(&bright));
+        for (p, q) in a.as_raw().iter().zip(b.as_raw()) {
+            assert!((p - q).abs() < 1e-5);
+        }
+        // A flat image has no edges (and no NaN).
+        let flat = edge_features(&ImageF32::filled(5, 5, 77.0));
+        assert!(flat.as_raw().iter().all(|&v| v == 0.0));
+    }
+
+    #[test]
+    fn edge_pyramid_levels_are_the_features_of_the_grey_levels() {
+        let img = ImageF32::from_fn(64, 48, |x, y| (x as f32 * 0.3).sin() * 40.0 + y as f32);
+        let frame = FrameImage::Grey(img.clone());
+        let p = ImagePyramid::with_channels(&frame, TextureChannels::Edge, 3).unwrap();
+        assert_eq!(p.channels(), TextureChannels::Edge);
+        let grey = Pyramid::new(img, 3).unwrap();
+        for l in 0..3 {
+            let Some(LevelPixels::Edge(e)) = p.level(l).map(|v| v.pixels()) else {
+                panic!("level {l} is not edge features")
+            };
+            assert_eq!(e.as_raw(), edge_features(grey.level(l).unwrap()).as_raw());
+        }
+        // An RGB frame gives the features of its luma.
+        let rgb =
+            FrameImage::Grey(grey.level(0).unwrap().clone()).to_channels(TextureChannels::Rgb);
+        let q = ImagePyramid::with_channels(&rgb, TextureChannels::Edge, 1).unwrap();
+        let (Some(LevelPixels::Edge(a)), Some(LevelPixels::Edge(b))) = (
+            p.level(0).map(|v| v.pixels()),
+            q.level(0).map(|v| v.pixels()),
+        ) else {
+            panic!()
+        };
+        for (x, y) in a.as_raw().iter().zip(b.as_raw()) {
+            assert!((x - y).abs() < 1e-4);
+        }
     }
 
     #[test]

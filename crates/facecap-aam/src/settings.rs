@@ -131,6 +131,11 @@ pub struct BuildSettings {
     pub scheme: Option<String>,
     /// Generalised Procrustes iterations. Default 100.
     pub gpa_iterations: usize,
+    /// Train on every image and its mirror image (left and right swapped through the
+    /// landmarks' symmetry, [`facecap_core::shape::mirror_correspondence`]): twice the
+    /// faces for the texture model, a symmetric shape model. The mirrored copies share
+    /// the originals' pixels.
+    pub mirror: bool,
 }
 
 impl Default for BuildSettings {
@@ -150,6 +155,7 @@ impl Default for BuildSettings {
             max_experiment_images: 0,
             scheme: None,
             gpa_iterations: 100,
+            mirror: false,
         }
     }
 }

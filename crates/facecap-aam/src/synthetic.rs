@@ -340,6 +340,7 @@ pub fn make_training_set_with_truth(
             image_path: format!("synthetic/{i:03}.png").into(),
             shape,
             pyramid,
+            mirrored: false,
         });
         out.push(t);
     }

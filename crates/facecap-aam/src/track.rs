@@ -249,7 +249,7 @@ impl<'m> Tracker<'m> {
         };
         let channels = self.fitter.model().settings.channels;
         let tracking = self.previous.is_some();
-        let pyramid = ImagePyramid::new(frame.image.to_channels(channels), levels)?;
+        let pyramid = ImagePyramid::with_channels(&frame.image, channels, levels)?;
         // Judged by the error the search minimised (Huber's with a robust search).
         let lost = |r: &FitResult, t: f64| r.search_error.is_nan() || r.search_error > t;
         let mut result = match &self.previous {
@@ -263,7 +263,7 @@ impl<'m> Tracker<'m> {
         if tracking && self.settings.reinit_on_loss && lost(&result, self.lost_threshold()) {
             let full;
             let pyr = if pyramid.len() < n_levels {
-                full = ImagePyramid::new(frame.image.to_channels(channels), n_levels)?;
+                full = ImagePyramid::with_channels(&frame.image, channels, n_levels)?;
                 &full
             } else {
                 &pyramid

@@ -123,9 +123,52 @@ pub struct TrainingExample {
     pub shape: Shape3,
     /// The image pyramid in the model's channels (level 0 is the image).
     pub pyramid: ImagePyramid,
+    /// A mirrored copy (see [`TrainingExample::mirrored_copy`]): `shape` is in the
+    /// mirrored image, `pyramid` is the original's, seen mirrored by
+    /// [`TrainingExample::level`].
+    pub mirrored: bool,
 }
 
 impl TrainingExample {
+    /// Pyramid level `l` as the example's shape sees it (mirrored for a mirrored copy).
+    pub fn level(&self, l: usize) -> Option<crate::pyramid::LevelImage<'_>> {
+        if self.mirrored {
+            self.pyramid.mirrored_level(l)
+        } else {
+            self.pyramid.level(l)
+        }
+    }
+
+    /// The example mirrored left to right, sharing the image's pixels: point `i` of the
+    /// copy is the mirror image of point `mirror[i]` (see
+    /// [`facecap_core::shape::mirror_correspondence`]), `x' = width - 1 - x`, z kept.
+    pub fn mirrored_copy(&self, mirror: &[usize]) -> Result<TrainingExample> {
+        if mirror.len() != self.shape.len() || mirror.iter().any(|&j| j >= mirror.len()) {
+            return Err(AamError::Training(format!(
+                "{}: the mirror correspondence has {} entries for {} points",
+                self.shape_path.display(),
+                mirror.len(),
+                self.shape.len()
+            )));
+        }
+        let axis = self.size().0 as f64 - 1.0;
+        let mut shape = self.shape.clone();
+        shape.points = mirror
+            .iter()
+            .map(|&j| {
+                let p = self.shape.points[j];
+                nalgebra::Vector3::new(axis - p.x, p.y, p.z)
+            })
+            .collect();
+        Ok(TrainingExample {
+            shape_path: self.shape_path.clone(),
+            image_path: self.image_path.clone(),
+            shape,
+            pyramid: self.pyramid.clone(),
+            mirrored: !self.mirrored,
+        })
+    }
+
     /// Image width and height.
     pub fn size(&self) -> (usize, usize) {
         self.pyramid.size()
@@ -180,7 +223,7 @@ impl TrainingSet {
                 ))
             })?;
             let image = FrameImage::load(&image_path, channels)?;
-            let ex = Self::example(f, &image_path, shape, image, levels)?;
+            let ex = Self::example(f, &image_path, shape, image, channels, levels)?;
             if let Some(first) = examples.first()
                 && first.shape.len() != ex.shape.len()
             {
@@ -214,6 +257,7 @@ impl TrainingSet {
         image_path: &Path,
         shape: Shape3,
         image: FrameImage,
+        channels: TextureChannels,
         levels: usize,
     ) -> Result<TrainingExample> {
         let (w, h) = image.size();
@@ -255,13 +299,14 @@ impl TrainingSet {
                 image_path.display()
             )));
         }
-        let pyramid = ImagePyramid::new(image, levels.max(1))
+        let pyramid = ImagePyramid::with_channels(&image, channels, levels.max(1))
             .map_err(|e| AamError::Training(format!("{}: {e}", image_path.display())))?;
         Ok(TrainingExample {
             shape_path: shape_path.to_path_buf(),
             image_path: image_path.to_path_buf(),
             shape,
             pyramid,
+            mirrored: false,
         })
     }
 

@@ -542,3 +542,157 @@ fn tracker_finds_a_face_that_jumps_in_the_frame_where_it_jumps() {
     assert_eq!(without[2].1, FrameStatus::Lost, "{without:?}");
     assert!(without[2].0 > 5.0, "{without:?}");
 }
+
+/// The set converted to another texture channel kind (edge features of the grey images).
+fn with_channels(
+    set: &TrainingSet,
+    channels: facecap_aam::TextureChannels,
+    levels: usize,
+) -> TrainingSet {
+    let mut out = set.clone();
+    for e in &mut out.examples {
+        let facecap_aam::ImagePyramid::Grey(p) = &e.pyramid else {
+            panic!("synthetic sets are grey")
+        };
+        let frame = facecap_aam::FrameImage::Grey(p.levels()[0].clone());
+        e.pyramid = facecap_aam::ImagePyramid::with_channels(&frame, channels, levels).unwrap();
+    }
+    out
+}
+
+#[test]
+fn edge_model_fits_perturbed_faces_and_survives_its_amf() {
+    let spec = SyntheticSpec {
+        images: 14,
+        levels: 2,
+        ..SyntheticSpec::default()
+    };
+    let (grey, _) = make_training_set_with_truth(&spec).unwrap();
+    let set = with_channels(&grey, facecap_aam::TextureChannels::Edge, 2);
+    let s = BuildSettings {
+        channels: facecap_aam::TextureChannels::Edge,
+        ..settings(2)
+    };
+    let model = AamModel::build(&set, &s, &mut |_, _, _| {}).unwrap();
+    assert_eq!(
+        model.levels[0].n_samples(),
+        2 * model.levels[0].frame.num_samples()
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("edge.amf");
+    model.save(&path).unwrap();
+    let model = AamModel::load(&path).unwrap();
+    assert_eq!(model.settings.channels, facecap_aam::TextureChannels::Edge);
+    let mut fitter = Fitter::new(&model, FitSettings::default());
+    let mut worst: f64 = 0.0;
+    for ex in set.examples.iter().take(5) {
+        let truth = ex.shape.xy();
+        for start in Start::aam_api_set() {
+            let st = perturbed_state(&fitter, &truth, &start, false).unwrap();
+            let r = fitter.fit(&ex.pyramid, &st).unwrap();
+            worst = worst.max(point_to_point(&r.shape.xy(), &truth).unwrap());
+        }
+    }
+    assert!(worst < 0.5, "worst edge-feature fit {worst:.3} px");
+    // A grey pyramid is refused by an edge model.
+    let e = fitter.fit(
+        &grey.examples[0].pyramid,
+        &fitter.mean_state(model.shape.mean_pose),
+    );
+    assert!(e.unwrap_err().to_string().contains("channel"));
+}
+
+#[test]
+fn mirrored_copies_sample_what_the_mirror_image_shows() {
+    // Width 160 is divisible by 4: every level of the mirror image's pyramid is exactly
+    // the mirrored level.
+    let spec = SyntheticSpec {
+        images: 6,
+        levels: 3,
+        ..SyntheticSpec::default()
+    };
+    let (grey, _) = make_training_set_with_truth(&spec).unwrap();
+    let mean: Vec<Vector2<f64>> = (0..grey.examples[0].shape.len())
+        .map(|i| {
+            grey.examples
+                .iter()
+                .map(|e| Vector2::new(e.shape.points[i].x, e.shape.points[i].y))
+                .sum::<Vector2<f64>>()
+                / grey.examples.len() as f64
+        })
+        .collect();
+    let mirror = facecap_core::shape::mirror_correspondence(&mean, 0.1).unwrap();
+    assert_eq!(
+        mirror,
+        vec![6, 5, 4, 3, 2, 1, 0, 11, 10, 9, 8, 7, 13, 12, 14, 16, 15]
+    );
+    for channels in [
+        facecap_aam::TextureChannels::Grey,
+        facecap_aam::TextureChannels::Edge,
+    ] {
+        let set = with_channels(&grey, channels, 3);
+        let s = BuildSettings {
+            channels,
+            ..settings(3)
+        };
+        let model = AamModel::build(&set, &s, &mut |_, _, _| {}).unwrap();
+        let e = &set.examples[1];
+        let copy = e.mirrored_copy(&mirror).unwrap();
+        let back = copy.mirrored_copy(&mirror).unwrap();
+        assert!(copy.mirrored && !back.mirrored);
+        for (p, q) in back.shape.points.iter().zip(&e.shape.points) {
+            assert!((p - q).norm() < 1e-9);
+        }
+        // The mirror image itself, and its pyramid.
+        let facecap_aam::ImagePyramid::Grey(p) = &grey.examples[1].pyramid else {
+            panic!()
+        };
+        let g = &p.levels()[0];
+        let flipped = facecap_core::imageops::ImageF32::from_fn(g.width(), g.height(), |x, y| {
+            g.get(g.width() - 1 - x, y).unwrap()
+        });
+        let fp = facecap_aam::ImagePyramid::with_channels(
+            &facecap_aam::FrameImage::Grey(flipped),
+            channels,
+            3,
+        )
+        .unwrap();
+        for (l, lm) in model.levels.iter().enumerate() {
+            let pts: Vec<Vector2<f64>> = copy
+                .shape
+                .points
+                .iter()
+                .map(|p| facecap_aam::model::level_point(Vector2::new(p.x, p.y), l))
+                .collect();
+            let mut warp = facecap_core::warp::PiecewiseAffine::default();
+            let (mut a, mut b) = (vec![0.0; lm.n_samples()], vec![0.0; lm.n_samples()]);
+            let norm = s.normalisation;
+            lm.sample(&mut warp, copy.level(l).unwrap(), &pts, norm, &mut a)
+                .unwrap();
+            lm.sample(&mut warp, fp.level(l).unwrap(), &pts, norm, &mut b)
+                .unwrap();
+            let worst = a
+                .iter()
+                .zip(&b)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0f32, f32::max);
+            assert!(worst < 1e-3, "{channels:?} level {l}: {worst}");
+        }
+    }
+    // A mirrored model: twice the examples, the same faces fitted.
+    let s = BuildSettings {
+        mirror: true,
+        ..settings(2)
+    };
+    let set2 = with_channels(&grey, facecap_aam::TextureChannels::Grey, 2);
+    let model = AamModel::build(&set2, &s, &mut |_, _, _| {}).unwrap();
+    assert_eq!(model.training.len(), set2.examples.len());
+    let mut fitter = Fitter::new(&model, FitSettings::default());
+    for ex in &set2.examples {
+        let truth = ex.shape.xy();
+        let st = perturbed_state(&fitter, &truth, &Start::aam_api_set()[0], false).unwrap();
+        let r = fitter.fit(&ex.pyramid, &st).unwrap();
+        let err = point_to_point(&r.shape.xy(), &truth).unwrap();
+        assert!(err < 0.5, "mirrored model: {err:.3} px");
+    }
+}

@@ -301,10 +301,129 @@ impl Shape3 {
     }
 }
 
+/// The left-right correspondence of a roughly symmetric landmark set: `mirror[i]` is
+/// the landmark that lands where landmark `i` goes when the shape is mirrored about its
+/// axis of symmetry (a point on the axis is its own partner). `points` is a mean shape in
+/// image orientation (faces upright); the axis is found from the shape: first the
+/// vertical line through the centroid, then the line that best bisects the pairs found,
+/// and the pairs again.
+///
+/// Fails with [`ShapeError::Degenerate`] when the nearest mirrored neighbours do not pair
+/// every point with exactly one partner (`mirror[mirror[i]] == i`), or a pair misses its
+/// mirror position by more than `tolerance` times the shape's width.
+pub fn mirror_correspondence(
+    points: &[SVector<f64, 2>],
+    tolerance: f64,
+) -> Result<Vec<usize>, ShapeError> {
+    let n = points.len();
+    if n < 2
+        || points
+            .iter()
+            .any(|p| !(p[0].is_finite() && p[1].is_finite()))
+    {
+        return Err(ShapeError::Degenerate(
+            "mirroring needs at least two finite points".into(),
+        ));
+    }
+    let (lo, hi) = points
+        .iter()
+        .fold((points[0], points[0]), |(lo, hi), p| (lo.inf(p), hi.sup(p)));
+    let width = hi[0] - lo[0];
+    if width.is_nan() || width <= 0.0 {
+        return Err(ShapeError::Degenerate("the shape has no width".into()));
+    }
+    let centroid = points.iter().sum::<SVector<f64, 2>>() / n as f64;
+    // The axis: a point on it and its unit normal (first the vertical line).
+    let mut origin = centroid;
+    let mut normal = SVector::<f64, 2>::new(1.0, 0.0);
+    let reflect = |p: &SVector<f64, 2>, o: &SVector<f64, 2>, nrm: &SVector<f64, 2>| {
+        p - nrm * (2.0 * (p - o).dot(nrm))
+    };
+    let mut mirror = vec![0usize; n];
+    for round in 0..3 {
+        for (i, p) in points.iter().enumerate() {
+            let q = reflect(p, &origin, &normal);
+            mirror[i] = (0..n)
+                .min_by(|&a, &b| {
+                    (points[a] - q)
+                        .norm_squared()
+                        .total_cmp(&(points[b] - q).norm_squared())
+                })
+                .unwrap_or(i);
+        }
+        if let Some(i) = (0..n).find(|&i| mirror[mirror[i]] != i) {
+            return Err(ShapeError::Degenerate(format!(
+                "point {i} and its mirror partner {} do not pair up (the landmarks are not left-right symmetric)",
+                mirror[i]
+            )));
+        }
+        if round == 2 {
+            break;
+        }
+        // Refit the axis: the mean of the pair midpoints, normal along the mean of the
+        // pair differences (oriented alike).
+        let mut mid = SVector::<f64, 2>::zeros();
+        let mut dir = SVector::<f64, 2>::zeros();
+        for i in 0..n {
+            let j = mirror[i];
+            mid += (points[i] + points[j]) * 0.5;
+            let d = points[i] - points[j];
+            dir += if d.dot(&normal) >= 0.0 { d } else { -d };
+        }
+        origin = mid / n as f64;
+        if dir.norm() > 1e-12 * width {
+            normal = dir.normalize();
+        }
+    }
+    for i in 0..n {
+        let miss = (reflect(&points[i], &origin, &normal) - points[mirror[i]]).norm();
+        if miss > tolerance * width {
+            return Err(ShapeError::Degenerate(format!(
+                "point {i}'s mirror partner {} is {:.1}% of the shape width from its mirror position (the landmarks are not left-right symmetric)",
+                mirror[i],
+                100.0 * miss / width
+            )));
+        }
+    }
+    Ok(mirror)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use nalgebra::Vector2;
+
+    #[test]
+    fn mirror_correspondence_of_a_tilted_symmetric_shape() {
+        // A symmetric "face": eye corners, a nose on the axis, mouth corners; rotated by
+        // 6 degrees and shifted, with a little noise.
+        let base = [
+            (-3.0, -2.0),
+            (-1.0, -2.1),
+            (1.0, -2.1),
+            (3.0, -2.0),
+            (0.0, 0.0),
+            (-1.5, 2.0),
+            (1.5, 2.0),
+            (0.0, 2.6),
+        ];
+        let (c, s) = (6f64.to_radians().cos(), 6f64.to_radians().sin());
+        let pts: Vec<Vector2<f64>> = base
+            .iter()
+            .enumerate()
+            .map(|(i, &(x, y))| {
+                let e = 0.01 * ((i * 7 % 5) as f64 - 2.0);
+                Vector2::new(100.0 + c * x - s * y + e, 50.0 + s * x + c * y - e)
+            })
+            .collect();
+        let m = mirror_correspondence(&pts, 0.05).unwrap();
+        assert_eq!(m, vec![3, 2, 1, 0, 4, 6, 5, 7]);
+        // An asymmetric set is refused.
+        let mut bad = pts.clone();
+        bad.push(Vector2::new(103.5, 47.0));
+        let e = mirror_correspondence(&bad, 0.05).unwrap_err();
+        assert!(e.to_string().contains("not left-right symmetric"), "{e}");
+    }
 
     #[test]
     fn relative_pixel_round_trip() {

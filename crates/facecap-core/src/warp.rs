@@ -84,7 +84,7 @@
 
 use std::collections::VecDeque;
 
-use image::{GrayImage, ImageBuffer, Luma, Rgb, RgbImage};
+use image::{GrayImage, ImageBuffer, Luma, LumaA, Rgb, RgbImage};
 use nalgebra::Vector2;
 
 use crate::imageops::ImageF32;
@@ -636,6 +636,21 @@ impl SampleImage for RgbImage {
 
 impl SampleImage for ImageBuffer<Luma<f32>, Vec<f32>> {
     const CHANNELS: usize = 1;
+    type Elem = f32;
+    fn size(&self) -> (usize, usize) {
+        (self.width() as usize, self.height() as usize)
+    }
+    fn raw(&self) -> &[f32] {
+        self.as_raw()
+    }
+    #[inline(always)]
+    fn to_f32(v: f32) -> f32 {
+        v
+    }
+}
+
+impl SampleImage for ImageBuffer<LumaA<f32>, Vec<f32>> {
+    const CHANNELS: usize = 2;
     type Elem = f32;
     fn size(&self) -> (usize, usize) {
         (self.width() as usize, self.height() as usize)
