@@ -62,21 +62,24 @@ const STEREO_MEDIAN_PX: f64 = 1.9;
 const STEREO_GROSS_PX: f64 = 20.0;
 const STEREO_GROSS_MAX: usize = 1;
 /// Tracking of the webcam sequence (subject s00, trained on): 2D mean / max (measured
-/// 1.28 / 4.77 px), similarity-aligned RMS in 3D, mean / max (2.53 / 2.99 mm) and of x, y
-/// alone, max (1.76 mm). (Before the shape prior: 2.52 / 9.55 px, 18.5 / 29.9 mm, from
-/// the wrong depths of the inner eye corners.) The last frame jumps back to the first
-/// pose: the fit from frame 6 is lost and the tracker re-initialises on the same frame.
+/// 1.24 / 4.75 px), similarity-aligned RMS in 3D, mean / max (2.49 / 2.99 mm) and of x, y
+/// alone, max (1.73 mm). (Before the shape prior: 2.52 / 9.55 px, 18.5 / 29.9 mm, from
+/// the wrong depths of the inner eye corners.) The first frame is found by the face
+/// detector; the last frame jumps back to the first pose: the fit from frame 6 fails the
+/// loss test and the tracker searches the same frame again.
 const SEQ_2D_MEAN_PX: f64 = 1.5;
 const SEQ_2D_MAX_PX: f64 = 6.0;
 const SEQ_3D_MEAN_MM: f64 = 3.0;
 const SEQ_3D_MAX_MM: f64 = 3.6;
 const SEQ_XY_MAX_MM: f64 = 2.2;
-/// Tracking of the unseen subject s02's seven expressions (each frame lost for the
-/// tracker's threshold is re-initialised automatically): the median of the per-expression
-/// 2D means (measured 5.27 px; all seven are at 3.1-6.0 px, mean 4.88), how many must
-/// stay under `S02_GOOD_PX` (measured 7; with 3 coarse iterations in the automatic
-/// initialiser the first frame, "anger", was missed at 274 px), 3D RMS mean / max (4.89 /
-/// 5.73 mm), x, y RMS max (4.75 mm).
+/// Tracking of the unseen subject s02's seven expressions as one sequence (each a jump
+/// from the one before; a fit that fails the loss test, or scores well above the track's
+/// level, is searched again around the detected face): the median of the per-expression
+/// 2D means (measured 4.70 px; all seven at 3.2-5.5 px, mean 4.46; with the grid-search
+/// initialiser before the face detector: 5.27, 3.1-6.0, 4.88), how many must stay under
+/// `S02_GOOD_PX` (measured 7; with 3 coarse iterations in the grid search the first frame
+/// was missed at 274 px), 3D RMS mean / max (4.53 / 5.73 mm; before 4.89 / 5.73), x, y
+/// RMS max (3.98 mm; before 4.75).
 const S02_2D_MEDIAN_PX: f64 = 6.0;
 const S02_GOOD_PX: f64 = 7.5;
 const S02_GOOD_MIN: usize = 7;

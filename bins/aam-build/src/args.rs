@@ -53,6 +53,17 @@ pub struct BuildOpts {
     /// Do not train on mirrored images.
     #[arg(long)]
     pub no_mirror: bool,
+    /// Folds of the loss test's cross-validation by person (0: no calibration; the
+    /// test then uses values measured on IMM) [default 5].
+    #[arg(long, value_name = "N")]
+    pub loss_folds: Option<usize>,
+    /// A training image's person is its file name up to this string, for the loss
+    /// test's folds ('' = every image its own person) [default _].
+    #[arg(long, value_name = "STR")]
+    pub person_separator: Option<String>,
+    /// Do not measure where the face detector's boxes sit on the training faces.
+    #[arg(long)]
+    pub no_detector_calibration: bool,
 }
 
 /// `--prediction`.

@@ -105,6 +105,15 @@ fn settings(o: &BuildOpts) -> Result<BuildSettings> {
     if o.no_mirror {
         s.mirror = false;
     }
+    if let Some(v) = o.loss_folds {
+        s.loss_folds = v;
+    }
+    if let Some(v) = &o.person_separator {
+        s.person_separator = v.clone();
+    }
+    if o.no_detector_calibration {
+        s.detector_calibration = false;
+    }
     s.validate()?;
     Ok(s)
 }

@@ -5,8 +5,9 @@
 //! ```
 //!
 //! Writes `DIR/<frame>.asf3d` per frame (x, y relative to the frame, z in pixel scale),
-//! `DIR/summary.csv` (frame, iterations, error, status, milliseconds), optional overlay
-//! PNGs, and with `--stdout` one stream line per frame (format: `facecap_aam::track`).
+//! `DIR/summary.csv` (frame, iterations, error, status, milliseconds, score, limit,
+//! source, why), optional overlay PNGs, and with `--stdout` one stream line per frame
+//! (format: `facecap_aam::track`).
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -14,13 +15,15 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result};
 use clap::Parser;
+use facecap_aam::detection::DetectorSettings;
 use facecap_aam::init::read_init;
 use facecap_aam::track::{
-    FrameSource, ImageFolderSource, TrackSettings, Tracker, draw_overlay, stream_line,
+    FrameSource, ImageFolderSource, STREAM_HEADER, TrackSettings, Tracker, draw_overlay,
+    stream_line,
 };
 use facecap_aam::{AamModel, FitSettings};
-use facecap_core::formats::write_shape;
-use facecap_core::fsutil::write_atomic;
+use facecap_core::formats::format_shape;
+use facecap_core::fsutil::{write_atomic, write_atomic_unsynced};
 use indicatif::{ProgressBar, ProgressStyle};
 
 /// aam-track <model.amf> [--init SHAPE] --out DIR <FRAMES>...
@@ -58,9 +61,28 @@ struct Cli {
     /// Coarsest pyramid level when starting from the previous frame (default: all).
     #[arg(long, value_name = "L")]
     track_start_level: Option<usize>,
-    /// A frame is lost when its error exceeds this multiple of the training error.
-    #[arg(long, default_value_t = 4.0)]
-    lost_factor: f64,
+    /// Score threshold of the loss test instead of the model's cross-validated one
+    /// (`aam-build describe` prints it; lower is stricter).
+    #[arg(long, value_name = "SCORE", value_parser = finite)]
+    threshold: Option<f64>,
+    /// Replaced by the calibrated loss test (see --threshold).
+    #[arg(long, hide = true)]
+    lost_factor: Option<f64>,
+    /// No face detector: frames without a previous fit start from --init or the grid
+    /// search alone.
+    #[arg(long)]
+    no_detector: bool,
+    /// Smallest face the detector looks for, pixels (at least 20).
+    #[arg(long, value_name = "PX", default_value_t = 40.0, value_parser = finite)]
+    min_face: f64,
+    /// While tracking, check the fit against a face detection around it every N frames
+    /// (0: never).
+    #[arg(long, value_name = "N", default_value_t = 25)]
+    check_every: usize,
+    /// While searching and the detector finds nothing, run the grid search every N
+    /// frames (0: never).
+    #[arg(long, value_name = "N", default_value_t = 10)]
+    grid_every: usize,
     /// When the fit from the previous frame is lost, do not fit the same frame again from
     /// the initialiser (only the next frame starts afresh).
     #[arg(long)]
@@ -88,6 +110,11 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: &Cli) -> Result<()> {
+    if cli.lost_factor.is_some() {
+        anyhow::bail!(
+            "--lost-factor was replaced by the model's cross-validated loss test; use --threshold SCORE to override it (aam-build describe prints the model's)"
+        );
+    }
     let model = AamModel::load(&cli.model)?;
     let mut source = ImageFolderSource::new(&cli.frames)?.with_channels(model.settings.channels);
     std::fs::create_dir_all(&cli.out).with_context(|| format!("{}", cli.out.display()))?;
@@ -102,11 +129,17 @@ fn run(cli: &Cli) -> Result<()> {
             ..FitSettings::default()
         },
         track_start_level: cli.track_start_level,
-        lost_factor: cli.lost_factor,
+        threshold: cli.threshold,
+        detector: (!cli.no_detector).then(|| DetectorSettings {
+            min_face: cli.min_face,
+            ..DetectorSettings::default()
+        }),
+        check_every: cli.check_every,
+        grid_every: cli.grid_every,
         reinit_on_loss: !cli.no_reinit_on_loss,
         ..TrackSettings::default()
     };
-    let mut tracker = Tracker::new(&model, settings);
+    let mut tracker = Tracker::new(&model, settings)?;
     let bar = if cli.quiet {
         ProgressBar::hidden()
     } else {
@@ -118,14 +151,12 @@ fn run(cli: &Cli) -> Result<()> {
         }
         b
     };
-    let mut csv = String::from("frame,iterations,error,status,milliseconds\n");
+    let mut csv =
+        String::from("frame,iterations,error,status,milliseconds,score,limit,source,why\n");
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     if cli.stdout {
-        writeln!(
-            out,
-            "# facecap aam-track stream v1: frame<TAB>name<TAB>status<TAB>error<TAB>n<TAB>x y z ..."
-        )?;
+        writeln!(out, "{STREAM_HEADER}")?;
     }
     let mut first = true;
     for frame in source.by_ref() {
@@ -140,34 +171,42 @@ fn run(cli: &Cli) -> Result<()> {
         if cli.independent {
             tracker.reset();
         }
-        let (result, status) = tracker
+        let tracked = tracker
             .track(&frame)
             .with_context(|| format!("frame {}", frame.name))?;
+        let (result, status) = (&tracked.fit, tracked.status);
         let mut rel = result
             .shape
             .to_relative(w as u32, h as u32)
             .map_err(|e| anyhow::anyhow!("frame {}: {e}", frame.name))?;
         rel.host_image = frame.path.clone();
         let ext = if cli.flat { "asf" } else { "asf3d" };
-        write_shape(&cli.out.join(format!("{}.{ext}", frame.name)), &rel)?;
+        // One file per frame: atomic, without a disk sync each (see write_atomic_unsynced).
+        let p = cli.out.join(format!("{}.{ext}", frame.name));
+        write_atomic_unsynced(&p, format_shape(&p, &rel)?.as_bytes())
+            .with_context(|| format!("{}", p.display()))?;
         if let Some(o) = &cli.overlay {
             let img = draw_overlay(&frame.image, &result.shape, &model.shape.triangulation);
             let p = o.join(format!("{}.png", frame.name));
             facecap_core::imageops::save_dynamic(&img.into(), &p)?;
         }
         csv.push_str(&format!(
-            "{},{},{},{},{:.3}\n",
+            "{},{},{},{},{:.3},{:.4},{:.4},{},{}\n",
             frame.name,
             result.iterations,
             result.error,
             status.as_str(),
-            result.seconds * 1000.0
+            tracked.seconds * 1000.0,
+            tracked.score,
+            tracked.limit,
+            tracked.source.as_str(),
+            tracked.reason.map_or("-", |r| r.as_str())
         ));
         if cli.stdout {
             writeln!(
                 out,
                 "{}",
-                stream_line(&frame.name, status, result.error, &rel)?
+                stream_line(&frame.name, status, tracked.reason, result.error, &rel)?
             )?;
             out.flush()?;
         }
@@ -178,6 +217,15 @@ fn run(cli: &Cli) -> Result<()> {
     let p = cli.out.join("summary.csv");
     write_atomic(&p, csv.as_bytes()).with_context(|| format!("{}", p.display()))?;
     Ok(())
+}
+
+/// A finite number.
+fn finite(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        Ok(v) => Err(format!("{v} is not a finite number")),
+        Err(e) => Err(format!("{s:?}: {e}")),
+    }
 }
 
 /// A finite positive number (for `--robust`).

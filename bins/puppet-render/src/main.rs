@@ -152,16 +152,17 @@ fn parse_size(s: &str, what: &str) -> Result<(u32, u32)> {
 }
 
 /// One `aam-track --stdout` line: `frame<TAB>name<TAB>status<TAB>error<TAB>n<TAB>x y z ...`
-/// (relative x, y; z in pixels). `None` for comments and blank lines.
+/// and, in stream version 2, `<TAB>why` (relative x, y; z in pixels). `None` for
+/// comments and blank lines.
 fn parse_stream_line(line: &str, no: usize) -> Result<Option<(String, Shape3)>> {
     let t = line.trim_end();
     if t.is_empty() || t.starts_with('#') {
         return Ok(None);
     }
     let f: Vec<&str> = t.split('\t').collect();
-    if f.len() != 6 || f[0] != "frame" {
+    if !(f.len() == 6 || f.len() == 7) || f[0] != "frame" {
         bail!(
-            "stdin line {no}: expected 'frame<TAB>name<TAB>status<TAB>error<TAB>n<TAB>x y z ...'"
+            "stdin line {no}: expected 'frame<TAB>name<TAB>status<TAB>error<TAB>n<TAB>x y z ...[<TAB>why]'"
         );
     }
     let n: usize = f[4]
@@ -174,6 +175,9 @@ fn parse_stream_line(line: &str, no: usize) -> Result<Option<(String, Shape3)>> 
         .with_context(|| format!("stdin line {no}: bad coordinate"))?;
     if nums.len() != 3 * n {
         bail!("stdin line {no}: {} numbers for {n} points", nums.len());
+    }
+    if nums.iter().any(|v| !v.is_finite()) {
+        bail!("stdin line {no}: a coordinate is not finite");
     }
     let pts = nums
         .chunks_exact(3)

@@ -213,6 +213,27 @@ impl<'m> Fitter<'m> {
         })
     }
 
+    /// A result at `state` without searching: the level-0 error of the state and the
+    /// shape it gives (zero iterations, not converged).
+    pub fn result_at(&mut self, pyramid: &ImagePyramid, state: &FitState) -> Result<FitResult> {
+        let t0 = Instant::now();
+        let error = self.error_at(pyramid, 0, state)?;
+        let model = self.model;
+        let mut x = vec![0.0; 3 * model.shape.n_points];
+        model.levels[0].shape_instance(&self.c, &mut x);
+        let shape = model.output_shape(model.output_points(&x, &state.pose));
+        Ok(FitResult {
+            shape,
+            state: state.clone(),
+            c: self.c.clone(),
+            error,
+            iterations: 0,
+            converged: false,
+            seconds: t0.elapsed().as_secs_f64(),
+            search_error: error,
+        })
+    }
+
     /// The error of a state at a level without searching (the combined parameters are
     /// estimated as on entering a level).
     pub fn error_at(

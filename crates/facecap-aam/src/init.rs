@@ -148,6 +148,74 @@ pub fn auto_init(
     best.ok_or_else(|| AamError::Fit("automatic initialisation failed".into()))
 }
 
+/// Settings of the search around a face detection ([`box_search`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoxSearchSettings {
+    /// Scales tried, as multiples of the box's expected face size. Default
+    /// `[0.9, 1, 1.1]` (the box sizes of faces vary by about 5-10% between people).
+    pub scales: Vec<f64>,
+    /// Positions tried: offsets of the start in fractions of the box width, in x and in
+    /// y (a 3 × 3 grid for the default `[-0.1, 0, 0.1]`).
+    pub offsets: Vec<f64>,
+    /// Search iterations per candidate at the coarsest level. Default 6.
+    pub coarse_iterations: usize,
+    /// How many of the best candidates are refined. Default 3.
+    pub keep: usize,
+}
+
+impl Default for BoxSearchSettings {
+    fn default() -> Self {
+        BoxSearchSettings {
+            scales: vec![0.9, 1.0, 1.1],
+            offsets: vec![-0.1, 0.0, 0.1],
+            coarse_iterations: 6,
+            keep: 3,
+        }
+    }
+}
+
+/// The search around a face box: the starts of [`crate::detection::start_from_box`] on a
+/// small grid of positions and scales, a few coarse iterations each, the `keep` best
+/// refined; returns the refined fits (best coarse first).
+pub fn box_search(
+    fitter: &mut Fitter,
+    pyramid: &ImagePyramid,
+    cal: &crate::detection::BoxCalibration,
+    face: &crate::detection::FaceBox,
+    settings: &BoxSearchSettings,
+) -> Result<Vec<FitResult>> {
+    let model = fitter.model();
+    let coarse = (model.levels.len() - 1).min(pyramid.len().saturating_sub(1));
+    let mut candidates: Vec<(f64, FitState)> = Vec::new();
+    for &k in &settings.scales {
+        let base = crate::detection::start_from_box(model, cal, face, k);
+        for &dy in &settings.offsets {
+            for &dx in &settings.offsets {
+                let mut st = base.clone();
+                st.pose.tx += dx * face.width;
+                st.pose.ty += dy * face.width;
+                let Ok((st, e, _, _)) =
+                    fitter.fit_level(pyramid, coarse, &st, settings.coarse_iterations)
+                else {
+                    continue;
+                };
+                if e.is_finite() {
+                    candidates.push((e, st));
+                }
+            }
+        }
+    }
+    candidates.sort_by(|a, b| a.0.total_cmp(&b.0));
+    candidates.truncate(settings.keep.max(1));
+    let mut out = Vec::with_capacity(candidates.len());
+    for (_, st) in candidates {
+        if let Ok(r) = fitter.fit(pyramid, &st) {
+            out.push(r);
+        }
+    }
+    Ok(out)
+}
+
 /// Grid positions from `lo` to `hi` by `step`, centred; `[mid]` when the range is empty.
 fn grid(lo: f64, hi: f64, step: f64, mid: f64) -> Vec<f64> {
     if hi <= lo {

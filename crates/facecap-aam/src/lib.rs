@@ -11,19 +11,21 @@
 //! |---|---|
 //! | [`training`] | training sets: folders/globs of shape files, host images, checks |
 //! | [`settings`] | every build option with its default (TOML) |
-//! | [`pyramid`] | grey and RGB images and image pyramids the models sample |
+//! | [`pyramid`] | grey, RGB and edge-feature images and pyramids the models sample |
 //! | [`texture`] | photometric normalisation |
 //! | [`model`] | shape, texture and combined models per pyramid level; `.amf` sections |
 //! | [`predict`] | displacement experiments, regression / Jacobian prediction matrices |
 //! | [`fit`] | the search (section 10.4), coarse to fine |
-//! | [`init`] | initialisation: from a shape or box, or the automatic grid search |
+//! | [`init`] | initialisation: from a shape or box, a face detection, or the grid search |
+//! | [`detection`] | face detector boxes against the model's pose: calibration, starts, agreement |
+//! | [`quality`] | the fit score and the lost/found test, cross-validated at build time |
 //! | [`track`] | frame sources, tracking state (lost / re-initialise), the stream format |
 //! | [`eval`] | error measures, cumulative error distribution, cross-validation |
 //! | [`amf`] | the `.amf` container (magic, version, sections, CRC-32) |
 //! | [`synthetic`] | synthetic training sets with known modes (tests and benchmarks) |
 //!
-//! Architecture invariant: this crate depends only on `facecap-core`; it knows nothing
-//! of stereo, rendering or command lines.
+//! Architecture invariant: this crate depends only on `facecap-core` and
+//! `facecap-detect` (face boxes); it knows nothing of stereo, rendering or command lines.
 //!
 //! ```
 //! use facecap_aam::{AamModel, BuildSettings, FitSettings, Fitter};
@@ -47,6 +49,7 @@
 //! ```
 
 pub mod amf;
+pub mod detection;
 pub mod error;
 pub mod eval;
 pub mod fit;
@@ -55,6 +58,7 @@ mod linalg;
 pub mod model;
 pub mod predict;
 pub mod pyramid;
+pub mod quality;
 pub mod settings;
 pub mod synthetic;
 pub mod texture;

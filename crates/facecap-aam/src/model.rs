@@ -313,12 +313,14 @@ pub struct LevelModel {
     /// `c → texture`: `n_samples × n_c`, column-major (one column per mode, so the
     /// instance is a sum of scaled columns).
     pub(crate) texture_from_c: Vec<f32>,
-    /// The texture modes `Φ_t` as f32, column-major (for projecting image textures).
-    pub(crate) texture_modes: Vec<f32>,
     /// Texture at `c = 0`.
     pub(crate) texture_offset: Vec<f32>,
     /// Standard deviations of the combined modes.
     pub c_sd: Vec<f64>,
+    /// `c` from `r b_s`: `Q_sᵀ`, `n_c × n_s`, row-major.
+    pub(crate) c_from_bs: Vec<f64>,
+    /// `Aᵀ ḡ_t + Qᵀ μ` (with `A = Φ_t Q_t` = `texture_from_c`), subtracted in [`LevelModel::c_from`].
+    pub(crate) c_offset: Vec<f64>,
 }
 
 impl LevelModel {
@@ -367,9 +369,16 @@ impl LevelModel {
             .collect();
         self.shape_offset = off_s.iter().copied().collect();
         self.texture_from_c = a_g.iter().map(|&v| v as f32).collect();
-        self.texture_modes = self.texture.components.iter().map(|&v| v as f32).collect();
         self.texture_offset = off_g.iter().map(|&v| v as f32).collect();
         self.c_sd = self.combined.std_devs().iter().copied().collect();
+        // c = Qᵀ([r b_s; Φ_tᵀ(g - ḡ_t)] - μ) = Q_sᵀ r b_s + Aᵀ g - (Aᵀ ḡ_t + Qᵀ μ).
+        self.c_from_bs = (0..n_c)
+            .flat_map(|j| (0..n_s).map(move |i| (i, j)))
+            .map(|(i, j)| q_s[(i, j)])
+            .collect();
+        let qmu = q.tr_mul(mu);
+        let at_mean = a_g.tr_mul(&self.texture.mean);
+        self.c_offset = (0..n_c).map(|j| at_mean[j] + qmu[j]).collect();
         Ok(())
     }
 
@@ -425,25 +434,22 @@ impl LevelModel {
     /// Combined parameters from shape parameters and a normalised image texture:
     /// `b_t = Φ_tᵀ (g - ḡ)`, `c = Qᵀ ([r b_s; b_t] - μ)`, clamped to ±3 sd.
     pub fn c_from(&self, b_s: &DVector<f64>, texture: &[f32], clamp: f64) -> Vec<f64> {
-        let n_t = self.texture.n_modes();
-        let mut b = DVector::zeros(b_s.len() + n_t);
-        for (i, v) in b_s.iter().enumerate() {
-            b[i] = self.weight * v;
-        }
+        let n_c = self.n_c();
+        let n_s = b_s.len();
         let ns = texture.len();
-        let centred: Vec<f32> = texture
-            .iter()
-            .zip(self.texture.mean.iter())
-            .map(|(&g, &m)| g - m as f32)
-            .collect();
-        for j in 0..n_t {
-            let col = &self.texture_modes[j * ns..(j + 1) * ns];
-            b[b_s.len() + j] = crate::linalg::dot(col, &centred) as f64;
-        }
-        let c = self.combined.components.tr_mul(&(b - &self.combined.mean));
-        c.iter()
-            .zip(&self.c_sd)
-            .map(|(v, s)| v.clamp(-clamp * s, clamp * s))
+        (0..n_c)
+            .map(|j| {
+                let from_shape: f64 = self.c_from_bs[j * n_s..(j + 1) * n_s]
+                    .iter()
+                    .zip(b_s.iter())
+                    .map(|(q, b)| q * b)
+                    .sum::<f64>()
+                    * self.weight;
+                let col = &self.texture_from_c[j * ns..(j + 1) * ns];
+                let v = from_shape + crate::linalg::dot(col, texture) as f64 - self.c_offset[j];
+                let lim = clamp * self.c_sd[j];
+                v.clamp(-lim, lim)
+            })
             .collect()
     }
 
@@ -477,6 +483,12 @@ pub struct AamModel {
     pub shape: ShapeModel,
     /// One model per level, finest (0) first.
     pub levels: Vec<LevelModel>,
+    /// How the face detector's boxes sit on the training faces (`None`: not measured;
+    /// [`crate::detection::calibration_of`] gives a stand-in).
+    pub boxes: Option<crate::detection::BoxCalibration>,
+    /// The cross-validated lost/found test (`None`: not calibrated;
+    /// [`crate::quality::calibration_of`] gives a stand-in).
+    pub loss: Option<crate::quality::LossCalibration>,
 }
 
 /// Progress callback: (stage, done, total).
@@ -539,6 +551,29 @@ impl AamModel {
             crate::predict::learn_prediction(examples, settings, &shape, &fit, &mut level)?;
             levels.push(level);
         }
+        let boxes = if settings.detector_calibration {
+            progress(
+                "face detector calibration",
+                settings.levels,
+                settings.levels,
+            );
+            let n = originals.len();
+            Some(
+                crate::detection::calibrate_boxes(
+                    originals,
+                    &fit.poses[..n],
+                    &crate::detection::DetectorSettings::default(),
+                )
+                .map_err(|e| AamError::Training(e.to_string()))?,
+            )
+        } else {
+            None
+        };
+        let loss = if settings.loss_folds > 0 {
+            crate::quality::calibrate_loss(originals, settings, progress)?
+        } else {
+            None
+        };
         progress("done", settings.levels, settings.levels);
         Ok(AamModel {
             settings: settings.clone(),
@@ -559,6 +594,8 @@ impl AamModel {
                 .collect(),
             shape,
             levels,
+            boxes,
+            loss,
         })
     }
 
@@ -651,6 +688,32 @@ impl AamModel {
                 w.f64(ch.after);
             }
             c.push(&format!("LEVEL{}", l.level), w.into_bytes());
+        }
+        if let Some(b) = &self.boxes {
+            let mut w = ByteWriter::new();
+            w.usize(b.images);
+            w.usize(b.found);
+            w.f64s(&b.log_scale);
+            w.f64s(&b.offset_x);
+            w.f64s(&b.offset_y);
+            c.push("BOXES", w.into_bytes());
+        }
+        if let Some(q) = &self.loss {
+            let mut w = ByteWriter::new();
+            w.str(&q.split);
+            w.usize(q.folds);
+            w.usize(q.right);
+            w.usize(q.wrong);
+            w.f64s(&[
+                q.right_median,
+                q.right_high,
+                q.wrong_low,
+                q.threshold,
+                q.margin,
+                q.false_loss,
+                q.wrong_kept,
+            ]);
+            c.push("LOSS", w.into_bytes());
         }
         c
     }
@@ -817,18 +880,71 @@ impl AamModel {
                 shape_from_c: Vec::new(),
                 shape_offset: Vec::new(),
                 texture_from_c: Vec::new(),
-                texture_modes: Vec::new(),
                 texture_offset: Vec::new(),
                 c_sd: Vec::new(),
+                c_from_bs: Vec::new(),
+                c_offset: Vec::new(),
             };
             lm.derive(&shape)?;
             levels.push(lm);
         }
+        let boxes = match c.section("BOXES") {
+            None => None,
+            Some(sec) => {
+                let mut r = ByteReader::new(sec, "BOXES", path);
+                let images = r.usize()?;
+                let found = r.usize()?;
+                let ls = r.f64s_len(2, "log scale")?;
+                let ox = r.f64s_len(2, "x offset")?;
+                let oy = r.f64s_len(2, "y offset")?;
+                r.finish()?;
+                if found > images || ls.iter().chain(&ox).chain(&oy).any(|v| !v.is_finite()) {
+                    return Err(r.error("box calibration values are not usable").into());
+                }
+                Some(crate::detection::BoxCalibration {
+                    images,
+                    found,
+                    log_scale: [ls[0], ls[1]],
+                    offset_x: [ox[0], ox[1]],
+                    offset_y: [oy[0], oy[1]],
+                })
+            }
+        };
+        let loss = match c.section("LOSS") {
+            None => None,
+            Some(sec) => {
+                let mut r = ByteReader::new(sec, "LOSS", path);
+                let split = r.str()?;
+                let folds = r.usize()?;
+                let right = r.usize()?;
+                let wrong = r.usize()?;
+                let v = r.f64s_len(7, "loss calibration values")?;
+                r.finish()?;
+                if v[..5].iter().any(|x| !x.is_finite()) || v[4] <= 0.0 {
+                    return Err(r.error("loss calibration values are not usable").into());
+                }
+                Some(crate::quality::LossCalibration {
+                    split,
+                    folds,
+                    right,
+                    wrong,
+                    right_median: v[0],
+                    right_high: v[1],
+                    wrong_low: v[2],
+                    threshold: v[3],
+                    margin: v[4],
+                    false_loss: v[5],
+                    wrong_kept: v[6],
+                })
+            }
+        };
         Ok(AamModel {
             settings,
             training,
             shape,
             levels,
+            boxes,
+            loss,
         })
     }
 
@@ -903,6 +1019,59 @@ impl AamModel {
             for ch in &l.checks {
                 let _ = writeln!(s, "    {:>8}: {:.4} -> {:.4}", ch.kind, ch.before, ch.after);
             }
+        }
+        match &self.boxes {
+            Some(b) if b.is_measured() => {
+                let _ = writeln!(
+                    s,
+                    "face detector: found {} of {} training faces; pose scale / box width = {:.4} (spread {:.1}%), centre offset x {:+.3} y {:+.3} box widths (spread {:.3}, {:.3})",
+                    b.found,
+                    b.images,
+                    b.log_scale[0].exp(),
+                    100.0 * b.log_scale[1],
+                    b.offset_x[0],
+                    b.offset_y[0],
+                    b.offset_x[1],
+                    b.offset_y[1]
+                );
+            }
+            Some(b) => {
+                let _ = writeln!(
+                    s,
+                    "face detector: found none of {} training faces (starts from boxes use the stand-in relation)",
+                    b.images
+                );
+            }
+            None => {
+                let _ = writeln!(
+                    s,
+                    "face detector: not calibrated (starts from boxes use the stand-in relation)"
+                );
+            }
+        }
+        let q = crate::quality::calibration_of(self);
+        if self.loss.is_some() {
+            let _ = writeln!(
+                s,
+                "loss test: cross-validated {}, {} folds: {} right and {} wrong fits; score threshold {:.3}, with a detection {:.3}, margin {:.3}; at the threshold {:.1}% of right fits lost, {:.1}% of wrong fits kept",
+                q.split,
+                q.folds,
+                q.right,
+                q.wrong,
+                q.threshold,
+                q.confirmed_limit(),
+                q.margin,
+                100.0 * q.false_loss,
+                100.0 * q.wrong_kept
+            );
+        } else {
+            let _ = writeln!(
+                s,
+                "loss test: not calibrated; score threshold {:.3}, with a detection {:.3} ({})",
+                q.threshold,
+                q.confirmed_limit(),
+                q.split
+            );
         }
         let _ = writeln!(s, "build settings:");
         for line in self.settings.to_toml().lines() {
@@ -1196,9 +1365,10 @@ fn build_level(
         shape_from_c: Vec::new(),
         shape_offset: Vec::new(),
         texture_from_c: Vec::new(),
-        texture_modes: Vec::new(),
         texture_offset: Vec::new(),
         c_sd: Vec::new(),
+        c_from_bs: Vec::new(),
+        c_offset: Vec::new(),
     };
     level.derive(shape)?;
     Ok(level)

@@ -435,32 +435,68 @@ pub const EDGE_SOFTNESS: f32 = 2.0;
 ///
 /// Two values per pixel, `(x, y)` interleaved.
 pub fn edge_features(img: &ImageF32) -> EdgeF32 {
-    let (gx, gy) = img.gradients(facecap_core::imageops::GradientKernel::Central);
-    let n = gx.data().len().max(1);
-    let mean = gx
-        .data()
-        .iter()
-        .zip(gy.data())
-        .map(|(a, b)| f64::from((a * a + b * b).sqrt()))
-        .filter(|v| v.is_finite())
-        .sum::<f64>()
-        / n as f64;
-    let soft = EDGE_SOFTNESS * (mean as f32).max(1e-3);
-    let raw: Vec<f32> = gx
-        .data()
-        .iter()
-        .zip(gy.data())
-        .flat_map(|(&a, &b)| {
-            let d = (a * a + b * b).sqrt() + soft;
-            if d.is_finite() {
-                [a / d, b / d]
-            } else {
-                [0.0, 0.0]
+    let (w, h) = (img.width(), img.height());
+    let d = img.data();
+    // Central differences of row `y` (one-sided at the borders, as
+    // `ImageF32::gradients(GradientKernel::Central)`) into `gx`, `gy`.
+    let gradient_row = |y: usize, gx: &mut [f32], gy: &mut [f32]| {
+        let (up, down, sy) = match (y, h) {
+            (_, 1) => (0, 0, 0.0),
+            (0, _) => (0, 1, 1.0),
+            (y, h) if y == h - 1 => (h - 2, h - 1, 1.0),
+            (y, _) => (y - 1, y + 1, 0.5),
+        };
+        let row = &d[y * w..(y + 1) * w];
+        let (ru, rd) = (&d[up * w..(up + 1) * w], &d[down * w..(down + 1) * w]);
+        if w >= 2 {
+            gx[0] = row[1] - row[0];
+            gx[w - 1] = row[w - 1] - row[w - 2];
+            for x in 1..w - 1 {
+                gx[x] = 0.5 * (row[x + 1] - row[x - 1]);
             }
-        })
-        .collect();
-    EdgeF32::from_raw(img.width() as u32, img.height() as u32, raw)
-        .unwrap_or_else(|| EdgeF32::new(img.width() as u32, img.height() as u32))
+        } else {
+            gx[0] = 0.0;
+        }
+        for x in 0..w {
+            gy[x] = sy * (rd[x] - ru[x]);
+        }
+    };
+    let (mut gx, mut gy) = (vec![0.0f32; w], vec![0.0f32; w]);
+    // Pass 1: the mean magnitude.
+    let mut sum = 0.0f64;
+    for y in 0..h {
+        gradient_row(y, &mut gx, &mut gy);
+        let mut acc = [0.0f32; 8];
+        for (k, (a, b)) in gx.iter().zip(&gy).enumerate() {
+            acc[k % 8] += (a * a + b * b).sqrt();
+        }
+        sum += acc.iter().map(|&v| f64::from(v)).sum::<f64>();
+    }
+    let mean = sum / (w * h).max(1) as f64;
+    let soft = EDGE_SOFTNESS
+        * if mean.is_finite() {
+            (mean as f32).max(1e-3)
+        } else {
+            1e-3
+        };
+    // Pass 2: the normalised gradient, interleaved.
+    let mut raw = vec![0.0f32; 2 * w * h];
+    for y in 0..h {
+        gradient_row(y, &mut gx, &mut gy);
+        for ((p, &a), &b) in raw[2 * y * w..2 * (y + 1) * w]
+            .chunks_exact_mut(2)
+            .zip(&gx)
+            .zip(&gy)
+        {
+            let m = (a * a + b * b).sqrt();
+            let inv = 1.0 / (m + soft);
+            // Non-finite pixels (NaN in the image) give no edge.
+            let ok = inv.is_finite() && m.is_finite();
+            p[0] = if ok { a * inv } else { 0.0 };
+            p[1] = if ok { b * inv } else { 0.0 };
+        }
+    }
+    EdgeF32::from_raw(w as u32, h as u32, raw).unwrap_or_else(|| EdgeF32::new(w as u32, h as u32))
 }
 
 #[cfg(test)]
@@ -536,6 +572,29 @@ mod tests {
         // A flat image has no edges (and no NaN).
         let flat = edge_features(&ImageF32::filled(5, 5, 77.0));
         assert!(flat.as_raw().iter().all(|&v| v == 0.0));
+    }
+
+    #[test]
+    fn edge_features_use_the_central_gradient() {
+        let img = ImageF32::from_fn(13, 9, |x, y| ((x * x * 3 + y * 7 + x * y) % 41) as f32);
+        let (gx, gy) = img.gradients(facecap_core::imageops::GradientKernel::Central);
+        let mean = gx
+            .data()
+            .iter()
+            .zip(gy.data())
+            .map(|(a, b)| f64::from((a * a + b * b).sqrt()))
+            .sum::<f64>()
+            / gx.data().len() as f64;
+        let soft = EDGE_SOFTNESS * mean as f32;
+        let e = edge_features(&img);
+        for (i, p) in e.as_raw().chunks_exact(2).enumerate() {
+            let (a, b) = (gx.data()[i], gy.data()[i]);
+            let d = (a * a + b * b).sqrt() + soft;
+            assert!(
+                (p[0] - a / d).abs() < 1e-5 && (p[1] - b / d).abs() < 1e-5,
+                "pixel {i}"
+            );
+        }
     }
 
     #[test]

@@ -136,6 +136,16 @@ pub struct BuildSettings {
     /// faces for the texture model, a symmetric shape model. The mirrored copies share
     /// the originals' pixels.
     pub mirror: bool,
+    /// Measure how the face detector's boxes sit on the training faces
+    /// ([`crate::detection`]). Default true.
+    pub detector_calibration: bool,
+    /// Folds of the loss test's cross-validation ([`crate::quality`]); 0 = no
+    /// calibration (the test then uses values measured on IMM). Default 5.
+    pub loss_folds: usize,
+    /// The person of a training image is its file name up to this string (IMM's
+    /// `01_03.asf` and face-synth's `s02_anger.left.asf` say `_`); the loss test is
+    /// cross-validated by person. Empty: every image its own person. Default `_`.
+    pub person_separator: String,
 }
 
 impl Default for BuildSettings {
@@ -156,6 +166,9 @@ impl Default for BuildSettings {
             scheme: None,
             gpa_iterations: 100,
             mirror: false,
+            detector_calibration: true,
+            loss_folds: 5,
+            person_separator: "_".into(),
         }
     }
 }
@@ -210,6 +223,12 @@ impl BuildSettings {
             return Err(AamError::Settings(format!(
                 "reference_width {} is too small for {} levels (the coarsest frame would be under 8 pixels wide)",
                 self.reference_width, self.levels
+            )));
+        }
+        if self.loss_folds > 100 {
+            return Err(AamError::Settings(format!(
+                "loss_folds = {} must be at most 100",
+                self.loss_folds
             )));
         }
         if self.gpa_iterations == 0 {

@@ -2,34 +2,62 @@
 //!
 //! A [`FrameSource`] yields named frames; [`ImageFolderSource`] reads image files from
 //! folders, globs or lists (video files and cameras come with the capture work through the
-//! same trait). The [`Tracker`] fits each frame from the previous frame's result; when
-//! the fit error passes a threshold (a multiple of the model's mean training error) the
-//! same frame is fitted again from the initialiser (`--init` or automatic; see
-//! [`TrackSettings::reinit_on_loss`]) and the better fit kept; a frame whose fit still
-//! passes the threshold is marked lost and the next one starts from the initialiser.
+//! same trait).
+//!
+//! # The tracker
+//! [`Tracker::track`] fits each frame from the previous frame's result and judges the
+//! fit with the model's calibrated loss test ([`crate::quality`]): found on its score
+//! alone, with a face detection that agrees with it, or against the track's own
+//! residual level. Every `check_every` frames (and whenever the score alone does not
+//! pass) the face detector ([`crate::detection`]) looks for the face in a region around
+//! the fit (about a millisecond): a detection that agrees anchors the track's level.
+//!
+//! A frame with no previous fit (the first, and every frame after a loss) is *searched*:
+//! the given start ([`Tracker::init`]) if any; then the detector, in the region around
+//! the last known face first and else over the whole frame, each of the best three
+//! boxes giving a start at the place the training faces had in their boxes; and when
+//! the detector finds nothing, every `grid_every` searches, the grid search
+//! ([`crate::init::auto_init`]). The best candidate that passes the loss test is taken.
+//! A frame lost from the previous fit is searched again at once
+//! ([`TrackSettings::reinit_on_loss`]), so a face that jumps is found in the frame where
+//! it jumps, and a face that comes back is found in its first frame whenever the
+//! detector sees it. Lost frames say why ([`LossReason`]).
+//!
+//! Detection runs only at the start, after a loss, and as the periodic check: a
+//! tracked frame costs a fit and its score.
 //!
 //! # Stream format (`aam-track --stdout`)
-//! One line per frame, tab-separated, UTF-8, flushed after each frame:
+//! A header comment, then one line per frame, tab-separated, UTF-8, flushed after each
+//! frame:
 //!
 //! ```text
-//! frame <TAB> <name> <TAB> <status> <TAB> <error> <TAB> <n> <TAB> x0 y0 z0 x1 y1 z1 …
+//! # facecap aam-track stream v2: ...
+//! frame <TAB> <name> <TAB> <status> <TAB> <error> <TAB> <n> <TAB> x0 y0 z0 x1 y1 z1 … <TAB> <why>
 //! ```
 //!
 //! `status` is `converged`, `not-converged` or `lost`; `error` the fit error; `n` the
 //! number of points; then `3n` space-separated numbers: x and y relative to the frame
-//! (as in `.asf3d`), z in the same pixel scale. Lines starting with `#` are comments.
-//! [`parse_stream_line`] reads a line back (for `puppet-render --stdin`).
+//! (as in `.asf3d`), z in the same pixel scale; `why` is `-` for a found frame and the
+//! reason for a lost one (`no-face`, `poor-fit`). Lines starting with `#` are comments.
+//! Version 1 lines (without `why`) are read as well. [`parse_stream_line`] reads a line
+//! back (for `puppet-render --stdin`).
 
 use std::path::{Path, PathBuf};
 
 use facecap_core::shape::{Coordinates, PointInfo, Shape3};
 use nalgebra::Vector3;
 
+use std::collections::VecDeque;
+
+use facecap_core::imageops::ImageF32;
+
+use crate::detection::{self, BoxCalibration, DetectorSettings, FaceBox, FaceDetector};
 use crate::error::{AamError, Result};
 use crate::fit::{FitResult, FitSettings, FitState, Fitter};
-use crate::init::{AutoInitSettings, auto_init};
+use crate::init::{AutoInitSettings, BoxSearchSettings, auto_init, box_search};
 use crate::model::AamModel;
 use crate::pyramid::{FrameImage, ImagePyramid, TextureChannels};
+use crate::quality::{self, Evidence, LossCalibration};
 use crate::training::{expand_glob, is_glob, list_folder};
 
 /// One frame: a name (file stem or index) and its image.
@@ -136,11 +164,11 @@ impl FrameSource for ImageFolderSource {
 /// The outcome of tracking one frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FrameStatus {
-    /// The search stopped because nothing improved.
+    /// Found; the search stopped because nothing improved.
     Converged,
-    /// The search stopped at the iteration limit.
+    /// Found; the search stopped at the iteration limit.
     NotConverged,
-    /// The fit error passed the lost threshold.
+    /// Not found (see [`LossReason`]).
     Lost,
 }
 
@@ -155,23 +183,83 @@ impl FrameStatus {
     }
 }
 
+/// Why a frame is lost.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LossReason {
+    /// The face detector found no face and no other start gave an acceptable fit.
+    NoFace,
+    /// A fit was made (from the previous frame, a detection or the grid search) but its
+    /// score is above every limit that applies ([`crate::quality`]).
+    PoorFit,
+}
+
+impl LossReason {
+    /// The word used in CSV and stream output.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            LossReason::NoFace => "no-face",
+            LossReason::PoorFit => "poor-fit",
+        }
+    }
+}
+
+/// Where a frame's fit started.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Source {
+    /// From the previous frame's fit.
+    Tracked,
+    /// From a face detection.
+    Detected,
+    /// From the grid search ([`auto_init`]).
+    Grid,
+    /// From the given start ([`Tracker::init`]).
+    Given,
+    /// Nothing to start from (no detection, no grid search due): the shape where the
+    /// face was last seen, or the mean shape in the middle of the frame, not fitted.
+    Nothing,
+}
+
+impl Source {
+    /// The word used in CSV output.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Source::Tracked => "tracked",
+            Source::Detected => "detected",
+            Source::Grid => "grid",
+            Source::Given => "given",
+            Source::Nothing => "none",
+        }
+    }
+}
+
 /// Settings of the tracker.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackSettings {
     /// Search settings for every frame.
     pub fit: FitSettings,
     /// The coarsest level used when starting from the previous frame (`None` = the
-    /// model's coarsest).
+    /// model's coarsest). The pyramid is always built in full: the fit score reads
+    /// every level.
     pub track_start_level: Option<usize>,
-    /// A frame is lost when its error exceeds this multiple of the model's mean
-    /// training error at level 0. Default 4.
-    pub lost_factor: f64,
-    /// Automatic initialiser settings.
+    /// Grid-search settings (the fallback when the detector finds nothing).
     pub auto: AutoInitSettings,
-    /// When the fit from the previous frame is lost, fit the same frame again from the
-    /// initialiser at once (rather than only the next frame) and keep the better fit.
-    /// Default true: a face that jumps (a cut, a fast move) is found again in the frame
-    /// where it jumped.
+    /// The search around each face detection.
+    pub box_search: BoxSearchSettings,
+    /// The face detector (`None`: none; starts come from [`Tracker::init`] or the grid
+    /// search alone).
+    pub detector: Option<DetectorSettings>,
+    /// While a face is tracked, look for it with the detector in a region around the fit
+    /// every this many frames (0: never), so that the track's residual level is anchored
+    /// to detections. Default 25.
+    pub check_every: usize,
+    /// While searching and the detector finds nothing, run the grid search on every
+    /// this many frames, the first included (0: never). Default 10.
+    pub grid_every: usize,
+    /// A score threshold instead of the model's calibrated one (the other limits move
+    /// with it).
+    pub threshold: Option<f64>,
+    /// When the fit from the previous frame is lost, search the same frame again at
+    /// once (rather than only the next frame). Default true.
     pub reinit_on_loss: bool,
 }
 
@@ -180,32 +268,131 @@ impl Default for TrackSettings {
         TrackSettings {
             fit: FitSettings::default(),
             track_start_level: None,
-            lost_factor: 4.0,
             auto: AutoInitSettings::default(),
+            box_search: BoxSearchSettings::default(),
+            detector: Some(DetectorSettings::default()),
+            check_every: 25,
+            grid_every: 10,
+            threshold: None,
             reinit_on_loss: true,
         }
     }
 }
 
-/// Fits frame after frame, each from the previous result.
-#[derive(Debug)]
+/// One tracked frame.
+#[derive(Debug, Clone)]
+pub struct TrackedFrame {
+    /// The fit (for a lost frame, the best attempt).
+    pub fit: FitResult,
+    /// Found or lost.
+    pub status: FrameStatus,
+    /// The fit score ([`crate::quality::fit_score`]; lower is better).
+    pub score: f64,
+    /// The limit the score was held against (the highest that applied).
+    pub limit: f64,
+    /// What made the frame found.
+    pub evidence: Option<Evidence>,
+    /// Where the fit started.
+    pub source: Source,
+    /// Why the frame is lost.
+    pub reason: Option<LossReason>,
+    /// The face detection the fit started from or was checked against.
+    pub detection: Option<FaceBox>,
+    /// Whether the detector ran on this frame.
+    pub detector_ran: bool,
+    /// Wall time of the whole frame (pyramid, fits, detection, scores).
+    pub seconds: f64,
+}
+
+/// The anchored scores a track keeps for its reference level.
+const REFERENCE_WINDOW: usize = 50;
+
+/// A found tracked fit scoring more than this share of the margin above the track's level
+/// is searched again around it ([`Tracker::track`]).
+const REFRESH_SHARE: f64 = 0.5;
+
+/// Fits frame after frame, each from the previous result, and decides which frames hold
+/// the face (see the module documentation).
 pub struct Tracker<'m> {
     fitter: Fitter<'m>,
     settings: TrackSettings,
+    detector: Option<FaceDetector>,
+    boxes: BoxCalibration,
+    loss: LossCalibration,
     previous: Option<FitState>,
-    /// The state to (re-)initialise from; `None` = automatic.
+    /// The box the last found fit predicts (where to look first after a loss).
+    last_box: Option<FaceBox>,
+    /// Scores of the current track's frames found on their own or with a detection.
+    reference: VecDeque<f64>,
+    since_check: usize,
+    searches: usize,
+    /// The state to (re-)initialise from; `None` = the detector and the grid search.
     pub init: Option<FitState>,
 }
 
+impl std::fmt::Debug for Tracker<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Tracker")
+            .field("settings", &self.settings)
+            .field("previous", &self.previous)
+            .finish_non_exhaustive()
+    }
+}
+
+fn median(v: &VecDeque<f64>) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    let mut s: Vec<f64> = v.iter().copied().collect();
+    s.sort_by(f64::total_cmp);
+    let n = s.len();
+    Some(if n % 2 == 1 {
+        s[n / 2]
+    } else {
+        0.5 * (s[n / 2 - 1] + s[n / 2])
+    })
+}
+
+/// A candidate fit of a frame with its judgement.
+struct Attempt {
+    fit: FitResult,
+    score: f64,
+    /// The highest limit that applied.
+    limit: f64,
+    evidence: Option<Evidence>,
+    source: Source,
+    detection: Option<FaceBox>,
+}
+
 impl<'m> Tracker<'m> {
-    /// A tracker for a model.
-    pub fn new(model: &'m AamModel, settings: TrackSettings) -> Self {
-        Tracker {
-            fitter: Fitter::new(model, settings.fit.clone()),
-            settings,
-            previous: None,
-            init: None,
+    /// A tracker for a model. Fails only if the face detector cannot be made (a
+    /// setting out of range).
+    pub fn new(model: &'m AamModel, settings: TrackSettings) -> Result<Self> {
+        let detector = match &settings.detector {
+            Some(d) => {
+                Some(FaceDetector::new(d.clone()).map_err(|e| AamError::Fit(e.to_string()))?)
+            }
+            None => None,
+        };
+        let mut loss = quality::calibration_of(model);
+        if let Some(t) = settings.threshold {
+            let shift = t - loss.threshold;
+            loss.threshold = t;
+            loss.right_median += shift;
         }
+        Ok(Tracker {
+            fitter: Fitter::new(model, settings.fit.clone()),
+            boxes: detection::calibration_of(model),
+            loss,
+            settings,
+            detector,
+            previous: None,
+            last_box: None,
+            reference: VecDeque::new(),
+            since_check: 0,
+            searches: 0,
+            init: None,
+        })
     }
 
     /// The fitter (for reading `--init` files).
@@ -213,79 +400,327 @@ impl<'m> Tracker<'m> {
         &self.fitter
     }
 
-    /// The error above which a frame is lost.
-    pub fn lost_threshold(&self) -> f64 {
-        let m = self.fitter.model();
-        self.settings.lost_factor * m.levels[0].training_error.max(1e-6)
+    /// The loss test in use.
+    pub fn loss(&self) -> &LossCalibration {
+        &self.loss
     }
 
-    /// A fit from the initialiser: `init`, or the automatic search.
-    fn initialise(&mut self, pyramid: &ImagePyramid) -> Result<FitResult> {
-        self.fitter.settings.start_level = None;
-        match &self.init {
-            Some(init) => {
-                let init = init.clone();
-                self.fitter.fit(pyramid, &init)
-            }
-            None => auto_init(&mut self.fitter, pyramid, &self.settings.auto),
+    /// Forgets the previous frame: the next frame is searched afresh, as the first one
+    /// is.
+    pub fn reset(&mut self) {
+        self.previous = None;
+        self.last_box = None;
+        self.reference.clear();
+        self.since_check = 0;
+        self.searches = 0;
+    }
+
+    fn score(&mut self, pyramid: &ImagePyramid, r: &FitResult) -> Result<f64> {
+        quality::fit_score(&mut self.fitter, pyramid, r)
+    }
+
+    /// Faces in the whole frame, or in a region of `factor` box widths around `around`
+    /// with sides `lo..=hi` times its width.
+    fn detect(
+        &mut self,
+        grey: &ImageF32,
+        around: Option<(&FaceBox, f64, f64, f64)>,
+    ) -> Vec<FaceBox> {
+        let Some(det) = self.detector.as_mut() else {
+            return Vec::new();
+        };
+        match around {
+            Some((b, factor, lo, hi)) => det.detect_region(
+                grey,
+                detection::region_around(b, factor),
+                (lo * b.width).max(20.0),
+                Some(hi * b.width),
+            ),
+            None => det.detect(grey),
         }
     }
 
-    /// Forgets the previous frame: the next frame starts from `init` or the automatic
-    /// initialiser, as the first one does.
-    pub fn reset(&mut self) {
-        self.previous = None;
+    /// Fits from the detections (the best three: a small grid of starts around each,
+    /// [`box_search`]) and judges each; the best found one, or the best attempt.
+    fn fit_detections(
+        &mut self,
+        pyramid: &ImagePyramid,
+        faces: &[FaceBox],
+    ) -> Result<Option<Attempt>> {
+        let mut best: Option<Attempt> = None;
+        for b in faces.iter().take(3) {
+            self.fitter.settings.start_level = None;
+            let fits = box_search(
+                &mut self.fitter,
+                pyramid,
+                &self.boxes,
+                b,
+                &self.settings.box_search,
+            )?;
+            for fit in fits {
+                let score = self.score(pyramid, &fit)?;
+                let agrees =
+                    detection::agreement(&self.boxes, &fit.state.pose, b) <= detection::AGREEMENT;
+                let evidence = self.loss.verdict(score, agrees, None);
+                let a = Attempt {
+                    fit,
+                    score,
+                    limit: self.loss.limit(agrees, None),
+                    evidence,
+                    source: Source::Detected,
+                    detection: Some(*b),
+                };
+                if better(&a, best.as_ref()) {
+                    best = Some(a);
+                }
+            }
+        }
+        Ok(best)
+    }
+
+    /// Searches the frame for the face: the given start, else the detector (around the
+    /// last known place first), else (every `grid_every` searches) the grid search.
+    fn search(
+        &mut self,
+        frame: &Frame,
+        pyramid: &ImagePyramid,
+        ran: &mut bool,
+    ) -> Result<(Option<Attempt>, bool)> {
+        self.fitter.settings.start_level = None;
+        if let Some(init) = self.init.clone() {
+            let fit = self.fitter.fit(pyramid, &init)?;
+            let score = self.score(pyramid, &fit)?;
+            let evidence = self.loss.verdict(score, false, None);
+            if evidence.is_some() || self.detector.is_none() {
+                return Ok((
+                    Some(Attempt {
+                        fit,
+                        score,
+                        limit: self.loss.threshold,
+                        evidence,
+                        source: Source::Given,
+                        detection: None,
+                    }),
+                    true,
+                ));
+            }
+        }
+        let mut best: Option<Attempt> = None;
+        let mut saw_face = false;
+        if self.detector.is_some() {
+            let grey = frame.image.to_grey();
+            *ran = true;
+            let last = self.last_box;
+            // Where the face was, allowing for motion and a change of size.
+            let mut faces = match &last {
+                Some(b) => self.detect(&grey, Some((b, 3.0, 0.6, 1.7))),
+                None => Vec::new(),
+            };
+            if faces.is_empty() {
+                faces = self.detect(&grey, None);
+            }
+            saw_face = !faces.is_empty();
+            if let Some(a) = self.fit_detections(pyramid, &faces)? {
+                best = Some(a);
+            }
+        }
+        let grid_due =
+            self.settings.grid_every > 0 && self.searches.is_multiple_of(self.settings.grid_every);
+        self.searches += 1;
+        if best.as_ref().is_none_or(|a| a.evidence.is_none())
+            && (grid_due || self.detector.is_none())
+        {
+            if let Ok(fit) = auto_init(&mut self.fitter, pyramid, &self.settings.auto) {
+                let score = self.score(pyramid, &fit)?;
+                let evidence = self.loss.verdict(score, false, None);
+                let a = Attempt {
+                    fit,
+                    score,
+                    limit: self.loss.threshold,
+                    evidence,
+                    source: Source::Grid,
+                    detection: None,
+                };
+                if better(&a, best.as_ref()) {
+                    best = Some(a);
+                }
+            }
+            saw_face |= best.as_ref().is_some_and(|a| a.evidence.is_some());
+        }
+        Ok((best, saw_face))
     }
 
     /// Tracks one frame.
-    pub fn track(&mut self, frame: &Frame) -> Result<(FitResult, FrameStatus)> {
-        // Only the levels the fit will use: tracking from the previous frame at a fine
-        // start level needs no coarse levels (the pyramid is a large part of the cost of
-        // a frame).
-        let n_levels = self.fitter.model().levels.len();
-        let levels = match (&self.previous, self.settings.track_start_level) {
-            (Some(_), Some(l)) => (l + 1).min(n_levels),
-            _ => n_levels,
-        };
-        let channels = self.fitter.model().settings.channels;
-        let tracking = self.previous.is_some();
-        let pyramid = ImagePyramid::with_channels(&frame.image, channels, levels)?;
-        // Judged by the error the search minimised (Huber's with a robust search).
-        let lost = |r: &FitResult, t: f64| r.search_error.is_nan() || r.search_error > t;
-        let mut result = match &self.previous {
-            Some(prev) => {
-                self.fitter.settings.start_level = self.settings.track_start_level;
-                let prev = prev.clone();
-                self.fitter.fit(&pyramid, &prev)?
+    pub fn track(&mut self, frame: &Frame) -> Result<TrackedFrame> {
+        let t0 = std::time::Instant::now();
+        let model = self.fitter.model();
+        let channels = model.settings.channels;
+        let pyramid = ImagePyramid::with_channels(&frame.image, channels, model.levels.len())?;
+        let mut ran = false;
+        let mut attempt: Option<Attempt> = None;
+        let mut saw_face = true;
+        if let Some(prev) = self.previous.clone() {
+            self.fitter.settings.start_level = self.settings.track_start_level;
+            let fit = self.fitter.fit(&pyramid, &prev)?;
+            let score = self.score(&pyramid, &fit)?;
+            let reference = median(&self.reference);
+            let mut evidence = self.loss.verdict(score, false, reference);
+            let mut limit = self.loss.limit(false, reference);
+            let mut detection = None;
+            self.since_check += 1;
+            let check_due =
+                self.settings.check_every > 0 && self.since_check >= self.settings.check_every;
+            if self.detector.is_some() && (check_due || evidence.is_none()) {
+                // Look for the face where the fit says it is.
+                let grey = frame.image.to_grey();
+                ran = true;
+                self.since_check = 0;
+                let predicted = detection::predicted_box(&self.boxes, &fit.state.pose);
+                // Only the face the fit predicts: a small region, sizes near its own.
+                let faces = self.detect(&grey, Some((&predicted, 2.0, 0.8, 1.25)));
+                let agreeing = faces
+                    .iter()
+                    .map(|b| (detection::agreement(&self.boxes, &fit.state.pose, b), b))
+                    .filter(|(d, _)| *d <= detection::AGREEMENT)
+                    .min_by(|a, b| a.0.total_cmp(&b.0));
+                if let Some((_, b)) = agreeing {
+                    detection = Some(*b);
+                    limit = self.loss.limit(true, reference);
+                    if let Some(e) = self.loss.verdict(score, true, reference) {
+                        evidence = Some(match e {
+                            Evidence::Score => Evidence::Score,
+                            _ => Evidence::Detection,
+                        });
+                    }
+                }
             }
-            None => self.initialise(&pyramid)?,
-        };
-        if tracking && self.settings.reinit_on_loss && lost(&result, self.lost_threshold()) {
-            let full;
-            let pyr = if pyramid.len() < n_levels {
-                full = ImagePyramid::with_channels(&frame.image, channels, n_levels)?;
-                &full
-            } else {
-                &pyramid
-            };
-            // A failed re-initialisation keeps the tracked (lost) result.
-            if let Ok(again) = self.initialise(pyr)
-                && (again.search_error < result.search_error || result.search_error.is_nan())
+            attempt = Some(Attempt {
+                fit,
+                score,
+                limit,
+                evidence,
+                source: Source::Tracked,
+                detection,
+            });
+        }
+        // A tracked fit that is found but scores well above the track's level may have
+        // slipped into a neighbouring minimum (a fast change of expression or pose): look
+        // again around it, and keep whichever fit scores better.
+        if let Some(a) = &attempt
+            && a.evidence.is_some()
+            && self.detector.is_some()
+            && median(&self.reference)
+                .is_some_and(|r| a.score > r + REFRESH_SHARE * self.loss.margin)
+        {
+            let grey = frame.image.to_grey();
+            ran = true;
+            let predicted = detection::predicted_box(&self.boxes, &a.fit.state.pose);
+            let faces = self.detect(&grey, Some((&predicted, 3.0, 0.6, 1.7)));
+            if let Some(b) = self.fit_detections(&pyramid, &faces)?
+                && b.evidence.is_some()
+                && b.score < a.score
             {
-                result = again;
+                attempt = Some(b);
             }
         }
-        let status = if lost(&result, self.lost_threshold()) {
-            FrameStatus::Lost
-        } else if result.converged {
-            FrameStatus::Converged
-        } else {
-            FrameStatus::NotConverged
+        let tracked_lost = attempt.as_ref().is_some_and(|a| a.evidence.is_none());
+        if attempt.is_none() || (tracked_lost && self.settings.reinit_on_loss) {
+            let (found, saw) = self.search(frame, &pyramid, &mut ran)?;
+            saw_face = saw || attempt.is_some();
+            if let Some(f) = found
+                && (attempt.is_none() || f.evidence.is_some() || better(&f, attempt.as_ref()))
+            {
+                // A new start: the track's reference level starts again.
+                if f.evidence.is_some() {
+                    self.reference.clear();
+                    self.since_check = 0;
+                }
+                attempt = Some(f);
+            }
+        }
+        let a = match attempt {
+            Some(a) => a,
+            None => {
+                // Nothing was tried (no detection, no grid search due): the shape where the
+                // face was last (or the mean shape in the middle of the frame), unfitted.
+                let model = self.fitter.model();
+                let state = match &self.last_box {
+                    Some(b) => detection::start_from_box(model, &self.boxes, b, 1.0),
+                    None => {
+                        let (w, h) = pyramid.size();
+                        let mp = model.shape.mean_pose;
+                        self.fitter.mean_state(crate::model::Pose::new(
+                            mp.scale(),
+                            mp.angle(),
+                            0.5 * w as f64,
+                            0.5 * h as f64,
+                        ))
+                    }
+                };
+                let fit = self.fitter.result_at(&pyramid, &state)?;
+                Attempt {
+                    score: f64::INFINITY,
+                    limit: self.loss.threshold,
+                    evidence: None,
+                    source: Source::Nothing,
+                    detection: None,
+                    fit,
+                }
+            }
         };
-        self.previous = (status != FrameStatus::Lost).then(|| result.state.clone());
-        Ok((result, status))
+        let status = match a.evidence {
+            None => FrameStatus::Lost,
+            Some(_) if a.fit.converged => FrameStatus::Converged,
+            Some(_) => FrameStatus::NotConverged,
+        };
+        let reason = match a.evidence {
+            Some(_) => None,
+            None if !saw_face => Some(LossReason::NoFace),
+            None => Some(LossReason::PoorFit),
+        };
+        if let Some(e) = a.evidence {
+            if matches!(e, Evidence::Score | Evidence::Detection) {
+                self.reference.push_back(a.score);
+                while self.reference.len() > REFERENCE_WINDOW {
+                    self.reference.pop_front();
+                }
+            }
+            self.previous = Some(a.fit.state.clone());
+            self.last_box = Some(detection::predicted_box(&self.boxes, &a.fit.state.pose));
+            self.searches = 0;
+        } else {
+            self.previous = None;
+            self.reference.clear();
+        }
+        Ok(TrackedFrame {
+            status,
+            score: a.score,
+            limit: a.limit,
+            evidence: a.evidence,
+            source: a.source,
+            reason,
+            detection: a.detection,
+            detector_ran: ran,
+            fit: a.fit,
+            seconds: t0.elapsed().as_secs_f64(),
+        })
     }
 }
+
+/// Whether attempt `a` beats `b`: found beats lost, then the lower score.
+fn better(a: &Attempt, b: Option<&Attempt>) -> bool {
+    match b {
+        None => true,
+        Some(b) => match (a.evidence.is_some(), b.evidence.is_some()) {
+            (true, false) => true,
+            (false, true) => false,
+            _ => a.score < b.score,
+        },
+    }
+}
+
+/// The header comment of the stream (its first line).
+pub const STREAM_HEADER: &str = "# facecap aam-track stream v2: frame<TAB>name<TAB>status<TAB>error<TAB>n<TAB>x y z ...<TAB>why (- or the reason a frame is lost)";
 
 /// One frame of the stream format.
 #[derive(Debug, Clone, PartialEq)]
@@ -294,6 +729,8 @@ pub struct StreamFrame {
     pub name: String,
     /// Status word.
     pub status: String,
+    /// Why the frame is lost (`None` for found frames and version 1 lines).
+    pub reason: Option<String>,
     /// Fit error.
     pub error: f64,
     /// The shape (relative x, y; z in pixel scale), one closed path.
@@ -301,7 +738,13 @@ pub struct StreamFrame {
 }
 
 /// Formats a frame as a stream line (no newline). `shape` must be relative.
-pub fn stream_line(name: &str, status: FrameStatus, error: f64, shape: &Shape3) -> Result<String> {
+pub fn stream_line(
+    name: &str,
+    status: FrameStatus,
+    reason: Option<LossReason>,
+    error: f64,
+    shape: &Shape3,
+) -> Result<String> {
     if shape.coordinates != Coordinates::Relative {
         return Err(AamError::Fit(
             "stream lines hold relative coordinates".into(),
@@ -323,6 +766,8 @@ pub fn stream_line(name: &str, status: FrameStatus, error: f64, shape: &Shape3) 
         .map(|v| format!("{v}"))
         .collect();
     s.push_str(&nums.join(" "));
+    s.push('\t');
+    s.push_str(reason.map_or("-", LossReason::as_str));
     Ok(s)
 }
 
@@ -335,11 +780,16 @@ pub fn parse_stream_line(line: &str, line_no: usize) -> Result<Option<StreamFram
     }
     let err = |what: &str| AamError::Fit(format!("stream line {line_no}: {what}"));
     let f: Vec<&str> = t.split('\t').collect();
-    if f.len() != 6 || f[0] != "frame" {
+    if !(f.len() == 6 || f.len() == 7) || f[0] != "frame" {
         return Err(err(
-            "expected 'frame', name, status, error, point count and coordinates, tab-separated",
+            "expected 'frame', name, status, error, point count, coordinates and (version 2) why, tab-separated",
         ));
     }
+    let reason = match f.get(6).map(|w| w.trim()) {
+        None | Some("-") => None,
+        Some("") => return Err(err("empty 'why' field (use - for a found frame)")),
+        Some(w) => Some(w.to_string()),
+    };
     let error: f64 = f[3].parse().map_err(|_| err("error is not a number"))?;
     let n: usize = f[4]
         .parse()
@@ -374,6 +824,7 @@ pub fn parse_stream_line(line: &str, line_no: usize) -> Result<Option<StreamFram
     Ok(Some(StreamFrame {
         name: f[1].to_string(),
         status: f[2].to_string(),
+        reason,
         error,
         shape,
     }))
@@ -434,11 +885,24 @@ mod tests {
             ],
             Coordinates::Relative,
         );
-        let line = stream_line("frame 01", FrameStatus::Converged, 0.0125, &s).unwrap();
+        let line = stream_line("frame 01", FrameStatus::Converged, None, 0.0125, &s).unwrap();
         let f = parse_stream_line(&line, 1).unwrap().unwrap();
         assert_eq!(f.name, "frame_01");
         assert_eq!(f.status, "converged");
+        assert_eq!(f.reason, None);
         assert_eq!(f.error, 0.0125);
+        assert_eq!(f.shape.points, s.points);
+        let lost = stream_line("b", FrameStatus::Lost, Some(LossReason::NoFace), 0.5, &s).unwrap();
+        let f = parse_stream_line(&lost, 2).unwrap().unwrap();
+        assert_eq!(
+            (f.status.as_str(), f.reason.as_deref()),
+            ("lost", Some("no-face"))
+        );
+        // Version 1 lines (no 'why') still parse.
+        let v1 = lost.rsplit_once('\t').unwrap().0;
+        let f = parse_stream_line(v1, 3).unwrap().unwrap();
+        assert_eq!((f.status.as_str(), f.reason), ("lost", None));
+        assert_eq!(f.error, 0.5);
         assert_eq!(f.shape.points, s.points);
         assert!(parse_stream_line("# comment", 2).unwrap().is_none());
         let e = parse_stream_line("frame\ta\tlost\t0.1\t2\t1 2 3", 7).unwrap_err();

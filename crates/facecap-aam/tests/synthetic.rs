@@ -8,7 +8,7 @@ use facecap_aam::settings::{BuildSettings, PredictionMethod};
 use facecap_aam::synthetic::{
     SyntheticSpec, base_and_modes, make_training_set_with_truth, texture_mode,
 };
-use facecap_aam::track::{Frame, FrameStatus, TrackSettings, Tracker};
+use facecap_aam::track::{Frame, FrameStatus, Source, TrackSettings, Tracker};
 use facecap_aam::{FitSettings, Fitter, TrainingSet};
 use facecap_core::procrustes::{FitKind, align_points};
 use nalgebra::{DMatrix, DVector, Vector2};
@@ -22,7 +22,19 @@ fn settings(levels: usize) -> BuildSettings {
         shape_variance: 0.995,
         texture_variance: 0.995,
         combined_variance: 0.995,
+        // The calibrations are tested where they matter (the tracker tests).
+        loss_folds: 0,
+        detector_calibration: false,
         ..BuildSettings::default()
+    }
+}
+
+/// [`settings`] with the loss test cross-validated (every synthetic image its own
+/// "person").
+fn calibrated(levels: usize) -> BuildSettings {
+    BuildSettings {
+        loss_folds: 4,
+        ..settings(levels)
     }
 }
 
@@ -290,9 +302,10 @@ fn tracker_follows_a_moving_face_and_marks_a_blank_frame_lost() {
         levels: 2,
         ..SyntheticSpec::default()
     };
-    let (_set, model) = build(&spec, &settings(2));
+    let (_set, model) = build(&spec, &calibrated(2));
+    assert!(model.loss.is_some(), "the loss test is calibrated");
     // A sequence: the face drifts 1.5 px a frame.
-    let mut tracker = Tracker::new(&model, TrackSettings::default());
+    let mut tracker = Tracker::new(&model, TrackSettings::default()).unwrap();
     for i in 0..6 {
         let truth = facecap_aam::synthetic::SyntheticTruth {
             b: [1.0, -0.5],
@@ -300,26 +313,43 @@ fn tracker_follows_a_moving_face_and_marks_a_blank_frame_lost() {
             pose: (1.0, 0.02 * i as f64, 1.5 * i as f64 - 4.0, 0.5 * i as f64),
         };
         let (img, shape) = facecap_aam::synthetic::render(&spec, &truth, 1.0, 0.0).unwrap();
-        let (r, status) = tracker
+        let t = tracker
             .track(&Frame {
                 name: format!("{i}"),
                 path: None,
                 image: facecap_aam::FrameImage::Grey(img),
             })
             .unwrap();
-        let e = point_to_point(&r.shape.xy(), &shape.xy()).unwrap();
-        assert!(e < 1.0, "frame {i}: {e:.3} px ({status:?})");
-        assert_ne!(status, FrameStatus::Lost, "frame {i}");
+        let e = point_to_point(&t.fit.shape.xy(), &shape.xy()).unwrap();
+        assert!(e < 1.0, "frame {i}: {e:.3} px ({t:?})");
+        assert_ne!(t.status, FrameStatus::Lost, "frame {i}");
+        // The first frame is searched (the grid: no real face for the detector), the
+        // others tracked.
+        let want = if i == 0 {
+            Source::Grid
+        } else {
+            Source::Tracked
+        };
+        assert_eq!(t.source, want, "frame {i}");
     }
+    // A blank frame and a frame of noise are lost, and say why.
     let blank = facecap_core::imageops::ImageF32::filled(spec.width, spec.height, 128.0);
-    let (_, status) = tracker
-        .track(&Frame {
-            name: "blank".into(),
-            path: None,
-            image: facecap_aam::FrameImage::Grey(blank),
-        })
-        .unwrap();
-    assert_eq!(status, FrameStatus::Lost);
+    let mut rng = facecap_aam::synthetic::Rng::new(3);
+    let noise = facecap_core::imageops::ImageF32::from_fn(spec.width, spec.height, |_, _| {
+        rng.range(0.0, 255.0) as f32
+    });
+    for (name, img) in [("blank", blank), ("noise", noise)] {
+        let t = tracker
+            .track(&Frame {
+                name: name.into(),
+                path: None,
+                image: facecap_aam::FrameImage::Grey(img),
+            })
+            .unwrap();
+        assert_eq!(t.status, FrameStatus::Lost, "{name}: {t:?}");
+        assert!(t.score > t.limit, "{name}: {t:?}");
+        assert!(t.reason.is_some(), "{name}: {t:?}");
+    }
 }
 
 /// The synthetic faces recoloured so that their luma is the same everywhere: red and
@@ -497,7 +527,7 @@ fn tracker_finds_a_face_that_jumps_in_the_frame_where_it_jumps() {
         levels: 2,
         ..SyntheticSpec::default()
     };
-    let (_set, model) = build(&spec, &settings(2));
+    let (_set, model) = build(&spec, &calibrated(2));
     let frame = |tx: f64, ty: f64| {
         let truth = facecap_aam::synthetic::SyntheticTruth {
             b: [0.0, 0.0],
@@ -523,12 +553,16 @@ fn tracker_finds_a_face_that_jumps_in_the_frame_where_it_jumps() {
                 reinit_on_loss,
                 ..TrackSettings::default()
             },
-        );
+        )
+        .unwrap();
         frames
             .iter()
             .map(|(f, truth)| {
-                let (r, status) = tracker.track(f).unwrap();
-                (point_to_point(&r.shape.xy(), &truth.xy()).unwrap(), status)
+                let t = tracker.track(f).unwrap();
+                (
+                    point_to_point(&t.fit.shape.xy(), &truth.xy()).unwrap(),
+                    t.status,
+                )
             })
             .collect::<Vec<_>>()
     };

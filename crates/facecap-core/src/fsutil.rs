@@ -11,11 +11,27 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     write_atomic_with(path, |w| w.write_all(bytes))
 }
 
+/// Like [`write_atomic`] but without flushing the file to the disk before the rename:
+/// still all-or-nothing for a run that fails or is killed (the rename happens only after
+/// the whole content is written), not against a power cut. For outputs written by the
+/// thousand, one per video frame, where a sync per file would make the run wait on the
+/// disk.
+pub fn write_atomic_unsynced(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    write_atomic_inner(path, false, |w| w.write_all(bytes))
+}
+
 /// Writes a file atomically through a writer callback.
 ///
 /// The callback writes the whole content; if it fails, the temporary file is removed and
 /// the destination is left untouched.
 pub fn write_atomic_with<F>(path: &Path, write: F) -> std::io::Result<()>
+where
+    F: FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
+{
+    write_atomic_inner(path, true, write)
+}
+
+fn write_atomic_inner<F>(path: &Path, sync: bool, write: F) -> std::io::Result<()>
 where
     F: FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
 {
@@ -25,7 +41,9 @@ where
         let mut w = std::io::BufWriter::new(file);
         write(&mut w)?;
         let file = w.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all()?;
+        if sync {
+            file.sync_all()?;
+        }
         std::fs::rename(&tmp, path)
     })();
     if result.is_err() {

@@ -448,6 +448,80 @@ impl ImageF32 {
         Ok(out)
     }
 
+    /// [`ImageF32::gaussian_blur`] followed by [`ImageF32::downsample2`], in one pass
+    /// and about three times faster: the separable kernel `g ⊛ [½ ½]` (the Gaussian
+    /// convolved with the 2-pixel average) evaluated at every other pixel, with the
+    /// same mirrored borders, so the result equals the two steps up to rounding.
+    pub fn blur_downsample2(&self, sigma: f64) -> Result<ImageF32, ImageOpsError> {
+        if !(sigma.is_finite() && sigma >= 0.0) {
+            return Err(ImageOpsError::InvalidParameter(format!(
+                "blur sigma must be finite and non-negative, got {sigma}"
+            )));
+        }
+        let (w, h) = (self.width, self.height);
+        if w < 2 || h < 2 {
+            return Err(ImageOpsError::TooSmall {
+                width: w,
+                height: h,
+                what: "downsampling by 2 needs at least 2x2 pixels".into(),
+            });
+        }
+        let g = if sigma == 0.0 {
+            vec![1.0f32]
+        } else {
+            gaussian_kernel(sigma)
+        };
+        let r = (g.len() / 2) as isize;
+        // c_k = (g_k + g_{k-1}) / 2, k = 0 ..= 2r + 1.
+        let c: Vec<f32> = (0..g.len() + 1)
+            .map(|k| {
+                let a = g.get(k).copied().unwrap_or(0.0);
+                let b = if k > 0 { g[k - 1] } else { 0.0 };
+                0.5 * (a + b)
+            })
+            .collect();
+        let (ow, oh) = (w / 2, h / 2);
+        // Horizontal pass at every other column, through a mirrored, padded row split
+        // into its even and odd samples, so each kernel tap is one contiguous slice.
+        let mut tmp = vec![0.0f32; ow * h];
+        let np = w + 2 * r as usize + 2;
+        let (mut even, mut odd) = (vec![0.0f32; np / 2 + 1], vec![0.0f32; np / 2 + 1]);
+        // Source index of each padded position (mirrored only near the borders).
+        let index: Vec<usize> = (0..np).map(|i| reflect(i as isize - r, w)).collect();
+        for y in 0..h {
+            let row = &self.data[y * w..(y + 1) * w];
+            for (i, &j) in index.iter().enumerate() {
+                let v = row[j];
+                if i % 2 == 0 {
+                    even[i / 2] = v;
+                } else {
+                    odd[i / 2] = v;
+                }
+            }
+            let dst = &mut tmp[y * ow..(y + 1) * ow];
+            for (k, &ck) in c.iter().enumerate() {
+                // padded[2x + k]: even[x + k/2] for even k, odd[x + k/2] for odd k.
+                let src = if k % 2 == 0 { &even } else { &odd };
+                for (d, s) in dst.iter_mut().zip(&src[k / 2..k / 2 + ow]) {
+                    *d += ck * s;
+                }
+            }
+        }
+        // Vertical pass at every other row, row by row.
+        let mut out = ImageF32::new(ow, oh);
+        for y in 0..oh {
+            let dst = &mut out.data[y * ow..(y + 1) * ow];
+            for (k, &ck) in c.iter().enumerate() {
+                let sy = reflect(2 * y as isize + k as isize - r, h);
+                let src = &tmp[sy * ow..(sy + 1) * ow];
+                for (d, s) in dst.iter_mut().zip(src) {
+                    *d += ck * s;
+                }
+            }
+        }
+        Ok(out)
+    }
+
     /// Halves the image by averaging 2×2 blocks (see the module documentation for the
     /// coordinate mapping). Needs at least 2×2 pixels.
     pub fn downsample2(&self) -> Result<ImageF32, ImageOpsError> {
@@ -564,14 +638,14 @@ impl Pyramid {
         out.push(image);
         while out.len() < levels {
             let prev = &out[out.len() - 1];
-            let next =
-                prev.gaussian_blur(sigma)?
-                    .downsample2()
-                    .map_err(|_| ImageOpsError::TooSmall {
-                        width: out[0].width,
-                        height: out[0].height,
-                        what: format!("cannot build {levels} pyramid levels"),
-                    })?;
+            if prev.width < 2 || prev.height < 2 {
+                return Err(ImageOpsError::TooSmall {
+                    width: out[0].width,
+                    height: out[0].height,
+                    what: format!("cannot build {levels} pyramid levels"),
+                });
+            }
+            let next = prev.blur_downsample2(sigma)?;
             out.push(next);
         }
         Ok(Pyramid { levels: out })
@@ -740,6 +814,23 @@ mod tests {
         assert!(img.gaussian_blur(-1.0).is_err());
         assert!(img.gaussian_blur(f64::NAN).is_err());
         assert_eq!(img.gaussian_blur(0.0).unwrap(), img);
+    }
+
+    #[test]
+    fn fused_blur_downsample_equals_the_two_steps() {
+        for (w, h) in [(37, 22), (2, 2), (8, 3), (64, 48)] {
+            let img = ImageF32::from_fn(w, h, |x, y| ((x * 37 + y * y * 11) % 97) as f32 * 2.5);
+            for sigma in [0.0, 0.6, 1.0, 2.0] {
+                let a = img.gaussian_blur(sigma).unwrap().downsample2().unwrap();
+                let b = img.blur_downsample2(sigma).unwrap();
+                assert_eq!((a.width(), a.height()), (b.width(), b.height()));
+                for (p, q) in a.data().iter().zip(b.data()) {
+                    assert!((p - q).abs() < 1e-3, "{w}x{h} sigma {sigma}: {p} {q}");
+                }
+            }
+        }
+        assert!(ImageF32::new(1, 5).blur_downsample2(1.0).is_err());
+        assert!(ImageF32::new(4, 4).blur_downsample2(f64::NAN).is_err());
     }
 
     #[test]

@@ -190,6 +190,17 @@ pub fn read_shape2(path: &Path) -> Result<Shape2, FormatError> {
     }
 }
 
+/// The text of a shape file in the format its extension names (what [`write_shape`]
+/// writes).
+pub fn format_shape(path: &Path, shape: &Shape3) -> Result<String, FormatError> {
+    match ShapeFormat::from_path(path)? {
+        ShapeFormat::Asf => asf::format_asf(&shape.xy()),
+        ShapeFormat::Asf3d => asf::format_asf3d(shape),
+        ShapeFormat::Pts => pts::format_pts(&shape.xy()),
+    }
+    .map_err(|e| e.in_file(path))
+}
+
 /// Writes a shape in the format its extension names (atomically).
 ///
 /// `.asf` and `.pts` drop z; `.asf` and `.asf3d` need relative coordinates and `.pts`
