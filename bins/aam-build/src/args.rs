@@ -53,6 +53,10 @@ pub struct BuildOpts {
     /// Do not train on mirrored images.
     #[arg(long)]
     pub no_mirror: bool,
+    /// Rescale every training image so its face (the landmarks' bounding-box width) is
+    /// this many pixels wide, cropped around the face [default: as they are].
+    #[arg(long, value_name = "PX")]
+    pub face_width: Option<f64>,
     /// Folds of the loss test's cross-validation by person (0: no calibration; the
     /// test then uses values measured on IMM) [default 5].
     #[arg(long, value_name = "N")]

@@ -105,6 +105,9 @@ fn settings(o: &BuildOpts) -> Result<BuildSettings> {
     if o.no_mirror {
         s.mirror = false;
     }
+    if let Some(v) = o.face_width {
+        s.face_width = Some(v);
+    }
     if let Some(v) = o.loss_folds {
         s.loss_folds = v;
     }
@@ -144,13 +147,9 @@ fn load_set(
     let files = expand_inputs(inputs)?;
     let b = bar(quiet, files.len() as u64);
     b.set_message("loading training images");
-    let set = TrainingSet::load_with(
-        &files,
-        s.levels,
-        s.channels,
-        scheme.as_ref(),
-        &mut |done, _| b.set_position(done as u64),
-    )?;
+    let set = TrainingSet::load_for(&files, s, scheme.as_ref(), &mut |done, _| {
+        b.set_position(done as u64)
+    })?;
     b.finish_and_clear();
     Ok((set, scheme))
 }

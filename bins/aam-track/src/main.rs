@@ -75,6 +75,10 @@ struct Cli {
     /// Smallest face the detector looks for, pixels (at least 20).
     #[arg(long, value_name = "PX", default_value_t = 40.0, value_parser = finite)]
     min_face: f64,
+    /// Fit a face on a view of the frame scaled to the model's face size when its size
+    /// differs from that by more than this factor (a large value: never).
+    #[arg(long, value_name = "F", default_value_t = 1.6, value_parser = positive)]
+    rescale_beyond: f64,
     /// While tracking, check the fit against a face detection around it every N frames
     /// (0: never).
     #[arg(long, value_name = "N", default_value_t = 25)]
@@ -135,6 +139,7 @@ fn run(cli: &Cli) -> Result<()> {
             ..DetectorSettings::default()
         }),
         check_every: cli.check_every,
+        rescale_beyond: cli.rescale_beyond,
         grid_every: cli.grid_every,
         reinit_on_loss: !cli.no_reinit_on_loss,
         ..TrackSettings::default()

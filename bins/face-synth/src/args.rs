@@ -93,6 +93,31 @@ pub struct Args {
     #[arg(long, value_name = "FILE")]
     pub export_obj: Option<PathBuf>,
 
+    /// Scale of the face pairs' random head rotations (1: yaw ±6°, pitch ±5°, roll ±4°;
+    /// 2.5 covers the clutter sets' ±15°, ±10°, ±10°).
+    #[arg(long, default_value_t = 1.0, value_name = "K")]
+    pub pose_spread: f64,
+
+    /// Also render a clutter set into OUT/clutter: faces of unseen subjects at these face
+    /// widths (pixels, about cheek to cheek: 2.25 times the outer-eye-corner distance)
+    /// over cluttered backgrounds, with the landmark truth. With --subjects 0, only that.
+    #[arg(long, value_name = "PX,...", value_delimiter = ',')]
+    pub clutter_sizes: Vec<f64>,
+
+    /// Clutter set: frames per face width.
+    #[arg(long, value_name = "N", default_value_t = 20)]
+    pub clutter_frames: usize,
+
+    /// Clutter set: the subjects drawn from, FIRST:COUNT (subject indices of --seed; pick
+    /// ones the models under test were not built from).
+    #[arg(long, value_name = "FIRST:COUNT", default_value = "10:8")]
+    pub clutter_subjects: String,
+
+    /// Clutter set: a folder of background photographs (PNG, JPEG; pictures without
+    /// faces) instead of procedural clutter.
+    #[arg(long, value_name = "DIR")]
+    pub backgrounds: Option<PathBuf>,
+
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,

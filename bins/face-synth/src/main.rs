@@ -7,6 +7,7 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
+use facecap_synth::clutter::{ClutterConfig, generate_clutter};
 use facecap_synth::database::{BackgroundChoice, DatabaseConfig, HeadChoice, generate};
 use facecap_synth::expression::Expression;
 use facecap_synth::head::Subject;
@@ -29,6 +30,9 @@ fn config(a: &Args) -> Result<DatabaseConfig> {
                 ),
             }
         }
+    }
+    if !(a.pose_spread.is_finite() && (0.0..=5.0).contains(&a.pose_spread)) {
+        bail!("--pose-spread {} must be a number in 0..=5", a.pose_spread);
     }
     if !(a.strength.is_finite() && a.strength >= 0.0) {
         bail!("--strength {} must be a non-negative number", a.strength);
@@ -71,6 +75,7 @@ fn config(a: &Args) -> Result<DatabaseConfig> {
         board_supersampling: a.board_supersampling,
         no_faces: a.no_faces,
         scheme: a.scheme.clone(),
+        pose_spread: a.pose_spread,
     })
 }
 
@@ -102,18 +107,63 @@ fn run(a: Args) -> Result<()> {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
     };
-    let m = generate(&cfg, &a.out, &progress)?;
-    bar.finish_and_clear();
-    if !a.quiet {
-        eprintln!(
-            "face-synth: {} face pairs, {} sequence frames, {} chessboard scenes, {} files in {}",
-            m.faces.len(),
-            m.sequence.len(),
-            m.chessboards.len(),
-            m.files.len() + 1,
-            a.out.display()
-        );
+    let clutter_only = !a.clutter_sizes.is_empty() && a.subjects == 0;
+    if !clutter_only {
+        let m = generate(&cfg, &a.out, &progress)?;
+        if !a.quiet {
+            bar.suspend(|| {
+                eprintln!(
+                    "face-synth: {} face pairs, {} sequence frames, {} chessboard scenes, {} files in {}",
+                    m.faces.len(),
+                    m.sequence.len(),
+                    m.chessboards.len(),
+                    m.files.len() + 1,
+                    a.out.display()
+                )
+            });
+        }
     }
+    if !a.clutter_sizes.is_empty() {
+        let (first, count) = a
+            .clutter_subjects
+            .split_once(':')
+            .and_then(|(f, c)| {
+                Some((
+                    f.trim().parse::<usize>().ok()?,
+                    c.trim().parse::<usize>().ok()?,
+                ))
+            })
+            .with_context(|| {
+                format!(
+                    "--clutter-subjects '{}': expected FIRST:COUNT, e.g. 10:8",
+                    a.clutter_subjects
+                )
+            })?;
+        let cc = ClutterConfig {
+            seed: a.seed,
+            head: cfg.head.clone(),
+            first_subject: first,
+            subjects: count,
+            face_widths: a.clutter_sizes.clone(),
+            frames: a.clutter_frames,
+            backgrounds: a.backgrounds.clone(),
+            colour: a.colour,
+            supersampling: a.supersampling,
+            scheme: a.scheme.clone(),
+        };
+        let dir = a.out.join("clutter");
+        let m = generate_clutter(&cc, &dir, &progress)?;
+        if !a.quiet {
+            bar.suspend(|| {
+                eprintln!(
+                    "face-synth: {} clutter frames in {}",
+                    m.frames.len(),
+                    dir.display()
+                )
+            });
+        }
+    }
+    bar.finish_and_clear();
     Ok(())
 }
 

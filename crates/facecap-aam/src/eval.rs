@@ -459,7 +459,7 @@ pub fn evaluate(
         for e in &test {
             report
                 .shape_floor
-                .push(shape_model_floor(&model, &e.shape.xy())?);
+                .push(shape_model_floor(&model, &e.shape.xy())? / e.scale);
         }
     }
     progress("done", keys.len(), keys.len());
@@ -511,7 +511,7 @@ pub fn evaluate_model(
                     let init_shape = truth
                         .with_points(init_pts)
                         .map_err(|e| AamError::Eval(e.to_string()))?;
-                    let initial = point_to_point(&init_shape, &truth)?;
+                    let initial = point_to_point(&init_shape, &truth)? / e.scale;
                     (fitter.fit(&e.pyramid, &st)?, initial)
                 }
             };
@@ -528,8 +528,9 @@ pub fn evaluate_model(
                 fold: fold.to_string(),
                 start: start.label(),
                 initial_pt_pt: initial,
-                pt_pt: point_to_point(&fit, &truth)?,
-                pt_crv: point_to_curve(&fit, &truth)?,
+                // In pixels of the image file (the example may be rescaled).
+                pt_pt: point_to_point(&fit, &truth)? / e.scale,
+                pt_crv: point_to_curve(&fit, &truth)? / e.scale,
                 normalised,
                 iterations: result.iterations,
                 seconds,

@@ -19,6 +19,7 @@
 //! | [`init`] | initialisation: from a shape or box, a face detection, or the grid search |
 //! | [`detection`] | face detector boxes against the model's pose: calibration, starts, agreement |
 //! | [`quality`] | the fit score and the lost/found test, cross-validated at build time |
+//! | [`view`] | views of a frame scaled to the model's face size |
 //! | [`track`] | frame sources, tracking state (lost / re-initialise), the stream format |
 //! | [`eval`] | error measures, cumulative error distribution, cross-validation |
 //! | [`amf`] | the `.amf` container (magic, version, sections, CRC-32) |
@@ -64,6 +65,7 @@ pub mod synthetic;
 pub mod texture;
 pub mod track;
 pub mod training;
+pub mod view;
 
 pub use error::{AamError, Result};
 pub use fit::{FitResult, FitSettings, FitState, Fitter};

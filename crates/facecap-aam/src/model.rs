@@ -531,7 +531,13 @@ impl AamModel {
             }
         }
         let mirrored = if settings.mirror {
-            mirrored_copies(examples)?
+            let by_name = settings
+                .scheme
+                .as_deref()
+                .and_then(|s| facecap_core::scheme::Scheme::builtin_or_file(s).ok())
+                .filter(|s| s.points() == examples[0].shape.len())
+                .and_then(|s| s.mirror());
+            mirrored_copies(examples, by_name)?
         } else {
             Vec::new()
         };
@@ -1125,9 +1131,16 @@ fn pca_err(what: &'static str) -> impl Fn(facecap_core::pca::PcaError) -> AamErr
     move |source| AamError::Pca { what, source }
 }
 
-/// The mirrored copies of the examples, through the left-right correspondence of their
-/// mean shape (scale and position normalised, faces as they stand in the images).
-fn mirrored_copies(examples: &[&TrainingExample]) -> Result<Vec<TrainingExample>> {
+/// The mirrored copies of the examples, through the left-right correspondence given (the
+/// scheme's, by point names) or else that of their mean shape (scale and position
+/// normalised, faces as they stand in the images).
+fn mirrored_copies(
+    examples: &[&TrainingExample],
+    by_name: Option<Vec<usize>>,
+) -> Result<Vec<TrainingExample>> {
+    if let Some(m) = by_name {
+        return examples.iter().map(|e| e.mirrored_copy(&m)).collect();
+    }
     let k = examples[0].shape.len();
     let mut mean = vec![Vector2::zeros(); k];
     for e in examples {

@@ -135,6 +135,37 @@ impl FrameImage {
         }
     }
 
+    /// The rectangle `[x, y, w, h]` scaled by `factor`
+    /// ([`facecap_core::imageops::ImageF32::scaled_region`], channel by channel).
+    pub fn scaled_region(&self, rect: [f64; 4], factor: f64) -> Option<FrameImage> {
+        match self {
+            FrameImage::Grey(g) => g.scaled_region(rect, factor).map(FrameImage::Grey),
+            FrameImage::Rgb(c) => {
+                let (w, h) = (c.width() as usize, c.height() as usize);
+                let planes: Vec<ImageF32> = (0..3)
+                    .map(|k| {
+                        let data: Vec<f32> =
+                            c.as_raw().iter().skip(k).step_by(3).copied().collect();
+                        ImageF32::from_vec(w, h, data)
+                            .ok()
+                            .and_then(|p| p.scaled_region(rect, factor))
+                    })
+                    .collect::<Option<_>>()?;
+                let (ow, oh) = (planes[0].width(), planes[0].height());
+                let raw: Vec<f32> = (0..ow * oh)
+                    .flat_map(|i| {
+                        [
+                            planes[0].data()[i],
+                            planes[1].data()[i],
+                            planes[2].data()[i],
+                        ]
+                    })
+                    .collect();
+                RgbF32::from_raw(ow as u32, oh as u32, raw).map(FrameImage::Rgb)
+            }
+        }
+    }
+
     /// The grey version (luma of an RGB image).
     pub fn to_grey(&self) -> ImageF32 {
         match self {

@@ -136,6 +136,12 @@ pub struct BuildSettings {
     /// faces for the texture model, a symmetric shape model. The mirrored copies share
     /// the originals' pixels.
     pub mirror: bool,
+    /// Rescale every training image so that its face (the landmarks' bounding-box width)
+    /// is this many pixels wide, cropped to the face with a margin of its size on each
+    /// side (`None`: the images as they are). The tracker then fits faces of other sizes
+    /// on views scaled to it ([`crate::track::TrackSettings::rescale_beyond`]). Default
+    /// none.
+    pub face_width: Option<f64>,
     /// Measure how the face detector's boxes sit on the training faces
     /// ([`crate::detection`]). Default true.
     pub detector_calibration: bool,
@@ -166,6 +172,7 @@ impl Default for BuildSettings {
             scheme: None,
             gpa_iterations: 100,
             mirror: false,
+            face_width: None,
             detector_calibration: true,
             loss_folds: 5,
             person_separator: "_".into(),
@@ -223,6 +230,13 @@ impl BuildSettings {
             return Err(AamError::Settings(format!(
                 "reference_width {} is too small for {} levels (the coarsest frame would be under 8 pixels wide)",
                 self.reference_width, self.levels
+            )));
+        }
+        if let Some(f) = self.face_width
+            && !(f.is_finite() && (16.0..=4096.0).contains(&f))
+        {
+            return Err(AamError::Settings(format!(
+                "face_width = {f} must be in 16..=4096 pixels"
             )));
         }
         if self.loss_folds > 100 {

@@ -341,6 +341,8 @@ pub fn make_training_set_with_truth(
             shape,
             pyramid,
             mirrored: false,
+            scale: 1.0,
+            origin: nalgebra::Vector2::zeros(),
         });
         out.push(t);
     }

@@ -55,10 +55,13 @@ use crate::detection::{self, BoxCalibration, DetectorSettings, FaceBox, FaceDete
 use crate::error::{AamError, Result};
 use crate::fit::{FitResult, FitSettings, FitState, Fitter};
 use crate::init::{AutoInitSettings, BoxSearchSettings, auto_init, box_search};
-use crate::model::AamModel;
+use std::sync::Arc;
+
+use crate::model::{AamModel, Pose};
 use crate::pyramid::{FrameImage, ImagePyramid, TextureChannels};
 use crate::quality::{self, Evidence, LossCalibration};
 use crate::training::{expand_glob, is_glob, list_folder};
+use crate::view::{FitView, view_factor};
 
 /// One frame: a name (file stem or index) and its image.
 #[derive(Debug, Clone)]
@@ -252,6 +255,9 @@ pub struct TrackSettings {
     /// every this many frames (0: never), so that the track's residual level is anchored
     /// to detections. Default 25.
     pub check_every: usize,
+    /// Fit a face on a view scaled to the model's face size ([`crate::view`]) when its
+    /// size differs from the model's by more than this factor. Default 1.6.
+    pub rescale_beyond: f64,
     /// While searching and the detector finds nothing, run the grid search on every
     /// this many frames, the first included (0: never). Default 10.
     pub grid_every: usize,
@@ -272,6 +278,7 @@ impl Default for TrackSettings {
             box_search: BoxSearchSettings::default(),
             detector: Some(DetectorSettings::default()),
             check_every: 25,
+            rescale_beyond: 1.6,
             grid_every: 10,
             threshold: None,
             reinit_on_loss: true,
@@ -419,6 +426,25 @@ impl<'m> Tracker<'m> {
         quality::fit_score(&mut self.fitter, pyramid, r)
     }
 
+    /// The view to fit a face at `pose` on: the frame, or a region of it scaled to the
+    /// model's face size ([`crate::view`]).
+    fn view(&self, frame: &FrameData, pose: &Pose) -> Result<FitView> {
+        let model = self.fitter.model();
+        match view_factor(model, pose, self.settings.rescale_beyond) {
+            Some(k) => FitView::around(&frame.frame.image, model, pose, k),
+            None => Ok(FitView::whole(frame.full()?)),
+        }
+    }
+
+    /// A fit from `start` (frame coordinates) on its view, and its score; the result in
+    /// frame coordinates.
+    fn fit_on_view(&mut self, frame: &FrameData, start: &FitState) -> Result<(FitResult, f64)> {
+        let view = self.view(frame, &start.pose)?;
+        let fit = self.fitter.fit(&view.pyramid, &view.state_in(start))?;
+        let score = self.score(&view.pyramid, &fit)?;
+        Ok((view.result_out(fit), score))
+    }
+
     /// Faces in the whole frame, or in a region of `factor` box widths around `around`
     /// with sides `lo..=hi` times its width.
     fn detect(
@@ -441,24 +467,26 @@ impl<'m> Tracker<'m> {
     }
 
     /// Fits from the detections (the best three: a small grid of starts around each,
-    /// [`box_search`]) and judges each; the best found one, or the best attempt.
-    fn fit_detections(
-        &mut self,
-        pyramid: &ImagePyramid,
-        faces: &[FaceBox],
-    ) -> Result<Option<Attempt>> {
+    /// [`box_search`], on the view the box's face size asks for) and judges each; the
+    /// best found one, or the best attempt.
+    fn fit_detections(&mut self, frame: &FrameData, faces: &[FaceBox]) -> Result<Option<Attempt>> {
         let mut best: Option<Attempt> = None;
         for b in faces.iter().take(3) {
             self.fitter.settings.start_level = None;
+            let model = self.fitter.model();
+            let start = detection::start_from_box(model, &self.boxes, b, 1.0);
+            let view = self.view(frame, &start.pose)?;
+            // The box in the view: a view scaled by k sees the face k times larger.
             let fits = box_search(
                 &mut self.fitter,
-                pyramid,
+                &view.pyramid,
                 &self.boxes,
-                b,
+                &view.box_in(b),
                 &self.settings.box_search,
             )?;
             for fit in fits {
-                let score = self.score(pyramid, &fit)?;
+                let score = self.score(&view.pyramid, &fit)?;
+                let fit = view.result_out(fit);
                 let agrees =
                     detection::agreement(&self.boxes, &fit.state.pose, b) <= detection::AGREEMENT;
                 let evidence = self.loss.verdict(score, agrees, None);
@@ -480,16 +508,10 @@ impl<'m> Tracker<'m> {
 
     /// Searches the frame for the face: the given start, else the detector (around the
     /// last known place first), else (every `grid_every` searches) the grid search.
-    fn search(
-        &mut self,
-        frame: &Frame,
-        pyramid: &ImagePyramid,
-        ran: &mut bool,
-    ) -> Result<(Option<Attempt>, bool)> {
+    fn search(&mut self, frame: &FrameData, ran: &mut bool) -> Result<(Option<Attempt>, bool)> {
         self.fitter.settings.start_level = None;
         if let Some(init) = self.init.clone() {
-            let fit = self.fitter.fit(pyramid, &init)?;
-            let score = self.score(pyramid, &fit)?;
+            let (fit, score) = self.fit_on_view(frame, &init)?;
             let evidence = self.loss.verdict(score, false, None);
             if evidence.is_some() || self.detector.is_none() {
                 return Ok((
@@ -508,7 +530,7 @@ impl<'m> Tracker<'m> {
         let mut best: Option<Attempt> = None;
         let mut saw_face = false;
         if self.detector.is_some() {
-            let grey = frame.image.to_grey();
+            let grey = frame.grey();
             *ran = true;
             let last = self.last_box;
             // Where the face was, allowing for motion and a change of size.
@@ -520,7 +542,7 @@ impl<'m> Tracker<'m> {
                 faces = self.detect(&grey, None);
             }
             saw_face = !faces.is_empty();
-            if let Some(a) = self.fit_detections(pyramid, &faces)? {
+            if let Some(a) = self.fit_detections(frame, &faces)? {
                 best = Some(a);
             }
         }
@@ -530,8 +552,9 @@ impl<'m> Tracker<'m> {
         if best.as_ref().is_none_or(|a| a.evidence.is_none())
             && (grid_due || self.detector.is_none())
         {
-            if let Ok(fit) = auto_init(&mut self.fitter, pyramid, &self.settings.auto) {
-                let score = self.score(pyramid, &fit)?;
+            let full = frame.full()?;
+            if let Ok(fit) = auto_init(&mut self.fitter, &full, &self.settings.auto) {
+                let score = self.score(&full, &fit)?;
                 let evidence = self.loss.verdict(score, false, None);
                 let a = Attempt {
                     fit,
@@ -554,15 +577,13 @@ impl<'m> Tracker<'m> {
     pub fn track(&mut self, frame: &Frame) -> Result<TrackedFrame> {
         let t0 = std::time::Instant::now();
         let model = self.fitter.model();
-        let channels = model.settings.channels;
-        let pyramid = ImagePyramid::with_channels(&frame.image, channels, model.levels.len())?;
+        let data = FrameData::new(frame, model);
         let mut ran = false;
         let mut attempt: Option<Attempt> = None;
         let mut saw_face = true;
         if let Some(prev) = self.previous.clone() {
             self.fitter.settings.start_level = self.settings.track_start_level;
-            let fit = self.fitter.fit(&pyramid, &prev)?;
-            let score = self.score(&pyramid, &fit)?;
+            let (fit, score) = self.fit_on_view(&data, &prev)?;
             let reference = median(&self.reference);
             let mut evidence = self.loss.verdict(score, false, reference);
             let mut limit = self.loss.limit(false, reference);
@@ -572,7 +593,7 @@ impl<'m> Tracker<'m> {
                 self.settings.check_every > 0 && self.since_check >= self.settings.check_every;
             if self.detector.is_some() && (check_due || evidence.is_none()) {
                 // Look for the face where the fit says it is.
-                let grey = frame.image.to_grey();
+                let grey = data.grey();
                 ran = true;
                 self.since_check = 0;
                 let predicted = detection::predicted_box(&self.boxes, &fit.state.pose);
@@ -612,11 +633,11 @@ impl<'m> Tracker<'m> {
             && median(&self.reference)
                 .is_some_and(|r| a.score > r + REFRESH_SHARE * self.loss.margin)
         {
-            let grey = frame.image.to_grey();
+            let grey = data.grey();
             ran = true;
             let predicted = detection::predicted_box(&self.boxes, &a.fit.state.pose);
             let faces = self.detect(&grey, Some((&predicted, 3.0, 0.6, 1.7)));
-            if let Some(b) = self.fit_detections(&pyramid, &faces)?
+            if let Some(b) = self.fit_detections(&data, &faces)?
                 && b.evidence.is_some()
                 && b.score < a.score
             {
@@ -625,7 +646,7 @@ impl<'m> Tracker<'m> {
         }
         let tracked_lost = attempt.as_ref().is_some_and(|a| a.evidence.is_none());
         if attempt.is_none() || (tracked_lost && self.settings.reinit_on_loss) {
-            let (found, saw) = self.search(frame, &pyramid, &mut ran)?;
+            let (found, saw) = self.search(&data, &mut ran)?;
             saw_face = saw || attempt.is_some();
             if let Some(f) = found
                 && (attempt.is_none() || f.evidence.is_some() || better(&f, attempt.as_ref()))
@@ -644,12 +665,13 @@ impl<'m> Tracker<'m> {
                 // Nothing was tried (no detection, no grid search due): the shape where the
                 // face was last (or the mean shape in the middle of the frame), unfitted.
                 let model = self.fitter.model();
+                let full = data.full()?;
                 let state = match &self.last_box {
                     Some(b) => detection::start_from_box(model, &self.boxes, b, 1.0),
                     None => {
-                        let (w, h) = pyramid.size();
+                        let (w, h) = full.size();
                         let mp = model.shape.mean_pose;
-                        self.fitter.mean_state(crate::model::Pose::new(
+                        self.fitter.mean_state(Pose::new(
                             mp.scale(),
                             mp.angle(),
                             0.5 * w as f64,
@@ -657,7 +679,7 @@ impl<'m> Tracker<'m> {
                         ))
                     }
                 };
-                let fit = self.fitter.result_at(&pyramid, &state)?;
+                let fit = self.fitter.result_at(&full, &state)?;
                 Attempt {
                     score: f64::INFINITY,
                     limit: self.loss.threshold,
@@ -704,6 +726,45 @@ impl<'m> Tracker<'m> {
             fit: a.fit,
             seconds: t0.elapsed().as_secs_f64(),
         })
+    }
+}
+
+/// A frame being tracked, with its full pyramid and grey image made when first asked for.
+struct FrameData<'a> {
+    frame: &'a Frame,
+    model: &'a AamModel,
+    full: std::cell::OnceCell<Arc<ImagePyramid>>,
+    grey: std::cell::OnceCell<Arc<ImageF32>>,
+}
+
+impl<'a> FrameData<'a> {
+    fn new(frame: &'a Frame, model: &'a AamModel) -> Self {
+        FrameData {
+            frame,
+            model,
+            full: std::cell::OnceCell::new(),
+            grey: std::cell::OnceCell::new(),
+        }
+    }
+
+    /// The frame's pyramid in the model's channels, all levels.
+    fn full(&self) -> Result<Arc<ImagePyramid>> {
+        if let Some(p) = self.full.get() {
+            return Ok(p.clone());
+        }
+        let p = Arc::new(ImagePyramid::with_channels(
+            &self.frame.image,
+            self.model.settings.channels,
+            self.model.levels.len(),
+        )?);
+        Ok(self.full.get_or_init(|| p).clone())
+    }
+
+    /// The frame in grey, for the detector.
+    fn grey(&self) -> Arc<ImageF32> {
+        self.grey
+            .get_or_init(|| Arc::new(self.frame.image.to_grey()))
+            .clone()
     }
 }
 

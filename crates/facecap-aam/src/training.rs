@@ -127,6 +127,11 @@ pub struct TrainingExample {
     /// mirrored image, `pyramid` is the original's, seen mirrored by
     /// [`TrainingExample::level`].
     pub mirrored: bool,
+    /// Pixels of the pyramid per pixel of the image file: 1 unless the image was
+    /// rescaled to the model's face size ([`crate::settings::BuildSettings::face_width`]).
+    pub scale: f64,
+    /// Where the pyramid's region starts in the image file (pixels; zero unless cropped).
+    pub origin: nalgebra::Vector2<f64>,
 }
 
 impl TrainingExample {
@@ -166,6 +171,8 @@ impl TrainingExample {
             shape,
             pyramid: self.pyramid.clone(),
             mirrored: !self.mirrored,
+            scale: self.scale,
+            origin: self.origin,
         })
     }
 
@@ -210,6 +217,35 @@ impl TrainingSet {
         scheme: Option<&Scheme>,
         progress: &mut dyn FnMut(usize, usize),
     ) -> Result<Self> {
+        Self::load_inner(files, levels, channels, None, scheme, progress)
+    }
+
+    /// Loads a training set as `settings` want it: their levels, channels and face size
+    /// ([`crate::settings::BuildSettings::face_width`]).
+    pub fn load_for(
+        files: &[PathBuf],
+        settings: &crate::settings::BuildSettings,
+        scheme: Option<&Scheme>,
+        progress: &mut dyn FnMut(usize, usize),
+    ) -> Result<Self> {
+        Self::load_inner(
+            files,
+            settings.levels,
+            settings.channels,
+            settings.face_width,
+            scheme,
+            progress,
+        )
+    }
+
+    fn load_inner(
+        files: &[PathBuf],
+        levels: usize,
+        channels: TextureChannels,
+        face_width: Option<f64>,
+        scheme: Option<&Scheme>,
+        progress: &mut dyn FnMut(usize, usize),
+    ) -> Result<Self> {
         if files.is_empty() {
             return Err(AamError::Training("no shape files given".into()));
         }
@@ -223,7 +259,8 @@ impl TrainingSet {
                 ))
             })?;
             let image = FrameImage::load(&image_path, channels)?;
-            let ex = Self::example(f, &image_path, shape, image, channels, levels)?;
+            let ex =
+                Self::example_scaled(f, &image_path, shape, image, channels, levels, face_width)?;
             if let Some(first) = examples.first()
                 && first.shape.len() != ex.shape.len()
             {
@@ -259,6 +296,21 @@ impl TrainingSet {
         image: FrameImage,
         channels: TextureChannels,
         levels: usize,
+    ) -> Result<TrainingExample> {
+        Self::example_scaled(shape_path, image_path, shape, image, channels, levels, None)
+    }
+
+    /// [`TrainingSet::example`], the image rescaled so that the face (the landmarks'
+    /// bounding-box width) is `face_width` pixels wide and cropped to the face with a
+    /// margin of its size on each side.
+    pub fn example_scaled(
+        shape_path: &Path,
+        image_path: &Path,
+        shape: Shape3,
+        image: FrameImage,
+        channels: TextureChannels,
+        levels: usize,
+        face_width: Option<f64>,
     ) -> Result<TrainingExample> {
         let (w, h) = image.size();
         if w < 2 || h < 2 {
@@ -299,6 +351,43 @@ impl TrainingSet {
                 image_path.display()
             )));
         }
+        let (image, shape, scale, origin) = match face_width {
+            None => (image, shape, 1.0, nalgebra::Vector2::zeros()),
+            Some(fw) => {
+                let size = (hi.x - lo.x).max(hi.y - lo.y);
+                let k = fw / (hi.x - lo.x);
+                if !(fw > 0.0 && k.is_finite() && k > 0.0 && size > 0.0) {
+                    return Err(AamError::Training(format!(
+                        "{}: cannot scale the face to {fw} pixels (face width {:.1})",
+                        shape_path.display(),
+                        hi.x - lo.x
+                    )));
+                }
+                let x0 = (lo.x - size).max(0.0).floor();
+                let y0 = (lo.y - size).max(0.0).floor();
+                let x1 = (hi.x + size).min(w as f64).ceil();
+                let y1 = (hi.y + size).min(h as f64).ceil();
+                let origin = nalgebra::Vector2::new(x0, y0);
+                let scaled = image
+                    .scaled_region([x0, y0, x1 - x0, y1 - y0], k)
+                    .ok_or_else(|| {
+                        AamError::Training(format!(
+                            "{}: the face cannot be scaled by {k:.3}",
+                            image_path.display()
+                        ))
+                    })?;
+                let mut s = shape;
+                for p in &mut s.points {
+                    let q = facecap_core::imageops::scale_point(
+                        nalgebra::Vector2::new(p.x, p.y),
+                        origin,
+                        k,
+                    );
+                    *p = nalgebra::Vector3::new(q.x, q.y, p.z * k);
+                }
+                (scaled, s, k, origin)
+            }
+        };
         let pyramid = ImagePyramid::with_channels(&image, channels, levels.max(1))
             .map_err(|e| AamError::Training(format!("{}: {e}", image_path.display())))?;
         Ok(TrainingExample {
@@ -307,6 +396,8 @@ impl TrainingSet {
             shape,
             pyramid,
             mirrored: false,
+            scale,
+            origin,
         })
     }
 

@@ -522,6 +522,58 @@ impl ImageF32 {
         Ok(out)
     }
 
+    /// The rectangle `[x, y, w, h]` (pixels; beyond the image its edge repeats) scaled by `factor`:
+    /// an output pixel `(i, j)` shows the image around `(x + (i + ½) / factor - ½,
+    /// y + (j + ½) / factor - ½)`, so a position `p` of the image is
+    /// `factor (p - (x, y)) + ½ (factor - 1)` in the result ([`scale_point`]). Shrinking
+    /// averages the image
+    /// over each output pixel's footprint (a box filter: no aliasing); enlarging
+    /// interpolates bilinearly. `None` for a non-positive or non-finite factor or an
+    /// empty result.
+    pub fn scaled_region(&self, rect: [f64; 4], factor: f64) -> Option<ImageF32> {
+        let [x, y, w, h] = rect;
+        if !(factor.is_finite() && factor > 0.0 && [x, y, w, h].iter().all(|v| v.is_finite())) {
+            return None;
+        }
+        let ow = (w * factor).round();
+        let oh = (h * factor).round();
+        if !(ow >= 1.0 && oh >= 1.0 && ow * oh <= 1e8) {
+            return None;
+        }
+        let (ow, oh) = (ow as usize, oh as usize);
+        let inv = 1.0 / factor;
+        let mut out = ImageF32::new(ow, oh);
+        if factor >= 1.0 {
+            for j in 0..oh {
+                let sy = y + (j as f64 + 0.5) * inv - 0.5;
+                for i in 0..ow {
+                    let sx = x + (i as f64 + 0.5) * inv - 0.5;
+                    out.data[j * ow + i] = self.sample(sx, sy);
+                }
+            }
+        } else {
+            // Box filter: the mean of the bilinear image over a grid of points covering
+            // the footprint (at most 1 input pixel apart).
+            let n = inv.ceil() as usize;
+            let step = inv / n as f64;
+            let norm = 1.0 / (n * n) as f32;
+            for j in 0..oh {
+                let y0 = y + j as f64 * inv + 0.5 * step - 0.5;
+                for i in 0..ow {
+                    let x0 = x + i as f64 * inv + 0.5 * step - 0.5;
+                    let mut acc = 0.0f32;
+                    for b in 0..n {
+                        for a in 0..n {
+                            acc += self.sample(x0 + a as f64 * step, y0 + b as f64 * step);
+                        }
+                    }
+                    out.data[j * ow + i] = acc * norm;
+                }
+            }
+        }
+        Some(out)
+    }
+
     /// Halves the image by averaging 2×2 blocks (see the module documentation for the
     /// coordinate mapping). Needs at least 2×2 pixels.
     pub fn downsample2(&self) -> Result<ImageF32, ImageOpsError> {
@@ -679,6 +731,12 @@ impl Pyramid {
     }
 }
 
+/// Where image position `p` lands in [`ImageF32::scaled_region`]'s result for a region
+/// starting at `origin` and `factor`.
+pub fn scale_point(p: Vector2<f64>, origin: Vector2<f64>, factor: f64) -> Vector2<f64> {
+    (p - origin) * factor + Vector2::repeat(0.5 * (factor - 1.0))
+}
+
 /// Loads and decodes an image file.
 pub fn load_dynamic(path: &Path) -> Result<DynamicImage, ImageOpsError> {
     image::open(path).map_err(|source| ImageOpsError::Load {
@@ -814,6 +872,45 @@ mod tests {
         assert!(img.gaussian_blur(-1.0).is_err());
         assert!(img.gaussian_blur(f64::NAN).is_err());
         assert_eq!(img.gaussian_blur(0.0).unwrap(), img);
+    }
+
+    #[test]
+    fn scaled_regions_keep_positions_and_means() {
+        // A linear ramp scaled by any factor is the same ramp at the mapped positions.
+        let img = ImageF32::from_fn(40, 30, |x, y| 2.0 * x as f32 + 3.0 * y as f32);
+        for factor in [0.25, 0.5, 0.8, 1.0, 1.5, 3.0] {
+            let origin = Vector2::new(5.0, 4.0);
+            let s = img.scaled_region([5.0, 4.0, 20.0, 16.0], factor).unwrap();
+            assert_eq!(s.width(), (20.0 * factor).round() as usize);
+            for (j, i) in [(0usize, 0usize), (s.height() / 2, s.width() / 2)] {
+                // The output pixel's centre, back in the image.
+                let p = Vector2::new(
+                    origin.x + (i as f64 + 0.5) / factor - 0.5,
+                    origin.y + (j as f64 + 0.5) / factor - 0.5,
+                );
+                let q = scale_point(p, origin, factor);
+                assert!((q.x - i as f64).abs() < 1e-9 && (q.y - j as f64).abs() < 1e-9);
+                let want = 2.0 * p.x.clamp(0.0, 39.0) + 3.0 * p.y.clamp(0.0, 29.0);
+                let got = s.get(i, j).unwrap() as f64;
+                assert!(
+                    (got - want).abs() < 1e-3,
+                    "factor {factor} ({i}, {j}): {got} vs {want}"
+                );
+            }
+        }
+        // Shrinking a stripe pattern averages it (no aliasing).
+        let stripes = ImageF32::from_fn(64, 8, |x, _| if x % 2 == 0 { 0.0 } else { 200.0 });
+        let s = stripes.scaled_region([0.0, 0.0, 64.0, 8.0], 0.25).unwrap();
+        assert!(
+            s.data().iter().all(|&v| (v - 100.0).abs() < 1.0),
+            "{:?}",
+            s.data()
+        );
+        assert!(img.scaled_region([0.0, 0.0, 10.0, 10.0], 0.0).is_none());
+        assert!(
+            img.scaled_region([0.0, 0.0, 10.0, 10.0], f64::NAN)
+                .is_none()
+        );
     }
 
     #[test]

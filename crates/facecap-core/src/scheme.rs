@@ -491,6 +491,28 @@ impl Scheme {
         self.normalisation
     }
 
+    /// The left-right correspondence by name: point `i`'s partner is the point whose
+    /// name swaps the words `left` and `right` (`mouth_right_corner` ↔
+    /// `mouth_left_corner`); a name with neither is its own partner. `None` when the
+    /// scheme has no names or a swapped name is missing.
+    pub fn mirror(&self) -> Option<Vec<usize>> {
+        let names = self.names()?;
+        let swap = |n: &str| -> String {
+            n.split('_')
+                .map(|w| match w {
+                    "left" => "right",
+                    "right" => "left",
+                    w => w,
+                })
+                .collect::<Vec<_>>()
+                .join("_")
+        };
+        names
+            .iter()
+            .map(|n| names.iter().position(|m| *m == swap(n)))
+            .collect()
+    }
+
     /// The per-point names, when the file has them.
     pub fn names(&self) -> Option<&[String]> {
         self.names.as_deref()

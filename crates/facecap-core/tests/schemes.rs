@@ -684,3 +684,27 @@ fn geometric_checks_catch_swapped_groups() {
         }
     }
 }
+
+#[test]
+fn builtin_schemes_mirror_by_name_into_their_own_symmetry() {
+    for name in ["imm-73", "cootes-58", "facecap-sparse", "ibug-68"] {
+        let s = Scheme::builtin(name).unwrap();
+        let m = s
+            .mirror()
+            .unwrap_or_else(|| panic!("{name}: no mirror by names"));
+        assert_eq!(m.len(), s.points(), "{name}");
+        for (i, &j) in m.iter().enumerate() {
+            assert_eq!(m[j], i, "{name}: {i} -> {j} is not an involution");
+        }
+        // The normalisation points (outer eye corners) swap.
+        let [a, b] = s.normalisation();
+        assert_eq!(m[a], b, "{name}");
+        // Mouth corners swap.
+        let [r, l] = s.mouth_corners().unwrap();
+        assert_eq!(m[r], l, "{name}");
+    }
+    // A scheme whose swapped names are missing has no mirror.
+    let t =
+        "name = \"lop\"\npoints = 2\nnormalisation = [0, 1]\nnames = [\"left_eye\", \"nose\"]\n";
+    assert!(Scheme::from_toml_str(t, "x").unwrap().mirror().is_none());
+}

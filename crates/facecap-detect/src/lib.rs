@@ -286,9 +286,20 @@ fn resample(image: &ImageF32, rect: [f64; 4], ow: usize, oh: usize, out: &mut Ve
         if v.is_nan() {
             0
         } else {
-            v.round().clamp(0.0, 255.0) as u8
+            (v.clamp(0.0, 255.0) + 0.5) as u8
         }
     };
+    // The same size: a copy (the common whole-frame case).
+    if ow as f64 == cw && oh as f64 == ch && x0.fract() == 0.0 && y0.fract() == 0.0 {
+        let (xs, ys) = (x0 as usize, y0 as usize);
+        for oy in 0..oh {
+            let src = &data[(ys + oy) * iw + xs..(ys + oy) * iw + xs + ow];
+            for (o, &v) in out[oy * ow..(oy + 1) * ow].iter_mut().zip(src) {
+                *o = q(v);
+            }
+        }
+        return;
+    }
     if sx >= 1.0 && sy >= 1.0 {
         // Area average over the input pixels each output pixel covers.
         let span = |o: usize, start: f64, step: f64, n: usize| {

@@ -92,6 +92,13 @@ pub struct DatabaseConfig {
     pub no_faces: bool,
     /// The landmark scheme (facecap-sparse).
     pub scheme: String,
+    /// Scale of the face pairs' random head rotations (1: yaw ±6°, pitch ±5°, roll ±4°).
+    #[serde(default = "one")]
+    pub pose_spread: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 impl Default for DatabaseConfig {
@@ -113,6 +120,7 @@ impl Default for DatabaseConfig {
             board_supersampling: 4,
             no_faces: false,
             scheme: "facecap-sparse".into(),
+            pose_spread: 1.0,
         }
     }
 }
@@ -268,7 +276,10 @@ pub fn generate(
             }
             for (name, expression, strength, weights) in jobs {
                 let mut rng = Rng::derive(config.seed, &format!("face/{name}"), 0);
-                let pose = scene::random_stereo_pose(&mut rng, rig.baseline());
+                let mut pose = scene::random_stereo_pose(&mut rng, rig.baseline());
+                pose.yaw_deg *= config.pose_spread;
+                pose.pitch_deg *= config.pose_spread;
+                pose.roll_deg *= config.pose_spread;
                 let light = scene::random_light(&mut rng);
                 faces.push(FaceItem {
                     name,

@@ -63,6 +63,7 @@ use std::path::PathBuf;
 pub mod albedo;
 pub mod camera;
 pub mod chessboard;
+pub mod clutter;
 pub mod database;
 pub mod expression;
 pub mod head;

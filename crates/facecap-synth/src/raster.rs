@@ -198,6 +198,14 @@ pub enum Background {
         #[serde(default)]
         offset_mm: [f64; 2],
     },
+    /// A picture behind everything, in the view's pixels (stretched over the frame): the
+    /// backgrounds of clutter sets ([`crate::clutter`]). Only its name is written to
+    /// files.
+    Picture {
+        name: String,
+        #[serde(skip)]
+        texture: Option<std::sync::Arc<Texture>>,
+    },
 }
 
 /// The cached wall pattern of a seed and scale: fractal noise in [-0.5, 0.5] stored in the
@@ -619,6 +627,13 @@ pub fn background_colour(bg: &Background, view: &View, px: f64, py: f64) -> [f32
             let k = 1.0 + 2.0 * contrast * f;
             [rgb[0] * k, rgb[1] * k, rgb[2] * k]
         }
+        Background::Picture { texture, .. } => match texture {
+            Some(t) => t.sample(
+                ((px + 0.5) / view.width.max(1) as f64) as f32,
+                (1.0 - (py + 0.5) / view.height.max(1) as f64) as f32,
+            ),
+            None => [0.5; 3],
+        },
     }
 }
 
