@@ -62,30 +62,31 @@ const STEREO_MEDIAN_PX: f64 = 1.9;
 const STEREO_GROSS_PX: f64 = 20.0;
 const STEREO_GROSS_MAX: usize = 1;
 /// Tracking of the webcam sequence (subject s00, trained on): 2D mean / max (measured
-/// 1.24 / 4.75 px), similarity-aligned RMS in 3D, mean / max (2.49 / 2.99 mm) and of x, y
-/// alone, max (1.73 mm). (Before the shape prior: 2.52 / 9.55 px, 18.5 / 29.9 mm, from
-/// the wrong depths of the inner eye corners.) The first frame is found by the face
-/// detector; the last frame jumps back to the first pose: the fit from frame 6 fails the
-/// loss test and the tracker searches the same frame again.
-const SEQ_2D_MEAN_PX: f64 = 1.5;
-const SEQ_2D_MAX_PX: f64 = 6.0;
-const SEQ_3D_MEAN_MM: f64 = 3.0;
-const SEQ_3D_MAX_MM: f64 = 3.6;
-const SEQ_XY_MAX_MM: f64 = 2.2;
+/// 0.67 / 2.64 px), similarity-aligned RMS in 3D, mean / max (2.07 / 2.30 mm) and of x, y
+/// alone, max (1.45 mm). (With grey textures at full size, the defaults before edge
+/// features: 1.24 / 4.75 px, 2.49 / 2.99 mm; before the shape prior: 2.52 / 9.55 px,
+/// 18.5 / 29.9 mm, from the wrong depths of the inner eye corners.) The first frame is
+/// found by the face detector; the last frame jumps back to the first pose: the fit from
+/// frame 6 fails the loss test and the tracker searches the same frame again.
+const SEQ_2D_MEAN_PX: f64 = 0.9;
+const SEQ_2D_MAX_PX: f64 = 3.5;
+const SEQ_3D_MEAN_MM: f64 = 2.5;
+const SEQ_3D_MAX_MM: f64 = 2.8;
+const SEQ_XY_MAX_MM: f64 = 1.8;
 /// Tracking of the unseen subject s02's seven expressions as one sequence (each a jump
 /// from the one before; a fit that fails the loss test, or scores well above the track's
 /// level, is searched again around the detected face): the median of the per-expression
-/// 2D means (measured 4.70 px; all seven at 3.2-5.5 px, mean 4.46; with the grid-search
-/// initialiser before the face detector: 5.27, 3.1-6.0, 4.88), how many must stay under
-/// `S02_GOOD_PX` (measured 7; with 3 coarse iterations in the grid search the first frame
-/// was missed at 274 px), 3D RMS mean / max (4.53 / 5.73 mm; before 4.89 / 5.73), x, y
-/// RMS max (3.98 mm; before 4.75).
-const S02_2D_MEDIAN_PX: f64 = 6.0;
-const S02_GOOD_PX: f64 = 7.5;
+/// 2D means (measured 2.51 px; all seven at 1.5-3.6 px, mean 2.65; with grey textures at
+/// full size 4.70, 3.2-5.5, 4.46; with the grid-search initialiser before the face
+/// detector 5.27, 3.1-6.0, 4.88), how many must stay under `S02_GOOD_PX` (measured 7),
+/// 3D RMS mean / max (3.28 / 4.03 mm; grey 4.53 / 5.73), x, y RMS max (2.69 mm; grey
+/// 3.98).
+const S02_2D_MEDIAN_PX: f64 = 3.2;
+const S02_GOOD_PX: f64 = 4.5;
 const S02_GOOD_MIN: usize = 7;
-const S02_3D_MEAN_MM: f64 = 6.0;
-const S02_3D_MAX_MM: f64 = 7.0;
-const S02_XY_MAX_MM: f64 = 5.5;
+const S02_3D_MEAN_MM: f64 = 4.0;
+const S02_3D_MAX_MM: f64 = 5.0;
+const S02_XY_MAX_MM: f64 = 3.5;
 /// Puppet: string-vertex displacement vs the animator's translation (f32 cache; measured
 /// 5.2e-6), and the pooled correlation of the string-vertex motion with the tracked motion
 /// (measured 0.949; per frame 0.24-0.98, the frames with little motion lowest).

@@ -11,10 +11,10 @@ pub struct BuildOpts {
     /// TOML file with build settings (the role of AAM-API's .acf; see --print-config).
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
-    /// Pyramid levels, one model each [default 3].
+    /// Pyramid levels, one model each [default 4].
     #[arg(long)]
     pub levels: Option<usize>,
-    /// Level-0 reference frame width in pixels [default 120].
+    /// Level-0 reference frame width in pixels [default 90].
     #[arg(long, value_name = "PX")]
     pub reference_width: Option<usize>,
     /// Fraction of shape variance kept [default 0.95].
@@ -35,7 +35,7 @@ pub struct BuildOpts {
     /// Photometric normalisation [default standardise].
     #[arg(long, value_enum)]
     pub normalisation: Option<Normalisation>,
-    /// Texture channels [default grey].
+    /// Texture channels [default edge].
     #[arg(long, value_enum)]
     pub channels: Option<Channels>,
     /// Triangulation file (0-based triangles, one per line) instead of Delaunay.
@@ -47,14 +47,15 @@ pub struct BuildOpts {
     /// Use at most this many images for the displacement experiments (0 = all).
     #[arg(long, value_name = "N")]
     pub max_experiment_images: Option<usize>,
-    /// Also train on every image mirrored left to right (landmarks paired by symmetry).
-    #[arg(long, overrides_with = "no_mirror")]
+    /// Also train on every image mirrored left to right, and fail if the landmarks do not
+    /// pair up [default: mirror when they pair up, as every built-in scheme does].
+    #[arg(long, conflicts_with = "no_mirror")]
     pub mirror: bool,
     /// Do not train on mirrored images.
     #[arg(long)]
     pub no_mirror: bool,
     /// Rescale every training image so its face (the landmarks' bounding-box width) is
-    /// this many pixels wide, cropped around the face [default: as they are].
+    /// this many pixels wide, cropped around the face (0: as they are) [default 90].
     #[arg(long, value_name = "PX")]
     pub face_width: Option<f64>,
     /// Folds of the loss test's cross-validation by person (0: no calibration; the
@@ -165,6 +166,11 @@ pub struct EvalCli {
     /// Do not fit from the perturbed starts (use with --auto).
     #[arg(long)]
     pub no_perturbed: bool,
+    /// Evaluate the loss test: every fold model cross-validates its own, the held-out
+    /// images are also fitted from deliberately wrong starts (half a face off, wrong
+    /// scale, on the background), and loss.md tabulates the verdicts.
+    #[arg(long)]
+    pub loss_test: bool,
     /// Maximum search iterations per level.
     #[arg(long, default_value_t = 30)]
     pub max_iterations: usize,

@@ -100,13 +100,13 @@ fn settings(o: &BuildOpts) -> Result<BuildSettings> {
         s.max_experiment_images = v;
     }
     if o.mirror {
-        s.mirror = true;
+        s.mirror = facecap_aam::settings::Mirror::Always;
     }
     if o.no_mirror {
-        s.mirror = false;
+        s.mirror = facecap_aam::settings::Mirror::Never;
     }
     if let Some(v) = o.face_width {
-        s.face_width = Some(v);
+        s.face_width = v;
     }
     if let Some(v) = o.loss_folds {
         s.loss_folds = v;
@@ -200,6 +200,9 @@ fn eval(cli: &EvalCli) -> Result<()> {
     if cli.auto {
         starts.push(Start::Automatic);
     }
+    if cli.loss_test {
+        starts.extend(Start::wrong_set());
+    }
     let folds = match &cli.groups_before {
         Some(sep) => Folds::GroupsBefore(sep.clone()),
         None => Folds::LeaveOneOut,
@@ -216,6 +219,8 @@ fn eval(cli: &EvalCli) -> Result<()> {
         },
         auto: Default::default(),
         scheme,
+        loss_test: cli.loss_test,
+        track: Default::default(),
     };
     let b = bar(cli.quiet, 1);
     let report = evaluate(&set, &options, &mut |msg, done, total| {
@@ -231,11 +236,18 @@ fn eval(cli: &EvalCli) -> Result<()> {
         write_atomic(&p, text.as_bytes()).with_context(|| format!("{}", p.display()))
     };
     w("table.md", &table)?;
+    let loss = report.loss_table();
+    if !loss.is_empty() {
+        w("loss.md", &loss)?;
+    }
     w("fits.csv", &report.csv())?;
     w("ced.svg", &report.ced_svg(false))?;
     if options.scheme.is_some() {
         w("ced-normalised.svg", &report.ced_svg(true))?;
     }
     print!("{table}");
+    if !loss.is_empty() {
+        print!("\nloss test:\n{loss}");
+    }
     Ok(())
 }

@@ -150,20 +150,23 @@ fn build_imm(c: &mut Criterion) {
         return;
     }
     let files = expand_inputs(&[imm.to_string_lossy().into_owned()]).unwrap();
-    let set = TrainingSet::load(&files, 3, TextureChannels::Grey, None).unwrap();
     let s = BuildSettings::default();
+    let set = TrainingSet::load_for(&files, &s, None, &mut |_, _| {}).unwrap();
     let mut g = c.benchmark_group("build");
     g.sample_size(10);
-    g.bench_function("IMM model from 100 images (3 levels)", |b| {
-        b.iter(|| {
-            black_box(
-                AamModel::build(&set, &s, &mut |_, _, _| {})
-                    .unwrap()
-                    .levels
-                    .len(),
-            )
-        })
-    });
+    g.bench_function(
+        "IMM model from 100 images (defaults, calibrations included)",
+        |b| {
+            b.iter(|| {
+                black_box(
+                    AamModel::build(&set, &s, &mut |_, _, _| {})
+                        .unwrap()
+                        .levels
+                        .len(),
+                )
+            })
+        },
+    );
     g.finish();
 }
 

@@ -15,13 +15,12 @@
 //! fit agrees with a box ([`agreement`]) when the box it predicts
 //! ([`predicted_box`]) is within three spreads of the detection in scale and position.
 
-use facecap_core::imageops::{ImageF32, load_gray};
+use facecap_core::imageops::ImageF32;
 pub use facecap_detect::{DetectError, DetectorSettings, FaceBox, FaceDetector, Region};
 use nalgebra::DVector;
 
 use crate::fit::FitState;
 use crate::model::{AamModel, Pose};
-use crate::pyramid::LevelPixels;
 use crate::training::TrainingExample;
 
 /// Spreads are never taken tighter than these (a detector on new faces and cameras
@@ -72,26 +71,10 @@ impl BoxCalibration {
     }
 }
 
-/// The grey level-0 image of a training example, for the detector: the pyramid's own
-/// for grey and RGB sets, the image file for edge-feature sets (`None` if unreadable).
+/// The grey level-0 image of a training example, for the detector (`None` if its image
+/// file cannot be read again, for edge-feature sets).
 pub fn example_grey(e: &TrainingExample) -> Option<ImageF32> {
-    match e.pyramid.level(0)?.pixels() {
-        LevelPixels::Grey(g) => Some(g.clone()),
-        LevelPixels::Rgb(c) => {
-            let (w, h) = (c.width() as usize, c.height() as usize);
-            let data = c
-                .as_raw()
-                .chunks_exact(3)
-                .map(|p| {
-                    facecap_core::imageops::LUMA_R * p[0]
-                        + facecap_core::imageops::LUMA_G * p[1]
-                        + facecap_core::imageops::LUMA_B * p[2]
-                })
-                .collect();
-            ImageF32::from_vec(w, h, data).ok()
-        }
-        LevelPixels::Edge(_) => load_gray(&e.image_path).ok(),
-    }
+    e.frame().ok().map(|f| f.to_grey())
 }
 
 /// Measures the box calibration on training examples (originals, not mirrored copies)

@@ -17,7 +17,16 @@
 //! from perturbed starts: the mean shape aligned to the truth and then displaced as in
 //! AAM-API's evaluation (x and y by ±10% of the shape's width and height, rotation ±5°,
 //! scale 0.95 and 1.05, one displacement per start), and optionally from the automatic
-//! initialiser.
+//! start (what the tracker does with a new frame: the face detector, a small grid around
+//! each box, the grid search as the fallback).
+//!
+//! # The loss test
+//! With [`EvalOptions::loss_test`] each fold model cross-validates its own loss test on
+//! its training persons ([`crate::quality`]), the held-out images are also fitted from
+//! deliberately wrong starts ([`Start::wrong_set`]), and every fit gets the test's
+//! verdict (confirmed by a face detection where one agrees with it).
+//! [`EvalReport::loss_table`] says how many of the fits the test keeps are right (under
+//! 0.05 of the eye-corner distance) and how many of the wrong ones (over 0.1) it flags.
 
 use std::fmt::Write as _;
 use std::time::Instant;
@@ -28,7 +37,7 @@ use nalgebra::Vector2;
 
 use crate::error::{AamError, Result};
 use crate::fit::{FitSettings, FitState, Fitter};
-use crate::init::{AutoInitSettings, auto_init};
+use crate::init::AutoInitSettings;
 use crate::model::{AamModel, Pose};
 use crate::settings::BuildSettings;
 use crate::training::{TrainingExample, TrainingSet};
@@ -272,8 +281,17 @@ pub enum Start {
         /// Scale factor.
         scale: f64,
     },
-    /// The automatic initialiser.
+    /// The automatic start: the tracker's search of a new frame (face detector, a small
+    /// grid around each box, the grid search as the fallback; [`crate::track`]).
     Automatic,
+    /// A deliberately wrong start on the background: the mean shape at 0.6 times the
+    /// mean training scale with its centre at `(x w, y h)` of the image.
+    Background {
+        /// Centre x, fraction of the image width.
+        x: f64,
+        /// Centre y, fraction of the image height.
+        y: f64,
+    },
 }
 
 impl Start {
@@ -297,10 +315,44 @@ impl Start {
         ]
     }
 
+    /// Deliberately wrong starts, for the loss test: the mean shape aligned to the truth
+    /// then shifted by half a face in x or y, at 0.6 or 1.6 times the scale, and on the
+    /// background in two corners.
+    pub fn wrong_set() -> Vec<Start> {
+        let p = |dx, dy, scale| Start::Perturbed {
+            dx,
+            dy,
+            rot_deg: 0.0,
+            scale,
+        };
+        vec![
+            p(0.5, 0.0, 1.0),
+            p(-0.5, 0.0, 1.0),
+            p(0.0, 0.5, 1.0),
+            p(0.0, -0.5, 1.0),
+            p(0.0, 0.0, 0.6),
+            p(0.0, 0.0, 1.6),
+            Start::Background { x: 0.15, y: 0.15 },
+            Start::Background { x: 0.85, y: 0.85 },
+        ]
+    }
+
+    /// Whether the start is one of [`Start::wrong_set`] (or on the background).
+    pub fn is_wrong(&self) -> bool {
+        match self {
+            Start::Automatic => false,
+            Start::Background { .. } => true,
+            Start::Perturbed { dx, dy, scale, .. } => {
+                dx.abs() >= 0.3 || dy.abs() >= 0.3 || (scale.ln()).abs() >= 0.3
+            }
+        }
+    }
+
     /// A short label.
     pub fn label(&self) -> String {
         match self {
             Start::Automatic => "auto".into(),
+            Start::Background { x, y } => format!("background {x},{y}"),
             Start::Perturbed {
                 dx,
                 dy,
@@ -377,6 +429,12 @@ pub struct FitRecord {
     pub seconds: f64,
     /// Whether the search converged.
     pub converged: bool,
+    /// The fit score ([`crate::quality::fit_score`]; NaN when not computed).
+    pub score: f64,
+    /// The loss test's verdict (with [`EvalOptions::loss_test`]): found or lost.
+    pub found: Option<bool>,
+    /// `perturbed`, `auto` or `wrong`.
+    pub kind: String,
 }
 
 /// Options of [`evaluate`].
@@ -394,6 +452,11 @@ pub struct EvalOptions {
     pub auto: AutoInitSettings,
     /// The landmark scheme for the normalised error.
     pub scheme: Option<Scheme>,
+    /// Judge every fit with the loss test of its fold model (each fold model then
+    /// cross-validates its own loss test on its training persons).
+    pub loss_test: bool,
+    /// The tracker's settings (the automatic start, the detector for the loss test).
+    pub track: crate::track::TrackSettings,
 }
 
 /// The result of an evaluation.
@@ -451,7 +514,18 @@ pub fn evaluate(
             .iter()
             .partition(|e| &fold_key(e, &options.folds) == key);
         let t0 = Instant::now();
-        let model = AamModel::build_from(&train, &options.build, &mut |_, _, _| {})?;
+        // The calibrations cost time: only what the evaluation uses.
+        let needs_boxes = options.loss_test || options.starts.contains(&Start::Automatic);
+        let build = BuildSettings {
+            loss_folds: if options.loss_test {
+                options.build.loss_folds
+            } else {
+                0
+            },
+            detector_calibration: options.build.detector_calibration && needs_boxes,
+            ..options.build.clone()
+        };
+        let model = AamModel::build_from(&train, &build, &mut |_, _, _| {})?;
         report.build_seconds.push(t0.elapsed().as_secs_f64());
         report
             .records
@@ -491,17 +565,69 @@ pub fn evaluate_model(
 ) -> Result<Vec<FitRecord>> {
     let mut out = Vec::new();
     let mut fitter = Fitter::new(model, options.fit.clone());
+    let loss = crate::quality::calibration_of(model);
+    let boxes = crate::detection::calibration_of(model);
+    let mut detector = match (&options.track.detector, options.loss_test) {
+        (Some(d), true) => Some(
+            crate::detection::FaceDetector::new(d.clone())
+                .map_err(|e| AamError::Eval(e.to_string()))?,
+        ),
+        _ => None,
+    };
+    let mut tracker = if options.starts.contains(&Start::Automatic) {
+        let track = crate::track::TrackSettings {
+            fit: options.fit.clone(),
+            auto: options.auto.clone(),
+            ..options.track.clone()
+        };
+        Some(crate::track::Tracker::new(model, track)?)
+    } else {
+        None
+    };
     for e in test {
         let truth = e.shape.xy();
+        // The faces the detector sees in this image (for the loss test's confirmation).
+        let faces = match detector.as_mut() {
+            Some(d) => {
+                let grey = e
+                    .frame()
+                    .map_err(|err| AamError::Eval(format!("{}: {err}", e.image_path.display())))?
+                    .to_grey();
+                d.detect(&grey)
+            }
+            None => Vec::new(),
+        };
         for start in &options.starts {
             let t0 = Instant::now();
-            let (result, initial) = match start {
+            let (result, initial, verdict) = match start {
                 Start::Automatic => {
-                    let r = auto_init(&mut fitter, &e.pyramid, &options.auto)?;
-                    (r, f64::NAN)
+                    let t = tracker
+                        .as_mut()
+                        .ok_or_else(|| AamError::Eval("no tracker".into()))?;
+                    t.reset();
+                    let frame = crate::track::Frame {
+                        name: e.stem(),
+                        path: None,
+                        image: e.frame()?,
+                    };
+                    let r = t.track(&frame)?;
+                    let found = r.status != crate::track::FrameStatus::Lost;
+                    (r.fit, f64::NAN, Some((r.score, found)))
                 }
-                Start::Perturbed { .. } => {
-                    let st = perturbed_state(&fitter, &truth, start, true)?;
+                _ => {
+                    let st = match start {
+                        Start::Background { x, y } => {
+                            let (w, h) = e.size();
+                            let mp = model.shape.mean_pose;
+                            fitter.mean_state(Pose::new(
+                                0.6 * mp.scale(),
+                                mp.angle(),
+                                x * w as f64,
+                                y * h as f64,
+                            ))
+                        }
+                        _ => perturbed_state(&fitter, &truth, start, true)?,
+                    };
                     let inst = model.shape.instance(&st.b_s)?;
                     let init_pts: Vec<Vector2<f64>> = inst
                         .as_slice()
@@ -512,7 +638,18 @@ pub fn evaluate_model(
                         .with_points(init_pts)
                         .map_err(|e| AamError::Eval(e.to_string()))?;
                     let initial = point_to_point(&init_shape, &truth)? / e.scale;
-                    (fitter.fit(&e.pyramid, &st)?, initial)
+                    let r = fitter.fit(&e.pyramid, &st)?;
+                    let verdict = if options.loss_test {
+                        let score = crate::quality::fit_score(&mut fitter, &e.pyramid, &r)?;
+                        let agrees = faces.iter().any(|b| {
+                            crate::detection::agreement(&boxes, &r.state.pose, b)
+                                <= crate::detection::AGREEMENT
+                        });
+                        Some((score, loss.verdict(score, agrees, None).is_some()))
+                    } else {
+                        None
+                    };
+                    (r, initial, verdict)
                 }
             };
             let seconds = t0.elapsed().as_secs_f64();
@@ -522,6 +659,11 @@ pub fn evaluate_model(
             let normalised = match &options.scheme {
                 Some(s) => normalised_error(&fit, &truth, s)?,
                 None => f64::NAN,
+            };
+            let kind = match start {
+                Start::Automatic => "auto",
+                s if s.is_wrong() => "wrong",
+                _ => "perturbed",
             };
             out.push(FitRecord {
                 image: e.stem(),
@@ -535,10 +677,64 @@ pub fn evaluate_model(
                 iterations: result.iterations,
                 seconds,
                 converged: result.converged,
+                score: verdict.map_or(f64::NAN, |v| v.0),
+                found: verdict.map(|v| v.1),
+                kind: kind.into(),
             });
         }
     }
     Ok(out)
+}
+
+/// The loss test's record on a set of fits (see [`EvalReport::loss_table`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LossTally {
+    /// Fits judged.
+    pub fits: usize,
+    /// Right fits (under 0.05 of the eye-corner distance).
+    pub right: usize,
+    /// Wrong fits (over 0.1).
+    pub wrong: usize,
+    /// Fits the test keeps.
+    pub kept: usize,
+    /// Kept fits that are right.
+    pub kept_right: usize,
+    /// Wrong fits the test flags.
+    pub wrong_flagged: usize,
+    /// Right fits the test flags.
+    pub right_lost: usize,
+}
+
+impl LossTally {
+    /// The tally of some records (those without a verdict are skipped).
+    pub fn of<'a>(records: impl IntoIterator<Item = &'a FitRecord>) -> Self {
+        let mut t = LossTally::default();
+        for r in records {
+            let Some(found) = r.found else {
+                continue;
+            };
+            let right = r.normalised < crate::quality::RIGHT_BELOW;
+            let wrong = r.normalised > crate::quality::WRONG_ABOVE;
+            t.fits += 1;
+            t.right += usize::from(right);
+            t.wrong += usize::from(wrong);
+            t.kept += usize::from(found);
+            t.kept_right += usize::from(found && right);
+            t.wrong_flagged += usize::from(!found && wrong);
+            t.right_lost += usize::from(!found && right);
+        }
+        t
+    }
+
+    /// Kept fits that are right, as a fraction of the kept ones.
+    pub fn precision(&self) -> f64 {
+        self.kept_right as f64 / self.kept.max(1) as f64
+    }
+
+    /// Wrong fits flagged, as a fraction of the wrong ones.
+    pub fn recall(&self) -> f64 {
+        self.wrong_flagged as f64 / self.wrong.max(1) as f64
+    }
 }
 
 impl EvalReport {
@@ -605,39 +801,75 @@ impl EvalReport {
         s
     }
 
-    /// Records grouped as "perturbed" and "auto".
+    /// Records grouped as "perturbed", "auto" and "wrong" (the deliberately wrong starts).
     pub fn groups(&self) -> Vec<(String, Vec<&FitRecord>)> {
-        let pert: Vec<&FitRecord> = self.records.iter().filter(|r| r.start != "auto").collect();
-        let auto: Vec<&FitRecord> = self.records.iter().filter(|r| r.start == "auto").collect();
         let mut out = Vec::new();
-        if !pert.is_empty() {
-            out.push(("perturbed".to_string(), pert));
-        }
-        if !auto.is_empty() {
-            out.push(("auto".to_string(), auto));
+        for kind in ["perturbed", "auto", "wrong"] {
+            let v: Vec<&FitRecord> = self.records.iter().filter(|r| r.kind == kind).collect();
+            if !v.is_empty() {
+                out.push((kind.to_string(), v));
+            }
         }
         out
+    }
+
+    /// The loss test's table (markdown): per start kind and in all, the fits, how many
+    /// are right (< 0.05 of the eye-corner distance) and wrong (> 0.1), how many the test
+    /// keeps, the share of kept fits that are right, of wrong fits flagged and of right
+    /// fits lost. Empty when no fit was judged.
+    pub fn loss_table(&self) -> String {
+        let mut rows: Vec<(String, LossTally)> = self
+            .groups()
+            .into_iter()
+            .map(|(g, recs)| (g, LossTally::of(recs)))
+            .collect();
+        rows.push(("all".into(), LossTally::of(&self.records)));
+        if rows.iter().all(|(_, t)| t.fits == 0) {
+            return String::new();
+        }
+        let mut s = String::from(
+            "| starts | fits | right | wrong | kept | kept that are right | wrong flagged | right lost |\n|---|---|---|---|---|---|---|---|\n",
+        );
+        for (g, t) in rows.iter().filter(|(_, t)| t.fits > 0) {
+            let _ = writeln!(
+                s,
+                "| {g} | {} | {} | {} | {} | {:.3} | {:.3} ({} of {}) | {:.3} |",
+                t.fits,
+                t.right,
+                t.wrong,
+                t.kept,
+                t.precision(),
+                t.recall(),
+                t.wrong_flagged,
+                t.wrong,
+                t.right_lost as f64 / t.right.max(1) as f64
+            );
+        }
+        s
     }
 
     /// The records as CSV.
     pub fn csv(&self) -> String {
         let mut s = String::from(
-            "image,fold,start,initial_pt_pt,pt_pt,pt_crv,normalised,iterations,seconds,converged\n",
+            "image,fold,start,kind,initial_pt_pt,pt_pt,pt_crv,normalised,iterations,seconds,converged,score,found\n",
         );
         for r in &self.records {
             let _ = writeln!(
                 s,
-                "{},{},{},{},{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{},{},{},{},{}",
                 r.image,
                 r.fold,
                 r.start,
+                r.kind,
                 r.initial_pt_pt,
                 r.pt_pt,
                 r.pt_crv,
                 r.normalised,
                 r.iterations,
                 r.seconds,
-                r.converged
+                r.converged,
+                r.score,
+                r.found.map_or("-", |f| if f { "found" } else { "lost" })
             );
         }
         s

@@ -35,7 +35,14 @@
 //! // A small synthetic training set with two known shape modes.
 //! let spec = SyntheticSpec { images: 8, ..SyntheticSpec::default() };
 //! let set = make_training_set(&spec).unwrap();
-//! let settings = BuildSettings { levels: 1, reference_width: 40, ..BuildSettings::default() };
+//! // The synthetic images are grey, at their own scale.
+//! let settings = BuildSettings {
+//!     levels: 1,
+//!     reference_width: 40,
+//!     channels: facecap_aam::TextureChannels::Grey,
+//!     face_width: 0.0,
+//!     ..BuildSettings::default()
+//! };
 //! let model = AamModel::build(&set, &settings, &mut |_, _, _| {}).unwrap();
 //! assert!(model.shape.n_modes() >= 1);
 //!

@@ -489,6 +489,8 @@ pub struct AamModel {
     /// The cross-validated lost/found test (`None`: not calibrated;
     /// [`crate::quality::calibration_of`] gives a stand-in).
     pub loss: Option<crate::quality::LossCalibration>,
+    /// Mirrored training copies the build used (0 without mirroring).
+    pub mirrored: usize,
 }
 
 /// Progress callback: (stage, done, total).
@@ -530,16 +532,21 @@ impl AamModel {
                 )));
             }
         }
-        let mirrored = if settings.mirror {
-            let by_name = settings
-                .scheme
-                .as_deref()
-                .and_then(|s| facecap_core::scheme::Scheme::builtin_or_file(s).ok())
-                .filter(|s| s.points() == examples[0].shape.len())
-                .and_then(|s| s.mirror());
-            mirrored_copies(examples, by_name)?
-        } else {
-            Vec::new()
+        let mirrored = match settings.mirror {
+            crate::settings::Mirror::Never => Vec::new(),
+            m => {
+                let by_name = settings
+                    .scheme
+                    .as_deref()
+                    .and_then(|s| facecap_core::scheme::Scheme::builtin_or_file(s).ok())
+                    .filter(|s| s.points() == examples[0].shape.len())
+                    .and_then(|s| s.mirror());
+                match mirrored_copies(examples, by_name) {
+                    Ok(v) => v,
+                    Err(e) if m == crate::settings::Mirror::Always => return Err(e),
+                    Err(_) => Vec::new(),
+                }
+            }
         };
         let originals = examples;
         let all: Vec<&TrainingExample> = examples.iter().copied().chain(&mirrored).collect();
@@ -602,6 +609,7 @@ impl AamModel {
             levels,
             boxes,
             loss,
+            mirrored: mirrored.len(),
         })
     }
 
@@ -695,6 +703,9 @@ impl AamModel {
             }
             c.push(&format!("LEVEL{}", l.level), w.into_bytes());
         }
+        let mut w = ByteWriter::new();
+        w.usize(self.mirrored);
+        c.push("BUILD", w.into_bytes());
         if let Some(b) = &self.boxes {
             let mut w = ByteWriter::new();
             w.usize(b.images);
@@ -729,7 +740,7 @@ impl AamModel {
         let sec = c.require("SETTINGS", path)?;
         let mut r = ByteReader::new(sec, "SETTINGS", path);
         let settings =
-            BuildSettings::from_toml_str(&r.str()?, &format!("{} SETTINGS", path.display()))?;
+            BuildSettings::from_model_toml(&r.str()?, &format!("{} SETTINGS", path.display()))?;
         r.finish()?;
 
         let sec = c.require("TRAINING", path)?;
@@ -944,6 +955,15 @@ impl AamModel {
                 })
             }
         };
+        let mirrored = match c.section("BUILD") {
+            None => 0,
+            Some(sec) => {
+                let mut r = ByteReader::new(sec, "BUILD", path);
+                let n = r.usize()?;
+                r.finish()?;
+                n
+            }
+        };
         Ok(AamModel {
             settings,
             training,
@@ -951,6 +971,7 @@ impl AamModel {
             levels,
             boxes,
             loss,
+            mirrored,
         })
     }
 
@@ -972,6 +993,9 @@ impl AamModel {
                 _ => String::new(),
             }
         );
+        if self.mirrored > 0 {
+            let _ = writeln!(s, "  and {} mirror images of them", self.mirrored);
+        }
         let _ = writeln!(
             s,
             "landmarks: {} ({}), {} triangles",

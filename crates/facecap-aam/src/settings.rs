@@ -3,16 +3,20 @@
 //! Every option of `aam-build` lives in [`BuildSettings`]; it reads from a TOML file
 //! (the role of AAM-API's `.acf` files; unknown keys are refused) and is stored in the
 //! `.amf` so that `aam-build describe` can print how a model was built. Defaults follow
-//! AAM-API where it has one.
+//! AAM-API where it has one and are otherwise the best measured on real faces
+//! (BENCHMARKS.md).
 //!
 //! ```toml
 //! shape_variance = 0.95        # fraction of shape variance kept
 //! texture_variance = 0.95
 //! combined_variance = 0.95
-//! reference_width = 120        # level-0 reference frame width, pixels
-//! levels = 3                   # pyramid levels (one model per level)
+//! reference_width = 90         # level-0 reference frame width, pixels
+//! levels = 4                   # pyramid levels (one model per level)
 //! region = "shape"             # "shape" (holes removed) or "convex-hull"
-//! channels = "grey"            # or "rgb" (three values per texture pixel)
+//! channels = "edge"            # or "grey", "rgb" (three values per texture pixel)
+//! face_width = 90.0            # training faces rescaled to this width (0: as they are)
+//! mirror = "auto"              # also the mirror images: "auto", "always", "never"
+//! loss_folds = 5               # cross-validation of the loss test by person (0: none)
 //! normalisation = "standardise"     # or "align-to-mean" (AAM-API)
 //! prediction = "jacobian"      # or "regression"
 //! [displacements]
@@ -95,6 +99,19 @@ impl Default for Displacements {
     }
 }
 
+/// Whether to train on mirror images too ([`BuildSettings::mirror`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Mirror {
+    /// When the landmarks pair up left to right (every built-in scheme does).
+    #[default]
+    Auto,
+    /// Always; a build whose landmarks do not pair up fails.
+    Always,
+    /// Never.
+    Never,
+}
+
 /// Every setting of a model build (see the module documentation for the TOML form).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -106,14 +123,14 @@ pub struct BuildSettings {
     /// Fraction of the combined variance the combined model keeps. Default 0.95.
     pub combined_variance: f64,
     /// Width of the level-0 reference frame in pixels (the mean shape is scaled to fit
-    /// it with a one-pixel margin). Default 120 (about 10,000 samples for a face).
+    /// it with a one-pixel margin). Default 90 (about 6,000 pixels for a face).
     pub reference_width: usize,
-    /// Pyramid levels, one model each. Default 3.
+    /// Pyramid levels, one model each. Default 4.
     pub levels: usize,
     /// The texture region. Default [`TextureRegion::Shape`].
     pub region: TextureRegion,
-    /// Grey or RGB textures. Default [`TextureChannels::Grey`] (see
-    /// [`crate::pyramid`]; BENCHMARKS.md compares the two on IMM).
+    /// Grey, RGB or edge-feature textures. Default [`TextureChannels::Edge`] (see
+    /// [`crate::pyramid`]; BENCHMARKS.md compares them on IMM and a real video).
     pub channels: TextureChannels,
     /// A triangulation file (0-based triangles, one per line) instead of Delaunay.
     pub triangulation: Option<PathBuf>,
@@ -131,17 +148,20 @@ pub struct BuildSettings {
     pub scheme: Option<String>,
     /// Generalised Procrustes iterations. Default 100.
     pub gpa_iterations: usize,
-    /// Train on every image and its mirror image (left and right swapped through the
-    /// landmarks' symmetry, [`facecap_core::shape::mirror_correspondence`]): twice the
-    /// faces for the texture model, a symmetric shape model. The mirrored copies share
-    /// the originals' pixels.
-    pub mirror: bool,
+    /// Train on every image and its mirror image too (left and right swapped through
+    /// the landmarks' symmetry: the scheme's left/right names
+    /// ([`facecap_core::scheme::Scheme::mirror`]), else the mean shape's geometry
+    /// ([`facecap_core::shape::mirror_correspondence`])): twice the faces for the texture
+    /// model, a symmetric shape model; the copies share the originals' pixels. Default
+    /// [`Mirror::Auto`].
+    pub mirror: Mirror,
     /// Rescale every training image so that its face (the landmarks' bounding-box width)
     /// is this many pixels wide, cropped to the face with a margin of its size on each
-    /// side (`None`: the images as they are). The tracker then fits faces of other sizes
-    /// on views scaled to it ([`crate::track::TrackSettings::rescale_beyond`]). Default
-    /// none.
-    pub face_width: Option<f64>,
+    /// side (0: the images as they are). The tracker fits faces of other sizes on views
+    /// scaled to the training size ([`crate::track::TrackSettings::rescale_beyond`]).
+    /// Default 90 (see BENCHMARKS.md: on the IMM faces, 280 pixels wide in their images,
+    /// this beats the full resolution and is three times faster).
+    pub face_width: f64,
     /// Measure how the face detector's boxes sit on the training faces
     /// ([`crate::detection`]). Default true.
     pub detector_calibration: bool,
@@ -160,10 +180,10 @@ impl Default for BuildSettings {
             shape_variance: 0.95,
             texture_variance: 0.95,
             combined_variance: 0.95,
-            reference_width: 120,
-            levels: 3,
+            reference_width: 90,
+            levels: 4,
             region: TextureRegion::Shape,
-            channels: TextureChannels::Grey,
+            channels: TextureChannels::Edge,
             triangulation: None,
             normalisation: TextureNormalisation::Standardise,
             prediction: PredictionMethod::Jacobian,
@@ -171,8 +191,8 @@ impl Default for BuildSettings {
             max_experiment_images: 0,
             scheme: None,
             gpa_iterations: 100,
-            mirror: false,
-            face_width: None,
+            mirror: Mirror::Auto,
+            face_width: 90.0,
             detector_calibration: true,
             loss_folds: 5,
             person_separator: "_".into(),
@@ -185,6 +205,27 @@ impl BuildSettings {
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self> {
         let s: BuildSettings =
             toml::from_str(text).map_err(|e| AamError::Settings(format!("{origin}: {e}")))?;
+        s.validate()?;
+        Ok(s)
+    }
+
+    /// The settings stored in an `.amf`: as [`BuildSettings::from_toml_str`], but keys a
+    /// model written before they existed lacks take the value that reproduces how it was
+    /// built (no face rescaling, no mirroring, no calibration), not today's default.
+    pub fn from_model_toml(text: &str, origin: &str) -> Result<Self> {
+        let mut v: toml::Table =
+            toml::from_str(text).map_err(|e| AamError::Settings(format!("{origin}: {e}")))?;
+        for (k, legacy) in [
+            ("face_width", toml::Value::Float(0.0)),
+            ("mirror", toml::Value::String("never".into())),
+            ("loss_folds", toml::Value::Integer(0)),
+            ("detector_calibration", toml::Value::Boolean(false)),
+        ] {
+            v.entry(k).or_insert(legacy);
+        }
+        let s: BuildSettings = v
+            .try_into()
+            .map_err(|e: toml::de::Error| AamError::Settings(format!("{origin}: {e}")))?;
         s.validate()?;
         Ok(s)
     }
@@ -232,11 +273,10 @@ impl BuildSettings {
                 self.reference_width, self.levels
             )));
         }
-        if let Some(f) = self.face_width
-            && !(f.is_finite() && (16.0..=4096.0).contains(&f))
-        {
+        let f = self.face_width;
+        if !(f == 0.0 || (f.is_finite() && (16.0..=4096.0).contains(&f))) {
             return Err(AamError::Settings(format!(
-                "face_width = {f} must be in 16..=4096 pixels"
+                "face_width = {f} must be 0 (no rescaling) or in 16..=4096 pixels"
             )));
         }
         if self.loss_folds > 100 {
@@ -292,6 +332,25 @@ impl BuildSettings {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn settings_of_older_models_keep_how_they_were_built() {
+        // A model written before face rescaling, mirroring and the calibrations.
+        let old = "levels = 3\nchannels = \"grey\"\nreference_width = 120\n";
+        let s = BuildSettings::from_model_toml(old, "m.amf").unwrap();
+        assert_eq!(
+            (s.face_width, s.mirror, s.loss_folds),
+            (0.0, Mirror::Never, 0)
+        );
+        assert!(!s.detector_calibration);
+        // New models round-trip.
+        let d = BuildSettings::default();
+        assert_eq!(
+            BuildSettings::from_model_toml(&d.to_toml(), "n.amf").unwrap(),
+            d
+        );
+        assert!(BuildSettings::from_model_toml("face_width = 3.0\n", "x").is_err());
+    }
 
     #[test]
     fn toml_round_trip_and_errors() {

@@ -144,6 +144,41 @@ impl TrainingExample {
         }
     }
 
+    /// The example's image at level 0 (the frame its shape lives in) in grey or RGB: the
+    /// pyramid's own level 0 for grey and RGB sets; for edge-feature sets the image file
+    /// again, cut and scaled as the pyramid was.
+    pub fn frame(&self) -> Result<FrameImage> {
+        use crate::pyramid::LevelPixels;
+        let level = self.pyramid.level(0).ok_or_else(|| {
+            AamError::Training(format!("{}: empty pyramid", self.image_path.display()))
+        })?;
+        let img = match level.pixels() {
+            LevelPixels::Grey(g) => FrameImage::Grey(g.clone()),
+            LevelPixels::Rgb(c) => FrameImage::Rgb(c.clone()),
+            LevelPixels::Edge(_) => {
+                let file = FrameImage::load(&self.image_path, TextureChannels::Grey)?;
+                let (w, h) = self.pyramid.size();
+                if self.scale == 1.0 && self.origin == nalgebra::Vector2::zeros() {
+                    file
+                } else {
+                    let rect = [
+                        self.origin.x,
+                        self.origin.y,
+                        w as f64 / self.scale,
+                        h as f64 / self.scale,
+                    ];
+                    file.scaled_region(rect, self.scale).ok_or_else(|| {
+                        AamError::Training(format!(
+                            "{}: cannot cut the face region again",
+                            self.image_path.display()
+                        ))
+                    })?
+                }
+            }
+        };
+        Ok(img)
+    }
+
     /// The example mirrored left to right, sharing the image's pixels: point `i` of the
     /// copy is the mirror image of point `mirror[i]` (see
     /// [`facecap_core::shape::mirror_correspondence`]), `x' = width - 1 - x`, z kept.
@@ -232,7 +267,7 @@ impl TrainingSet {
             files,
             settings.levels,
             settings.channels,
-            settings.face_width,
+            (settings.face_width > 0.0).then_some(settings.face_width),
             scheme,
             progress,
         )

@@ -28,7 +28,7 @@ fn imm_leave_one_person_out(build: BuildSettings, title: &str) -> Option<(f64, f
     }
     let files = expand_inputs(&[dir.to_string_lossy().into_owned()]).unwrap();
     let scheme = Scheme::builtin("imm-73").unwrap();
-    let set = TrainingSet::load(&files, build.levels, build.channels, Some(&scheme)).unwrap();
+    let set = TrainingSet::load_for(&files, &build, Some(&scheme), &mut |_, _| {}).unwrap();
     assert_eq!(set.len(), 100);
     let options = EvalOptions {
         folds: Folds::GroupsBefore("_".into()),
@@ -37,6 +37,8 @@ fn imm_leave_one_person_out(build: BuildSettings, title: &str) -> Option<(f64, f
         fit: FitSettings::default(),
         auto: Default::default(),
         scheme: Some(scheme),
+        loss_test: false,
+        track: Default::default(),
     };
     let report = evaluate(&set, &options, &mut |_, _, _| {}).unwrap();
     println!("{}", report.table(title));
@@ -99,7 +101,7 @@ fn cootes_leave_one_out() {
         triangulation: Some(dir.join("triangulation.txt")),
         ..BuildSettings::default()
     };
-    let set = TrainingSet::load(&files, build.levels, build.channels, Some(&scheme)).unwrap();
+    let set = TrainingSet::load_for(&files, &build, Some(&scheme), &mut |_, _| {}).unwrap();
     let options = EvalOptions {
         folds: Folds::LeaveOneOut,
         starts: Start::aam_api_set(),
@@ -107,6 +109,8 @@ fn cootes_leave_one_out() {
         fit: FitSettings::default(),
         auto: Default::default(),
         scheme: Some(scheme),
+        loss_test: false,
+        track: Default::default(),
     };
     let report = evaluate(&set, &options, &mut |_, _, _| {}).unwrap();
     println!("{}", report.table("icaam-cootes leave one out"));

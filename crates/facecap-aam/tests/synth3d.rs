@@ -99,7 +99,7 @@ fn three_d_error_with_rgb_textures() {
 
 fn three_d_errors(db: &Path, build: BuildSettings) {
     let files = expand_inputs(&[format!("{}/faces/*.asf3d", db.display())]).unwrap();
-    let set = TrainingSet::load(&files, build.levels, build.channels, None).unwrap();
+    let set = TrainingSet::load_for(&files, &build, None, &mut |_, _| {}).unwrap();
     let subject = |e: &TrainingExample| e.stem()[..3].to_string();
     let (test, train): (Vec<&TrainingExample>, Vec<&TrainingExample>) =
         set.examples.iter().partition(|e| subject(e) == "s03");
@@ -152,8 +152,11 @@ fn three_d_errors(db: &Path, build: BuildSettings) {
             s3 / m,
             sz / m
         );
-        assert!(s3 / m < 2.5, "sequence 3D error {:.2} mm", s3 / m);
+        // Measured at the defaults 1.42 mm (RGB: 1.77; grey, 3 levels, full size: 1.80).
+        assert!(s3 / m < 2.0, "sequence 3D error {:.2} mm", s3 / m);
     }
-    assert!(e3 < 4.0, "3D error {e3:.2} mm");
-    assert!(ez < 2.0, "z error {ez:.2} mm");
+    // Measured at the defaults 2.40 / 1.09 mm (RGB: 2.69 / 1.20; grey, 3 levels at full
+    // size, the defaults before edge features: 3.17 / 1.33).
+    assert!(e3 < 3.2, "3D error {e3:.2} mm");
+    assert!(ez < 1.5, "z error {ez:.2} mm");
 }

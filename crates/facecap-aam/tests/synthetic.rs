@@ -25,6 +25,11 @@ fn settings(levels: usize) -> BuildSettings {
         // The calibrations are tested where they matter (the tracker tests).
         loss_folds: 0,
         detector_calibration: false,
+        // The settings these tests were written for (the defaults are the best for real
+        // faces, measured in BENCHMARKS.md).
+        channels: facecap_aam::TextureChannels::Grey,
+        mirror: facecap_aam::settings::Mirror::Never,
+        face_width: 0.0,
         ..BuildSettings::default()
     }
 }
@@ -715,7 +720,7 @@ fn mirrored_copies_sample_what_the_mirror_image_shows() {
     }
     // A mirrored model: twice the examples, the same faces fitted.
     let s = BuildSettings {
-        mirror: true,
+        mirror: facecap_aam::settings::Mirror::Always,
         ..settings(2)
     };
     let set2 = with_channels(&grey, facecap_aam::TextureChannels::Grey, 2);
