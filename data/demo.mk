@@ -25,6 +25,12 @@ SYNTH_ARGS ?=
 # landmark with no match in range) may be left out of the training set.
 DEPTH_RANGE ?= 320:700
 ALLOW_FAILED_PAIRS ?=
+# Extra aam-build options. The procedural head's painted, flat-shaded texture is the
+# one case measured where grey textures beat the default edge features: with edge
+# features the held-out subject's surprise is fitted with the brows on the eyes (9 px
+# off), with grey all seven expressions fit within 3 px (BENCHMARKS.md); the ICT head
+# uses the defaults (all seven within 1.7 px).
+AAM_ARGS ?= --channels grey
 ICT ?= ../../shared/data/ict-facekit
 EXPRESSIONS := happiness sadness fear anger surprise disgust
 comma := ,
@@ -71,7 +77,7 @@ $(DEMO)/shapes/report.json: $(DEMO)/db/manifest.json $(BIN)/stereo-annotate
 
 $(DEMO)/model.amf: $(DEMO)/shapes/report.json $(BIN)/aam-build
 	$(call timed,aam-build (s00-s02),$(BIN)/aam-build $(DEMO)/shapes/s0[0-2]_*.asf3d \
-		--scheme facecap-sparse -o $@)
+		--scheme facecap-sparse $(AAM_ARGS) -o $@)
 
 $(DEMO)/track/summary.csv: $(DEMO)/model.amf $(BIN)/aam-track
 	$(call timed,aam-track (sequence),$(BIN)/aam-track $(DEMO)/model.amf --out $(DEMO)/track \
@@ -124,7 +130,7 @@ demo-ict:
 	@if [ -f $(ICT)/generic_neutral_mesh.obj ]; then \
 		$(MAKE) demo DEMO=demo-ict SYNTH_ARGS="--head ict --ict-dir $(ICT)" \
 			PUPPET=$(ICT)/generic_neutral_mesh.obj STRINGS=puppet/ict-facekit.strings \
-			DEPTH_RANGE=300:900 ALLOW_FAILED_PAIRS=1; \
+			DEPTH_RANGE=300:900 ALLOW_FAILED_PAIRS=1 AAM_ARGS=; \
 	else \
 		echo "demo-ict: $(ICT)/generic_neutral_mesh.obj is missing (the ICT-FaceKit head from ../shared/data)"; exit 1; \
 	fi

@@ -258,6 +258,10 @@ pub struct TrackSettings {
     /// Fit a face on a view scaled to the model's face size ([`crate::view`]) when its
     /// size differs from the model's by more than this factor. Default 1.6.
     pub rescale_beyond: f64,
+    /// While searching and the detector finds no face of its minimum size, look again for
+    /// faces down to this size, pixels (the frame is enlarged for it: about three times
+    /// the time of a normal detection). Default 24.
+    pub search_min_face: f64,
     /// While searching and the detector finds nothing, run the grid search on every
     /// this many frames, the first included (0: never). Default 10.
     pub grid_every: usize,
@@ -279,6 +283,7 @@ impl Default for TrackSettings {
             detector: Some(DetectorSettings::default()),
             check_every: 25,
             rescale_beyond: 1.6,
+            search_min_face: 24.0,
             grid_every: 10,
             threshold: None,
             reinit_on_loss: true,
@@ -540,6 +545,21 @@ impl<'m> Tracker<'m> {
             };
             if faces.is_empty() {
                 faces = self.detect(&grey, None);
+            }
+            // Nothing of the usual sizes: look for smaller faces (the frame enlarged).
+            let small = self.settings.search_min_face;
+            if faces.is_empty()
+                && let Some(det) = self.detector.as_mut()
+                && small < det.settings().min_face
+            {
+                let whole = detection::Region {
+                    x: 0.0,
+                    y: 0.0,
+                    width: grey.width() as f64,
+                    height: grey.height() as f64,
+                };
+                let top = det.settings().min_face * 1.5;
+                faces = det.detect_region(&grey, whole, small.max(20.0), Some(top));
             }
             saw_face = !faces.is_empty();
             if let Some(a) = self.fit_detections(frame, &faces)? {

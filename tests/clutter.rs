@@ -1,0 +1,161 @@
+//! Faces on any background: a face-synth model (5 subjects, all expressions, heads turned
+//! up to ±15°), and face-synth frames of the same people in new scenes (new poses,
+//! expressions, light) over procedural clutter, at face widths from 40 to 600 pixels
+//! (`face-synth --clutter-sizes`). Each frame is tracked on its own (`aam-track
+//! --independent`: the face detector, a small grid around each box, views at the
+//! model's face size, the loss test). A frame counts as found and fitted when it is
+//! not reported lost and its mean landmark distance to the truth is under 0.05 of the
+//! truth's eye-corner distance.
+//!
+//! The suite runs a reduced set (4 frames a size). `FACECAP_CLUTTER_FRAMES=20` runs
+//! the set BENCHMARKS.md reports (and prints the table).
+
+use facecap_core::scheme::Scheme;
+use facecap_e2e::{binary, read_shape, run_tool};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+const SIZES: &str = "40,80,160,320,600";
+/// Bounds at or a little under what the reduced run measures (seed 1): found and fitted
+/// in all (measured 17 of 20), at every size (measured at least 2 of 4: the 40-pixel
+/// faces, whose misses are fits 0.053 and 0.067 off), and no frame kept that is more
+/// than 0.15 off (measured: the worst kept frame 0.067). The issue's target, 99% at
+/// every size, is not met (BENCHMARKS.md has the full set).
+const ALL_MIN: f64 = 0.8;
+const SIZE_MIN: f64 = 0.5;
+const KEPT_WORST: f64 = 0.15;
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("temporary paths are UTF-8")
+}
+
+#[test]
+fn faces_over_clutter_are_found_and_fitted_at_every_size() {
+    let frames: usize = std::env::var("FACECAP_CLUTTER_FRAMES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(4);
+    let tmp = tempfile::tempdir().expect("temporary folder");
+    let root = tmp.path();
+    let db = root.join("db");
+    run_tool(
+        &binary("face-synth"),
+        &[
+            "--out",
+            s(&db),
+            "--subjects",
+            "5",
+            "--pose-spread",
+            "2.5",
+            "--supersampling",
+            "1",
+            "--clutter-sizes",
+            SIZES,
+            "--clutter-frames",
+            &frames.to_string(),
+            "--clutter-subjects",
+            "0:5",
+            "-q",
+        ],
+    );
+    let model = root.join("model.amf");
+    let shapes = format!("{}/*.asf3d", s(&db.join("faces")));
+    run_tool(
+        &binary("aam-build"),
+        &[&shapes, "--scheme", "facecap-sparse", "-o", s(&model), "-q"],
+    );
+    let clutter = db.join("clutter");
+    let track = root.join("track");
+    run_tool(
+        &binary("aam-track"),
+        &[
+            s(&model),
+            "--out",
+            s(&track),
+            "--independent",
+            s(&clutter),
+            "-q",
+        ],
+    );
+    let scheme = Scheme::builtin("facecap-sparse").expect("built-in scheme");
+    let summary = std::fs::read_to_string(track.join("summary.csv")).expect("summary.csv");
+    let manifest: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(clutter.join("clutter.json")).expect("clutter.json"),
+    )
+    .expect("clutter.json is JSON");
+    // Per face width: (frames, found and fitted, lost, kept but off), and the worst kept.
+    let mut by: BTreeMap<u32, [usize; 4]> = BTreeMap::new();
+    let mut worst_kept = 0.0f64;
+    let mut all = [0usize; 2];
+    for f in manifest["frames"].as_array().expect("frames") {
+        let name = f["name"].as_str().expect("name");
+        let (w, h) = (
+            f["width"].as_f64().expect("width"),
+            f["height"].as_f64().expect("height"),
+        );
+        let px = |shape: facecap_core::shape::Shape3| {
+            shape
+                .to_pixels(w as u32, h as u32)
+                .expect("relative shape")
+                .xy()
+        };
+        let truth = px(read_shape(&clutter.join(format!("{name}.asf"))));
+        let fit = px(read_shape(&track.join(format!("{name}.asf3d"))));
+        let iod = scheme.normalisation_distance(&truth).expect("eye corners");
+        let err = fit
+            .points
+            .iter()
+            .zip(&truth.points)
+            .map(|(a, b)| (a - b).norm())
+            .sum::<f64>()
+            / truth.len() as f64
+            / iod;
+        let status = summary
+            .lines()
+            .find(|l| l.starts_with(&format!("{name},")))
+            .and_then(|l| l.split(',').nth(3))
+            .expect("summary line");
+        let lost = status == "lost";
+        let good = !lost && err < 0.05;
+        let e = by
+            .entry(f["face_width"].as_f64().expect("size") as u32)
+            .or_default();
+        e[0] += 1;
+        e[1] += usize::from(good);
+        e[2] += usize::from(lost);
+        e[3] += usize::from(!lost && !good);
+        if !lost {
+            worst_kept = worst_kept.max(err);
+        }
+        all[0] += 1;
+        all[1] += usize::from(good);
+    }
+    eprintln!("| face width (px) | frames | found and fitted | lost | kept but off |");
+    eprintln!("|---|---|---|---|---|");
+    for (w, [n, g, l, off]) in &by {
+        eprintln!(
+            "| {w} | {n} | {g} ({:.0}%) | {l} | {off} |",
+            100.0 * *g as f64 / *n as f64
+        );
+    }
+    eprintln!(
+        "all: {} of {} found and fitted; worst kept frame {worst_kept:.3} of the eye distance",
+        all[1], all[0]
+    );
+    assert!(
+        all[1] as f64 >= ALL_MIN * all[0] as f64,
+        "{} of {} frames found and fitted (bound {ALL_MIN})",
+        all[1],
+        all[0]
+    );
+    for (w, [n, g, _, _]) in &by {
+        assert!(
+            *g as f64 >= SIZE_MIN * *n as f64,
+            "face width {w}: {g} of {n} found and fitted (bound {SIZE_MIN})"
+        );
+    }
+    assert!(
+        worst_kept < KEPT_WORST,
+        "a kept frame is {worst_kept:.3} of the eye distance off (bound {KEPT_WORST})"
+    );
+}

@@ -1,0 +1,159 @@
+//! The demo's held-out subject (`make -C data demo` and `demo-ict`): the same commands
+//! as `data/demo.mk` (4 subjects, seed 1, subjects s00-s02 trained on, s03 held out and
+//! its seven expressions tracked as unrelated photos), and the demo's promise: every
+//! expression fitted within 5 px (mean landmark distance to face-synth's truth) and none
+//! reported lost. The ICT-FaceKit head runs when `../shared/data/ict-facekit` is there
+//! (skipped with a message otherwise).
+
+use facecap_e2e::{binary, pixel_points, read_shape, run_tool};
+use std::path::Path;
+
+const EXPRESSIONS: [&str; 7] = [
+    "neutral",
+    "happiness",
+    "sadness",
+    "fear",
+    "anger",
+    "surprise",
+    "disgust",
+];
+/// The demo's bound (measured: procedural head 1.7-3.0 px, ICT head 0.8-1.7 px).
+const FITTED_PX: f64 = 5.0;
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("temporary paths are UTF-8")
+}
+
+/// Runs the demo's face-synth, stereo-annotate, aam-build and aam-track on one head and
+/// returns (expression, error px, status) for the held-out subject.
+fn held_out(
+    root: &Path,
+    synth_args: &[&str],
+    depth_range: &str,
+    aam_args: &[&str],
+) -> Vec<(String, f64, String)> {
+    let db = root.join("db");
+    let mut args = vec!["--out", s(&db), "--seed", "1", "--subjects", "4", "-q"];
+    args.extend_from_slice(synth_args);
+    run_tool(&binary("face-synth"), &args);
+    let shapes = root.join("shapes");
+    let left = format!("{}/*.asf", s(&db.join("faces")));
+    let out = std::process::Command::new(binary("stereo-annotate"))
+        .args([
+            "batch",
+            "--calib",
+            s(&db.join("rig.ini")),
+            "--left-landmarks",
+            &left,
+            "--depth-range",
+            depth_range,
+            "--fill-from-prior",
+            "--out",
+            s(&shapes),
+            "-q",
+        ])
+        .output()
+        .expect("stereo-annotate runs");
+    // The ICT head's demo allows failed pairs (ALLOW_FAILED_PAIRS): train on the others.
+    assert!(
+        out.status.success() || shapes.join("s00_neutral.asf3d").is_file(),
+        "stereo-annotate: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut train: Vec<String> = std::fs::read_dir(&shapes)
+        .expect("shapes folder")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            let n = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
+            n.ends_with(".asf3d") && ["s00_", "s01_", "s02_"].iter().any(|k| n.starts_with(k))
+        })
+        .map(|p| s(&p).to_string())
+        .collect();
+    train.sort();
+    let model = root.join("model.amf");
+    let mut build: Vec<&str> = train.iter().map(String::as_str).collect();
+    build.extend_from_slice(&["--scheme", "facecap-sparse", "-o", s(&model), "-q"]);
+    build.extend_from_slice(aam_args);
+    run_tool(&binary("aam-build"), &build);
+    let track = root.join("track");
+    let frames = format!("{}/s03_*.left.png", s(&db.join("faces")));
+    run_tool(
+        &binary("aam-track"),
+        &[
+            s(&model),
+            "--out",
+            s(&track),
+            "--independent",
+            &frames,
+            "-q",
+        ],
+    );
+    let summary = std::fs::read_to_string(track.join("summary.csv")).expect("summary.csv");
+    EXPRESSIONS
+        .iter()
+        .map(|e| {
+            let name = format!("s03_{e}.left");
+            let a = pixel_points(&read_shape(&track.join(format!("{name}.asf3d"))));
+            let b = pixel_points(&read_shape(&db.join("faces").join(format!("s03_{e}.asf"))));
+            let err = a
+                .iter()
+                .zip(&b)
+                .map(|(p, q)| (p.xy() - q.xy()).norm())
+                .sum::<f64>()
+                / a.len() as f64;
+            let status = summary
+                .lines()
+                .find(|l| l.starts_with(&format!("{name},")))
+                .and_then(|l| l.split(',').nth(3))
+                .unwrap_or("missing")
+                .to_string();
+            (e.to_string(), err, status)
+        })
+        .collect()
+}
+
+fn check(head: &str, results: &[(String, f64, String)]) {
+    let line: Vec<String> = results
+        .iter()
+        .map(|(e, err, st)| format!("{e} {err:.2} px {st}"))
+        .collect();
+    eprintln!("{head}, held-out s03: {}", line.join(", "));
+    let bad: Vec<&String> = results
+        .iter()
+        .zip(&line)
+        .filter(|((_, err, st), _)| !(*err < FITTED_PX && st != "lost"))
+        .map(|(_, l)| l)
+        .collect();
+    assert!(
+        bad.is_empty(),
+        "{head}: held-out expressions not fitted within {FITTED_PX} px or lost: {bad:?}"
+    );
+}
+
+#[test]
+fn demo_held_out_expressions_are_all_fitted_procedural_head() {
+    let tmp = tempfile::tempdir().expect("temporary folder");
+    // data/demo.mk: AAM_ARGS ?= --channels grey for the procedural head.
+    let r = held_out(tmp.path(), &[], "320:700", &["--channels", "grey"]);
+    check("procedural head", &r);
+}
+
+#[test]
+fn demo_held_out_expressions_are_all_fitted_ict_head() {
+    let ict = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/ict-facekit");
+    if !ict.join("generic_neutral_mesh.obj").is_file() {
+        eprintln!(
+            "skipped: {} is missing (the ICT-FaceKit head)",
+            ict.display()
+        );
+        return;
+    }
+    let tmp = tempfile::tempdir().expect("temporary folder");
+    let r = held_out(
+        tmp.path(),
+        &["--head", "ict", "--ict-dir", s(&ict)],
+        "300:900",
+        &[],
+    );
+    check("ICT head", &r);
+}
