@@ -58,9 +58,10 @@ struct Cli {
     /// RMS, residuals clipped for the prediction (1.5 is a good value; default off).
     #[arg(long, value_name = "K", value_parser = positive)]
     robust: Option<f64>,
-    /// Coarsest pyramid level when starting from the previous frame (default: all).
-    #[arg(long, value_name = "L")]
-    track_start_level: Option<usize>,
+    /// Coarsest pyramid level when starting from the previous frame (the model's
+    /// coarsest if it has fewer).
+    #[arg(long, value_name = "L", default_value_t = 1)]
+    track_start_level: usize,
     /// Score threshold of the loss test instead of the model's cross-validated one
     /// (`aam-build describe` prints it; lower is stricter).
     #[arg(long, value_name = "SCORE", value_parser = finite)]
@@ -136,7 +137,7 @@ fn run(cli: &Cli) -> Result<()> {
             robust: cli.robust,
             ..FitSettings::default()
         },
-        track_start_level: cli.track_start_level,
+        track_start_level: Some(cli.track_start_level),
         threshold: cli.threshold,
         detector: (!cli.no_detector).then(|| DetectorSettings {
             min_face: cli.min_face,

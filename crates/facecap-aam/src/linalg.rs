@@ -1,7 +1,7 @@
 //! Small dense kernels of the fitting loop, written so the compiler vectorises them.
 
 /// The dot product of two f32 slices (over the shorter length), with eight partial sums.
-#[inline]
+#[inline(always)]
 pub fn dot(a: &[f32], b: &[f32]) -> f32 {
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);
@@ -21,13 +21,16 @@ pub fn dot(a: &[f32], b: &[f32]) -> f32 {
     s
 }
 
-/// `out = M v` for a row-major `out.len() × v.len()` matrix `m`.
+/// `out = M v` for a row-major `out.len() × v.len()` matrix `m` (wide where the CPU
+/// has it, [`facecap_core::cpu::fast`]).
 #[inline]
 pub fn matvec(m: &[f32], v: &[f32], out: &mut [f32]) {
-    let n = v.len();
-    for (i, o) in out.iter_mut().enumerate() {
-        *o = dot(&m[i * n..(i + 1) * n], v);
-    }
+    facecap_core::cpu::fast(|| {
+        let n = v.len();
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = dot(&m[i * n..(i + 1) * n], v);
+        }
+    })
 }
 
 #[cfg(test)]

@@ -100,7 +100,13 @@ impl FrameImage {
 
     /// Loads an image file in the given channels; errors name the file.
     pub fn load(path: &Path, channels: TextureChannels) -> Result<Self> {
-        Ok(Self::from_dynamic(&load_dynamic(path)?, channels))
+        match channels {
+            // Grey straight from the file (JPEG luma without the colour conversion).
+            TextureChannels::Grey | TextureChannels::Edge => {
+                Ok(FrameImage::Grey(facecap_core::imageops::load_gray(path)?))
+            }
+            TextureChannels::Rgb => Ok(Self::from_dynamic(&load_dynamic(path)?, channels)),
+        }
     }
 
     /// The channels held.
@@ -466,11 +472,17 @@ pub const EDGE_SOFTNESS: f32 = 2.0;
 ///
 /// Two values per pixel, `(x, y)` interleaved.
 pub fn edge_features(img: &ImageF32) -> EdgeF32 {
+    facecap_core::cpu::fast(|| edge_features_impl(img))
+}
+
+#[inline(always)]
+fn edge_features_impl(img: &ImageF32) -> EdgeF32 {
     let (w, h) = (img.width(), img.height());
     let d = img.data();
     // Central differences of row `y` (one-sided at the borders, as
     // `ImageF32::gradients(GradientKernel::Central)`) into `gx`, `gy`.
-    let gradient_row = |y: usize, gx: &mut [f32], gy: &mut [f32]| {
+    #[inline(always)]
+    fn row_of(d: &[f32], w: usize, h: usize, y: usize, gx: &mut [f32], gy: &mut [f32]) {
         let (up, down, sy) = match (y, h) {
             (_, 1) => (0, 0, 0.0),
             (0, _) => (0, 1, 1.0),
@@ -491,7 +503,8 @@ pub fn edge_features(img: &ImageF32) -> EdgeF32 {
         for x in 0..w {
             gy[x] = sy * (rd[x] - ru[x]);
         }
-    };
+    }
+    let gradient_row = |y: usize, gx: &mut [f32], gy: &mut [f32]| row_of(d, w, h, y, gx, gy);
     let (mut gx, mut gy) = (vec![0.0f32; w], vec![0.0f32; w]);
     // Pass 1: the mean magnitude.
     let mut sum = 0.0f64;

@@ -241,8 +241,10 @@ pub struct TrackSettings {
     /// Search settings for every frame.
     pub fit: FitSettings,
     /// The coarsest level used when starting from the previous frame (`None` = the
-    /// model's coarsest). The pyramid is always built in full: the fit score reads
-    /// every level.
+    /// model's coarsest). Default 1: on the franck video (IMM model) level 1 gives 0.0363
+    /// of the eye distance to MediaPipe and 0.59 px jitter, the coarsest (3) 0.0374 and
+    /// 0.74 px, level 0 0.0370 and 0.58 px. The pyramid is always built in full: the fit
+    /// score reads every level.
     pub track_start_level: Option<usize>,
     /// Grid-search settings (the fallback when the detector finds nothing).
     pub auto: AutoInitSettings,
@@ -277,7 +279,7 @@ impl Default for TrackSettings {
     fn default() -> Self {
         TrackSettings {
             fit: FitSettings::default(),
-            track_start_level: None,
+            track_start_level: Some(1),
             auto: AutoInitSettings::default(),
             box_search: BoxSearchSettings::default(),
             detector: Some(DetectorSettings::default()),

@@ -453,6 +453,11 @@ impl ImageF32 {
     /// convolved with the 2-pixel average) evaluated at every other pixel, with the
     /// same mirrored borders, so the result equals the two steps up to rounding.
     pub fn blur_downsample2(&self, sigma: f64) -> Result<ImageF32, ImageOpsError> {
+        crate::cpu::fast(|| self.blur_downsample2_impl(sigma))
+    }
+
+    #[inline(always)]
+    fn blur_downsample2_impl(&self, sigma: f64) -> Result<ImageF32, ImageOpsError> {
         if !(sigma.is_finite() && sigma >= 0.0) {
             return Err(ImageOpsError::InvalidParameter(format!(
                 "blur sigma must be finite and non-negative, got {sigma}"
@@ -745,9 +750,44 @@ pub fn load_dynamic(path: &Path) -> Result<DynamicImage, ImageOpsError> {
     })
 }
 
-/// Loads an image file as grey floats (Rec. 601 luma, 8-bit scale).
+/// Loads an image file as grey floats (Rec. 601 luma, 8-bit scale). A JPEG file is
+/// decoded straight to its luma channel (the Y of its YCbCr, which the format defines as
+/// the Rec. 601 luma of the colours), skipping the colour conversion: about twice as
+/// fast, and within rounding of the luma of the decoded colours. Other files, and JPEGs
+/// that are not YCbCr or grey, go through the colour image.
 pub fn load_gray(path: &Path) -> Result<ImageF32, ImageOpsError> {
+    let is_jpeg = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .is_some_and(|e| e == "jpg" || e == "jpeg");
+    if is_jpeg
+        && let Ok(bytes) = std::fs::read(path)
+        && let Some(img) = jpeg_luma(&bytes)
+    {
+        return Ok(img);
+    }
     Ok(ImageF32::from_dynamic(&load_dynamic(path)?))
+}
+
+/// The luma of a YCbCr or grey JPEG, `None` for anything else (or a broken file: the
+/// colour path then reports the error).
+fn jpeg_luma(bytes: &[u8]) -> Option<ImageF32> {
+    use zune_jpeg::zune_core::bytestream::ZCursor;
+    use zune_jpeg::zune_core::colorspace::ColorSpace;
+    use zune_jpeg::zune_core::options::DecoderOptions;
+    let options = DecoderOptions::default().jpeg_set_out_colorspace(ColorSpace::Luma);
+    let mut d = zune_jpeg::JpegDecoder::new_with_options(ZCursor::new(bytes), options);
+    d.decode_headers().ok()?;
+    if !matches!(d.input_colorspace()?, ColorSpace::YCbCr | ColorSpace::Luma) {
+        return None;
+    }
+    let pixels = d.decode().ok()?;
+    let info = d.info()?;
+    let (w, h) = (usize::from(info.width), usize::from(info.height));
+    if pixels.len() != w * h {
+        return None;
+    }
+    ImageF32::from_vec(w, h, pixels.iter().map(|&v| f32::from(v)).collect()).ok()
 }
 
 /// Loads an image file as 8-bit grey (Rec. 601 luma, rounded).
