@@ -206,15 +206,38 @@ impl FaceDetector {
     }
 
     /// Faces in the whole image (grey, 8-bit scale), best score first.
+    ///
+    /// On two or more cores the work is split in two and run in parallel: the frame at
+    /// full resolution for the smallest faces (up to 1.4 times the minimum size: the
+    /// first level of the detector's image pyramid, half of all its work), and the frame
+    /// shrunk for the larger ones; duplicates are merged.
     pub fn detect(&mut self, image: &ImageF32) -> Vec<FaceBox> {
-        let r = Region {
+        let whole = Region {
             x: 0.0,
             y: 0.0,
             width: image.width() as f64,
             height: image.height() as f64,
         };
-        let (lo, hi) = (self.settings.min_face, self.settings.max_face);
-        self.detect_region(image, r, lo, hi)
+        let (lo, hi) = (self.settings.min_face.max(20.0), self.settings.max_face);
+        // Just under the second pyramid level's face size: the first pass has one level.
+        let split = lo / self.settings.pyramid_factor * 0.97;
+        let parallel = std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2);
+        if !parallel
+            || hi.is_some_and(|m| m <= split)
+            || whole.width.min(whole.height) < 2.0 * split
+        {
+            return self.detect_region(image, whole, lo, hi);
+        }
+        let settings = self.settings.clone();
+        let small = std::thread::scope(|s| {
+            let t = s.spawn(move || match FaceDetector::new(settings) {
+                Ok(mut d) => d.detect_region(image, whole, lo, Some(split)),
+                Err(_) => Vec::new(),
+            });
+            let large = self.detect_region(image, whole, split, hi);
+            (t.join().unwrap_or_default(), large)
+        });
+        merge(small.0.into_iter().chain(small.1).collect())
     }
 
     /// Faces of side `min_face..=max_face` pixels inside `region` of the image (clipped to
@@ -270,6 +293,19 @@ impl FaceDetector {
         out.sort_by(|a, b| b.score.total_cmp(&a.score));
         out
     }
+}
+
+/// Non-maximum suppression across passes: best score first, a box dropped when it
+/// overlaps a kept one by an intersection over union above 0.4.
+fn merge(mut boxes: Vec<FaceBox>) -> Vec<FaceBox> {
+    boxes.sort_by(|a, b| b.score.total_cmp(&a.score));
+    let mut kept: Vec<FaceBox> = Vec::new();
+    for b in boxes {
+        if kept.iter().all(|k| k.iou(&b) <= 0.4) {
+            kept.push(b);
+        }
+    }
+    kept
 }
 
 /// Resamples the rectangle `[x, y, w, h]` of `image` to `ow × oh` 8-bit pixels: an area
