@@ -159,3 +159,109 @@ fn faces_over_clutter_are_found_and_fitted_at_every_size() {
         "a kept frame is {worst_kept:.3} of the eye distance off (bound {KEPT_WORST})"
     );
 }
+
+/// A face that leaves and comes back elsewhere: the frames without it are lost and say
+/// why (`no-face`), and it is found again in the very frame it returns in (a lost track
+/// searches every frame with the detector).
+#[test]
+fn a_face_that_leaves_is_found_again_where_it_returns() {
+    let tmp = tempfile::tempdir().expect("temporary folder");
+    let root = tmp.path();
+    let db = root.join("db");
+    run_tool(
+        &binary("face-synth"),
+        &[
+            "--out",
+            s(&db),
+            "--subjects",
+            "3",
+            "--supersampling",
+            "1",
+            "--clutter-sizes",
+            "160",
+            "--clutter-frames",
+            "2",
+            "--clutter-subjects",
+            "0:3",
+            "-q",
+        ],
+    );
+    let model = root.join("model.amf");
+    let shapes = format!("{}/*.asf3d", s(&db.join("faces")));
+    run_tool(
+        &binary("aam-build"),
+        &[&shapes, "--scheme", "facecap-sparse", "-o", s(&model), "-q"],
+    );
+    // The sequence: face A twice, three frames of a bare wall, face B (elsewhere) twice.
+    let seq = root.join("seq");
+    std::fs::create_dir_all(&seq).expect("sequence folder");
+    let clutter = db.join("clutter");
+    let wall = image::GrayImage::from_fn(640, 480, |x, y| {
+        image::Luma([(90 + (x / 40 + y / 30) % 7 * 12) as u8])
+    });
+    for (i, src) in ["w160_000", "w160_000", "", "", "", "w160_001", "w160_001"]
+        .iter()
+        .enumerate()
+    {
+        let dst = seq.join(format!("f{i}.png"));
+        if src.is_empty() {
+            wall.save(&dst).expect("wall frame");
+        } else {
+            std::fs::copy(clutter.join(format!("{src}.png")), &dst).expect("copy frame");
+        }
+    }
+    let track = root.join("track");
+    run_tool(
+        &binary("aam-track"),
+        &[s(&model), "--out", s(&track), s(&seq), "-q"],
+    );
+    let summary = std::fs::read_to_string(track.join("summary.csv")).expect("summary.csv");
+    let rows: Vec<Vec<String>> = summary
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect();
+    let status = |i: usize| rows[i][3].as_str();
+    let source = |i: usize| rows[i][7].as_str();
+    let why = |i: usize| rows[i][8].as_str();
+    for i in [0, 1, 5, 6] {
+        assert_ne!(status(i), "lost", "frame {i}: {:?}", rows[i]);
+    }
+    for i in 2..5 {
+        assert_eq!(
+            (status(i), why(i)),
+            ("lost", "no-face"),
+            "frame {i}: {:?}",
+            rows[i]
+        );
+    }
+    assert_eq!(
+        source(5),
+        "detected",
+        "the return frame is found by the detector: {:?}",
+        rows[5]
+    );
+    assert_eq!(source(6), "tracked", "{:?}", rows[6]);
+    // And in the right place: within 0.05 of the eye distance of face B's truth.
+    let scheme = Scheme::builtin("facecap-sparse").expect("scheme");
+    for i in [5, 6] {
+        let truth = read_shape(&clutter.join("w160_001.asf"))
+            .to_pixels(640, 480)
+            .expect("px")
+            .xy();
+        let fit = read_shape(&track.join(format!("f{i}.asf3d")))
+            .to_pixels(640, 480)
+            .expect("px")
+            .xy();
+        let iod = scheme.normalisation_distance(&truth).expect("eye corners");
+        let err = fit
+            .points
+            .iter()
+            .zip(&truth.points)
+            .map(|(a, b)| (a - b).norm())
+            .sum::<f64>()
+            / truth.len() as f64
+            / iod;
+        assert!(err < 0.05, "frame {i}: {err:.3} of the eye distance off");
+    }
+}

@@ -669,7 +669,11 @@ impl<'m> Tracker<'m> {
         let tracked_lost = attempt.as_ref().is_some_and(|a| a.evidence.is_none());
         if attempt.is_none() || (tracked_lost && self.settings.reinit_on_loss) {
             let (found, saw) = self.search(&data, &mut ran)?;
-            saw_face = saw || attempt.is_some();
+            // No face: the detector, where there is one, found none anywhere it looked
+            // (without a detector a failed fit cannot tell an absent face from a poor fit).
+            saw_face = saw
+                || self.detector.is_none()
+                || attempt.as_ref().is_some_and(|a| a.detection.is_some());
             if let Some(f) = found
                 && (attempt.is_none() || f.evidence.is_some() || better(&f, attempt.as_ref()))
             {
