@@ -36,6 +36,8 @@ fn frame_model(channels: TextureChannels) -> (TrainingSet, AamModel, &'static st
         let s = BuildSettings {
             channels,
             reference_width: 100,
+            // Three levels, as the figures in BENCHMARKS.md were measured (the defaults build four).
+            levels: 3,
             triangulation: Some(cootes.join("triangulation.txt")),
             ..BuildSettings::default()
         };
@@ -64,6 +66,7 @@ fn frame_model(channels: TextureChannels) -> (TrainingSet, AamModel, &'static st
         let s = BuildSettings {
             channels,
             reference_width: 116,
+            levels: 3,
             ..BuildSettings::default()
         };
         let m = AamModel::build(&set, &s, &mut |_, _, _| {}).unwrap();
