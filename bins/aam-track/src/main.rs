@@ -203,7 +203,7 @@ fn run(cli: &Cli) -> Result<()> {
         }
         csv.push_str(&format!(
             "{},{},{},{},{:.3},{:.4},{:.4},{},{}\n",
-            frame.name,
+            facecap_core::formats::csv_field(&frame.name),
             result.iterations,
             result.error,
             status.as_str(),

@@ -31,6 +31,7 @@
 use std::fmt::Write as _;
 use std::time::Instant;
 
+use facecap_core::formats::csv_field;
 use facecap_core::scheme::Scheme;
 use facecap_core::shape::Shape2;
 use nalgebra::Vector2;
@@ -352,7 +353,7 @@ impl Start {
     pub fn label(&self) -> String {
         match self {
             Start::Automatic => "auto".into(),
-            Start::Background { x, y } => format!("background {x},{y}"),
+            Start::Background { x, y } => format!("background x{x} y{y}"),
             Start::Perturbed {
                 dx,
                 dy,
@@ -857,9 +858,9 @@ impl EvalReport {
             let _ = writeln!(
                 s,
                 "{},{},{},{},{},{},{},{},{},{},{},{},{}",
-                r.image,
-                r.fold,
-                r.start,
+                csv_field(&r.image),
+                csv_field(&r.fold),
+                csv_field(&r.start),
                 r.kind,
                 r.initial_pt_pt,
                 r.pt_pt,

@@ -155,7 +155,9 @@ pub struct BoxSearchSettings {
     /// `[0.9, 1, 1.1]` (the box sizes of faces vary by about 5-10% between people).
     pub scales: Vec<f64>,
     /// Positions tried: offsets of the start in fractions of the box width, in x and in
-    /// y (a 3 × 3 grid for the default `[-0.1, 0, 0.1]`).
+    /// y (a 5 × 5 grid for the default `[-0.2, -0.1, 0, 0.1, 0.2]`: the box of a face
+    /// turned by 15° or more can sit a fifth of its width off the face's centre; on
+    /// the clutter set the 3 × 3 grid of ±0.1 kept a fit one feature too low).
     pub offsets: Vec<f64>,
     /// Search iterations per candidate at the coarsest level. Default 6.
     pub coarse_iterations: usize,
@@ -167,7 +169,7 @@ impl Default for BoxSearchSettings {
     fn default() -> Self {
         BoxSearchSettings {
             scales: vec![0.9, 1.0, 1.1],
-            offsets: vec![-0.1, 0.0, 0.1],
+            offsets: vec![-0.2, -0.1, 0.0, 0.1, 0.2],
             coarse_iterations: 6,
             keep: 3,
         }

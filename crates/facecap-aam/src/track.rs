@@ -331,6 +331,8 @@ pub struct Tracker<'m> {
     fitter: Fitter<'m>,
     settings: TrackSettings,
     detector: Option<FaceDetector>,
+    /// The detector of the small-face pass (made when first needed).
+    small_detector: Option<FaceDetector>,
     boxes: BoxCalibration,
     loss: LossCalibration,
     previous: Option<FitState>,
@@ -367,6 +369,11 @@ fn median(v: &VecDeque<f64>) -> Option<f64> {
     })
 }
 
+/// The detector's pyramid step in the small-face pass (the usual step is 0.7): finds
+/// the clutter set's 40-pixel faces turned by up to 17° that 0.7 misses, for about 1.4
+/// times the time (135 against 95 ms a 640x480 frame on 2 cores, only while searching).
+const SMALL_PYRAMID_FACTOR: f64 = 0.8;
+
 /// A candidate fit of a frame with its judgement.
 struct Attempt {
     fit: FitResult,
@@ -400,6 +407,7 @@ impl<'m> Tracker<'m> {
             loss,
             settings,
             detector,
+            small_detector: None,
             previous: None,
             last_box: None,
             reference: VecDeque::new(),
@@ -548,20 +556,32 @@ impl<'m> Tracker<'m> {
             if faces.is_empty() {
                 faces = self.detect(&grey, None);
             }
-            // Nothing of the usual sizes: look for smaller faces (the frame enlarged).
+            // Nothing of the usual sizes: look for smaller faces (the frame enlarged),
+            // with a finer pyramid (a face between two of the usual levels is missed
+            // at these sizes: on the clutter set, 40-pixel faces turned by 17°).
             let small = self.settings.search_min_face;
             if faces.is_empty()
-                && let Some(det) = self.detector.as_mut()
+                && let Some(det) = self.detector.as_ref()
                 && small < det.settings().min_face
             {
+                let top = det.settings().min_face * 1.5;
+                if self.small_detector.is_none() {
+                    let s = DetectorSettings {
+                        pyramid_factor: det.settings().pyramid_factor.max(SMALL_PYRAMID_FACTOR),
+                        ..det.settings().clone()
+                    };
+                    self.small_detector =
+                        Some(FaceDetector::new(s).map_err(|e| AamError::Fit(e.to_string()))?);
+                }
                 let whole = detection::Region {
                     x: 0.0,
                     y: 0.0,
                     width: grey.width() as f64,
                     height: grey.height() as f64,
                 };
-                let top = det.settings().min_face * 1.5;
-                faces = det.detect_region(&grey, whole, small.max(20.0), Some(top));
+                if let Some(d) = self.small_detector.as_mut() {
+                    faces = d.detect_region(&grey, whole, small.max(20.0), Some(top));
+                }
             }
             saw_face = !faces.is_empty();
             if let Some(a) = self.fit_detections(frame, &faces)? {

@@ -20,6 +20,17 @@
 pub mod asf;
 pub mod pts;
 
+/// A text field for a CSV file (RFC 4180): as it is, or quoted (inner quotes doubled)
+/// when it holds a comma, a quote or a line break, so a file or frame name with a comma
+/// stays one field.
+pub fn csv_field(s: &str) -> std::borrow::Cow<'_, str> {
+    if s.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", s.replace('"', "\"\"")).into()
+    } else {
+        s.into()
+    }
+}
+
 use std::fmt;
 use std::path::{Path, PathBuf};
 
@@ -284,6 +295,18 @@ pub(crate) fn fmt_f64(v: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn csv_fields_with_commas_and_quotes_are_quoted() {
+        assert_eq!(csv_field("w040_001"), "w040_001");
+        assert_eq!(
+            csv_field("background x0.15 y0.15"),
+            "background x0.15 y0.15"
+        );
+        assert_eq!(csv_field("a,b"), "\"a,b\"");
+        assert_eq!(csv_field("say \"hi\""), "\"say \"\"hi\"\"\"");
+        assert_eq!(csv_field("two\nlines"), "\"two\nlines\"");
+    }
 
     #[test]
     fn extension_dispatch() {
