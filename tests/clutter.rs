@@ -227,7 +227,7 @@ fn a_face_that_leaves_is_found_again_where_it_returns() {
     for i in [0, 1, 5, 6] {
         assert_ne!(status(i), "lost", "frame {i}: {:?}", rows[i]);
     }
-    for i in 2..5 {
+    for i in [2, 3, 4] {
         assert_eq!(
             (status(i), why(i)),
             ("lost", "no-face"),
