@@ -17,17 +17,21 @@ use facecap_aam::settings::{BuildSettings, PredictionMethod, TextureChannels, Te
 use facecap_aam::texture::TextureNormalisation;
 use facecap_aam::training::expand_inputs;
 use facecap_aam::{AamModel, FitSettings, TrainingSet};
+use facecap_cli::{Stdout, progress as bar};
 use facecap_core::fsutil::write_atomic;
 use facecap_core::scheme::Scheme;
-use indicatif::{ProgressBar, ProgressStyle};
 
 use args::{
     BuildCli, BuildOpts, Channels, DescribeCli, EvalCli, Normalisation, Prediction, Region,
 };
 
 fn main() -> ExitCode {
+    facecap_cli::main("aam-build", run)
+}
+
+fn run() -> Result<()> {
     let argv: Vec<String> = std::env::args().collect();
-    let r = match argv.get(1).map(String::as_str) {
+    match argv.get(1).map(String::as_str) {
         Some("describe") => describe(&DescribeCli::parse_from(
             std::iter::once("aam-build describe".to_string()).chain(argv[2..].iter().cloned()),
         )),
@@ -35,13 +39,6 @@ fn main() -> ExitCode {
             std::iter::once("aam-build eval".to_string()).chain(argv[2..].iter().cloned()),
         )),
         _ => build(&BuildCli::parse()),
-    };
-    match r {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("aam-build: {e:#}");
-            ExitCode::from(2)
-        }
     }
 }
 
@@ -121,19 +118,6 @@ fn settings(o: &BuildOpts) -> Result<BuildSettings> {
     Ok(s)
 }
 
-fn bar(quiet: bool, len: u64) -> ProgressBar {
-    if quiet {
-        return ProgressBar::hidden();
-    }
-    let b = ProgressBar::new(len);
-    if let Ok(style) =
-        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} {msg}")
-    {
-        b.set_style(style.progress_chars("=> "));
-    }
-    b
-}
-
 fn load_set(
     inputs: &[String],
     s: &BuildSettings,
@@ -145,7 +129,7 @@ fn load_set(
         .map(Scheme::builtin_or_file)
         .transpose()?;
     let files = expand_inputs(inputs)?;
-    let b = bar(quiet, files.len() as u64);
+    let b = bar(files.len() as u64, quiet);
     b.set_message("loading training images");
     let set = TrainingSet::load_for(&files, s, scheme.as_ref(), &mut |done, _| {
         b.set_position(done as u64)
@@ -157,12 +141,12 @@ fn load_set(
 fn build(cli: &BuildCli) -> Result<()> {
     let s = settings(&cli.build)?;
     if cli.print_config {
-        print!("{}", s.to_toml());
+        Stdout::lock().print(&s.to_toml())?;
         return Ok(());
     }
     let out = cli.output.clone().context("-o model.amf is required")?;
     let (set, _) = load_set(&cli.training, &s, cli.quiet)?;
-    let b = bar(cli.quiet, s.levels as u64);
+    let b = bar(s.levels as u64, cli.quiet);
     let t0 = std::time::Instant::now();
     let model = AamModel::build(&set, &s, &mut |msg, done, _| {
         b.set_position(done as u64);
@@ -186,7 +170,7 @@ fn build(cli: &BuildCli) -> Result<()> {
 
 fn describe(cli: &DescribeCli) -> Result<()> {
     let m = AamModel::load(&cli.model)?;
-    println!("{}: {}", cli.model.display(), m.describe());
+    Stdout::lock().line(&format!("{}: {}", cli.model.display(), m.describe()))?;
     Ok(())
 }
 
@@ -222,7 +206,7 @@ fn eval(cli: &EvalCli) -> Result<()> {
         loss_test: cli.loss_test,
         track: Default::default(),
     };
-    let b = bar(cli.quiet, 1);
+    let b = bar(1, cli.quiet);
     let report = evaluate(&set, &options, &mut |msg, done, total| {
         b.set_length(total as u64);
         b.set_position(done as u64);
@@ -245,9 +229,10 @@ fn eval(cli: &EvalCli) -> Result<()> {
     if options.scheme.is_some() {
         w("ced-normalised.svg", &report.ced_svg(true))?;
     }
-    print!("{table}");
+    let mut out = Stdout::lock();
+    out.print(&table)?;
     if !loss.is_empty() {
-        print!("\nloss test:\n{loss}");
+        out.print(&format!("\nloss test:\n{loss}"))?;
     }
     Ok(())
 }

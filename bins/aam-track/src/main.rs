@@ -24,7 +24,6 @@ use facecap_aam::track::{
 use facecap_aam::{AamModel, FitSettings};
 use facecap_core::formats::format_shape;
 use facecap_core::fsutil::{write_atomic, write_atomic_unsynced};
-use indicatif::{ProgressBar, ProgressStyle};
 
 /// aam-track <model.amf> [--init SHAPE] --out DIR <FRAMES>...
 #[derive(Debug, Parser)]
@@ -109,13 +108,7 @@ struct Cli {
 }
 
 fn main() -> ExitCode {
-    match run(&Cli::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("aam-track: {e:#}");
-            ExitCode::from(2)
-        }
-    }
+    facecap_cli::main("aam-track", || run(&Cli::parse()))
 }
 
 fn run(cli: &Cli) -> Result<()> {
@@ -151,21 +144,10 @@ fn run(cli: &Cli) -> Result<()> {
         ..TrackSettings::default()
     };
     let mut tracker = Tracker::new(&model, settings)?;
-    let bar = if cli.quiet {
-        ProgressBar::hidden()
-    } else {
-        let b = ProgressBar::new(source.len_hint().unwrap_or(0) as u64);
-        if let Ok(s) =
-            ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} {msg}")
-        {
-            b.set_style(s.progress_chars("=> "));
-        }
-        b
-    };
+    let bar = facecap_cli::progress(source.len_hint().unwrap_or(0) as u64, cli.quiet);
     let mut csv =
         String::from("frame,iterations,error,status,milliseconds,score,limit,source,why\n");
-    let stdout = std::io::stdout();
-    let mut out = stdout.lock();
+    let mut out = facecap_cli::Stdout::lock();
     if cli.stdout {
         writeln!(out, "{STREAM_HEADER}")?;
     }

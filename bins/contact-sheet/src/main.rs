@@ -96,9 +96,6 @@ fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-fn main() {
-    if let Err(e) = run(Args::parse()) {
-        eprintln!("contact-sheet: error: {e:#}");
-        std::process::exit(1);
-    }
+fn main() -> std::process::ExitCode {
+    facecap_cli::main("contact-sheet", || run(Args::parse()))
 }

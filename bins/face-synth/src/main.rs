@@ -92,16 +92,7 @@ fn run(a: Args) -> Result<()> {
         mesh.write_obj(path)
             .with_context(|| format!("cannot write {}", path.display()))?;
     }
-    let bar = if a.quiet {
-        indicatif::ProgressBar::hidden()
-    } else {
-        let b = indicatif::ProgressBar::new(0);
-        b.set_style(
-            indicatif::ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} {elapsed}")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        b
-    };
+    let bar = facecap_cli::progress(0, a.quiet);
     let progress = |stage: &str, done: usize, total: usize| {
         bar.set_message(stage.to_string());
         bar.set_length(total as u64);
@@ -175,12 +166,5 @@ fn rayon_threads(n: usize) -> Result<()> {
 }
 
 fn main() -> ExitCode {
-    let a = Args::parse();
-    match run(a) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("face-synth: error: {e:#}");
-            ExitCode::FAILURE
-        }
-    }
+    facecap_cli::main("face-synth", || run(Args::parse()))
 }

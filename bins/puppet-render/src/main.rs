@@ -194,11 +194,8 @@ fn read_frame(path: &Path) -> Result<Shape3> {
         .with_context(|| format!("cannot read control shape {}", path.display()))
 }
 
-fn main() {
-    if let Err(e) = run(Cli::parse()) {
-        eprintln!("puppet-render: {e:#}");
-        std::process::exit(1);
-    }
+fn main() -> std::process::ExitCode {
+    facecap_cli::main("puppet-render", || run(Cli::parse()))
 }
 
 fn run(cli: Cli) -> Result<()> {

@@ -3,6 +3,7 @@
 mod args;
 
 use std::collections::BTreeMap;
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -13,23 +14,16 @@ use facecap_stereo::aspect::aspect_test;
 use facecap_stereo::batch::{NamingRule, PairReport, complete_from_prior, run_pair};
 use facecap_stereo::matching::{MatchCost, MatchParams};
 use facecap_stereo::read_calibration;
-use indicatif::{ProgressBar, ProgressStyle};
+
+use facecap_cli::{Outcome, Stdout};
 
 use args::{BatchArgs, Cli, Command, Cost, PairsArgs};
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
-    let r = match cli.command {
+    facecap_cli::main("stereo-annotate", || match Cli::parse().command {
         Command::Batch(a) => batch(&a),
         Command::AspectTest(a) => aspect(&a),
-    };
-    match r {
-        Ok(code) => code,
-        Err(e) => {
-            eprintln!("stereo-annotate: {e:#}");
-            ExitCode::from(2)
-        }
-    }
+    })
 }
 
 /// Expands files, globs and folders into landmark files, sorted, without duplicates.
@@ -158,16 +152,15 @@ fn run_all(a: &PairsArgs, out: Option<&Path>, write: bool) -> Result<Vec<PairRep
             .push(f);
     }
     let total: usize = by_folder.values().map(Vec::len).sum();
-    let bar = ProgressBar::new(total as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{bar:30} {pos}/{len} pairs  folder {prefix} {msg}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    let bar = facecap_cli::progress(total as u64, false);
     let nfolders = by_folder.len();
     let mut reports = Vec::with_capacity(total);
     for (k, (folder, files)) in by_folder.iter().enumerate() {
-        bar.set_prefix(format!("{}/{nfolders}", k + 1));
-        bar.set_message(folder.display().to_string());
+        bar.set_message(format!(
+            "pairs, folder {}/{nfolders} {}",
+            k + 1,
+            folder.display()
+        ));
         for f in files {
             reports.push(run_pair(&ann, f, &rules, out, write));
             bar.inc(1);
@@ -181,7 +174,8 @@ fn fmt_opt2(v: Option<[f64; 2]>) -> String {
     v.map_or("-".into(), |v| format!("{:.3} {:.3}", v[0], v[1]))
 }
 
-fn batch(a: &BatchArgs) -> Result<ExitCode> {
+fn batch(a: &BatchArgs) -> Result<Outcome> {
+    let mut out = Stdout::lock();
     if a.fill_from_prior && !(a.prior_outlier_mm.is_finite() && a.prior_outlier_mm > 0.0) {
         anyhow::bail!(
             "--prior-outlier-mm {} must be a positive number",
@@ -200,10 +194,11 @@ fn batch(a: &BatchArgs) -> Result<ExitCode> {
         )
         .map_err(anyhow::Error::msg)
         .context("--fill-from-prior")?;
-        println!(
+        writeln!(
+            out,
             "shape prior from {} completely matched pairs: {} landmarks filled, {} replaced as outliers",
             s.prior_shapes, s.filled, s.dropped
-        );
+        )?;
     }
     if let Some(j) = &a.json {
         let text = serde_json::to_string_pretty(&reports)?;
@@ -211,20 +206,22 @@ fn batch(a: &BatchArgs) -> Result<ExitCode> {
             .with_context(|| format!("{}", j.display()))?;
     } else if !a.quiet {
         for r in &reports {
-            println!("# {}", r.landmarks.display());
+            writeln!(out, "# {}", r.landmarks.display())?;
             if let Some(o) = &r.output {
-                println!("# wrote {}", o.display());
+                writeln!(out, "# wrote {}", o.display())?;
             }
             if !r.points.is_empty() {
-                println!(
+                writeln!(
+                    out,
                     "# point  left_x left_y  disparity  confidence  status  right_x right_y  X Y Z (mm)"
-                );
+                )?;
             }
             for p in &r.points {
                 let xyz = p.xyz_mm.map_or("-".into(), |v| {
                     format!("{:.3} {:.3} {:.3}", v[0], v[1], v[2])
                 });
-                println!(
+                writeln!(
+                    out,
                     "{:3}  {:.3} {:.3}  {:.3}  {:.3}  {:?}  {}  {}{}",
                     p.index,
                     p.left[0],
@@ -239,7 +236,7 @@ fn batch(a: &BatchArgs) -> Result<ExitCode> {
                     } else {
                         ""
                     }
-                );
+                )?;
             }
         }
     }
@@ -261,20 +258,22 @@ fn batch(a: &BatchArgs) -> Result<ExitCode> {
             r.error.as_deref().unwrap_or("")
         );
     }
-    println!(
+    writeln!(
+        out,
         "{} of {} pairs written, {} failed",
         reports.len() - failed.len(),
         reports.len(),
         failed.len()
-    );
+    )?;
     Ok(if failed.is_empty() {
-        ExitCode::SUCCESS
+        Outcome::Done
     } else {
-        ExitCode::from(1)
+        Outcome::Partial
     })
 }
 
-fn aspect(a: &PairsArgs) -> Result<ExitCode> {
+fn aspect(a: &PairsArgs) -> Result<Outcome> {
+    let mut out = Stdout::lock();
     let reports = run_all(a, None, false)?;
     let mut s3 = Vec::new();
     let mut s2 = Vec::new();
@@ -308,10 +307,10 @@ fn aspect(a: &PairsArgs) -> Result<ExitCode> {
         }
     }
     let t = aspect_test(&s3, &s2)?;
-    print!("{t}");
+    write!(out, "{t}")?;
     Ok(if failed == 0 {
-        ExitCode::SUCCESS
+        Outcome::Done
     } else {
-        ExitCode::from(1)
+        Outcome::Partial
     })
 }

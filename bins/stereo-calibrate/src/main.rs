@@ -2,6 +2,7 @@
 
 mod args;
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -14,7 +15,6 @@ use facecap_calib::pipeline::{
 use facecap_calib::subpix::SubPixMethod;
 use facecap_core::fsutil::write_atomic;
 use facecap_stereo::{CalibrationFile, write_calibration};
-use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
 use args::Args;
@@ -46,21 +46,14 @@ fn load(path: &Path) -> Result<GrayF32> {
     Ok(GrayF32::from_dynamic(&img))
 }
 
-fn bar(n: usize, msg: &'static str, quiet: bool) -> ProgressBar {
-    if quiet {
-        return ProgressBar::hidden();
-    }
-    let b = ProgressBar::new(n as u64);
-    b.set_style(
-        ProgressStyle::with_template("{msg:>10} [{bar:30}] {pos}/{len}")
-            .unwrap()
-            .progress_chars("=> "),
-    );
+fn bar(n: usize, msg: &'static str, quiet: bool) -> facecap_cli::ProgressBar {
+    let b = facecap_cli::progress(n as u64, quiet);
     b.set_message(msg);
     b
 }
 
 fn run(args: Args) -> Result<()> {
+    let mut out = facecap_cli::Stdout::lock();
     let left = expand(&args.left, "left")?;
     let right = expand(&args.right, "right")?;
     if left.len() != right.len() {
@@ -110,7 +103,7 @@ fn run(args: Args) -> Result<()> {
         }
     }
     let calib = calibrate_detections(detections, size, &opts)?;
-    print!("{}", calib.text_report());
+    write!(out, "{}", calib.text_report())?;
 
     let file = CalibrationFile {
         rig: *calib.rig(),
@@ -118,16 +111,16 @@ fn run(args: Args) -> Result<()> {
     };
     write_calibration(&args.out, &file)
         .with_context(|| format!("writing `{}`", args.out.display()))?;
-    println!("wrote {}", args.out.display());
+    writeln!(out, "wrote {}", args.out.display())?;
     if let Some(y) = &args.yaml {
         write_calibration(y, &file).with_context(|| format!("writing `{}`", y.display()))?;
-        println!("wrote {}", y.display());
+        writeln!(out, "wrote {}", y.display())?;
     }
     if let Some(j) = &args.json {
         let text = serde_json::to_string_pretty(&calib.report())?;
         write_atomic(j, (text + "\n").as_bytes())
             .with_context(|| format!("writing `{}`", j.display()))?;
-        println!("wrote {}", j.display());
+        writeln!(out, "wrote {}", j.display())?;
     }
     if let Some(dir) = &args.rectify_dir {
         std::fs::create_dir_all(dir).with_context(|| format!("creating `{}`", dir.display()))?;
@@ -149,22 +142,16 @@ fn run(args: Args) -> Result<()> {
             Ok(())
         })?;
         pb.finish_and_clear();
-        println!(
+        writeln!(
+            out,
             "wrote {} rectified pairs to {}",
             calib.used.len(),
             dir.display()
-        );
+        )?;
     }
     Ok(())
 }
 
 fn main() -> ExitCode {
-    let args = Args::parse();
-    match run(args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("stereo-calibrate: error: {e:#}");
-            ExitCode::FAILURE
-        }
-    }
+    facecap_cli::main("stereo-calibrate", || run(Args::parse()))
 }
