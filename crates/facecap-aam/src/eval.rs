@@ -407,6 +407,29 @@ pub fn perturbed_state(
     Ok(st)
 }
 
+/// The start state of a perturbed or background start in an image of `size` (width,
+/// height): [`perturbed_state`] from the mean shape, or the mean shape at 0.6 times the
+/// model's mean scale centred at the background start's place.
+pub fn start_state(
+    fitter: &Fitter,
+    truth: &Shape2,
+    start: &Start,
+    size: (usize, usize),
+) -> Result<FitState> {
+    match *start {
+        Start::Background { x, y } => {
+            let mp = fitter.model().shape.mean_pose;
+            Ok(fitter.mean_state(Pose::new(
+                0.6 * mp.scale(),
+                mp.angle(),
+                x * size.0 as f64,
+                y * size.1 as f64,
+            )))
+        }
+        _ => perturbed_state(fitter, truth, start, true),
+    }
+}
+
 /// One fit of an evaluation.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FitRecord {
@@ -616,19 +639,7 @@ pub fn evaluate_model(
                     (r.fit, f64::NAN, Some((r.score, found)))
                 }
                 _ => {
-                    let st = match start {
-                        Start::Background { x, y } => {
-                            let (w, h) = e.size();
-                            let mp = model.shape.mean_pose;
-                            fitter.mean_state(Pose::new(
-                                0.6 * mp.scale(),
-                                mp.angle(),
-                                x * w as f64,
-                                y * h as f64,
-                            ))
-                        }
-                        _ => perturbed_state(&fitter, &truth, start, true)?,
-                    };
+                    let st = start_state(&fitter, &truth, start, e.size())?;
                     let inst = model.shape.instance(&st.b_s)?;
                     let init_pts: Vec<Vector2<f64>> = inst
                         .as_slice()

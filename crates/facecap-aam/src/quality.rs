@@ -42,9 +42,9 @@ use facecap_core::shape::Shape2;
 use nalgebra::Vector2;
 
 use crate::error::{AamError, Result};
-use crate::eval::{Start, perturbed_state, point_to_point};
+use crate::eval::{Start, point_to_point, start_state};
 use crate::fit::{FitResult, FitState, Fitter};
-use crate::model::{AamModel, Pose};
+use crate::model::AamModel;
 use crate::pyramid::ImagePyramid;
 use crate::settings::BuildSettings;
 use crate::training::TrainingExample;
@@ -203,29 +203,18 @@ pub struct CalibrationFit {
     pub wrong_start: bool,
 }
 
-/// The starts of the calibration fits: near the face (good) and deliberately wrong.
+/// The starts of the calibration fits: near the face (good: x and y displaced by 10%)
+/// and deliberately wrong ([`Start::wrong_set`], the evaluation's loss-test starts).
 fn calibration_starts() -> (Vec<Start>, Vec<Start>) {
-    let p = |dx, dy, scale| Start::Perturbed {
+    let p = |dx, dy| Start::Perturbed {
         dx,
         dy,
         rot_deg: 0.0,
-        scale,
+        scale: 1.0,
     };
     (
-        vec![
-            p(0.1, 0.0, 1.0),
-            p(-0.1, 0.0, 1.0),
-            p(0.0, 0.1, 1.0),
-            p(0.0, -0.1, 1.0),
-        ],
-        vec![
-            p(0.5, 0.0, 1.0),
-            p(-0.5, 0.0, 1.0),
-            p(0.0, 0.5, 1.0),
-            p(0.0, -0.5, 1.0),
-            p(0.0, 0.0, 0.6),
-            p(0.0, 0.0, 1.6),
-        ],
+        vec![p(0.1, 0.0), p(-0.1, 0.0), p(0.0, 0.1), p(0.0, -0.1)],
+        Start::wrong_set(),
     )
 }
 
@@ -261,15 +250,8 @@ pub fn calibration_fits(
         let mut starts: Vec<(FitState, bool)> = Vec::new();
         for (list, is_wrong) in [(&good, false), (&wrong, true)] {
             for s in list {
-                starts.push((perturbed_state(&fitter, &truth, s, true)?, is_wrong));
+                starts.push((start_state(&fitter, &truth, s, e.size())?, is_wrong));
             }
-        }
-        // The mean shape at 0.6 times the mean scale in two corners of the image.
-        let (w, h) = e.size();
-        let mp = model.shape.mean_pose;
-        for (fx, fy) in [(0.15, 0.15), (0.85, 0.85)] {
-            let pose = Pose::new(0.6 * mp.scale(), mp.angle(), fx * w as f64, fy * h as f64);
-            starts.push((fitter.mean_state(pose), true));
         }
         for (st, wrong_start) in starts {
             let Ok(r) = fitter.fit(&e.pyramid, &st) else {
