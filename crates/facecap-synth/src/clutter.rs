@@ -30,9 +30,9 @@ use rayon::prelude::*;
 
 use crate::SynthError;
 use crate::camera::{Camera, Distortion, Intrinsics, Pose};
-use crate::database::HeadChoice;
+use crate::database::{HeadChoice, build_heads, landmark_ids};
 use crate::expression::Expression;
-use crate::head::{Head, ProceduralFace, Subject};
+use crate::head::Subject;
 use crate::output::{annotation, scheme_point_info, write_asf, write_json, write_png};
 use crate::raster::{Background, Light, RenderOptions, Texture};
 use crate::rng::{Rng, fbm2};
@@ -380,34 +380,8 @@ pub fn generate_clutter(
     let subjects: Vec<Subject> = (0..config.subjects)
         .map(|i| Subject::generate(config.seed, config.first_subject + i))
         .collect();
-    let heads: Vec<Box<dyn Head>> = match &config.head {
-        HeadChoice::Procedural => subjects
-            .iter()
-            .map(|s| Box::new(ProceduralFace::new(s)) as Box<dyn Head>)
-            .collect(),
-        HeadChoice::Ict { dir } => {
-            let model = Arc::new(crate::ict::IctModel::load(dir)?);
-            subjects
-                .iter()
-                .map(|s| Box::new(crate::ict::IctFace::new(model.clone(), s)) as Box<dyn Head>)
-                .collect()
-        }
-    };
-    let ids: Vec<Vec<u32>> = heads
-        .iter()
-        .map(|h| {
-            let missing = crate::head::missing_landmarks(h.as_ref(), &names);
-            if !missing.is_empty() {
-                return Err(SynthError::Invalid(format!(
-                    "the {} head lacks landmarks of scheme '{}': {}",
-                    h.kind(),
-                    config.scheme,
-                    missing.join(", ")
-                )));
-            }
-            Ok(names.iter().filter_map(|n| h.landmark(n)).collect())
-        })
-        .collect::<Result<_, _>>()?;
+    let heads = build_heads(&config.head, &subjects)?;
+    let ids = landmark_ids(&heads, &names, &config.scheme)?;
     // Each head's outer-eye-corner distance (mm) at neutral, for the distance to put it at.
     let eye_mm: Vec<f64> = heads
         .iter()

@@ -228,26 +228,12 @@ pub fn generate(
     let needs_heads = (!config.no_faces && config.subjects > 0) || config.sequence_frames > 0;
     progress("heads", 0, subjects.len());
     let heads: Vec<Box<dyn Head>> = if needs_heads {
-        build_heads(config, &subjects)?
+        build_heads(&config.head, &subjects)?
     } else {
         Vec::new()
     };
     progress("heads", subjects.len(), subjects.len());
-    let landmark_ids: Vec<Vec<u32>> = heads
-        .iter()
-        .map(|h| {
-            let missing = crate::head::missing_landmarks(h.as_ref(), &names);
-            if !missing.is_empty() {
-                return Err(SynthError::Invalid(format!(
-                    "the {} head lacks landmarks of scheme '{}': {}",
-                    h.kind(),
-                    config.scheme,
-                    missing.join(", ")
-                )));
-            }
-            Ok(names.iter().filter_map(|n| h.landmark(n)).collect())
-        })
-        .collect::<Result<_, _>>()?;
+    let landmark_ids = landmark_ids(&heads, &names, &config.scheme)?;
 
     // Face pairs: parameters first (deterministic), then render in parallel.
     let mut faces: Vec<FaceItem> = Vec::new();
@@ -497,12 +483,35 @@ fn background(config: &DatabaseConfig, name: &str) -> Background {
     }
 }
 
+/// The vertex of each of a scheme's landmarks (`names`) on each head; an error naming
+/// the head and the landmarks it lacks.
+pub fn landmark_ids(
+    heads: &[Box<dyn Head>],
+    names: &[String],
+    scheme: &str,
+) -> Result<Vec<Vec<u32>>, SynthError> {
+    heads
+        .iter()
+        .map(|h| {
+            let missing = crate::head::missing_landmarks(h.as_ref(), names);
+            if !missing.is_empty() {
+                return Err(SynthError::Invalid(format!(
+                    "the {} head lacks landmarks of scheme '{scheme}': {}",
+                    h.kind(),
+                    missing.join(", ")
+                )));
+            }
+            Ok(names.iter().filter_map(|n| h.landmark(n)).collect())
+        })
+        .collect()
+}
+
 /// Builds one head per subject.
 pub fn build_heads(
-    config: &DatabaseConfig,
+    head: &HeadChoice,
     subjects: &[Subject],
 ) -> Result<Vec<Box<dyn Head>>, SynthError> {
-    match &config.head {
+    match head {
         HeadChoice::Procedural => Ok(subjects
             .par_iter()
             .map(|s| Box::new(ProceduralFace::new(s)) as Box<dyn Head>)
