@@ -464,13 +464,7 @@ impl ImageF32 {
             )));
         }
         let (w, h) = (self.width, self.height);
-        if w < 2 || h < 2 {
-            return Err(ImageOpsError::TooSmall {
-                width: w,
-                height: h,
-                what: "downsampling by 2 needs at least 2x2 pixels".into(),
-            });
-        }
+        halvable(w, h)?;
         let g = if sigma == 0.0 {
             vec![1.0f32]
         } else {
@@ -583,13 +577,7 @@ impl ImageF32 {
     /// coordinate mapping). Needs at least 2×2 pixels.
     pub fn downsample2(&self) -> Result<ImageF32, ImageOpsError> {
         let (w, h) = (self.width, self.height);
-        if w < 2 || h < 2 {
-            return Err(ImageOpsError::TooSmall {
-                width: w,
-                height: h,
-                what: "downsampling by 2 needs at least 2x2 pixels".into(),
-            });
-        }
+        halvable(w, h)?;
         let (ow, oh) = (w / 2, h / 2);
         let out = ImageF32::from_fn(ow, oh, |x, y| {
             let i = 2 * y * w + 2 * x;
@@ -820,6 +808,18 @@ pub fn save_dynamic(img: &DynamicImage, path: &Path) -> Result<(), ImageOpsError
 /// Saves a float grey image as 8 bits (rounded and clamped, see [`ImageF32::to_gray`]).
 pub fn save_gray(img: &ImageF32, path: &Path) -> Result<(), ImageOpsError> {
     save_dynamic(&DynamicImage::ImageLuma8(img.to_gray()), path)
+}
+
+/// Whether an image of `w × h` pixels can be halved (at least 2×2).
+fn halvable(w: usize, h: usize) -> Result<(), ImageOpsError> {
+    if w < 2 || h < 2 {
+        return Err(ImageOpsError::TooSmall {
+            width: w,
+            height: h,
+            what: "downsampling by 2 needs at least 2x2 pixels".into(),
+        });
+    }
+    Ok(())
 }
 
 #[cfg(test)]

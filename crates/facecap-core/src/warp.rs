@@ -604,80 +604,31 @@ impl SampleImage for ImageF32 {
     }
 }
 
-impl SampleImage for GrayImage {
-    const CHANNELS: usize = 1;
-    type Elem = u8;
-    fn size(&self) -> (usize, usize) {
-        (self.width() as usize, self.height() as usize)
-    }
-    fn raw(&self) -> &[u8] {
-        self.as_raw()
-    }
-    #[inline(always)]
-    fn to_f32(v: u8) -> f32 {
-        v as f32
-    }
+/// `SampleImage` for an `image` crate buffer: its channel count and element type.
+macro_rules! sample_image_buffer {
+    ($ty:ty, $channels:expr, $elem:ty) => {
+        impl SampleImage for $ty {
+            const CHANNELS: usize = $channels;
+            type Elem = $elem;
+            fn size(&self) -> (usize, usize) {
+                (self.width() as usize, self.height() as usize)
+            }
+            fn raw(&self) -> &[$elem] {
+                self.as_raw()
+            }
+            #[inline(always)]
+            fn to_f32(v: $elem) -> f32 {
+                v as f32
+            }
+        }
+    };
 }
 
-impl SampleImage for RgbImage {
-    const CHANNELS: usize = 3;
-    type Elem = u8;
-    fn size(&self) -> (usize, usize) {
-        (self.width() as usize, self.height() as usize)
-    }
-    fn raw(&self) -> &[u8] {
-        self.as_raw()
-    }
-    #[inline(always)]
-    fn to_f32(v: u8) -> f32 {
-        v as f32
-    }
-}
-
-impl SampleImage for ImageBuffer<Luma<f32>, Vec<f32>> {
-    const CHANNELS: usize = 1;
-    type Elem = f32;
-    fn size(&self) -> (usize, usize) {
-        (self.width() as usize, self.height() as usize)
-    }
-    fn raw(&self) -> &[f32] {
-        self.as_raw()
-    }
-    #[inline(always)]
-    fn to_f32(v: f32) -> f32 {
-        v
-    }
-}
-
-impl SampleImage for ImageBuffer<LumaA<f32>, Vec<f32>> {
-    const CHANNELS: usize = 2;
-    type Elem = f32;
-    fn size(&self) -> (usize, usize) {
-        (self.width() as usize, self.height() as usize)
-    }
-    fn raw(&self) -> &[f32] {
-        self.as_raw()
-    }
-    #[inline(always)]
-    fn to_f32(v: f32) -> f32 {
-        v
-    }
-}
-
-impl SampleImage for ImageBuffer<Rgb<f32>, Vec<f32>> {
-    const CHANNELS: usize = 3;
-    type Elem = f32;
-    fn size(&self) -> (usize, usize) {
-        (self.width() as usize, self.height() as usize)
-    }
-    fn raw(&self) -> &[f32] {
-        self.as_raw()
-    }
-    #[inline(always)]
-    fn to_f32(v: f32) -> f32 {
-        v
-    }
-}
+sample_image_buffer!(GrayImage, 1, u8);
+sample_image_buffer!(RgbImage, 3, u8);
+sample_image_buffer!(ImageBuffer<Luma<f32>, Vec<f32>>, 1, f32);
+sample_image_buffer!(ImageBuffer<LumaA<f32>, Vec<f32>>, 2, f32);
+sample_image_buffer!(ImageBuffer<Rgb<f32>, Vec<f32>>, 3, f32);
 
 /// The piecewise-affine map from a reference frame onto one target shape: six
 /// coefficients per triangle, `x' = c0 + c1 x + c2 y`, `y' = c3 + c4 x + c5 y`.
