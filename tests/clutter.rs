@@ -29,6 +29,39 @@ fn s(p: &Path) -> &str {
     p.to_str().expect("temporary paths are UTF-8")
 }
 
+/// A face-synth database of `subjects` people with `frames` clutter frames a face size
+/// (of the same people), and a model built from its faces at the defaults.
+fn clutter_set_and_model(
+    root: &Path,
+    subjects: usize,
+    extra: &[&str],
+    sizes: &str,
+    frames: usize,
+) -> (std::path::PathBuf, std::path::PathBuf) {
+    let db = root.join("db");
+    let (n, f) = (subjects.to_string(), frames.to_string());
+    let people = format!("0:{subjects}");
+    let mut args = vec!["--out", s(&db), "--subjects", &n, "--supersampling", "1"];
+    args.extend_from_slice(extra);
+    args.extend_from_slice(&[
+        "--clutter-sizes",
+        sizes,
+        "--clutter-frames",
+        &f,
+        "--clutter-subjects",
+        &people,
+        "-q",
+    ]);
+    run_tool(&binary("face-synth"), &args);
+    let model = root.join("model.amf");
+    let shapes = format!("{}/*.asf3d", s(&db.join("faces")));
+    run_tool(
+        &binary("aam-build"),
+        &[&shapes, "--scheme", "facecap-sparse", "-o", s(&model), "-q"],
+    );
+    (db, model)
+}
+
 #[test]
 fn faces_over_clutter_are_found_and_fitted_at_every_size() {
     let frames: usize = std::env::var("FACECAP_CLUTTER_FRAMES")
@@ -37,33 +70,7 @@ fn faces_over_clutter_are_found_and_fitted_at_every_size() {
         .unwrap_or(4);
     let tmp = tempfile::tempdir().expect("temporary folder");
     let root = tmp.path();
-    let db = root.join("db");
-    run_tool(
-        &binary("face-synth"),
-        &[
-            "--out",
-            s(&db),
-            "--subjects",
-            "5",
-            "--pose-spread",
-            "2.5",
-            "--supersampling",
-            "1",
-            "--clutter-sizes",
-            SIZES,
-            "--clutter-frames",
-            &frames.to_string(),
-            "--clutter-subjects",
-            "0:5",
-            "-q",
-        ],
-    );
-    let model = root.join("model.amf");
-    let shapes = format!("{}/*.asf3d", s(&db.join("faces")));
-    run_tool(
-        &binary("aam-build"),
-        &[&shapes, "--scheme", "facecap-sparse", "-o", s(&model), "-q"],
-    );
+    let (db, model) = clutter_set_and_model(root, 5, &["--pose-spread", "2.5"], SIZES, frames);
     let clutter = db.join("clutter");
     let track = root.join("track");
     run_tool(
@@ -167,31 +174,7 @@ fn faces_over_clutter_are_found_and_fitted_at_every_size() {
 fn a_face_that_leaves_is_found_again_where_it_returns() {
     let tmp = tempfile::tempdir().expect("temporary folder");
     let root = tmp.path();
-    let db = root.join("db");
-    run_tool(
-        &binary("face-synth"),
-        &[
-            "--out",
-            s(&db),
-            "--subjects",
-            "3",
-            "--supersampling",
-            "1",
-            "--clutter-sizes",
-            "160",
-            "--clutter-frames",
-            "2",
-            "--clutter-subjects",
-            "0:3",
-            "-q",
-        ],
-    );
-    let model = root.join("model.amf");
-    let shapes = format!("{}/*.asf3d", s(&db.join("faces")));
-    run_tool(
-        &binary("aam-build"),
-        &[&shapes, "--scheme", "facecap-sparse", "-o", s(&model), "-q"],
-    );
+    let (db, model) = clutter_set_and_model(root, 3, &[], "160", 2);
     // The sequence: face A twice, three frames of a bare wall, face B (elsewhere) twice.
     let seq = root.join("seq");
     std::fs::create_dir_all(&seq).expect("sequence folder");

@@ -5,18 +5,9 @@
 //! reported lost. The ICT-FaceKit head runs when `../shared/data/ict-facekit` is there
 //! (skipped with a message otherwise).
 
-use facecap_e2e::{binary, pixel_points, read_shape, run_tool};
+use facecap_e2e::{EXPRESSIONS, binary, pixel_points, read_shape, run_tool};
 use std::path::Path;
 
-const EXPRESSIONS: [&str; 7] = [
-    "neutral",
-    "happiness",
-    "sadness",
-    "fear",
-    "anger",
-    "surprise",
-    "disgust",
-];
 /// The demo's bound (measured: procedural head 1.7-3.0 px, ICT head 0.8-1.7 px).
 const FITTED_PX: f64 = 5.0;
 

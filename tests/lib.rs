@@ -24,6 +24,17 @@ pub const IMAGE_WIDTH: f64 = 640.0;
 /// Height of face-synth's images.
 pub const IMAGE_HEIGHT: f64 = 480.0;
 
+/// face-synth's seven expressions, in its order (the sample database's file names).
+pub const EXPRESSIONS: [&str; 7] = [
+    "neutral",
+    "happiness",
+    "sadness",
+    "fear",
+    "anger",
+    "surprise",
+    "disgust",
+];
+
 /// The folders a workspace binary may be in: the profile folder the running test lives in
 /// (`target/debug/deps/pipeline-xxxx` gives `target/debug`), then `$CARGO_TARGET_DIR/debug`.
 pub fn bin_dirs() -> Vec<PathBuf> {

@@ -27,7 +27,8 @@
 
 use facecap_core::procrustes::{FitKind, align_points};
 use facecap_e2e::{
-    Stats, binary, compare_golden, correlation, pixel_points, read_shape, run_tool, truth_points_mm,
+    EXPRESSIONS, Stats, binary, compare_golden, correlation, pixel_points, read_shape, run_tool,
+    truth_points_mm,
 };
 use facecap_mesh::TriMesh;
 use facecap_puppet::animate::{Animator, to_puppet_axes};
@@ -38,15 +39,6 @@ use std::time::Instant;
 
 const SUBJECTS: usize = 3;
 const FRAMES: usize = 8;
-const EXPRESSIONS: [&str; 7] = [
-    "neutral",
-    "happiness",
-    "sadness",
-    "fear",
-    "anger",
-    "surprise",
-    "disgust",
-];
 
 // Bounds, a little above what the reduced run measures (seed 1; measured values in the
 // comments). The pipeline is deterministic, so these only move when a stage changes.
