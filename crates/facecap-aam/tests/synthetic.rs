@@ -50,6 +50,21 @@ fn build(spec: &SyntheticSpec, s: &BuildSettings) -> (TrainingSet, AamModel) {
 }
 
 /// Fraction of `v`'s norm inside the span of the columns of `basis` (orthonormalised).
+/// The worst point-to-point error (px) of fits of the first `n` examples from AAM-API's
+/// eight starts about their truth.
+fn worst_fit(fitter: &mut Fitter, set: &TrainingSet, n: usize) -> f64 {
+    let mut worst: f64 = 0.0;
+    for ex in set.examples.iter().take(n) {
+        let truth = ex.shape.xy();
+        for start in Start::aam_api_set() {
+            let st = perturbed_state(fitter, &truth, &start, false).unwrap();
+            let r = fitter.fit(&ex.pyramid, &st).unwrap();
+            worst = worst.max(point_to_point(&r.shape.xy(), &truth).unwrap());
+        }
+    }
+    worst
+}
+
 fn in_span(basis: &DMatrix<f64>, v: &DVector<f64>) -> f64 {
     let q = basis.clone().qr().q();
     let p = &q * (q.transpose() * v);
@@ -426,15 +441,7 @@ fn rgb_model_fits_faces_that_only_colour_shows() {
     assert!(model.describe().contains("rgb"), "{}", model.describe());
 
     let mut fitter = Fitter::new(&model, FitSettings::default());
-    let mut worst: f64 = 0.0;
-    for ex in set.examples.iter().take(4) {
-        let truth = ex.shape.xy();
-        for start in Start::aam_api_set() {
-            let st = perturbed_state(&fitter, &truth, &start, false).unwrap();
-            let r = fitter.fit(&ex.pyramid, &st).unwrap();
-            worst = worst.max(point_to_point(&r.shape.xy(), &truth).unwrap());
-        }
-    }
+    let worst = worst_fit(&mut fitter, &set, 4);
     assert!(worst < 0.5, "worst RGB fit {worst:.3} px");
 
     // A pyramid must already have the model's channels (`Fitter::pyramid` and the
@@ -513,15 +520,7 @@ fn robust_search_resists_an_occluder() {
             ..FitSettings::default()
         },
     );
-    let mut worst: f64 = 0.0;
-    for ex in set.examples.iter().take(5) {
-        let truth = ex.shape.xy();
-        for start in Start::aam_api_set() {
-            let st = perturbed_state(&fitter, &truth, &start, false).unwrap();
-            let r = fitter.fit(&ex.pyramid, &st).unwrap();
-            worst = worst.max(point_to_point(&r.shape.xy(), &truth).unwrap());
-        }
-    }
+    let worst = worst_fit(&mut fitter, &set, 5);
     assert!(worst < 0.5, "clean images, robust: worst {worst:.3} px");
 }
 
@@ -623,15 +622,7 @@ fn edge_model_fits_perturbed_faces_and_survives_its_amf() {
     let model = AamModel::load(&path).unwrap();
     assert_eq!(model.settings.channels, facecap_aam::TextureChannels::Edge);
     let mut fitter = Fitter::new(&model, FitSettings::default());
-    let mut worst: f64 = 0.0;
-    for ex in set.examples.iter().take(5) {
-        let truth = ex.shape.xy();
-        for start in Start::aam_api_set() {
-            let st = perturbed_state(&fitter, &truth, &start, false).unwrap();
-            let r = fitter.fit(&ex.pyramid, &st).unwrap();
-            worst = worst.max(point_to_point(&r.shape.xy(), &truth).unwrap());
-        }
-    }
+    let worst = worst_fit(&mut fitter, &set, 5);
     assert!(worst < 0.5, "worst edge-feature fit {worst:.3} px");
     // A grey pyramid is refused by an edge model.
     let e = fitter.fit(
