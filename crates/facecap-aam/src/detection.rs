@@ -15,6 +15,7 @@
 //! fit agrees with a box ([`agreement`]) when the box it predicts
 //! ([`predicted_box`]) is within three spreads of the detection in scale and position.
 
+pub use crate::calibration::BoxCalibration;
 use facecap_core::imageops::ImageF32;
 pub use facecap_detect::{DetectError, DetectorSettings, FaceBox, FaceDetector, Region};
 use nalgebra::DVector;
@@ -22,54 +23,6 @@ use nalgebra::DVector;
 use crate::fit::FitState;
 use crate::model::{AamModel, Pose};
 use crate::training::TrainingExample;
-
-/// Spreads are never taken tighter than these (a detector on new faces and cameras
-/// varies more than on the training set): log scale, offset in box widths.
-const MIN_SPREAD: [f64; 2] = [0.05, 0.03];
-
-/// How the detector's boxes relate to the model's pose (see the module documentation).
-#[derive(Debug, Clone, PartialEq)]
-pub struct BoxCalibration {
-    /// Training images the detector was run on.
-    pub images: usize,
-    /// Images where a box matched the annotated face.
-    pub found: usize,
-    /// `ln(pose scale / box width)`: robust mean and spread.
-    pub log_scale: [f64; 2],
-    /// `(pose x - box centre x) / box width`: robust mean and spread.
-    pub offset_x: [f64; 2],
-    /// `(pose y - box centre y) / box width`: robust mean and spread.
-    pub offset_y: [f64; 2],
-}
-
-impl BoxCalibration {
-    /// A stand-in for models without a measured calibration: the relation measured on
-    /// IMM (imm-73: shape width 0.84 box widths, centroid 0.06 box widths below the box
-    /// centre), expressed through the model's mean shape width, with doubled spreads.
-    pub fn uncalibrated(model: &AamModel) -> Self {
-        let extent = model.shape.extent[0].max(1e-9);
-        BoxCalibration {
-            images: 0,
-            found: 0,
-            log_scale: [(0.84 / extent).ln(), 0.1],
-            offset_x: [0.0, 0.04],
-            offset_y: [0.06, 0.05],
-        }
-    }
-
-    /// Whether it was measured on training images.
-    pub fn is_measured(&self) -> bool {
-        self.found > 0
-    }
-
-    fn spread(&self) -> [f64; 3] {
-        [
-            self.log_scale[1].max(MIN_SPREAD[0]),
-            self.offset_x[1].max(MIN_SPREAD[1]),
-            self.offset_y[1].max(MIN_SPREAD[1]),
-        ]
-    }
-}
 
 /// The grey level-0 image of a training example, for the detector (`None` if its image
 /// file cannot be read again, for edge-feature sets).
@@ -199,12 +152,9 @@ fn median(v: &[f64]) -> f64 {
     }
 }
 
-/// The model's calibration, or the stand-in.
+/// The model's calibration, or the stand-in ([`AamModel::box_calibration`]).
 pub fn calibration_of(model: &AamModel) -> BoxCalibration {
-    match &model.boxes {
-        Some(c) if c.is_measured() => c.clone(),
-        _ => BoxCalibration::uncalibrated(model),
-    }
+    model.box_calibration()
 }
 
 /// The start a box gives: the mean shape at the training faces' place in the box, at

@@ -14,6 +14,9 @@
 //! | [`pyramid`] | grey, RGB and edge-feature images and pyramids the models sample |
 //! | [`texture`] | photometric normalisation |
 //! | [`model`] | shape, texture and combined models per pyramid level; `.amf` sections |
+//! | `build` (private: [`AamModel::build`]) | making a model: alignment, PCA, mirrored copies, levels, calibrations |
+//! | [`sections`] | the model's `.amf` sections: writing and reading them |
+//! | [`calibration`] | the stored detector-box and loss-test calibrations (plain data) |
 //! | [`predict`] | displacement experiments, regression / Jacobian prediction matrices |
 //! | [`fit`] | the search (section 10.4), coarse to fine |
 //! | [`init`] | initialisation: from a shape or box, a face detection, or the grid search |
@@ -21,12 +24,15 @@
 //! | [`quality`] | the fit score and the lost/found test, cross-validated at build time |
 //! | [`view`] | views of a frame scaled to the model's face size |
 //! | [`track`] | frame sources, tracking state (lost / re-initialise), the stream format |
-//! | [`eval`] | error measures, cumulative error distribution, cross-validation |
+//! | [`measures`] | error measures, statistics, cumulative error distribution |
+//! | [`starts`] | evaluation starts: perturbed, deliberately wrong, on the background |
+//! | [`eval`] | cross-validation and its report (re-exports `measures` and `starts`) |
 //! | [`amf`] | the `.amf` container (magic, version, sections, CRC-32) |
 //! | [`synthetic`] | synthetic training sets with known modes (tests and benchmarks) |
 //!
 //! Architecture invariant: this crate depends only on `facecap-core` and
-//! `facecap-detect` (face boxes); it knows nothing of stereo, rendering or command lines.
+//! `facecap-detect` (face boxes); it knows nothing of stereo, rendering or command lines;
+//! its module graph has no cycles (`tests/modules.rs`).
 //!
 //! ```
 //! use facecap_aam::{AamModel, BuildSettings, FitSettings, Fitter};
@@ -57,17 +63,22 @@
 //! ```
 
 pub mod amf;
+mod build;
+pub mod calibration;
 pub mod detection;
 pub mod error;
 pub mod eval;
 pub mod fit;
 pub mod init;
 mod linalg;
+pub mod measures;
 pub mod model;
 pub mod predict;
 pub mod pyramid;
 pub mod quality;
+pub mod sections;
 pub mod settings;
+pub mod starts;
 pub mod synthetic;
 pub mod texture;
 pub mod track;

@@ -43,32 +43,21 @@
 //! right: `T' = T ∘ D(δ)` with `D(δ) = (1 + δa, δb, δt_x, δt_y)`, so parameter
 //! prediction does not depend on how large the face is in the image.
 //!
-//! # `.amf` sections of kind `AAM`
-//! | tag | content |
-//! |---|---|
-//! | `SETTINGS` | the [`BuildSettings`] as TOML text |
-//! | `TRAINING` | count, then per example: shape file name, image width, height |
-//! | `SHAPE` | point count, depth flag, per-point path/type/connects-from/connects-to, triangulation, shape PCA (mean, components column-major, eigenvalues, total variance), mean training pose, reference extent |
-//! | `LEVEL0`… | per level: level index, frame width/height and points, texture PCA (dimension: frame pixels × channels, RGB interleaved per pixel), mean texture (f32), combined PCA, weight `r`, prediction matrix `R` (f32, row-major, `(n_c + 4) × n_samples`), mean training fit error, prediction diagnostics |
-//!
-//! Everything else the fitter uses (the `c → shape` and `c → texture` matrices) is
-//! derived from these sections when the file is read.
-
-use std::path::Path;
+//! The model's `.amf` sections are read and written in [`crate::sections`].
 
 use crate::pyramid::LevelImage;
-use facecap_core::pca::{Pca, PcaOptions, Truncation};
-use facecap_core::procrustes::{FitKind, GpaOptions, align_points, generalized_procrustes};
-use facecap_core::shape::{Coordinates, PointInfo, PointType, Shape2, Shape3};
-use facecap_core::triangulation::{Triangulation, delaunay, delaunay_shape, read_triangulation};
+use facecap_core::pca::Pca;
+use facecap_core::procrustes::{FitKind, align_points};
+use facecap_core::shape::{Coordinates, PointInfo, Shape3};
+use facecap_core::triangulation::Triangulation;
 use facecap_core::warp::{PiecewiseAffine, ReferenceFrame};
 use nalgebra::{DMatrix, DVector, Vector2, Vector3};
 
-use crate::amf::{ByteReader, ByteWriter, Container};
+use crate::calibration::{BoxCalibration, LossCalibration};
 use crate::error::{AamError, Result};
-use crate::settings::{BuildSettings, TextureRegion};
-use crate::texture::{align_training_textures, normalise};
-use crate::training::{TrainingExample, TrainingSet};
+use crate::settings::BuildSettings;
+use crate::texture::normalise;
+use crate::training::TrainingExample;
 
 /// The `.amf` kind of an appearance model.
 pub const AMF_KIND: &str = "AAM";
@@ -487,10 +476,10 @@ pub struct AamModel {
     pub levels: Vec<LevelModel>,
     /// How the face detector's boxes sit on the training faces (`None`: not measured;
     /// [`crate::detection::calibration_of`] gives a stand-in).
-    pub boxes: Option<crate::detection::BoxCalibration>,
+    pub boxes: Option<BoxCalibration>,
     /// The cross-validated lost/found test (`None`: not calibrated;
     /// [`crate::quality::calibration_of`] gives a stand-in).
-    pub loss: Option<crate::quality::LossCalibration>,
+    pub loss: Option<LossCalibration>,
     /// Mirrored training copies the build used (0 without mirroring).
     pub mirrored: usize,
 }
@@ -505,114 +494,21 @@ pub(crate) struct ShapeFit {
 }
 
 impl AamModel {
-    /// Builds a model from all examples of a training set.
-    pub fn build(set: &TrainingSet, settings: &BuildSettings, progress: Progress) -> Result<Self> {
-        let all: Vec<&TrainingExample> = set.examples.iter().collect();
-        Self::build_from(&all, settings, progress)
+    /// How the face detector's boxes relate to this model's pose: the measured
+    /// calibration, or for models built without one the stand-in measured on IMM.
+    pub fn box_calibration(&self) -> BoxCalibration {
+        match &self.boxes {
+            Some(c) if c.is_measured() => c.clone(),
+            _ => BoxCalibration::uncalibrated(self.shape.extent[0]),
+        }
     }
 
-    /// Builds a model from the given examples (e.g. one fold of an evaluation).
-    pub fn build_from(
-        examples: &[&TrainingExample],
-        settings: &BuildSettings,
-        progress: Progress,
-    ) -> Result<Self> {
-        settings.validate()?;
-        if examples.len() < 2 {
-            return Err(AamError::Training(format!(
-                "{} training example(s); a model needs at least 2",
-                examples.len()
-            )));
-        }
-        for e in examples {
-            if e.pyramid.len() < settings.levels {
-                return Err(AamError::Training(format!(
-                    "{}: image pyramid has {} levels, the build needs {}",
-                    e.image_path.display(),
-                    e.pyramid.len(),
-                    settings.levels
-                )));
-            }
-        }
-        let mirrored = match settings.mirror {
-            crate::settings::Mirror::Never => Vec::new(),
-            m => {
-                let by_name = settings
-                    .scheme
-                    .as_deref()
-                    .and_then(|s| facecap_core::scheme::Scheme::builtin_or_file(s).ok())
-                    .filter(|s| s.points() == examples[0].shape.len())
-                    .and_then(|s| s.mirror());
-                match mirrored_copies(examples, by_name) {
-                    Ok(v) => v,
-                    Err(e) if m == crate::settings::Mirror::Always => return Err(e),
-                    Err(_) => Vec::new(),
-                }
-            }
-        };
-        let originals = examples;
-        let all: Vec<&TrainingExample> = examples.iter().copied().chain(&mirrored).collect();
-        let examples = &all[..];
-        let (shape, fit) = build_shape_model(examples, settings)?;
-        let mut levels = Vec::with_capacity(settings.levels);
-        for l in 0..settings.levels {
-            progress(&format!("level {l}: texture model"), l, settings.levels);
-            let mut level = build_level(examples, settings, &shape, &fit, l)?;
-            progress(
-                &format!("level {l}: parameter prediction"),
-                l,
-                settings.levels,
-            );
-            crate::predict::learn_prediction(examples, settings, &shape, &fit, &mut level)?;
-            levels.push(level);
-        }
-        let boxes = if settings.detector_calibration {
-            progress(
-                "face detector calibration",
-                settings.levels,
-                settings.levels,
-            );
-            let n = originals.len();
-            Some(
-                crate::detection::calibrate_boxes(
-                    originals,
-                    &fit.poses[..n],
-                    &crate::detection::DetectorSettings::default(),
-                )
-                .map_err(|e| AamError::Training(e.to_string()))?,
-            )
-        } else {
-            None
-        };
-        let loss = if settings.loss_folds > 0 {
-            crate::quality::calibrate_loss(originals, settings, progress)?
-        } else {
-            None
-        };
-        progress("done", settings.levels, settings.levels);
-        Ok(AamModel {
-            settings: settings.clone(),
-            training: originals
-                .iter()
-                .map(|e| {
-                    let (w, h) = e.size();
-                    TrainingRecord {
-                        name: e
-                            .shape_path
-                            .file_name()
-                            .map(|n| n.to_string_lossy().into_owned())
-                            .unwrap_or_default(),
-                        width: w,
-                        height: h,
-                    }
-                })
-                .collect(),
-            shape,
-            levels,
-            boxes,
-            loss,
-            mirrored: mirrored.len(),
-        })
+    /// The lost/found test: the calibration made when the model was built, or for
+    /// models built without one the values measured on IMM for its texture kind.
+    pub fn loss_calibration(&self) -> LossCalibration {
+        self.loss
+            .clone()
+            .unwrap_or_else(|| LossCalibration::uncalibrated(self.settings.channels))
     }
 
     /// The 3D output shape in level-0 pixels for reference-unit shape `x` under `pose`:
@@ -635,346 +531,6 @@ impl AamModel {
             coordinates: Coordinates::Pixels,
             host_image: None,
         }
-    }
-
-    /// Writes the model as an `.amf` file (atomically).
-    pub fn save(&self, path: &Path) -> Result<()> {
-        Ok(self.to_container().write(path)?)
-    }
-
-    /// Reads a model from an `.amf` file.
-    pub fn load(path: &Path) -> Result<Self> {
-        let c = Container::read(path, AMF_KIND)?;
-        Self::from_container(&c, path)
-    }
-
-    /// The model as a container.
-    pub fn to_container(&self) -> Container {
-        let mut c = Container::new(AMF_KIND);
-        let mut w = ByteWriter::new();
-        w.str(&self.settings.to_toml());
-        c.push("SETTINGS", w.into_bytes());
-        let mut w = ByteWriter::new();
-        w.usize(self.training.len());
-        for t in &self.training {
-            w.str(&t.name);
-            w.usize(t.width);
-            w.usize(t.height);
-        }
-        c.push("TRAINING", w.into_bytes());
-        let s = &self.shape;
-        let mut w = ByteWriter::new();
-        w.usize(s.n_points);
-        w.u32(u32::from(s.has_depth));
-        for i in &s.info {
-            w.u32(i.path);
-            w.u32(i.point_type.0);
-            w.usize(i.connects_from);
-            w.usize(i.connects_to);
-        }
-        let tri: Vec<u32> = s
-            .triangulation
-            .triangles
-            .iter()
-            .flat_map(|t| t.iter().map(|&v| v as u32))
-            .collect();
-        w.u32s(&tri);
-        write_pca(&mut w, &s.pca);
-        w.f64s(&[s.mean_pose.a, s.mean_pose.b, s.mean_pose.tx, s.mean_pose.ty]);
-        w.f64s(&s.extent);
-        c.push("SHAPE", w.into_bytes());
-        for l in &self.levels {
-            let mut w = ByteWriter::new();
-            w.usize(l.level);
-            w.usize(l.frame.width());
-            w.usize(l.frame.height());
-            let pts: Vec<f64> = l.frame.shape().iter().flat_map(|p| [p.x, p.y]).collect();
-            w.f64s(&pts);
-            w.f64s(&[l.frame_offset.x, l.frame_offset.y]);
-            write_pca(&mut w, &l.texture);
-            w.f32s(&l.mean_texture);
-            write_pca(&mut w, &l.combined);
-            w.f64(l.weight);
-            w.f32s(&l.predictor);
-            w.f64(l.training_error);
-            w.usize(l.checks.len());
-            for ch in &l.checks {
-                w.str(&ch.kind);
-                w.f64(ch.before);
-                w.f64(ch.after);
-            }
-            c.push(&format!("LEVEL{}", l.level), w.into_bytes());
-        }
-        let mut w = ByteWriter::new();
-        w.usize(self.mirrored);
-        c.push("BUILD", w.into_bytes());
-        if let Some(b) = &self.boxes {
-            let mut w = ByteWriter::new();
-            w.usize(b.images);
-            w.usize(b.found);
-            w.f64s(&b.log_scale);
-            w.f64s(&b.offset_x);
-            w.f64s(&b.offset_y);
-            c.push("BOXES", w.into_bytes());
-        }
-        if let Some(q) = &self.loss {
-            let mut w = ByteWriter::new();
-            w.str(&q.split);
-            w.usize(q.folds);
-            w.usize(q.right);
-            w.usize(q.wrong);
-            w.f64s(&[
-                q.right_median,
-                q.right_high,
-                q.wrong_low,
-                q.threshold,
-                q.margin,
-                q.false_loss,
-                q.wrong_kept,
-            ]);
-            c.push("LOSS", w.into_bytes());
-        }
-        c
-    }
-
-    /// A model from a container read from `path` (named in errors).
-    pub fn from_container(c: &Container, path: &Path) -> Result<Self> {
-        let sec = c.require("SETTINGS", path)?;
-        let mut r = ByteReader::new(sec, "SETTINGS", path);
-        let settings =
-            BuildSettings::from_model_toml(&r.str()?, &format!("{} SETTINGS", path.display()))?;
-        r.finish()?;
-
-        let sec = c.require("TRAINING", path)?;
-        let mut r = ByteReader::new(sec, "TRAINING", path);
-        let n = r.usize()?;
-        let mut training = Vec::new();
-        for _ in 0..n {
-            training.push(TrainingRecord {
-                name: r.str()?,
-                width: r.usize()?,
-                height: r.usize()?,
-            });
-        }
-        r.finish()?;
-
-        let sec = c.require("SHAPE", path)?;
-        let mut r = ByteReader::new(sec, "SHAPE", path);
-        let n_points = r.usize()?;
-        if !(3..=1_000_000).contains(&n_points) {
-            return Err(r
-                .error(format!("point count {n_points} is implausible"))
-                .into());
-        }
-        let has_depth = r.u32()? != 0;
-        let mut info = Vec::with_capacity(n_points);
-        for _ in 0..n_points {
-            let path_id = r.u32()?;
-            let t = r.u32()?;
-            let from = r.usize()?;
-            let to = r.usize()?;
-            if from >= n_points || to >= n_points {
-                return Err(r.error("point connectivity out of range").into());
-            }
-            info.push(PointInfo {
-                path: path_id,
-                point_type: PointType(t),
-                connects_from: from,
-                connects_to: to,
-                user: None,
-            });
-        }
-        let tri = r.u32s()?;
-        if tri.len() % 3 != 0 {
-            return Err(r
-                .error("triangulation length is not a multiple of 3")
-                .into());
-        }
-        let triangulation = Triangulation::new(
-            tri.chunks_exact(3)
-                .map(|t| [t[0] as usize, t[1] as usize, t[2] as usize])
-                .collect(),
-        );
-        triangulation.validate(n_points)?;
-        let pca = read_pca(&mut r, "shape PCA")?;
-        if pca.dim() != 3 * n_points {
-            return Err(r
-                .error(format!(
-                    "shape PCA has dimension {}, expected {}",
-                    pca.dim(),
-                    3 * n_points
-                ))
-                .into());
-        }
-        let mp = r.f64s_len(4, "mean pose")?;
-        let extent = r.f64s_len(2, "extent")?;
-        r.finish()?;
-        let shape = ShapeModel {
-            n_points,
-            has_depth,
-            info,
-            triangulation,
-            pca,
-            mean_pose: Pose {
-                a: mp[0],
-                b: mp[1],
-                tx: mp[2],
-                ty: mp[3],
-            },
-            extent: [extent[0], extent[1]],
-        };
-
-        let mut levels = Vec::new();
-        for l in 0..settings.levels {
-            let tag = format!("LEVEL{l}");
-            let sec = c.require(&tag, path)?;
-            let mut r = ByteReader::new(sec, &tag, path);
-            let level = r.usize()?;
-            if level != l {
-                return Err(r.error(format!("holds level {level}")).into());
-            }
-            let fw = r.usize()?;
-            let fh = r.usize()?;
-            if fw == 0 || fh == 0 || fw > 1 << 15 || fh > 1 << 15 {
-                return Err(r
-                    .error(format!("frame size {fw}x{fh} is implausible"))
-                    .into());
-            }
-            let pts = r.f64s_len(2 * n_points, "frame points")?;
-            let off = r.f64s_len(2, "frame offset")?;
-            let fshape = Shape2::from_points(
-                pts.chunks_exact(2)
-                    .map(|p| Vector2::new(p[0], p[1]))
-                    .collect(),
-                Coordinates::Pixels,
-            );
-            let frame = ReferenceFrame::with_size(&fshape, shape.triangulation.clone(), fw, fh)?;
-            let texture = read_pca(&mut r, "texture PCA")?;
-            let channels = settings.channels.count();
-            let ns = frame.num_samples() * channels;
-            if texture.dim() != ns {
-                return Err(r
-                    .error(format!(
-                        "texture PCA has dimension {}, the frame {} pixels x {channels} channel(s) = {ns}",
-                        texture.dim(),
-                        frame.num_samples()
-                    ))
-                    .into());
-            }
-            let mean_texture = r.f32s_len(ns, "mean texture")?;
-            let combined = read_pca(&mut r, "combined PCA")?;
-            if combined.dim() != shape.n_modes() + texture.n_modes() {
-                return Err(r
-                    .error("combined PCA dimension does not match the shape and texture models")
-                    .into());
-            }
-            let weight = r.f64()?;
-            if weight.is_nan() || weight <= 0.0 {
-                return Err(r.error("shape weight must be positive").into());
-            }
-            let predictor = r.f32s_len((combined.n_modes() + 4) * ns, "prediction matrix")?;
-            let training_error = r.f64()?;
-            let nck = r.usize()?;
-            let mut checks = Vec::new();
-            for _ in 0..nck {
-                checks.push(PredictionCheck {
-                    kind: r.str()?,
-                    before: r.f64()?,
-                    after: r.f64()?,
-                });
-            }
-            r.finish()?;
-            let mut lm = LevelModel {
-                level,
-                frame,
-                frame_offset: Vector2::new(off[0], off[1]),
-                channels,
-                texture,
-                mean_texture,
-                combined,
-                weight,
-                predictor,
-                training_error,
-                checks,
-                shape_from_c: Vec::new(),
-                shape_offset: Vec::new(),
-                texture_from_c: Vec::new(),
-                texture_offset: Vec::new(),
-                c_sd: Vec::new(),
-                c_from_bs: Vec::new(),
-                c_offset: Vec::new(),
-            };
-            lm.derive(&shape)?;
-            levels.push(lm);
-        }
-        let boxes = match c.section("BOXES") {
-            None => None,
-            Some(sec) => {
-                let mut r = ByteReader::new(sec, "BOXES", path);
-                let images = r.usize()?;
-                let found = r.usize()?;
-                let ls = r.f64s_len(2, "log scale")?;
-                let ox = r.f64s_len(2, "x offset")?;
-                let oy = r.f64s_len(2, "y offset")?;
-                r.finish()?;
-                if found > images || ls.iter().chain(&ox).chain(&oy).any(|v| !v.is_finite()) {
-                    return Err(r.error("box calibration values are not usable").into());
-                }
-                Some(crate::detection::BoxCalibration {
-                    images,
-                    found,
-                    log_scale: [ls[0], ls[1]],
-                    offset_x: [ox[0], ox[1]],
-                    offset_y: [oy[0], oy[1]],
-                })
-            }
-        };
-        let loss = match c.section("LOSS") {
-            None => None,
-            Some(sec) => {
-                let mut r = ByteReader::new(sec, "LOSS", path);
-                let split = r.str()?;
-                let folds = r.usize()?;
-                let right = r.usize()?;
-                let wrong = r.usize()?;
-                let v = r.f64s_len(7, "loss calibration values")?;
-                r.finish()?;
-                if v[..5].iter().any(|x| !x.is_finite()) || v[4] <= 0.0 {
-                    return Err(r.error("loss calibration values are not usable").into());
-                }
-                Some(crate::quality::LossCalibration {
-                    split,
-                    folds,
-                    right,
-                    wrong,
-                    right_median: v[0],
-                    right_high: v[1],
-                    wrong_low: v[2],
-                    threshold: v[3],
-                    margin: v[4],
-                    false_loss: v[5],
-                    wrong_kept: v[6],
-                })
-            }
-        };
-        let mirrored = match c.section("BUILD") {
-            None => 0,
-            Some(sec) => {
-                let mut r = ByteReader::new(sec, "BUILD", path);
-                let n = r.usize()?;
-                r.finish()?;
-                n
-            }
-        };
-        Ok(AamModel {
-            settings,
-            training,
-            shape,
-            levels,
-            boxes,
-            loss,
-            mirrored,
-        })
     }
 
     /// A readable summary (`aam-build describe`).
@@ -1081,7 +637,7 @@ impl AamModel {
                 );
             }
         }
-        let q = crate::quality::calibration_of(self);
+        let q = self.loss_calibration();
         if self.loss.is_some() {
             let _ = writeln!(
                 s,
@@ -1121,184 +677,6 @@ fn list(v: &[f64]) -> String {
         shown.join(" ")
     }
 }
-
-fn write_pca(w: &mut ByteWriter, p: &Pca) {
-    w.f64s(p.mean.as_slice());
-    w.usize(p.components.ncols());
-    w.f64s(p.components.as_slice());
-    w.f64s(p.eigenvalues.as_slice());
-    w.f64(p.total_variance);
-}
-
-fn read_pca(r: &mut ByteReader, what: &str) -> Result<Pca> {
-    let mean = r.f64s()?;
-    let m = r.usize()?;
-    let d = mean.len();
-    let comps = r.f64s()?;
-    if d == 0 || comps.len() != d.saturating_mul(m) {
-        return Err(r
-            .error(format!(
-                "{what}: {} component values for dimension {d} and {m} modes",
-                comps.len()
-            ))
-            .into());
-    }
-    let eig = r.f64s_len(m, &format!("{what} eigenvalues"))?;
-    let total = r.f64()?;
-    Ok(Pca {
-        mean: DVector::from_vec(mean),
-        components: DMatrix::from_vec(d, m, comps),
-        eigenvalues: DVector::from_vec(eig),
-        total_variance: total,
-    })
-}
-
-fn pca_err(what: &'static str) -> impl Fn(facecap_core::pca::PcaError) -> AamError {
-    move |source| AamError::Pca { what, source }
-}
-
-/// The mirrored copies of the examples, through the left-right correspondence given (the
-/// scheme's, by point names) or else that of their mean shape (scale and position
-/// normalised, faces as they stand in the images).
-fn mirrored_copies(
-    examples: &[&TrainingExample],
-    by_name: Option<Vec<usize>>,
-) -> Result<Vec<TrainingExample>> {
-    if let Some(m) = by_name {
-        return examples.iter().map(|e| e.mirrored_copy(&m)).collect();
-    }
-    let k = examples[0].shape.len();
-    let mut mean = vec![Vector2::zeros(); k];
-    for e in examples {
-        let xy: Vec<Vector2<f64>> = e
-            .shape
-            .points
-            .iter()
-            .map(|p| Vector2::new(p.x, p.y))
-            .collect();
-        let c = xy.iter().sum::<Vector2<f64>>() / k as f64;
-        let size = (xy.iter().map(|p| (p - c).norm_squared()).sum::<f64>() / k as f64).sqrt();
-        if size.is_nan() || size <= 0.0 {
-            return Err(AamError::Training(format!(
-                "{}: degenerate shape",
-                e.shape_path.display()
-            )));
-        }
-        for (m, p) in mean.iter_mut().zip(&xy) {
-            *m += (p - c) / size;
-        }
-    }
-    let mirror = facecap_core::shape::mirror_correspondence(&mean, 0.1).map_err(|e| {
-        AamError::Training(format!(
-            "mirror: the training shapes cannot be mirrored: {e}"
-        ))
-    })?;
-    examples.iter().map(|e| e.mirrored_copy(&mirror)).collect()
-}
-
-/// Shape model and the training shapes' parameters and poses.
-pub(crate) fn build_shape_model(
-    examples: &[&TrainingExample],
-    settings: &BuildSettings,
-) -> Result<(ShapeModel, ShapeFit)> {
-    let flat: Vec<Shape2> = examples.iter().map(|e| e.shape.xy()).collect();
-    let gpa = generalized_procrustes(
-        &flat,
-        &GpaOptions {
-            max_iterations: settings.gpa_iterations,
-            ..GpaOptions::default()
-        },
-    )?;
-    let k = flat[0].len();
-    // Reference units: the mean scaled to fit the level-0 frame width with a margin,
-    // centred at the origin.
-    let margin = 1.0;
-    let (lo, hi) = gpa
-        .mean
-        .bounds()
-        .ok_or_else(|| AamError::Training("empty mean shape".into()))?;
-    let width = hi.x - lo.x;
-    if width.is_nan() || width <= 0.0 {
-        return Err(AamError::Training("mean shape has zero width".into()));
-    }
-    let k_ref = (settings.reference_width as f64 - 1.0 - 2.0 * margin) / width;
-    let has_depth = examples
-        .iter()
-        .any(|e| e.shape.points.iter().any(|p| p[2] != 0.0));
-    let mut cols = DMatrix::zeros(3 * k, examples.len());
-    let mut poses = Vec::with_capacity(examples.len());
-    for (i, (e, t)) in examples.iter().zip(&gpa.transforms).enumerate() {
-        let zmean = e.shape.points.iter().map(|p| p[2]).sum::<f64>() / k as f64;
-        for (j, p) in e.shape.points.iter().enumerate() {
-            let q = t.apply_point(&Vector2::new(p[0], p[1])) * k_ref;
-            cols[(3 * j, i)] = q.x;
-            cols[(3 * j + 1, i)] = q.y;
-            cols[(3 * j + 2, i)] = k_ref * t.scale * (p[2] - zmean);
-        }
-        // Pose: reference units -> image = t⁻¹ ∘ scale(1 / k_ref).
-        let inv = t.inverse();
-        let s = inv.scale / k_ref;
-        poses.push(Pose::new(
-            s,
-            inv.angle(),
-            inv.translation.x,
-            inv.translation.y,
-        ));
-    }
-    let pca = Pca::from_owned_columns(
-        cols.clone(),
-        &PcaOptions {
-            truncation: Truncation::Fraction(settings.shape_variance),
-            ..PcaOptions::default()
-        },
-    )
-    .map_err(pca_err("shapes"))?;
-    let b_s: Vec<DVector<f64>> = (0..examples.len())
-        .map(|i| pca.project(&cols.column(i).into_owned()))
-        .collect::<std::result::Result<_, _>>()
-        .map_err(pca_err("shapes"))?;
-    let mean_xy: Vec<Vector2<f64>> = (0..k)
-        .map(|j| Vector2::new(pca.mean[3 * j], pca.mean[3 * j + 1]))
-        .collect();
-    let mean_shape = Shape2 {
-        points: mean_xy.clone(),
-        info: examples[0].shape.info.clone(),
-        coordinates: Coordinates::Pixels,
-        host_image: None,
-    };
-    let triangulation = match &settings.triangulation {
-        Some(p) => read_triangulation(p, Some(k))?,
-        None => match settings.region {
-            TextureRegion::Shape => delaunay_shape(&mean_shape)?,
-            TextureRegion::ConvexHull => delaunay(&mean_xy)?,
-        },
-    };
-    let (mlo, mhi) = mean_xy
-        .iter()
-        .fold((mean_xy[0], mean_xy[0]), |(lo, hi), p| {
-            (lo.inf(p), hi.sup(p))
-        });
-    let n = poses.len() as f64;
-    let mean_pose = Pose {
-        a: poses.iter().map(|p| p.a).sum::<f64>() / n,
-        b: poses.iter().map(|p| p.b).sum::<f64>() / n,
-        tx: poses.iter().map(|p| p.tx).sum::<f64>() / n,
-        ty: poses.iter().map(|p| p.ty).sum::<f64>() / n,
-    };
-    Ok((
-        ShapeModel {
-            n_points: k,
-            has_depth,
-            info: examples[0].shape.info.clone(),
-            triangulation,
-            pca,
-            mean_pose,
-            extent: [mhi.x - mlo.x, mhi.y - mlo.y],
-        },
-        ShapeFit { b_s, poses },
-    ))
-}
-
 /// Level image points of training example `e`'s annotated shape.
 pub(crate) fn annotated_level_points(e: &TrainingExample, level: usize) -> Vec<Vector2<f64>> {
     e.shape
@@ -1306,111 +684,6 @@ pub(crate) fn annotated_level_points(e: &TrainingExample, level: usize) -> Vec<V
         .iter()
         .map(|p| level_point(Vector2::new(p[0], p[1]), level))
         .collect()
-}
-
-fn build_level(
-    examples: &[&TrainingExample],
-    settings: &BuildSettings,
-    shape: &ShapeModel,
-    fit: &ShapeFit,
-    l: usize,
-) -> Result<LevelModel> {
-    let s = 1.0 / (1u64 << l) as f64;
-    let margin = 1.0;
-    let mean_xy = shape.mean_xy();
-    let lo = mean_xy.iter().fold(mean_xy[0], |lo, p| lo.inf(p));
-    let offset = Vector2::new(margin, margin) - lo * s;
-    let pts: Vec<Vector2<f64>> = mean_xy.iter().map(|p| p * s + offset).collect();
-    let hi = pts.iter().fold(pts[0], |hi, p| hi.sup(p));
-    let (fw, fh) = (
-        (hi.x + margin).ceil() as usize + 1,
-        (hi.y + margin).ceil() as usize + 1,
-    );
-    let fshape = Shape2::from_points(pts, Coordinates::Pixels);
-    let frame = ReferenceFrame::with_size(&fshape, shape.triangulation.clone(), fw, fh)?;
-    let channels = settings.channels.count();
-    let ns = frame.num_samples() * channels;
-    let mut warp = PiecewiseAffine::default();
-    let mut textures = Vec::with_capacity(examples.len());
-    for e in examples {
-        let img = e.level(l).ok_or_else(|| {
-            AamError::Training(format!(
-                "{}: missing pyramid level {l}",
-                e.image_path.display()
-            ))
-        })?;
-        if img.channels() != settings.channels {
-            return Err(AamError::Training(format!(
-                "{}: image loaded as {}, the build wants {} textures",
-                e.image_path.display(),
-                img.channels().name(),
-                settings.channels.name()
-            )));
-        }
-        let pts = annotated_level_points(e, l);
-        let mut g = vec![0.0f32; ns];
-        img.sample(&mut warp, &frame, &pts, &mut g)?;
-        textures.push(g);
-    }
-    let mean_texture = align_training_textures(&mut textures, settings.normalisation, 30);
-    let tex_cols = DMatrix::from_fn(ns, textures.len(), |i, j| textures[j][i] as f64);
-    let texture = Pca::from_owned_columns(
-        tex_cols.clone(),
-        &PcaOptions {
-            truncation: Truncation::Fraction(settings.texture_variance),
-            ..PcaOptions::default()
-        },
-    )
-    .map_err(pca_err("textures"))?;
-    let b_t = texture
-        .project_columns(&tex_cols)
-        .map_err(pca_err("textures"))?;
-    let sum_s = shape.pca.retained_variance();
-    let sum_t = texture.retained_variance();
-    let weight = if sum_s > 0.0 && sum_t > 0.0 {
-        (sum_t / sum_s).sqrt()
-    } else {
-        1.0
-    };
-    let n_s = shape.n_modes();
-    let n_t = texture.n_modes();
-    let comb = DMatrix::from_fn(n_s + n_t, examples.len(), |i, j| {
-        if i < n_s {
-            weight * fit.b_s[j][i]
-        } else {
-            b_t[(i - n_s, j)]
-        }
-    });
-    let combined = Pca::from_owned_columns(
-        comb,
-        &PcaOptions {
-            truncation: Truncation::Fraction(settings.combined_variance),
-            ..PcaOptions::default()
-        },
-    )
-    .map_err(pca_err("combined parameters"))?;
-    let mut level = LevelModel {
-        level: l,
-        frame,
-        frame_offset: offset,
-        channels,
-        texture,
-        mean_texture,
-        combined,
-        weight,
-        predictor: Vec::new(),
-        training_error: 0.0,
-        checks: Vec::new(),
-        shape_from_c: Vec::new(),
-        shape_offset: Vec::new(),
-        texture_from_c: Vec::new(),
-        texture_offset: Vec::new(),
-        c_sd: Vec::new(),
-        c_from_bs: Vec::new(),
-        c_offset: Vec::new(),
-    };
-    level.derive(shape)?;
-    Ok(level)
 }
 
 /// Reusable buffers for evaluating a model instance against an image (no allocation per

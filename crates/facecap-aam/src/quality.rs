@@ -37,20 +37,19 @@
 //! separate completely; on a real video of a person outside the set the right fits
 //! score about 0.35 higher than IMM's held-out ones, which the track's own level covers.
 
+pub use crate::calibration::{Evidence, LossCalibration, MARGIN_SHARE};
 use facecap_core::scheme::Scheme;
 use facecap_core::shape::Shape2;
 use nalgebra::Vector2;
 
 use crate::error::{AamError, Result};
-use crate::eval::{Start, point_to_point, start_state};
 use crate::fit::{FitResult, FitState, Fitter};
+use crate::measures::point_to_point;
 use crate::model::AamModel;
 use crate::pyramid::ImagePyramid;
 use crate::settings::BuildSettings;
+use crate::starts::{Start, start_state};
 use crate::training::TrainingExample;
-
-/// The share of the margin added to a limit by a confirming detection or a track.
-pub const MARGIN_SHARE: f64 = 0.6;
 
 /// The score of a fit (see the module documentation): the mean over levels of
 /// `ln(E_l / Ē_l)`. `result` must come from a fit on `pyramid`; levels the pyramid lacks
@@ -74,112 +73,9 @@ fn log_ratio(e: f64, training: f64) -> f64 {
     (e.max(1e-12) / training.max(1e-12)).ln()
 }
 
-/// The calibrated lost/found test (see the module documentation).
-#[derive(Debug, Clone, PartialEq)]
-pub struct LossCalibration {
-    /// How the folds were made, in words.
-    pub split: String,
-    /// Number of folds.
-    pub folds: usize,
-    /// Right fits (under 0.05 of the eye-corner distance).
-    pub right: usize,
-    /// Wrong fits (over 0.1).
-    pub wrong: usize,
-    /// Median score of the right fits.
-    pub right_median: f64,
-    /// 99.5th percentile of the right fits' scores.
-    pub right_high: f64,
-    /// 0.5th percentile of the wrong fits' scores.
-    pub wrong_low: f64,
-    /// The threshold `T`.
-    pub threshold: f64,
-    /// The margin `Δ` (at least 0.1).
-    pub margin: f64,
-    /// Right fits scoring above `T`, as a fraction.
-    pub false_loss: f64,
-    /// Wrong fits scoring at or below `T`, as a fraction.
-    pub wrong_kept: f64,
-}
-
-/// What decided a verdict.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Evidence {
-    /// The score alone.
-    Score,
-    /// The score with a face detection that agrees with the fit.
-    Detection,
-    /// The score against the track's own level.
-    Track,
-}
-
-impl LossCalibration {
-    /// The stand-in for models built without calibration: the values measured on IMM
-    /// leave-one-person-out at the defaults of their texture kind (grey and RGB:
-    /// `T` = 2.63, `Δ` = 0.80; edge features: `T` = 2.07, `Δ` = 0.64).
-    pub fn uncalibrated(model: &AamModel) -> Self {
-        let (t, d) = match model.settings.channels {
-            crate::pyramid::TextureChannels::Edge => (2.07, 0.64),
-            _ => (2.63, 0.80),
-        };
-        LossCalibration {
-            split: "none (values measured on IMM)".into(),
-            folds: 0,
-            right: 0,
-            wrong: 0,
-            right_median: t - 0.6 * d,
-            right_high: t,
-            wrong_low: t,
-            threshold: t,
-            margin: d,
-            false_loss: f64::NAN,
-            wrong_kept: f64::NAN,
-        }
-    }
-
-    /// The limit with a confirming detection.
-    pub fn confirmed_limit(&self) -> f64 {
-        self.threshold + MARGIN_SHARE * self.margin
-    }
-
-    /// The limit in a track whose recent right frames score `reference` (median).
-    pub fn track_limit(&self, reference: f64) -> f64 {
-        (reference + MARGIN_SHARE * self.margin).clamp(self.threshold, self.confirmed_limit())
-    }
-
-    /// The highest limit that applies: with a detection that agrees (`detected`), in a
-    /// track with `reference`.
-    pub fn limit(&self, detected: bool, reference: Option<f64>) -> f64 {
-        let mut l = self.threshold;
-        if detected {
-            l = l.max(self.confirmed_limit());
-        }
-        if let Some(r) = reference {
-            l = l.max(self.track_limit(r));
-        }
-        l
-    }
-
-    /// Whether a fit with `score` is found: on its own, with a detection that agrees
-    /// (`detected`), or in a track whose reference score is `reference`.
-    pub fn verdict(&self, score: f64, detected: bool, reference: Option<f64>) -> Option<Evidence> {
-        if score <= self.threshold {
-            Some(Evidence::Score)
-        } else if detected && score <= self.confirmed_limit() {
-            Some(Evidence::Detection)
-        } else if reference.is_some_and(|r| score <= self.track_limit(r)) {
-            Some(Evidence::Track)
-        } else {
-            None
-        }
-    }
-}
-
-/// The model's calibration, or the stand-in.
+/// The model's calibration, or the stand-in ([`AamModel::loss_calibration`]).
 pub fn calibration_of(model: &AamModel) -> LossCalibration {
-    model
-        .loss
-        .clone()
-        .unwrap_or_else(|| LossCalibration::uncalibrated(model))
+    model.loss_calibration()
 }
 
 /// The person of a training example: its file stem up to `separator` (the whole stem
