@@ -31,7 +31,8 @@ use facecap_core::fsutil::{write_atomic, write_atomic_unsynced};
 struct Cli {
     /// The model (.amf from aam-build).
     model: PathBuf,
-    /// Frames: image folders, files or globs, fitted in sorted order.
+    /// Frames: image folders, files or globs, fitted in the order given (each folder or
+    /// glob in sorted order).
     #[arg(required = true)]
     frames: Vec<String>,
     /// Output folder for one .asf3d per frame and summary.csv.

@@ -26,42 +26,10 @@ fn main() -> ExitCode {
     })
 }
 
-/// Expands files, globs and folders into landmark files, sorted, without duplicates.
+/// Expands files, globs and folders ([`facecap_capture::inputs`]) into left-image
+/// landmark files (`.asf`, `.pts`), in the inputs' order, without repeats.
 fn expand_inputs(inputs: &[String]) -> Result<Vec<PathBuf>> {
-    let mut out = Vec::new();
-    for s in inputs {
-        let p = Path::new(s);
-        if p.is_dir() {
-            let mut v: Vec<PathBuf> = std::fs::read_dir(p)
-                .with_context(|| format!("{}", p.display()))?
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|f| {
-                    f.extension().is_some_and(|e| {
-                        e.eq_ignore_ascii_case("asf") || e.eq_ignore_ascii_case("pts")
-                    })
-                })
-                .collect();
-            v.sort();
-            out.extend(v);
-        } else if s.contains(['*', '?', '[']) {
-            let mut v: Vec<PathBuf> = glob::glob(s)
-                .with_context(|| format!("bad glob '{s}'"))?
-                .filter_map(|e| e.ok())
-                .collect();
-            if v.is_empty() {
-                bail!("'{s}' matches no file");
-            }
-            v.sort();
-            out.extend(v);
-        } else {
-            if !p.is_file() {
-                bail!("{}: no such landmark file", p.display());
-            }
-            out.push(p.to_path_buf());
-        }
-    }
-    let mut seen = std::collections::HashSet::new();
-    out.retain(|p| seen.insert(p.clone()));
+    let out = facecap_capture::expand(inputs, &facecap_capture::FileKind::LANDMARKS_2D)?;
     if out.is_empty() {
         bail!("no landmark files");
     }

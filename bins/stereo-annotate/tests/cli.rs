@@ -187,7 +187,7 @@ fn user_mistakes_are_errors_not_panics() {
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("matches no file"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("pattern matches no landmark file"));
 }
 
 #[test]

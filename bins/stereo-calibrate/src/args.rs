@@ -21,11 +21,11 @@ pub struct Args {
     #[arg(long, value_parser = parse_square)]
     pub square: f64,
 
-    /// Left images: a glob pattern (quote it), or several files.
+    /// Left images: a folder, a glob pattern (quote it), or several files.
     #[arg(long, required = true, num_args = 1..)]
     pub left: Vec<String>,
 
-    /// Right images: a glob pattern (quote it), or several files.
+    /// Right images: a folder, a glob pattern (quote it), or several files.
     #[arg(long, required = true, num_args = 1..)]
     pub right: Vec<String>,
 

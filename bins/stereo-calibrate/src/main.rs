@@ -19,24 +19,12 @@ use rayon::prelude::*;
 
 use args::Args;
 
-/// Expands glob patterns (or plain file names) to a sorted list of files.
-fn expand(patterns: &[String], what: &str) -> Result<Vec<PathBuf>> {
-    let mut files = Vec::new();
-    for p in patterns {
-        let mut n = 0;
-        for entry in glob::glob(p).with_context(|| format!("bad {what} pattern `{p}`"))? {
-            let path = entry.with_context(|| format!("reading {what} pattern `{p}`"))?;
-            if path.is_file() {
-                files.push(path);
-                n += 1;
-            }
-        }
-        if n == 0 {
-            bail!("no {what} images match `{p}`");
-        }
-    }
+/// Expands files, folders and glob patterns ([`facecap_capture::inputs`]) to a sorted
+/// list of image files (left and right images are paired in sorted order).
+fn expand(inputs: &[String], what: &str) -> Result<Vec<PathBuf>> {
+    let mut files = facecap_capture::expand(inputs, &facecap_capture::FileKind::IMAGES)
+        .with_context(|| format!("{what} images"))?;
     files.sort();
-    files.dedup();
     Ok(files)
 }
 

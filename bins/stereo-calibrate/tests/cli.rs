@@ -212,6 +212,35 @@ fn synthetic_pairs_and_bad_input() {
         ])
         .output()
         .unwrap();
-    assert!(!o.status.success());
-    assert!(text(&o).contains("no left images match"), "{}", text(&o));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        text(&o).contains("left images: nothing*.png: pattern matches no image file"),
+        "{}",
+        text(&o)
+    );
+}
+
+/// Folders are inputs too (the shared expansion): the left and right images in two
+/// folders, paired in sorted order.
+#[test]
+fn left_and_right_folders() {
+    let tmp = tempfile::tempdir().unwrap();
+    write_synthetic(tmp.path(), 4);
+    for side in ["l", "r"] {
+        std::fs::create_dir(tmp.path().join(side)).unwrap();
+    }
+    for i in 0..4 {
+        for (side, dir) in [("left", "l"), ("right", "r")] {
+            let name = format!("{side}{i:02}.png");
+            std::fs::rename(tmp.path().join(&name), tmp.path().join(dir).join(&name)).unwrap();
+        }
+    }
+    let o = bin()
+        .current_dir(tmp.path())
+        .args(["--board", "9x6", "--square", "25", "-q"])
+        .args(["--left", "l", "--right", "r", "--out", "rig.ini"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(facecap_stereo::read_calibration(&tmp.path().join("rig.ini")).is_ok());
 }

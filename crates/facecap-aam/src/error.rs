@@ -34,6 +34,9 @@ pub enum AamError {
         /// The PCA error.
         source: facecap_core::pca::PcaError,
     },
+    /// Inputs (folders, files, patterns) that cannot be expanded.
+    #[error(transparent)]
+    Input(#[from] facecap_capture::InputError),
     /// A file-system error.
     #[error("{path}: {source}")]
     Io {

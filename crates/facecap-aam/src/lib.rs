@@ -30,9 +30,9 @@
 //! | [`amf`] | the `.amf` container (magic, version, sections, CRC-32) |
 //! | [`synthetic`] | synthetic training sets with known modes (tests and benchmarks) |
 //!
-//! Architecture invariant: this crate depends only on `facecap-core` and
-//! `facecap-detect` (face boxes); it knows nothing of stereo, rendering or command lines;
-//! its module graph has no cycles (`tests/modules.rs`).
+//! Architecture invariant: this crate depends only on `facecap-core`, `facecap-detect`
+//! (face boxes) and `facecap-capture` (input expansion); it knows nothing of stereo,
+//! rendering or command lines; its module graph has no cycles (`tests/modules.rs`).
 //!
 //! ```
 //! use facecap_aam::{AamModel, BuildSettings, FitSettings, Fitter};

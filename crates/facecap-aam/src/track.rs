@@ -51,6 +51,8 @@ use std::collections::VecDeque;
 
 use facecap_core::imageops::ImageF32;
 
+use facecap_capture::FileKind;
+
 use crate::detection::{self, BoxCalibration, DetectorSettings, FaceBox, FaceDetector};
 use crate::error::{AamError, Result};
 use crate::fit::{FitResult, FitSettings, FitState, Fitter};
@@ -60,7 +62,6 @@ use std::sync::Arc;
 use crate::model::{AamModel, Pose};
 use crate::pyramid::{FrameImage, ImagePyramid, TextureChannels};
 use crate::quality::{self, Evidence, LossCalibration};
-use crate::training::{expand_glob, is_glob, list_folder};
 use crate::view::{FitView, view_factor};
 
 /// One frame: a name (file stem or index) and its image.
@@ -83,13 +84,9 @@ pub trait FrameSource: Iterator<Item = Result<Frame>> {
     }
 }
 
-const IMAGE_EXTS: [&str; 7] = ["png", "jpg", "jpeg", "bmp", "pgm", "ppm", "tif"];
-
-/// Whether a path has an image extension.
+/// Whether a path has an image extension ([`FileKind::IMAGES`]).
 pub fn is_image_file(p: &Path) -> bool {
-    p.extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase())
-        .is_some_and(|e| IMAGE_EXTS.contains(&e.as_str()))
+    FileKind::IMAGES.accepts(p)
 }
 
 /// Image files from folders, globs or file names, in sorted order.
@@ -101,25 +98,12 @@ pub struct ImageFolderSource {
 }
 
 impl ImageFolderSource {
-    /// Expands the inputs (folders: their image files; glob patterns; files).
+    /// Expands the inputs ([`facecap_capture::inputs`]: files as given, folders' image
+    /// files, glob patterns' image files), in the inputs' order.
     pub fn new(inputs: &[String]) -> Result<Self> {
-        let mut files = Vec::new();
-        for input in inputs {
-            let p = Path::new(input);
-            if p.is_dir() {
-                files.extend(list_folder(p, is_image_file)?);
-            } else if p.is_file() {
-                files.push(p.to_path_buf());
-            } else if is_glob(input) {
-                files.extend(expand_glob(input, is_image_file)?);
-            } else {
-                return Err(AamError::Fit(format!("{input}: no such file or folder")));
-            }
-        }
+        let files = facecap_capture::expand(inputs, &FileKind::IMAGES)?;
         if files.is_empty() {
-            return Err(AamError::Fit(
-                "no frames: the inputs hold no image file".into(),
-            ));
+            return Err(AamError::Fit("no frames: no input given".into()));
         }
         Ok(ImageFolderSource {
             files,

@@ -14,49 +14,9 @@ use facecap_core::formats::{host_image_path, read_shape};
 use facecap_core::scheme::Scheme;
 use facecap_core::shape::{Coordinates, Shape3};
 
+use facecap_capture::inputs::{FileKind, Origin, expand_one};
+
 use crate::error::{AamError, Result};
-
-const SHAPE_EXTS: [&str; 3] = ["asf", "asf3d", "pts"];
-
-fn is_shape_file(p: &Path) -> bool {
-    p.extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase())
-        .is_some_and(|e| SHAPE_EXTS.contains(&e.as_str()))
-}
-
-/// Files of a folder, sorted, keeping those `keep` accepts.
-pub fn list_folder(dir: &Path, keep: impl Fn(&Path) -> bool) -> Result<Vec<PathBuf>> {
-    let mut out = Vec::new();
-    for e in std::fs::read_dir(dir).map_err(|e| AamError::io(dir, e))? {
-        let p = e.map_err(|e| AamError::io(dir, e))?.path();
-        if p.is_file() && keep(&p) {
-            out.push(p);
-        }
-    }
-    out.sort();
-    Ok(out)
-}
-
-/// Expands a glob pattern (`dir/*.asf`, `shapes/s0[0-2]_*.asf3d`, `**/*.png`) with the
-/// `glob` crate, as the other facecap tools do; returns the files `keep` accepts, sorted.
-pub fn expand_glob(pattern: &str, keep: impl Fn(&Path) -> bool) -> Result<Vec<PathBuf>> {
-    let paths = glob::glob(pattern)
-        .map_err(|e| AamError::Training(format!("{pattern}: bad pattern: {e}")))?;
-    let mut out = Vec::new();
-    for entry in paths {
-        let p = entry.map_err(|e| AamError::Training(format!("{pattern}: {e}")))?;
-        if p.is_file() && keep(&p) {
-            out.push(p);
-        }
-    }
-    out.sort();
-    Ok(out)
-}
-
-/// Whether a command-line input is a glob pattern rather than a path.
-pub fn is_glob(input: &str) -> bool {
-    input.contains(['*', '?', '['])
-}
 
 /// Drops `.asf` and `.pts` files that have an `.asf3d` beside them with the same stem
 /// (face-synth and stereo-annotate write both; the 3D one is the training shape).
@@ -77,35 +37,16 @@ fn prefer_asf3d(files: &mut Vec<PathBuf>) {
 }
 
 /// Expands folders (their shape files; where a folder holds `X.asf3d` and `X.asf`, only
-/// the `.asf3d`), files and globs into a sorted, de-duplicated list of shape files.
+/// the `.asf3d`), files and globs ([`facecap_capture::inputs`]) into a sorted,
+/// de-duplicated list of shape files.
 pub fn expand_inputs(inputs: &[String]) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
     for input in inputs {
-        let p = Path::new(input);
-        if p.is_dir() {
-            let mut files = list_folder(p, is_shape_file)?;
+        let (mut files, origin) = expand_one(input, &FileKind::SHAPES)?;
+        if origin == Origin::Folder {
             prefer_asf3d(&mut files);
-            if files.is_empty() {
-                return Err(AamError::Training(format!(
-                    "{input}: folder holds no .asf, .asf3d or .pts file"
-                )));
-            }
-            out.extend(files);
-        } else if p.is_file() {
-            out.push(p.to_path_buf());
-        } else if is_glob(input) {
-            let files = expand_glob(input, is_shape_file)?;
-            if files.is_empty() {
-                return Err(AamError::Training(format!(
-                    "{input}: pattern matches no shape file"
-                )));
-            }
-            out.extend(files);
-        } else {
-            return Err(AamError::Training(format!(
-                "{input}: no such file or folder"
-            )));
         }
+        out.extend(files);
     }
     out.sort();
     out.dedup();
@@ -464,7 +405,6 @@ mod tests {
             std::fs::write(d.path().join(n), "x").unwrap();
         }
         let dir = d.path().to_string_lossy().into_owned();
-        assert!(is_glob("a/s0[0-2]_*.asf3d") && !is_glob("a/b.asf"));
         let g = expand_inputs(&[format!("{dir}/s0[0-2]_*.asf3d")]).unwrap();
         let names: Vec<_> = g
             .iter()
