@@ -131,7 +131,7 @@ fn demo_held_out_expressions_are_all_fitted_procedural_head() {
 
 #[test]
 fn demo_held_out_expressions_are_all_fitted_ict_head() {
-    let ict = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/ict-facekit");
+    let ict = facecap_core::shared::data_dir().join("ict-facekit");
     if !ict.join("generic_neutral_mesh.obj").is_file() {
         eprintln!(
             "skipped: {} is missing (the ICT-FaceKit head)",

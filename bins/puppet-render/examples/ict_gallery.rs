@@ -24,12 +24,7 @@ fn main() -> Result<()> {
     let dir = std::env::args()
         .nth(2)
         .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(concat!(
-                env!("CARGO_MANIFEST_DIR"),
-                "/../../../shared/data/ict-facekit"
-            ))
-        });
+        .unwrap_or_else(|| facecap_core::shared::data_dir().join("ict-facekit"));
     std::fs::create_dir_all(&out)?;
     let mesh = TriMesh::load_obj(dir.join("generic_neutral_mesh.obj"))?;
     let strings = ict::ibug68_strings(dir.join("vertex_indices.json"))?;

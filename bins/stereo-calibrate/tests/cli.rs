@@ -11,14 +11,12 @@ fn bin() -> Command {
 }
 
 fn opencv_dir() -> Option<PathBuf> {
-    let base = std::env::var_os("FACECAP_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
+    let base = facecap_core::shared::data_dir();
     let dir = base.join("opencv-stereo");
     if dir.join("left01.jpg").is_file() {
         Some(dir)
     } else {
-        eprintln!("skipped: {} not found (set FACECAP_DATA)", dir.display());
+        eprintln!("skipped: {} not found (set FACECAP_SHARED)", dir.display());
         None
     }
 }

@@ -19,11 +19,7 @@ use facecap_aam::{
 use facecap_core::scheme::Scheme;
 
 fn shared() -> PathBuf {
-    std::env::var_os("FACECAP_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"))
-        })
+    facecap_core::shared::data_dir()
 }
 
 /// A 640x480 training set and a model of about 10,000 texture pixels.

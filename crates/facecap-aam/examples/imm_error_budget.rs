@@ -20,8 +20,7 @@ fn main() {
         TextureChannels::Grey
     };
     let sv: f64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(0.95);
-    let dir =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/imm-frontal");
+    let dir = facecap_core::shared::data_dir().join("imm-frontal");
     if !dir.is_dir() {
         eprintln!("{} is missing", dir.display());
         return;

@@ -11,11 +11,7 @@ use facecap_aam::{FitSettings, TrainingSet};
 use facecap_core::scheme::Scheme;
 
 fn shared() -> PathBuf {
-    std::env::var_os("FACECAP_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"))
-        })
+    facecap_core::shared::data_dir()
 }
 
 /// Leave one person out on IMM from AAM-API's perturbed starts; returns the mean and

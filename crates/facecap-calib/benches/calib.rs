@@ -2,8 +2,6 @@
 //! `../shared/data/opencv-stereo` is present (OpenCV 4.14: about 0.45 s), else 12
 //! synthetic pairs. `cargo bench -p facecap-calib`.
 
-use std::path::PathBuf;
-
 use criterion::{Criterion, criterion_group, criterion_main};
 use facecap_calib::chessboard::{BoardSize, DetectorOptions, find_chessboard};
 use facecap_calib::gray::GrayF32;
@@ -11,9 +9,7 @@ use facecap_calib::pipeline::{ImagePair, RigOptions, calibrate_rig};
 use facecap_calib::synthetic::{BoardModel, RayMap, render, test_poses, test_rig};
 
 fn opencv_pairs() -> Option<Vec<ImagePair>> {
-    let base = std::env::var_os("FACECAP_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
+    let base = facecap_core::shared::data_dir();
     let dir = base.join("opencv-stereo");
     let mut names: Vec<String> = std::fs::read_dir(&dir)
         .ok()?

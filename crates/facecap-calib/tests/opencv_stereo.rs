@@ -1,6 +1,6 @@
 //! OpenCV's sample stereo pairs (`../shared/data/opencv-stereo`, 13 pairs of a 9x6
 //! board) against what OpenCV 4.14 computes on them (`REFERENCE-opencv-4.14.txt`).
-//! Skipped, with a message, where the folder is absent; `FACECAP_DATA` overrides
+//! Skipped, with a message, where the folder is absent; `FACECAP_SHARED` overrides
 //! `../shared/data`.
 
 use std::path::PathBuf;
@@ -10,14 +10,12 @@ use facecap_calib::gray::GrayF32;
 use facecap_calib::pipeline::{ImagePair, RigCalibration, RigOptions, calibrate_rig};
 
 fn data_dir() -> Option<PathBuf> {
-    let base = std::env::var_os("FACECAP_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
+    let base = facecap_core::shared::data_dir();
     let dir = base.join("opencv-stereo");
     if dir.join("REFERENCE-opencv-4.14.txt").is_file() {
         Some(dir)
     } else {
-        eprintln!("skipped: {} not found (set FACECAP_DATA)", dir.display());
+        eprintln!("skipped: {} not found (set FACECAP_SHARED)", dir.display());
         None
     }
 }

@@ -25,6 +25,7 @@ pub mod pca;
 pub mod procrustes;
 pub mod scheme;
 pub mod shape;
+pub mod shared;
 pub mod triangulation;
 pub mod warp;
 

@@ -585,8 +585,7 @@ mod tests {
 
     #[test]
     fn reads_icaam_triangulation() {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../../../shared/data/icaam-cootes/triangulation.txt");
+        let path = crate::shared::data_dir().join("icaam-cootes/triangulation.txt");
         if !path.exists() {
             eprintln!("skipping: {} not present", path.display());
             return;

@@ -8,9 +8,7 @@ use nalgebra::{Vector2, Vector3};
 use proptest::prelude::*;
 
 fn shared_data() -> PathBuf {
-    std::env::var_os("FACECAP_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"))
+    facecap_core::shared::data_dir()
 }
 
 fn files_with_ext(dir: &Path, ext: &str) -> Option<Vec<PathBuf>> {

@@ -380,9 +380,7 @@ fn read_asf_points(path: &Path) -> Vec<(f64, f64)> {
 }
 
 fn data_dir(name: &str) -> Option<PathBuf> {
-    let base = std::env::var_os("FACECAP_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
+    let base = facecap_core::shared::data_dir();
     let dir = base.join(name);
     if dir.is_dir() {
         Some(dir)

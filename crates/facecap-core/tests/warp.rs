@@ -394,8 +394,7 @@ fn asf_points(text: &str) -> Vec<Vector2<f64>> {
 
 #[test]
 fn real_face_sample_and_paint() {
-    let dir =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/icaam-cootes");
+    let dir = facecap_core::shared::data_dir().join("icaam-cootes");
     let (asf, png, tri_path) = (
         dir.join("107_0764.asf"),
         dir.join("107_0764.png"),

@@ -107,8 +107,7 @@ fn synthetic_faces_are_found_at_their_landmarks_and_regions_agree() {
 
 #[test]
 fn imm_faces_are_all_found() {
-    let dir =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/imm-frontal");
+    let dir = facecap_core::shared::data_dir().join("imm-frontal");
     if !dir.is_dir() {
         eprintln!("skipped: {} is missing", dir.display());
         return;

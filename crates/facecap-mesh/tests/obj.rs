@@ -5,11 +5,7 @@ use nalgebra::Vector3;
 use std::path::PathBuf;
 
 fn shared() -> PathBuf {
-    std::env::var_os("FACECAP_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"))
-        })
+    facecap_core::shared::data_dir()
 }
 
 const CUBE: &str = "\

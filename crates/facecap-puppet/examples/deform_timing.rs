@@ -22,12 +22,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let dir = std::env::args()
         .nth(1)
         .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(concat!(
-                env!("CARGO_MANIFEST_DIR"),
-                "/../../../shared/data/ict-facekit"
-            ))
-        });
+        .unwrap_or_else(|| facecap_core::shared::data_dir().join("ict-facekit"));
     let mesh = TriMesh::load_obj(dir.join("generic_neutral_mesh.obj"))?;
     let strings = ict::ibug68_strings(dir.join("vertex_indices.json"))?;
     let scheme = Scheme::builtin("ibug-68")?;

@@ -7,7 +7,6 @@ use facecap_mesh::TriMesh;
 use facecap_render::{Camera, Overlay, RenderOptions, Renderer};
 use nalgebra::Vector3;
 use std::hint::black_box;
-use std::path::PathBuf;
 
 fn sphere(n: u32) -> TriMesh {
     let mut pos = Vec::new();
@@ -33,12 +32,7 @@ fn sphere(n: u32) -> TriMesh {
 }
 
 fn bench(c: &mut Criterion) {
-    let ict = std::env::var_os("FACECAP_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"))
-        })
-        .join("ict-facekit/generic_neutral_mesh.obj");
+    let ict = facecap_core::shared::data_dir().join("ict-facekit/generic_neutral_mesh.obj");
     let mut meshes = vec![("sphere_6k", sphere(39))];
     if let Ok(m) = TriMesh::load_obj(&ict) {
         meshes.push(("ict_53k", m));

@@ -3,7 +3,6 @@
 //! The 100-pair database is timed by `cargo run --release --example synth_timing`.
 
 use std::hint::black_box;
-use std::path::PathBuf;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use facecap_synth::expression::Expression;
@@ -54,12 +53,7 @@ fn bench(c: &mut Criterion) {
     let procedural = ProceduralFace::new(&Subject::generate(1, 0));
     pair(c, "procedural", &procedural, 1);
     pair(c, "procedural", &procedural, 2);
-    let dir = std::env::var("FACECAP_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|_| {
-            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"))
-        })
-        .join("ict-facekit");
+    let dir = facecap_core::shared::data_dir().join("ict-facekit");
     match facecap_synth::ict::IctModel::load(&dir) {
         Ok(m) => {
             let face =

@@ -12,11 +12,7 @@ fn main() {
         seed: 3,
         head: if ict {
             HeadChoice::Ict {
-                dir: concat!(
-                    env!("CARGO_MANIFEST_DIR"),
-                    "/../../../shared/data/ict-facekit"
-                )
-                .into(),
+                dir: facecap_core::shared::data_dir().join("ict-facekit"),
             }
         } else {
             HeadChoice::Procedural

@@ -10,11 +10,7 @@ use facecap_synth::rig::videre_rectified;
 use facecap_synth::scene::{HeadPose, Look, render_shot, stereo_views};
 
 fn kit() -> Option<PathBuf> {
-    let base = std::env::var("FACECAP_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|_| {
-            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"))
-        });
+    let base = facecap_core::shared::data_dir();
     let dir = base.join("ict-facekit");
     if dir.join("generic_neutral_mesh.obj").is_file() && dir.join("blendshapes.tar.gz").is_file() {
         Some(dir)

@@ -7,11 +7,7 @@ use std::path::PathBuf;
 
 /// `../shared/data` (or `$FACECAP_SHARED`).
 pub fn shared() -> PathBuf {
-    std::env::var_os("FACECAP_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"))
-        })
+    facecap_core::shared::data_dir()
 }
 
 /// The path if it exists, else `None` after saying so.

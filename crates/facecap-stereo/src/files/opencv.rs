@@ -625,11 +625,7 @@ mod tests {
     use super::*;
 
     fn shared_data() -> std::path::PathBuf {
-        std::env::var_os("FACECAP_DATA")
-            .map(Into::into)
-            .unwrap_or_else(|| {
-                std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data")
-            })
+        facecap_core::shared::data_dir()
     }
 
     #[test]
@@ -637,7 +633,7 @@ mod tests {
         let p = shared_data().join("opencv-stereo/intrinsics.yml");
         let Ok(text) = std::fs::read_to_string(&p) else {
             eprintln!(
-                "skipping: {} is missing (set FACECAP_DATA to the shared data folder)",
+                "skipping: {} is missing (set FACECAP_SHARED to the shared data folder)",
                 p.display()
             );
             return;
