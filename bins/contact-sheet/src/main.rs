@@ -41,24 +41,11 @@ struct Args {
     images: Vec<PathBuf>,
 }
 
-fn parse_size(text: &str) -> Result<(u32, u32)> {
-    let (w, h) = text
-        .split_once(['x', 'X'])
-        .with_context(|| format!("--cell '{text}': expected WxH, e.g. 320x240"))?;
-    let w: u32 = w
-        .parse()
-        .with_context(|| format!("--cell '{text}': bad width"))?;
-    let h: u32 = h
-        .parse()
-        .with_context(|| format!("--cell '{text}': bad height"))?;
-    Ok((w, h))
-}
-
 fn run(args: Args) -> Result<()> {
     if args.columns == 0 {
         bail!("--columns must be at least 1");
     }
-    let (cell_width, cell_height) = parse_size(&args.cell)?;
+    let (cell_width, cell_height) = facecap_cli::parse_size(&args.cell, "--cell")?;
     let mut sheet = Montage::new(args.title.clone());
     for (i, path) in args.images.iter().enumerate() {
         let img = image::open(path)

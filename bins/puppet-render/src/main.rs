@@ -133,24 +133,6 @@ struct Cli {
     frames: Vec<PathBuf>,
 }
 
-fn parse_size(s: &str, what: &str) -> Result<(u32, u32)> {
-    let (w, h) = s
-        .split_once(['x', 'X'])
-        .with_context(|| format!("{what}: '{s}' is not WxH"))?;
-    let w: u32 = w
-        .trim()
-        .parse()
-        .with_context(|| format!("{what}: bad width '{w}'"))?;
-    let h: u32 = h
-        .trim()
-        .parse()
-        .with_context(|| format!("{what}: bad height '{h}'"))?;
-    if w == 0 || h == 0 {
-        bail!("{what}: {s} has a zero side");
-    }
-    Ok((w, h))
-}
-
 /// One `aam-track --stdout` line: `frame<TAB>name<TAB>status<TAB>error<TAB>n<TAB>x y z ...`
 /// and, in stream version 2, `<TAB>why` (relative x, y; z in pixels). `None` for
 /// comments and blank lines.
@@ -211,8 +193,8 @@ fn run(cli: Cli) -> Result<()> {
     if !(cli.fps.is_finite() && cli.fps > 0.0) {
         bail!("--fps must be positive");
     }
-    let (iw, ih) = parse_size(&cli.image_size, "--image-size")?;
-    let (rw, rh) = parse_size(&cli.size, "--size")?;
+    let (iw, ih) = facecap_cli::parse_size(&cli.image_size, "--image-size")?;
+    let (rw, rh) = facecap_cli::parse_size(&cli.size, "--size")?;
     let mut mesh = TriMesh::load_obj(&cli.puppet)
         .with_context(|| format!("cannot load puppet {}", cli.puppet.display()))?;
     let strings = Strings::read(&cli.strings)

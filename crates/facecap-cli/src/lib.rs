@@ -120,6 +120,27 @@ impl Write for Stdout {
     }
 }
 
+/// A size `WxH` (or `WXH`, spaces allowed around the numbers), both sides positive; errors
+/// name the argument `what` (e.g. `--size`).
+pub fn parse_size(s: &str, what: &str) -> anyhow::Result<(u32, u32)> {
+    use anyhow::Context;
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .with_context(|| format!("{what}: '{s}' is not WxH, e.g. 640x480"))?;
+    let w: u32 = w
+        .trim()
+        .parse()
+        .with_context(|| format!("{what}: bad width '{w}'"))?;
+    let h: u32 = h
+        .trim()
+        .parse()
+        .with_context(|| format!("{what}: bad height '{h}'"))?;
+    if w == 0 || h == 0 {
+        anyhow::bail!("{what}: {s} has a zero side");
+    }
+    Ok((w, h))
+}
+
 /// The progress bar every tool shows on standard error: elapsed time, bar, position of
 /// `len` and a message; hidden when `quiet`. A length of 0 can be set later.
 pub fn progress(len: u64, quiet: bool) -> ProgressBar {
@@ -165,6 +186,16 @@ mod tests {
             Err(io::Error::new(io::ErrorKind::BrokenPipe, "gone")).context("writing the stream")
         };
         assert_eq!(code(main("t", pipe)), code(ExitCode::SUCCESS));
+    }
+
+    #[test]
+    fn sizes_parse_and_bad_ones_name_the_argument() {
+        assert_eq!(parse_size("640x480", "--size").unwrap(), (640, 480));
+        assert_eq!(parse_size(" 32 X 24", "--cell").unwrap(), (32, 24));
+        for bad in ["640", "x480", "640x", "-1x2", "0x480", "axb"] {
+            let e = parse_size(bad, "--size").unwrap_err();
+            assert!(format!("{e:#}").starts_with("--size: "), "{bad}: {e:#}");
+        }
     }
 
     #[test]
