@@ -9,18 +9,16 @@
 //! source, why), optional overlay PNGs, and with `--stdout` one stream line per frame
 //! (format: `facecap_aam::track`).
 
-use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
+
+use facecap_core::formats::stream::{StreamFrame, StreamWriter};
 
 use anyhow::{Context, Result};
 use clap::Parser;
 use facecap_aam::detection::DetectorSettings;
 use facecap_aam::init::read_init;
-use facecap_aam::track::{
-    FrameSource, ImageFolderSource, STREAM_HEADER, TrackSettings, Tracker, draw_overlay,
-    stream_line,
-};
+use facecap_aam::track::{FrameSource, ImageFolderSource, TrackSettings, Tracker, draw_overlay};
 use facecap_aam::{AamModel, FitSettings};
 use facecap_core::formats::format_shape;
 use facecap_core::fsutil::{write_atomic, write_atomic_unsynced};
@@ -45,7 +43,8 @@ struct Cli {
     /// Also write overlay PNGs (mesh and landmarks on the frame) into this folder.
     #[arg(long, value_name = "DIR")]
     overlay: Option<PathBuf>,
-    /// Write one stream line per frame to standard output (see facecap_aam::track).
+    /// Write the landmark stream to standard output (facecap_core::formats::stream: a
+    /// header with the point count, scheme and frame size, then one line per frame).
     #[arg(long)]
     stdout: bool,
     /// Maximum search iterations per level.
@@ -148,10 +147,15 @@ fn run(cli: &Cli) -> Result<()> {
     let bar = facecap_cli::progress(source.len_hint().unwrap_or(0) as u64, cli.quiet);
     let mut csv =
         String::from("frame,iterations,error,status,milliseconds,score,limit,source,why\n");
-    let mut out = facecap_cli::Stdout::lock();
-    if cli.stdout {
-        writeln!(out, "{STREAM_HEADER}")?;
-    }
+    let mut stream = if cli.stdout {
+        Some(StreamWriter::new(
+            facecap_cli::Stdout::lock(),
+            model.shape.n_points,
+            model.settings.scheme.as_deref(),
+        )?)
+    } else {
+        None
+    };
     let mut first = true;
     for frame in source.by_ref() {
         let frame = frame?;
@@ -196,13 +200,17 @@ fn run(cli: &Cli) -> Result<()> {
             tracked.source.as_str(),
             tracked.reason.map_or("-", |r| r.as_str())
         ));
-        if cli.stdout {
-            writeln!(
-                out,
-                "{}",
-                stream_line(&frame.name, status, tracked.reason, result.error, &rel)?
-            )?;
-            out.flush()?;
+        if let Some(st) = stream.as_mut() {
+            let line = StreamFrame {
+                name: frame.name.clone(),
+                status: status.as_str().to_string(),
+                reason: tracked.reason.map(|r| r.as_str().to_string()),
+                error: result.error,
+                shape: rel.clone(),
+                size: None,
+            };
+            st.frame(&line, w as u32, h as u32)
+                .with_context(|| format!("frame {}: writing the stream", frame.name))?;
         }
         bar.inc(1);
         bar.set_message(format!("{} {}", frame.name, status.as_str()));

@@ -5,8 +5,8 @@ use std::process::Command;
 use facecap_aam::AamModel;
 use facecap_aam::settings::BuildSettings;
 use facecap_aam::synthetic::{SyntheticSpec, make_training_set, write_training_folder};
-use facecap_aam::track::parse_stream_line;
 use facecap_core::formats::read_shape;
+use facecap_core::formats::stream::StreamReader;
 
 /// Mean landmark distance (pixels of the 160x120 synthetic frames) between a tracked
 /// shape file and its truth.
@@ -78,13 +78,12 @@ fn tracks_frames_and_streams() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let text = String::from_utf8_lossy(&out.stdout);
-    let frames_out: Vec<_> = text
-        .lines()
-        .enumerate()
-        .filter_map(|(i, l)| parse_stream_line(l, i + 1).unwrap())
-        .collect();
+    let mut reader = StreamReader::new(&out.stdout[..]);
+    let frames_out: Vec<_> = reader.by_ref().collect::<Result<_, _>>().unwrap();
     assert_eq!(frames_out.len(), 4);
+    // The header says the point count; every frame the size it refers to.
+    assert_eq!(reader.points(), Some(model.shape.n_points));
+    assert!(frames_out.iter().all(|f| f.size == Some((160, 120))));
     for (k, t) in truth_files.iter().enumerate() {
         let name = format!("{k:03}");
         let err = frame_error(&out_dir.join(format!("{name}.asf3d")), t);
@@ -114,12 +113,8 @@ fn tracks_frames_and_streams() {
         let want = if i == 0 { "grid" } else { "tracked" };
         assert_eq!(f[7], want, "{line}");
     }
-    assert!(
-        text.lines()
-            .next()
-            .unwrap()
-            .starts_with("# facecap aam-track stream v2")
-    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.starts_with("# facecap stream v3"), "{text}");
     // The robust search tracks the same frames; a bad threshold is refused.
     let robust_dir = d.path().join("robust");
     let out = Command::new(env!("CARGO_BIN_EXE_aam-track"))

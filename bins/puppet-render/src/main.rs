@@ -25,8 +25,9 @@
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, ValueEnum};
+use facecap_core::formats::stream::StreamReader;
 use facecap_core::scheme::Scheme;
-use facecap_core::shape::{Coordinates, Shape3};
+use facecap_core::shape::Shape3;
 use facecap_mesh::TriMesh;
 use facecap_puppet::{
     Animator, DeformKind, IdwOptions, Puppet, RbfOptions, Strings, open_mouth, pc2, to_puppet_axes,
@@ -34,7 +35,6 @@ use facecap_puppet::{
 use facecap_render::playback::{CameraPreset, Playback};
 use facecap_render::{Camera, Overlay, RenderOptions, Renderer};
 use nalgebra::Vector3;
-use std::io::BufRead;
 use std::path::{Path, PathBuf};
 
 mod window;
@@ -105,7 +105,8 @@ struct Cli {
     /// Write the animated vertices as a Blender PC2 point cache.
     #[arg(long)]
     pc2: Option<PathBuf>,
-    /// Image size the control shapes' relative coordinates refer to, WxH.
+    /// Image size the control shapes' relative coordinates refer to, WxH: for `.asf3d`
+    /// frames, `--base` and streams older than v3 (a v3 stream says each frame's size).
     #[arg(long, default_value = "640x480")]
     image_size: String,
     /// Rendered frame size, WxH.
@@ -131,44 +132,6 @@ struct Cli {
     markers: bool,
     /// Control shapes (.asf3d), in playback order.
     frames: Vec<PathBuf>,
-}
-
-/// One `aam-track --stdout` line: `frame<TAB>name<TAB>status<TAB>error<TAB>n<TAB>x y z ...`
-/// and, in stream version 2, `<TAB>why` (relative x, y; z in pixels). `None` for
-/// comments and blank lines.
-fn parse_stream_line(line: &str, no: usize) -> Result<Option<(String, Shape3)>> {
-    let t = line.trim_end();
-    if t.is_empty() || t.starts_with('#') {
-        return Ok(None);
-    }
-    let f: Vec<&str> = t.split('\t').collect();
-    if !(f.len() == 6 || f.len() == 7) || f[0] != "frame" {
-        bail!(
-            "stdin line {no}: expected 'frame<TAB>name<TAB>status<TAB>error<TAB>n<TAB>x y z ...[<TAB>why]'"
-        );
-    }
-    let n: usize = f[4]
-        .parse()
-        .with_context(|| format!("stdin line {no}: bad point count '{}'", f[4]))?;
-    let nums: Vec<f64> = f[5]
-        .split_whitespace()
-        .map(|x| x.parse::<f64>())
-        .collect::<Result<_, _>>()
-        .with_context(|| format!("stdin line {no}: bad coordinate"))?;
-    if nums.len() != 3 * n {
-        bail!("stdin line {no}: {} numbers for {n} points", nums.len());
-    }
-    if nums.iter().any(|v| !v.is_finite()) {
-        bail!("stdin line {no}: a coordinate is not finite");
-    }
-    let pts = nums
-        .chunks_exact(3)
-        .map(|c| Vector3::new(c[0], c[1], c[2]))
-        .collect();
-    Ok(Some((
-        f[1].to_string(),
-        Shape3::from_points(pts, Coordinates::Relative),
-    )))
 }
 
 fn read_frame(path: &Path) -> Result<Shape3> {
@@ -241,13 +204,15 @@ fn run(cli: Cli) -> Result<()> {
         Puppet::bind(mesh, strings, scheme.as_ref(), kind).context("cannot bind the puppet")?;
 
     // Frames: (name, shape) in order.
-    let mut frames: Vec<(String, Shape3)> = Vec::new();
+    // Frames: (name, shape, the image size its relative coordinates refer to), in order.
+    let default_size = (iw as f64, ih as f64);
+    let mut frames: Vec<(String, Shape3, (f64, f64))> = Vec::new();
     if cli.stdin {
-        for (i, line) in std::io::stdin().lock().lines().enumerate() {
-            let line = line.context("cannot read standard input")?;
-            if let Some(f) = parse_stream_line(&line, i + 1)? {
-                frames.push(f);
-            }
+        let stdin = std::io::stdin().lock();
+        for f in StreamReader::new(stdin) {
+            let f = f.context("standard input")?;
+            let size = f.size.map_or(default_size, |(w, h)| (w as f64, h as f64));
+            frames.push((f.name, f.shape, size));
         }
     } else {
         for p in &cli.frames {
@@ -255,16 +220,15 @@ fn run(cli: Cli) -> Result<()> {
                 .file_stem()
                 .map(|s| s.to_string_lossy().into_owned())
                 .unwrap_or_else(|| format!("frame{}", frames.len()));
-            frames.push((name, read_frame(p)?));
+            frames.push((name, read_frame(p)?, default_size));
         }
     }
     if frames.is_empty() {
         bail!("no frames");
     }
-    let (w, h) = (iw as f64, ih as f64);
-    let base = match &cli.base {
-        Some(p) => read_frame(p)?,
-        None => frames[0].1.clone(),
+    let (base, (w, h)) = match &cli.base {
+        Some(p) => (read_frame(p)?, default_size),
+        None => (frames[0].1.clone(), frames[0].2),
     };
     let base_what = cli
         .base
@@ -329,7 +293,8 @@ fn run(cli: Cli) -> Result<()> {
     let keep = cli.pc2.is_some() || cli.window;
     let mut cache: Vec<Vec<[f32; 3]>> = Vec::new();
     let mut posed = Vec::new();
-    for (i, (name, shape)) in frames.iter().enumerate() {
+    for (i, (name, shape, (w, h))) in frames.iter().enumerate() {
+        let (w, h) = (*w, *h);
         let t = animator
             .translations(&to_puppet_axes(shape, w, h))
             .with_context(|| format!("frame {i} ({name})"))?;
@@ -356,7 +321,7 @@ fn run(cli: Cli) -> Result<()> {
     }
     if cli.window {
         drop(renderer);
-        let names: Vec<String> = frames.iter().map(|(n, _)| n.clone()).collect();
+        let names: Vec<String> = frames.iter().map(|(n, _, _)| n.clone()).collect();
         let overlay = |i: usize| cache.get(i).map(|p| overlay_of(p)).unwrap_or_default();
         let take = window::Take {
             mesh: &puppet.mesh,

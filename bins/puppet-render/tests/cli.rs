@@ -187,6 +187,99 @@ fn a_take_gives_a_pc2_cache_and_pngs() {
     }
 }
 
+/// The same take as an `aam-track --stdout` stream on standard input gives the same PC2
+/// cache as the `.asf3d` files, and the stream's own frame size wins over `--image-size`.
+#[test]
+fn a_stream_on_stdin_poses_the_puppet_as_the_files_do() {
+    use facecap_core::formats::stream::{StreamFrame, StreamWriter};
+    use std::io::Write;
+    let d = tempfile::tempdir().unwrap();
+    let (obj, strings, lm) = setup(d.path());
+    let mut files = Vec::new();
+    let mut stream = Vec::new();
+    {
+        let mut w = StreamWriter::new(&mut stream, 4, Some("grid-4")).unwrap();
+        for k in 0..3 {
+            let mut l = lm.clone();
+            l[3].z += 0.5 * k as f64;
+            let f = d.path().join(format!("f{k}.asf3d"));
+            write_frame(&f, &l);
+            let shape = facecap_core::formats::read_shape(&f).unwrap();
+            let frame = StreamFrame {
+                name: format!("f{k}"),
+                status: "converged".into(),
+                reason: None,
+                error: 0.01,
+                shape,
+                size: None,
+            };
+            w.frame(&frame, 640, 480).unwrap();
+            files.push(f.display().to_string());
+        }
+    }
+    let common = |pc2: &Path| -> Vec<String> {
+        vec![
+            "--puppet".into(),
+            obj.display().to_string(),
+            "--strings".into(),
+            strings.display().to_string(),
+            "--pc2".into(),
+            pc2.display().to_string(),
+        ]
+    };
+    let from_files = d.path().join("files.pc2");
+    let out = bin()
+        .args(common(&from_files))
+        .args(&files)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let from_stream = d.path().join("stream.pc2");
+    let mut child = bin()
+        .args(common(&from_stream))
+        .args(["--stdin", "--image-size", "100x100"])
+        .stdin(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    child.stdin.take().unwrap().write_all(&stream).unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let a = facecap_puppet::pc2::read_pc2(&from_files).unwrap();
+    let b = facecap_puppet::pc2::read_pc2(&from_stream).unwrap();
+    assert_eq!(a.frames.len(), 3);
+    assert_eq!(a.frames, b.frames);
+    // A damaged stream is refused with its line.
+    let mut child = bin()
+        .args(common(&d.path().join("x.pc2")))
+        .arg("--stdin")
+        .stdin(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(b"#% points 4\nframe\ta\tconverged\t0.1\t4\t1 2 3\n")
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("stream line 2: 3 coordinates for 4 points"),
+        "{err}"
+    );
+}
+
 /// The project's own sample puppet (data/puppet: face-synth's procedural head with
 /// facecap-sparse strings) renders a small take: neutral, then the jaw dropped.
 #[test]

@@ -1,4 +1,4 @@
-//! Tracking: frame sources, the tracker state and the line-oriented stream format.
+//! Tracking: frame sources and the tracker state.
 //!
 //! A [`FrameSource`] yields named frames; [`ImageFolderSource`] reads image files from
 //! folders, globs or lists (video files and cameras come with the capture work through the
@@ -26,26 +26,14 @@
 //! Detection runs only at the start, after a loss, and as the periodic check: a
 //! tracked frame costs a fit and its score.
 //!
-//! # Stream format (`aam-track --stdout`)
-//! A header comment, then one line per frame, tab-separated, UTF-8, flushed after each
-//! frame:
-//!
-//! ```text
-//! # facecap aam-track stream v2: ...
-//! frame <TAB> <name> <TAB> <status> <TAB> <error> <TAB> <n> <TAB> x0 y0 z0 x1 y1 z1 … <TAB> <why>
-//! ```
-//!
-//! `status` is `converged`, `not-converged` or `lost`; `error` the fit error; `n` the
-//! number of points; then `3n` space-separated numbers: x and y relative to the frame
-//! (as in `.asf3d`), z in the same pixel scale; `why` is `-` for a found frame and the
-//! reason for a lost one (`no-face`, `poor-fit`). Lines starting with `#` are comments.
-//! Version 1 lines (without `why`) are read as well. [`parse_stream_line`] reads a line
-//! back (for `puppet-render --stdin`).
+//! # Output
+//! `aam-track --stdout` writes the landmark stream of
+//! [`facecap_core::formats::stream`] (`status` is `converged`, `not-converged` or `lost`;
+//! `why` the [`LossReason`] of a lost frame); `puppet-render --stdin` reads it.
 
 use std::path::{Path, PathBuf};
 
-use facecap_core::shape::{Coordinates, PointInfo, Shape3};
-use nalgebra::Vector3;
+use facecap_core::shape::Shape3;
 
 use std::collections::VecDeque;
 
@@ -810,117 +798,6 @@ fn better(a: &Attempt, b: Option<&Attempt>) -> bool {
     }
 }
 
-/// The header comment of the stream (its first line).
-pub const STREAM_HEADER: &str = "# facecap aam-track stream v2: frame<TAB>name<TAB>status<TAB>error<TAB>n<TAB>x y z ...<TAB>why (- or the reason a frame is lost)";
-
-/// One frame of the stream format.
-#[derive(Debug, Clone, PartialEq)]
-pub struct StreamFrame {
-    /// Frame name.
-    pub name: String,
-    /// Status word.
-    pub status: String,
-    /// Why the frame is lost (`None` for found frames and version 1 lines).
-    pub reason: Option<String>,
-    /// Fit error.
-    pub error: f64,
-    /// The shape (relative x, y; z in pixel scale), one closed path.
-    pub shape: Shape3,
-}
-
-/// Formats a frame as a stream line (no newline). `shape` must be relative.
-pub fn stream_line(
-    name: &str,
-    status: FrameStatus,
-    reason: Option<LossReason>,
-    error: f64,
-    shape: &Shape3,
-) -> Result<String> {
-    if shape.coordinates != Coordinates::Relative {
-        return Err(AamError::Fit(
-            "stream lines hold relative coordinates".into(),
-        ));
-    }
-    let clean: String = name
-        .chars()
-        .map(|c| if c.is_whitespace() { '_' } else { c })
-        .collect();
-    let mut s = format!(
-        "frame\t{clean}\t{}\t{error}\t{}\t",
-        status.as_str(),
-        shape.len()
-    );
-    let nums: Vec<String> = shape
-        .points
-        .iter()
-        .flat_map(|p| [p.x, p.y, p.z])
-        .map(|v| format!("{v}"))
-        .collect();
-    s.push_str(&nums.join(" "));
-    s.push('\t');
-    s.push_str(reason.map_or("-", LossReason::as_str));
-    Ok(s)
-}
-
-/// Parses a stream line; `Ok(None)` for comments and blank lines. `line_no` names the
-/// line in errors.
-pub fn parse_stream_line(line: &str, line_no: usize) -> Result<Option<StreamFrame>> {
-    let t = line.trim_end_matches(['\r', '\n']);
-    if t.trim().is_empty() || t.starts_with('#') {
-        return Ok(None);
-    }
-    let err = |what: &str| AamError::Fit(format!("stream line {line_no}: {what}"));
-    let f: Vec<&str> = t.split('\t').collect();
-    if !(f.len() == 6 || f.len() == 7) || f[0] != "frame" {
-        return Err(err(
-            "expected 'frame', name, status, error, point count, coordinates and (version 2) why, tab-separated",
-        ));
-    }
-    let reason = match f.get(6).map(|w| w.trim()) {
-        None | Some("-") => None,
-        Some("") => return Err(err("empty 'why' field (use - for a found frame)")),
-        Some(w) => Some(w.to_string()),
-    };
-    let error: f64 = f[3].parse().map_err(|_| err("error is not a number"))?;
-    let n: usize = f[4]
-        .parse()
-        .map_err(|_| err("point count is not an integer"))?;
-    let v: Vec<f64> = f[5]
-        .split_whitespace()
-        .map(|x| x.parse::<f64>())
-        .collect::<std::result::Result<_, _>>()
-        .map_err(|_| err("a coordinate is not a number"))?;
-    if v.len() != 3 * n {
-        return Err(err(&format!(
-            "{} coordinates for {n} points (expected {})",
-            v.len(),
-            3 * n
-        )));
-    }
-    if v.iter().any(|x| !x.is_finite()) {
-        return Err(err("a coordinate is not finite"));
-    }
-    let points: Vec<Vector3<f64>> = v
-        .chunks_exact(3)
-        .map(|c| Vector3::new(c[0], c[1], c[2]))
-        .collect();
-    let mut shape = Shape3::from_points(points, Coordinates::Relative);
-    shape.info = (0..n)
-        .map(|i| PointInfo {
-            connects_from: (i + n - 1) % n.max(1),
-            connects_to: (i + 1) % n.max(1),
-            ..PointInfo::default()
-        })
-        .collect();
-    Ok(Some(StreamFrame {
-        name: f[1].to_string(),
-        status: f[2].to_string(),
-        reason,
-        error,
-        shape,
-    }))
-}
-
 /// The frame with the fitted mesh (triangles, green) and landmarks (red) drawn on it.
 pub fn draw_overlay(
     image: &FrameImage,
@@ -961,42 +838,4 @@ pub fn draw_overlay(
         }
     }
     out
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn stream_round_trip() {
-        let s = Shape3::from_points(
-            vec![
-                Vector3::new(0.25, 0.5, 3.0),
-                Vector3::new(0.75, 0.125, -1.5),
-            ],
-            Coordinates::Relative,
-        );
-        let line = stream_line("frame 01", FrameStatus::Converged, None, 0.0125, &s).unwrap();
-        let f = parse_stream_line(&line, 1).unwrap().unwrap();
-        assert_eq!(f.name, "frame_01");
-        assert_eq!(f.status, "converged");
-        assert_eq!(f.reason, None);
-        assert_eq!(f.error, 0.0125);
-        assert_eq!(f.shape.points, s.points);
-        let lost = stream_line("b", FrameStatus::Lost, Some(LossReason::NoFace), 0.5, &s).unwrap();
-        let f = parse_stream_line(&lost, 2).unwrap().unwrap();
-        assert_eq!(
-            (f.status.as_str(), f.reason.as_deref()),
-            ("lost", Some("no-face"))
-        );
-        // Version 1 lines (no 'why') still parse.
-        let v1 = lost.rsplit_once('\t').unwrap().0;
-        let f = parse_stream_line(v1, 3).unwrap().unwrap();
-        assert_eq!((f.status.as_str(), f.reason), ("lost", None));
-        assert_eq!(f.error, 0.5);
-        assert_eq!(f.shape.points, s.points);
-        assert!(parse_stream_line("# comment", 2).unwrap().is_none());
-        let e = parse_stream_line("frame\ta\tlost\t0.1\t2\t1 2 3", 7).unwrap_err();
-        assert!(e.to_string().contains("line 7"), "{e}");
-    }
 }
