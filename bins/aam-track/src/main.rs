@@ -6,8 +6,10 @@
 //!
 //! Writes `DIR/<frame>.asf3d` per frame (x, y relative to the frame, z in pixel scale),
 //! `DIR/summary.csv` (frame, iterations, error, status, milliseconds, score, limit,
-//! source, why), optional overlay PNGs, and with `--stdout` one stream line per frame
-//! (format: `facecap_aam::track`).
+//! source, why), optional overlay PNGs, and with `--stdout` the landmark stream
+//! (`facecap_core::formats::stream`). When the reader of the stream goes away
+//! (`aam-track --stdout ... | head`), tracking stops there, `summary.csv` is written for
+//! the frames done, and the exit code is 0.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -147,17 +149,30 @@ fn run(cli: &Cli) -> Result<()> {
     let bar = facecap_cli::progress(source.len_hint().unwrap_or(0) as u64, cli.quiet);
     let mut csv =
         String::from("frame,iterations,error,status,milliseconds,score,limit,source,why\n");
+    // The stream, if asked for; `gone` once its reader has gone (`| head`): tracking
+    // stops there, with summary.csv for the frames done.
+    let mut gone = false;
     let mut stream = if cli.stdout {
-        Some(StreamWriter::new(
+        match StreamWriter::new(
             facecap_cli::Stdout::lock(),
             model.shape.n_points,
             model.settings.scheme.as_deref(),
-        )?)
+        ) {
+            Ok(w) => Some(w),
+            Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => {
+                gone = true;
+                None
+            }
+            Err(e) => return Err(e).context("writing the stream header"),
+        }
     } else {
         None
     };
     let mut first = true;
     for frame in source.by_ref() {
+        if gone {
+            break;
+        }
         let frame = frame?;
         let (w, h) = frame.image.size();
         if first {
@@ -209,8 +224,14 @@ fn run(cli: &Cli) -> Result<()> {
                 shape: rel.clone(),
                 size: None,
             };
-            st.frame(&line, w as u32, h as u32)
-                .with_context(|| format!("frame {}: writing the stream", frame.name))?;
+            match st.frame(&line, w as u32, h as u32) {
+                Ok(()) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => gone = true,
+                Err(e) => {
+                    return Err(e)
+                        .with_context(|| format!("frame {}: writing the stream", frame.name));
+                }
+            }
         }
         bar.inc(1);
         bar.set_message(format!("{} {}", frame.name, status.as_str()));

@@ -169,4 +169,35 @@ fn tracks_frames_and_streams() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("missing.amf"));
+    // A stream reader that goes away (`| head`): exit 0, nothing on stderr, and
+    // summary.csv for the frames tracked, each with its shape file.
+    let cut_dir = d.path().join("cut");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_aam-track"))
+        .args([
+            mp.to_str().unwrap(),
+            frames.to_str().unwrap(),
+            "--out",
+            cut_dir.to_str().unwrap(),
+            "--stdout",
+            "-q",
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success() && err.is_empty(),
+        "{:?} {err}",
+        out.status
+    );
+    let summary = std::fs::read_to_string(cut_dir.join("summary.csv")).unwrap();
+    let rows: Vec<&str> = summary.lines().skip(1).collect();
+    assert!(rows.len() <= 4, "{summary}");
+    for r in rows {
+        let name = r.split(',').next().unwrap();
+        assert!(cut_dir.join(format!("{name}.asf3d")).is_file(), "{name}");
+    }
 }

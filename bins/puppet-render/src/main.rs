@@ -19,7 +19,8 @@
 //! Esc/`Q` quits; playback loops. `--exit-after-frames N` closes the window after N drawn
 //! frames (for tests and demos).
 //!
-//! Control shapes have x and y relative to an image of `--image-size` (default 640x480)
+//! Control shapes have x and y relative to their image (a v3 stream says each frame's
+//! size; `.asf3d` files and older streams are taken as `--image-size`, default 640x480)
 //! and z in pixels growing away from the camera (`.asf3d`); they are brought into the
 //! puppet's axes (x right, y up, z towards the viewer) before alignment.
 
@@ -203,7 +204,6 @@ fn run(cli: Cli) -> Result<()> {
     let puppet =
         Puppet::bind(mesh, strings, scheme.as_ref(), kind).context("cannot bind the puppet")?;
 
-    // Frames: (name, shape) in order.
     // Frames: (name, shape, the image size its relative coordinates refer to), in order.
     let default_size = (iw as f64, ih as f64);
     let mut frames: Vec<(String, Shape3, (f64, f64))> = Vec::new();

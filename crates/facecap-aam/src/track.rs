@@ -77,7 +77,8 @@ pub fn is_image_file(p: &Path) -> bool {
     FileKind::IMAGES.accepts(p)
 }
 
-/// Image files from folders, globs or file names, in sorted order.
+/// Image files from folders, globs or file names, in the inputs' order (each folder or
+/// glob sorted).
 #[derive(Debug, Clone)]
 pub struct ImageFolderSource {
     files: Vec<PathBuf>,

@@ -25,10 +25,10 @@ pub struct FileKind {
 }
 
 impl FileKind {
-    /// Images facecap reads: PNG, JPEG, BMP, PGM/PPM, TIFF.
+    /// Images facecap decodes: PNG and JPEG (the `image` crate is built with those two).
     pub const IMAGES: FileKind = FileKind {
         what: "image",
-        extensions: &["png", "jpg", "jpeg", "bmp", "pgm", "ppm", "tif"],
+        extensions: &["png", "jpg", "jpeg"],
     };
     /// Landmark shapes: AAM-API `.asf`, facecap's `.asf3d`, iBUG `.pts`.
     pub const SHAPES: FileKind = FileKind {
@@ -258,9 +258,8 @@ mod tests {
         assert_eq!(e.to_string(), "nope/: no such file or folder");
         let e = expand_one(&root, &FileKind::IMAGES).unwrap_err();
         assert!(
-            e.to_string().ends_with(
-                "folder holds no image file (.png, .jpg, .jpeg, .bmp, .pgm, .ppm, .tif)"
-            ),
+            e.to_string()
+                .ends_with("folder holds no image file (.png, .jpg, .jpeg)"),
             "{e}"
         );
         let pat = format!("{root}/*.asf");

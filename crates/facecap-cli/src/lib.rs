@@ -64,7 +64,7 @@ pub fn error_line(name: &str, e: &anyhow::Error) -> String {
     let mut last = String::new();
     for (i, c) in e.chain().enumerate() {
         let text = c.to_string();
-        if i > 0 && last.ends_with(&text) {
+        if i > 0 && (last == text || last.ends_with(&format!(": {text}"))) {
             continue;
         }
         if i > 0 {

@@ -61,6 +61,7 @@ pub struct StreamFrame {
 #[derive(Debug)]
 pub struct StreamWriter<W: Write> {
     out: W,
+    points: usize,
     size: Option<(u32, u32)>,
 }
 
@@ -71,27 +72,46 @@ impl<W: Write> StreamWriter<W> {
         writeln!(out, "#% points {points}")?;
         if let Some(s) = scheme {
             let clean: String = s.split_whitespace().collect::<Vec<_>>().join("_");
-            writeln!(out, "#% scheme {clean}")?;
+            if !clean.is_empty() {
+                writeln!(out, "#% scheme {clean}")?;
+            }
         }
         out.flush()?;
-        Ok(StreamWriter { out, size: None })
+        Ok(StreamWriter {
+            out,
+            points,
+            size: None,
+        })
     }
 
-    /// Writes one frame of a `width` x `height` image. `frame.shape` must be relative
-    /// and finite; a name's whitespace becomes `_`.
+    /// Writes one frame of a `width` x `height` image (a frame that carries a size must
+    /// carry this one). The shape must be relative, finite and have the header's point
+    /// count; a name's whitespace becomes `_`. Nothing is written for a refused frame.
     pub fn frame(&mut self, frame: &StreamFrame, width: u32, height: u32) -> std::io::Result<()> {
-        let bad = |m: &str| std::io::Error::new(std::io::ErrorKind::InvalidInput, m.to_string());
+        let bad = |m: String| std::io::Error::new(std::io::ErrorKind::InvalidInput, m);
         if frame.shape.coordinates != Coordinates::Relative {
-            return Err(bad("stream lines hold relative coordinates"));
+            return Err(bad("stream lines hold relative coordinates".into()));
         }
-        if !frame.error.is_finite() {
-            return Err(bad("the fit error is not finite"));
+        if frame.shape.len() != self.points {
+            return Err(bad(format!(
+                "frame {}: {} points where the header says {}",
+                frame.name,
+                frame.shape.len(),
+                self.points
+            )));
         }
+        if frame.size.is_some_and(|s| s != (width, height)) || width == 0 || height == 0 {
+            return Err(bad(format!(
+                "frame {}: size {width}x{height} (the frame says {:?})",
+                frame.name, frame.size
+            )));
+        }
+        let text = line(frame).map_err(bad)?;
         if self.size != Some((width, height)) {
             writeln!(self.out, "#% size {width}x{height}")?;
             self.size = Some((width, height));
         }
-        writeln!(self.out, "{}", line(frame).map_err(|m| bad(&m))?)?;
+        writeln!(self.out, "{text}")?;
         self.out.flush()
     }
 }
@@ -103,6 +123,14 @@ pub fn line(frame: &StreamFrame) -> Result<String, String> {
             .map(|c| if c.is_whitespace() { '_' } else { c })
             .collect()
     };
+    if let Some(r) = frame.reason.as_deref()
+        && (r.trim().is_empty() || r.trim() == "-")
+    {
+        return Err(format!(
+            "frame {}: why {r:?} (give None for a found frame)",
+            frame.name
+        ));
+    }
     let mut nums = Vec::with_capacity(3 * frame.shape.len());
     for p in &frame.shape.points {
         for v in [p.x, p.y, p.z] {
@@ -265,10 +293,8 @@ pub fn parse_line(line: &str, line_no: usize) -> Result<Option<StreamFrame>, Str
         Some("") => return Err(err("empty 'why' field (use - for a found frame)")),
         Some(w) => Some(w.to_string()),
     };
+    // The fit error is informational: any number, inf and NaN included.
     let error: f64 = f[3].parse().map_err(|_| err("error is not a number"))?;
-    if !error.is_finite() {
-        return Err(err("error is not finite"));
-    }
     let n: usize = f[4]
         .parse()
         .map_err(|_| err("point count is not an integer"))?;
@@ -377,7 +403,10 @@ mod tests {
                 "frame\ta\tlost\t0.1\t2\t1 2 3\n",
                 "2: 3 coordinates for 2 points",
             ),
-            ("frame\ta\tlost\tNaN\t1\t1 2 3\n", "2: error is not finite"),
+            (
+                "frame\ta\tlost\tbig\t1\t1 2 3\n",
+                "2: error is not a number",
+            ),
             (
                 "frame\ta\tlost\t0.1\t1\t1 inf 3\n",
                 "2: a coordinate is not finite",
@@ -400,7 +429,28 @@ mod tests {
         // The writer refuses what the reader would refuse.
         let mut f = frame("a", "converged", None, 0.1);
         f.shape.points[0].x = f64::NAN;
-        let mut w = StreamWriter::new(Vec::new(), 2, None).unwrap();
+        let mut w = StreamWriter::new(Vec::new(), 2, Some("  ")).unwrap();
         assert!(w.frame(&f, 640, 480).is_err());
+        assert!(
+            w.frame(&frame("a", "lost", Some(""), 0.1), 640, 480)
+                .is_err()
+        );
+        let mut three = frame("a", "converged", None, 0.1);
+        three.shape.points.push(Vector3::new(0.0, 0.0, 0.0));
+        assert!(w.frame(&three, 640, 480).is_err());
+        let mut sized = frame("a", "converged", None, 0.1);
+        sized.size = Some((320, 240));
+        assert!(w.frame(&sized, 640, 480).is_err());
+        // Nothing was written for the refused frames, not even a size line; a
+        // non-finite fit error is fine; an all-blank scheme is left out.
+        w.frame(&frame("b", "converged", None, f64::INFINITY), 640, 480)
+            .unwrap();
+        let text = String::from_utf8(w.out).unwrap();
+        assert!(!text.contains("#% scheme"), "{text}");
+        assert_eq!(text.matches("#% size").count(), 1, "{text}");
+        let f: Vec<_> = StreamReader::new(text.as_bytes())
+            .collect::<Result<_, _>>()
+            .unwrap();
+        assert_eq!((f.len(), f[0].error), (1, f64::INFINITY));
     }
 }
