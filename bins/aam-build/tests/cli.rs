@@ -125,14 +125,9 @@ fn build_describe_eval_and_errors() {
     assert!(!d.path().join("x.amf").exists());
     // A reader that goes away (`aam-build describe m.amf | head -c 0`): a quiet end,
     // exit 0, nothing on stderr. The pipe is closed before the model is even read.
-    let mut child = bin()
-        .args(["describe", model.to_str().unwrap()])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    drop(child.stdout.take());
-    let out = child.wait_with_output().unwrap();
+    let out =
+        facecap_cli::output_with_closed_stdout(bin().args(["describe", model.to_str().unwrap()]))
+            .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
         out.status.success() && err.is_empty(),

@@ -172,21 +172,17 @@ fn tracks_frames_and_streams() {
     // A stream reader that goes away (`| head`): exit 0, nothing on stderr, and
     // summary.csv for the frames tracked, each with its shape file.
     let cut_dir = d.path().join("cut");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_aam-track"))
-        .args([
+    let out = facecap_cli::output_with_closed_stdout(
+        Command::new(env!("CARGO_BIN_EXE_aam-track")).args([
             mp.to_str().unwrap(),
             frames.to_str().unwrap(),
             "--out",
             cut_dir.to_str().unwrap(),
             "--stdout",
             "-q",
-        ])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    drop(child.stdout.take());
-    let out = child.wait_with_output().unwrap();
+        ]),
+    )
+    .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
         out.status.success() && err.is_empty(),

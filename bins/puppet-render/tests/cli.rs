@@ -192,7 +192,6 @@ fn a_take_gives_a_pc2_cache_and_pngs() {
 #[test]
 fn a_stream_on_stdin_poses_the_puppet_as_the_files_do() {
     use facecap_core::formats::stream::{StreamFrame, StreamWriter};
-    use std::io::Write;
     let d = tempfile::tempdir().unwrap();
     let (obj, strings, lm) = setup(d.path());
     let mut files = Vec::new();
@@ -239,15 +238,13 @@ fn a_stream_on_stdin_poses_the_puppet_as_the_files_do() {
         String::from_utf8_lossy(&out.stderr)
     );
     let from_stream = d.path().join("stream.pc2");
-    let mut child = bin()
-        .args(common(&from_stream))
-        .args(["--stdin", "--image-size", "100x100"])
-        .stdin(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    child.stdin.take().unwrap().write_all(&stream).unwrap();
-    let out = child.wait_with_output().unwrap();
+    let out = facecap_cli::output_with_stdin(
+        bin()
+            .args(common(&from_stream))
+            .args(["--stdin", "--image-size", "100x100"]),
+        &stream,
+    )
+    .unwrap();
     assert!(
         out.status.success(),
         "{}",
@@ -258,20 +255,11 @@ fn a_stream_on_stdin_poses_the_puppet_as_the_files_do() {
     assert_eq!(a.frames.len(), 3);
     assert_eq!(a.frames, b.frames);
     // A damaged stream is refused with its line.
-    let mut child = bin()
-        .args(common(&d.path().join("x.pc2")))
-        .arg("--stdin")
-        .stdin(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    child
-        .stdin
-        .take()
-        .unwrap()
-        .write_all(b"#% points 4\nframe\ta\tconverged\t0.1\t4\t1 2 3\n")
-        .unwrap();
-    let out = child.wait_with_output().unwrap();
+    let out = facecap_cli::output_with_stdin(
+        bin().args(common(&d.path().join("x.pc2"))).arg("--stdin"),
+        b"#% points 4\nframe\ta\tconverged\t0.1\t4\t1 2 3\n",
+    )
+    .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(
