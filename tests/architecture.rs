@@ -1,0 +1,120 @@
+//! The crate graph stays as ARCHITECTURE.md draws it: `cargo metadata` gives every
+//! workspace package's facecap dependencies, and each library crate may depend only on
+//! the crates its "Architecture invariant" names (the table below mirrors them). A new
+//! library crate fails this test until it is added here and to ARCHITECTURE.md.
+//! Binaries (`bins/*`) and this test package may use any crate; only they may use
+//! `facecap-cli`. Dev-dependencies (test data from face-synth) are not checked.
+
+use std::collections::{BTreeMap, BTreeSet};
+
+/// Each library crate and the facecap crates it may depend on.
+const ALLOWED: [(&str, &[&str]); 11] = [
+    ("facecap-core", &[]),
+    ("facecap-capture", &[]),
+    ("facecap-cli", &[]),
+    ("facecap-mesh", &["facecap-core"]),
+    ("facecap-stereo", &["facecap-core"]),
+    ("facecap-calib", &["facecap-core", "facecap-stereo"]),
+    ("facecap-puppet", &["facecap-core", "facecap-mesh"]),
+    ("facecap-render", &["facecap-core", "facecap-mesh"]),
+    (
+        "facecap-synth",
+        &["facecap-core", "facecap-mesh", "facecap-stereo"],
+    ),
+    ("facecap-detect", &["facecap-core"]),
+    (
+        "facecap-aam",
+        &["facecap-core", "facecap-detect", "facecap-capture"],
+    ),
+];
+
+/// (package, is a binary crate under bins/) -> its normal facecap dependencies.
+fn graph() -> BTreeMap<(String, bool), BTreeSet<String>> {
+    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let out = std::process::Command::new(cargo)
+        .args([
+            "metadata",
+            "--format-version",
+            "1",
+            "--no-deps",
+            "--offline",
+        ])
+        .current_dir(&root)
+        .output()
+        .expect("cargo metadata runs");
+    assert!(
+        out.status.success(),
+        "cargo metadata: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let m: serde_json::Value = serde_json::from_slice(&out.stdout).expect("metadata is JSON");
+    let bins = root.join("bins").canonicalize().expect("bins folder");
+    let mut g = BTreeMap::new();
+    for p in m["packages"].as_array().expect("packages") {
+        let name = p["name"].as_str().expect("name").to_string();
+        let manifest = std::path::Path::new(p["manifest_path"].as_str().expect("manifest"));
+        let is_bin = manifest.canonicalize().is_ok_and(|m| m.starts_with(&bins));
+        let deps = p["dependencies"]
+            .as_array()
+            .expect("dependencies")
+            .iter()
+            .filter(|d| d["kind"].is_null())
+            .filter_map(|d| d["name"].as_str())
+            .filter(|n| n.starts_with("facecap-"))
+            .map(str::to_string)
+            .collect();
+        g.insert((name, is_bin), deps);
+    }
+    g
+}
+
+#[test]
+fn library_crates_depend_only_on_what_architecture_md_allows() {
+    let allowed: BTreeMap<&str, BTreeSet<&str>> = ALLOWED
+        .iter()
+        .map(|(k, v)| (*k, v.iter().copied().collect()))
+        .collect();
+    let g = graph();
+    assert!(g.len() >= 18, "packages: {:?}", g.keys());
+    let mut problems = Vec::new();
+    for ((name, is_bin), deps) in &g {
+        if *is_bin || name == "facecap-e2e" {
+            continue;
+        }
+        let Some(ok) = allowed.get(name.as_str()) else {
+            problems.push(format!(
+                "{name}: a library crate that ARCHITECTURE.md and this test do not know"
+            ));
+            continue;
+        };
+        for d in deps {
+            if !ok.contains(d.as_str()) {
+                problems.push(format!(
+                    "{name} depends on {d}, which its invariant forbids"
+                ));
+            }
+        }
+    }
+    for ((name, is_bin), deps) in &g {
+        if deps.contains("facecap-cli") && !is_bin {
+            problems.push(format!("{name} depends on facecap-cli (binaries only)"));
+        }
+    }
+    assert!(problems.is_empty(), "{}", problems.join("\n"));
+    // Every crate ARCHITECTURE.md lists is in the workspace, and the document names it.
+    let doc = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../ARCHITECTURE.md"),
+    )
+    .expect("ARCHITECTURE.md");
+    for (name, _) in ALLOWED {
+        assert!(
+            g.keys().any(|(n, _)| n == name),
+            "{name} is in the table but not in the workspace"
+        );
+        assert!(
+            doc.contains(&format!("### `crates/{name}`")),
+            "ARCHITECTURE.md has no section for {name}"
+        );
+    }
+}
