@@ -11,92 +11,19 @@
 //! the image to be exact everywhere (chessboards) are ray traced instead (see
 //! [`crate::chessboard`]).
 //!
-//! Each pixel holds `s × s` samples on a regular grid (`s` = [`RenderOptions::supersampling`]);
-//! a triangle covers a sample when its three edge functions agree in sign at the sample
-//! (Pineda, "A parallel algorithm for polygon rasterization", SIGGRAPH 1988). Depth and the
-//! attributes are interpolated perspective-correctly: the screen-space barycentrics `b_i`
-//! are weighted by `1/z_i` and renormalised, and the z-test keeps the largest `1/z` (the
-//! nearest surface). Coverage and depth are per sample; shading is per pixel and triangle,
-//! at the mean barycentrics of that triangle's samples, weighted by their number (the
-//! multisample anti-aliasing scheme), so a pixel's colour is the coverage-weighted mean of
-//! the surfaces and background it sees.
-//!
-//! # Pixel convention
-//! Pixel coordinates put the centre of the top-left pixel at (0, 0), x to the right, y
-//! down (as [`facecap_core::Shape`] and OpenCV). Pixel `(px, py)` covers
-//! `[px - 0.5, px + 0.5] × [py - 0.5, py + 0.5]`; its sample `(i, j)` (`0 <= i, j < s`) is at
-//! `(px - 0.5 + (i + 0.5)/s, py - 0.5 + (j + 0.5)/s)`.
-//!
-//! # Determinism
-//! Images are rendered in bands of rows in parallel (rayon); every band reads only the
-//! shared, immutable inputs and visits the triangles in index order, so each pixel's value
-//! is the same whatever the number of threads or their scheduling. No floating-point sum
-//! crosses a band.
+//! Coverage, depth and the barycentrics of each sample are `facecap-raster`'s (its crate
+//! documentation gives the method, the pixel convention and why the output does not
+//! depend on the number of threads): each pixel holds `s × s` samples on a regular grid
+//! (`s` = [`RenderOptions::supersampling`]); shading is per pixel and triangle, at the
+//! mean barycentrics of that triangle's samples, weighted by their number (the
+//! multisample anti-aliasing scheme), so a pixel's colour is the coverage-weighted mean
+//! of the surfaces and background it sees.
 
 use crate::camera::{Camera, Pose};
+use facecap_raster::{Coverage, GridVertex, Sampling};
 use nalgebra::{Vector2, Vector3};
-use rayon::prelude::*;
 
-/// An RGB texture in linear [0, 1] values, addressed by OBJ-style texture coordinates
-/// (u to the right, v up).
-#[derive(Debug, Clone, PartialEq)]
-pub struct Texture {
-    pub width: usize,
-    pub height: usize,
-    /// Row-major texels, top row first.
-    pub data: Vec<[f32; 3]>,
-}
-
-impl Texture {
-    /// A texture of one colour.
-    pub fn constant(rgb: [f32; 3]) -> Self {
-        Texture {
-            width: 1,
-            height: 1,
-            data: vec![rgb],
-        }
-    }
-
-    /// A texture filled by `f(u, v)` evaluated at each texel centre.
-    pub fn from_fn(width: usize, height: usize, f: impl Fn(f64, f64) -> [f32; 3] + Sync) -> Self {
-        let mut data = vec![[0.0f32; 3]; width * height];
-        data.par_chunks_mut(width.max(1))
-            .enumerate()
-            .for_each(|(row, out)| {
-                let v = 1.0 - (row as f64 + 0.5) / height as f64;
-                for (col, t) in out.iter_mut().enumerate() {
-                    let u = (col as f64 + 0.5) / width as f64;
-                    *t = f(u, v);
-                }
-            });
-        Texture {
-            width,
-            height,
-            data,
-        }
-    }
-
-    /// Bilinear lookup at texture coordinates (clamped to the edge).
-    pub fn sample(&self, u: f32, v: f32) -> [f32; 3] {
-        if self.width <= 1 && self.height <= 1 {
-            return self.data.first().copied().unwrap_or([0.0; 3]);
-        }
-        let x = (u * self.width as f32 - 0.5).clamp(0.0, (self.width - 1) as f32);
-        let y = ((1.0 - v) * self.height as f32 - 0.5).clamp(0.0, (self.height - 1) as f32);
-        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
-        let (x1, y1) = ((x0 + 1).min(self.width - 1), (y0 + 1).min(self.height - 1));
-        let (tx, ty) = (x - x0 as f32, y - y0 as f32);
-        let at = |xx: usize, yy: usize| self.data[yy * self.width + xx];
-        let (a, b, c, d) = (at(x0, y0), at(x1, y0), at(x0, y1), at(x1, y1));
-        let mut out = [0.0f32; 3];
-        for k in 0..3 {
-            let top = a[k] + (b[k] - a[k]) * tx;
-            let bot = c[k] + (d[k] - c[k]) * tx;
-            out[k] = top + (bot - top) * ty;
-        }
-        out
-    }
-}
+pub use facecap_raster::{Texture, quantize};
 
 /// A mesh ready to draw: positions and normals in the scene's reference frame (the left
 /// camera's frame, millimetres), triangles with per-corner texture coordinates and a
@@ -128,31 +55,8 @@ impl RenderMesh {
 
     /// Recomputes area-weighted vertex normals from the triangles.
     pub fn recompute_normals(&mut self) {
-        self.normals = vertex_normals(&self.positions, &self.triangles);
+        self.normals = facecap_mesh::compute_vertex_normals(&self.positions, &self.triangles);
     }
-}
-
-/// Area-weighted vertex normals (the cross product of two edges, summed per vertex).
-pub fn vertex_normals(positions: &[Vector3<f64>], triangles: &[[u32; 3]]) -> Vec<Vector3<f64>> {
-    let mut n = vec![Vector3::zeros(); positions.len()];
-    for t in triangles {
-        let (a, b, c) = (
-            positions[t[0] as usize],
-            positions[t[1] as usize],
-            positions[t[2] as usize],
-        );
-        let f = (b - a).cross(&(c - a));
-        for &v in t {
-            n[v as usize] += f;
-        }
-    }
-    for v in &mut n {
-        let l = v.norm();
-        if l > 0.0 {
-            *v /= l;
-        }
-    }
-    n
 }
 
 /// A directional light with an ambient term (Lambert's law).
@@ -310,19 +214,6 @@ impl Frame {
     }
 }
 
-/// Rounds a linear value in [0, 1] to 8 bits.
-pub fn quantize(v: f32) -> u8 {
-    (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8
-}
-
-/// A vertex after projection: sample-grid coordinates and 1/z, or `None` behind the camera.
-#[derive(Clone, Copy)]
-struct Projected {
-    u: f64,
-    v: f64,
-    iz: f64,
-}
-
 const NEAR: f64 = 1.0;
 
 /// Renders a mesh seen by one camera.
@@ -338,10 +229,7 @@ pub fn render(
     view: &View,
     opts: &RenderOptions,
 ) -> Frame {
-    let s = opts.supersampling.max(1) as usize;
-    let (w, h) = (view.width as usize, view.height as usize);
-    let (sw, sh) = (w * s, h * s);
-    let sf = s as f64;
+    let sampling = Sampling::grid(opts.supersampling);
 
     // Vertices into the camera frame and through the lens.
     let cam_pos: Vec<Vector3<f64>> = mesh
@@ -349,7 +237,7 @@ pub fn render(
         .iter()
         .map(|p| view.pose.transform(p))
         .collect();
-    let proj: Vec<Option<Projected>> = cam_pos
+    let proj: Vec<Option<GridVertex>> = cam_pos
         .iter()
         .map(|x| {
             if x.z.is_nan() || x.z <= NEAR {
@@ -359,9 +247,10 @@ pub fn render(
             if !p.x.is_finite() || !p.y.is_finite() {
                 return None;
             }
-            Some(Projected {
-                u: (p.x + 0.5) * sf - 0.5,
-                v: (p.y + 0.5) * sf - 0.5,
+            let (u, v) = sampling.to_grid(p.x, p.y);
+            Some(GridVertex {
+                u,
+                v,
                 iz: 1.0 / x.z,
             })
         })
@@ -373,189 +262,59 @@ pub fn render(
         .collect();
     let l = view.pose.rotation * Vector3::from(light.direction);
     let l = if l.norm() > 0.0 { l.normalize() } else { l };
-
-    // Bin triangles into bands of sample rows.
-    let band_px = opts.band_rows.max(1) as usize;
-    let band_s = band_px * s;
-    let nbands = h.div_ceil(band_px);
-    let mut bins: Vec<Vec<u32>> = vec![Vec::new(); nbands];
-    for (ti, t) in mesh.triangles.iter().enumerate() {
-        let (Some(a), Some(b), Some(c)) = (
-            proj[t[0] as usize],
-            proj[t[1] as usize],
-            proj[t[2] as usize],
-        ) else {
-            continue;
-        };
-        let ymin = a.v.min(b.v).min(c.v).ceil().max(0.0);
-        let ymax = a.v.max(b.v).max(c.v).floor().min(sh as f64 - 1.0);
-        let xmin = a.u.min(b.u).min(c.u).ceil().max(0.0);
-        let xmax = a.u.max(b.u).max(c.u).floor().min(sw as f64 - 1.0);
-        if ymin > ymax || xmin > xmax {
-            continue;
-        }
-        let b0 = ymin as usize / band_s;
-        let b1 = (ymax as usize / band_s).min(nbands - 1);
-        for bin in &mut bins[b0..=b1] {
-            bin.push(ti as u32);
-        }
-    }
-
-    let mut rgb = vec![[0.0f32; 3]; w * h];
-    let mut depth = vec![f32::INFINITY; w * h];
     let grey = Texture::constant([0.5, 0.5, 0.5]);
 
-    rgb.par_chunks_mut(w * band_px)
-        .zip(depth.par_chunks_mut(w * band_px))
-        .enumerate()
-        .for_each(|(band, (rgb_out, depth_out))| {
-            let py0 = band * band_px;
-            let rows_px = rgb_out.len() / w;
-            let sy0 = py0 * s;
-            let rows_s = rows_px * s;
-            let n = sw * rows_s;
-            let mut zbuf = vec![0.0f64; n]; // 1/z; 0 = nothing
-            let mut tri = vec![u32::MAX; n];
-            let mut bary = vec![[0.0f32; 2]; n];
-            for &ti in &bins[band] {
-                let t = mesh.triangles[ti as usize];
-                let (Some(a), Some(b), Some(c)) = (
-                    proj[t[0] as usize],
-                    proj[t[1] as usize],
-                    proj[t[2] as usize],
-                ) else {
-                    continue;
-                };
-                raster_triangle(a, b, c, ti, sw, sy0, rows_s, &mut zbuf, &mut tri, &mut bary);
+    // Shade once per pixel and triangle (at the mean barycentrics of the triangle's
+    // samples in the pixel), weighted by its sample count.
+    let pixel = |px: usize, py: usize, cov: &Coverage| -> ([f32; 3], f32) {
+        let mut acc = [0.0f32; 3];
+        for g in cov.seen {
+            let nb = g.samples as f32;
+            let c = shade(
+                mesh,
+                textures,
+                &grey,
+                &cam_pos,
+                &cam_normals,
+                &l,
+                light,
+                g.triangle as usize,
+                [g.bary_sum[0] / nb, g.bary_sum[1] / nb],
+            );
+            for q in 0..3 {
+                acc[q] += c[q] * nb;
             }
-            // Shade: once per pixel and triangle (at the mean barycentrics of the
-            // triangle's samples in the pixel), weighted by its sample count; coverage and
-            // visibility stay per sample (as multisample anti-aliasing does).
-            let mut groups: Vec<(u32, [f32; 2], u32)> = Vec::with_capacity(s * s);
-            for row in 0..rows_px {
-                let py = py0 + row;
-                for px in 0..w {
-                    groups.clear();
-                    let mut nearest = 0.0f64;
-                    let mut n_bg = 0u32;
-                    for j in 0..s {
-                        let base = (row * s + j) * sw + px * s;
-                        for i in 0..s {
-                            let k = base + i;
-                            let t = tri[k];
-                            if t == u32::MAX {
-                                n_bg += 1;
-                                continue;
-                            }
-                            nearest = nearest.max(zbuf[k]);
-                            match groups.iter_mut().find(|g| g.0 == t) {
-                                Some(g) => {
-                                    g.1[0] += bary[k][0];
-                                    g.1[1] += bary[k][1];
-                                    g.2 += 1;
-                                }
-                                None => groups.push((t, bary[k], 1)),
-                            }
-                        }
-                    }
-                    let mut acc = [0.0f32; 3];
-                    for &(t, b, n) in &groups {
-                        let nb = n as f32;
-                        let c = shade(
-                            mesh,
-                            textures,
-                            &grey,
-                            &cam_pos,
-                            &cam_normals,
-                            &l,
-                            light,
-                            t as usize,
-                            [b[0] / nb, b[1] / nb],
-                        );
-                        for q in 0..3 {
-                            acc[q] += c[q] * nb;
-                        }
-                    }
-                    if n_bg > 0 {
-                        let c = background_colour(background, view, px as f64, py as f64);
-                        for q in 0..3 {
-                            acc[q] += c[q] * n_bg as f32;
-                        }
-                    }
-                    let inv = 1.0 / (s * s) as f32;
-                    rgb_out[row * w + px] = [acc[0] * inv, acc[1] * inv, acc[2] * inv];
-                    if nearest > 0.0 {
-                        depth_out[row * w + px] = (1.0 / nearest) as f32;
-                    }
-                }
+        }
+        if cov.background > 0 {
+            let c = background_colour(background, view, px as f64, py as f64);
+            for q in 0..3 {
+                acc[q] += c[q] * cov.background as f32;
             }
-        });
-
+        }
+        let inv = 1.0 / cov.samples as f32;
+        let depth = if cov.nearest_iz > 0.0 {
+            (1.0 / cov.nearest_iz) as f32
+        } else {
+            f32::INFINITY
+        };
+        ([acc[0] * inv, acc[1] * inv, acc[2] * inv], depth)
+    };
+    let pixels = facecap_raster::rasterize(
+        view.width,
+        view.height,
+        sampling,
+        opts.band_rows,
+        &proj,
+        &mesh.triangles,
+        ([0.0f32; 3], f32::INFINITY),
+        pixel,
+    );
+    let (rgb, depth) = pixels.into_iter().unzip();
     Frame {
         width: view.width,
         height: view.height,
         rgb,
         depth,
-    }
-}
-
-#[allow(clippy::too_many_arguments)]
-fn raster_triangle(
-    a: Projected,
-    b: Projected,
-    c: Projected,
-    ti: u32,
-    sw: usize,
-    sy0: usize,
-    rows_s: usize,
-    zbuf: &mut [f64],
-    tri: &mut [u32],
-    bary: &mut [[f32; 2]],
-) {
-    let area = (b.u - a.u) * (c.v - a.v) - (b.v - a.v) * (c.u - a.u);
-    if area.is_nan() || area.abs() <= 1e-12 {
-        return;
-    }
-    let inv_area = 1.0 / area;
-    let ymin = (a.v.min(b.v).min(c.v).ceil().max(sy0 as f64)) as i64;
-    let ymax =
-        (a.v.max(b.v)
-            .max(c.v)
-            .floor()
-            .min((sy0 + rows_s) as f64 - 1.0)) as i64;
-    let xmin = (a.u.min(b.u).min(c.u).ceil().max(0.0)) as i64;
-    let xmax = (a.u.max(b.u).max(c.u).floor().min(sw as f64 - 1.0)) as i64;
-    if ymin > ymax || xmin > xmax {
-        return;
-    }
-    // Edge functions are evaluated from the edge's endpoints in a canonical order (by
-    // position), so that the two triangles sharing an edge compute exactly opposite values:
-    // a sample on the edge is then inside at least one of them (no cracks).
-    let (va, vb, vc) = (a, b, c);
-    let edge = |p: Projected, q: Projected, x: f64, y: f64| -> f64 {
-        let swap = (q.u, q.v) < (p.u, p.v);
-        let (p, q) = if swap { (q, p) } else { (p, q) };
-        let e = (q.u - p.u) * (y - p.v) - (q.v - p.v) * (x - p.u);
-        if swap { -e } else { e }
-    };
-    for y in ymin..=ymax {
-        let yf = y as f64;
-        let row = (y as usize - sy0) * sw;
-        for x in xmin..=xmax {
-            let xf = x as f64;
-            let w0 = edge(vb, vc, xf, yf) * inv_area;
-            let w1 = edge(vc, va, xf, yf) * inv_area;
-            let w2 = edge(va, vb, xf, yf) * inv_area;
-            if w0 >= 0.0 && w1 >= 0.0 && w2 >= 0.0 {
-                let iz = w0 * a.iz + w1 * b.iz + w2 * c.iz;
-                let k = row + x as usize;
-                if iz > zbuf[k] {
-                    zbuf[k] = iz;
-                    tri[k] = ti;
-                    bary[k] = [(w0 * a.iz / iz) as f32, (w1 * b.iz / iz) as f32];
-                }
-            }
-        }
     }
 }
 
