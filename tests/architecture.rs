@@ -8,18 +8,27 @@
 use std::collections::{BTreeMap, BTreeSet};
 
 /// Each library crate and the facecap crates it may depend on.
-const ALLOWED: [(&str, &[&str]); 11] = [
+const ALLOWED: [(&str, &[&str]); 12] = [
     ("facecap-core", &[]),
+    ("facecap-raster", &[]),
     ("facecap-capture", &[]),
     ("facecap-cli", &[]),
     ("facecap-mesh", &["facecap-core"]),
     ("facecap-stereo", &["facecap-core"]),
     ("facecap-calib", &["facecap-core", "facecap-stereo"]),
     ("facecap-puppet", &["facecap-core", "facecap-mesh"]),
-    ("facecap-render", &["facecap-core", "facecap-mesh"]),
+    (
+        "facecap-render",
+        &["facecap-core", "facecap-mesh", "facecap-raster"],
+    ),
     (
         "facecap-synth",
-        &["facecap-core", "facecap-mesh", "facecap-stereo"],
+        &[
+            "facecap-core",
+            "facecap-mesh",
+            "facecap-raster",
+            "facecap-stereo",
+        ],
     ),
     ("facecap-detect", &["facecap-core"]),
     (
@@ -116,5 +125,49 @@ fn library_crates_depend_only_on_what_architecture_md_allows() {
             doc.contains(&format!("### `crates/{name}`")),
             "ARCHITECTURE.md has no section for {name}"
         );
+    }
+}
+
+/// The CPU-only crates (the synthetic data, the rasterizer, and what the stereo,
+/// calibration and AAM crates are built from) have no GPU or window library anywhere in
+/// their normal dependency trees, so their builds and outputs do not depend on a driver.
+#[test]
+fn cpu_crates_pull_in_no_gpu_library() {
+    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    for krate in [
+        "facecap-raster",
+        "facecap-synth",
+        "facecap-stereo",
+        "facecap-calib",
+        "facecap-aam",
+    ] {
+        let out = std::process::Command::new(&cargo)
+            .args([
+                "tree",
+                "--offline",
+                "-e",
+                "normal",
+                "--prefix",
+                "none",
+                "-p",
+                krate,
+            ])
+            .current_dir(&root)
+            .output()
+            .expect("cargo tree runs");
+        assert!(
+            out.status.success(),
+            "cargo tree -p {krate}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let tree = String::from_utf8_lossy(&out.stdout);
+        assert!(tree.contains(krate), "{krate}: {tree}");
+        for gpu in ["wgpu ", "winit ", "facecap-render "] {
+            assert!(
+                !tree.lines().any(|l| l.starts_with(gpu)),
+                "{krate} depends on {gpu}through: {tree}"
+            );
+        }
     }
 }

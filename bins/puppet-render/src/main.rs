@@ -10,8 +10,9 @@
 //! or `--deform idw`, the thesis's Shepard weights with the mouth split), takes the first
 //! frame (or `--base FILE`) as the neutral control shape, and for every control shape
 //! (`.asf3d` files, or with `--stdin` the `aam-track --stdout` stream) writes the posed
-//! puppet rendered offscreen as `DIR/<frame name>.png` (headless: Mesa's lavapipe is
-//! enough). `--pc2 take.pc2` also writes the animated vertices as a Blender PC2 point
+//! puppet rendered offscreen as `DIR/<frame name>.png` (headless: `--renderer auto`, the
+//! default, draws on the graphics adapter when one exists, a GPU or Mesa's lavapipe, and
+//! otherwise on the CPU rasterizer, saying so in one line; `gpu` and `cpu` choose). `--pc2 take.pc2` also writes the animated vertices as a Blender PC2 point
 //! cache for the same `.obj`. `--window` plays the posed frames in a window at `--fps`
 //! (X11; under Xvfb on a headless machine): Space pauses and resumes, Right/Left (or
 //! `.`/`,`) step one frame while paused, Up/Down and left-button drags orbit the camera,
@@ -34,7 +35,7 @@ use facecap_puppet::{
     Animator, DeformKind, IdwOptions, Puppet, RbfOptions, Strings, open_mouth, pc2, to_puppet_axes,
 };
 use facecap_render::playback::{CameraPreset, Playback};
-use facecap_render::{Camera, Overlay, RenderOptions, Renderer};
+use facecap_render::{BackendChoice, Camera, Overlay, RenderOptions, Renderer};
 use nalgebra::Vector3;
 use std::path::{Path, PathBuf};
 
@@ -56,6 +57,16 @@ enum View {
     NearProfile,
     /// Free orbit: --yaw and --pitch.
     Orbit,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum RendererArg {
+    /// The graphics adapter when one exists, else the CPU.
+    Auto,
+    /// wgpu on a graphics adapter (fails without one).
+    Gpu,
+    /// The CPU rasterizer (no graphics driver needed).
+    Cpu,
 }
 
 /// Drive a 3D face mesh with captured control shapes and render it.
@@ -125,6 +136,10 @@ struct Cli {
     /// Multisampling of the rendered frames (1 or 4; 1 is several times faster on lavapipe).
     #[arg(long, default_value_t = 4)]
     samples: u32,
+    /// Renderer for the PNG frames: the graphics adapter (wgpu: a GPU, or Mesa's
+    /// lavapipe), the CPU rasterizer, or auto (the adapter when one exists, else the CPU).
+    #[arg(long, value_enum, default_value_t = RendererArg::Auto)]
+    renderer: RendererArg,
     /// Draw the mesh edges.
     #[arg(long)]
     wireframe: bool,
@@ -147,6 +162,9 @@ fn main() -> std::process::ExitCode {
 fn run(cli: Cli) -> Result<()> {
     if !cli.window && cli.out.is_none() && cli.pc2.is_none() {
         bail!("nothing to do: give --out DIR, --pc2 FILE and/or --window");
+    }
+    if cli.window && matches!(cli.renderer, RendererArg::Cpu) {
+        bail!("--window draws with the graphics adapter: use --renderer auto or gpu");
     }
     if cli.exit_after_frames.is_some() && !cli.window {
         bail!("--exit-after-frames only applies to --window");
@@ -242,9 +260,20 @@ fn run(cli: Cli) -> Result<()> {
         Some(dir) => {
             std::fs::create_dir_all(dir)
                 .with_context(|| format!("cannot create {}", dir.display()))?;
-            let mut r = Renderer::new_offscreen_with_samples(rw, rh, cli.samples)?;
+            let choice = match cli.renderer {
+                RendererArg::Auto => BackendChoice::Auto,
+                RendererArg::Gpu => BackendChoice::Gpu,
+                RendererArg::Cpu => BackendChoice::Cpu,
+            };
+            let mut r = Renderer::offscreen(rw, rh, cli.samples, choice)?;
             r.set_mesh(&puppet.mesh);
-            eprintln!("puppet-render: rendering on {}", r.adapter_info());
+            match r.fallback_reason() {
+                Some(_) => eprintln!(
+                    "puppet-render: no graphics adapter, rendering on the CPU ({}; for wgpu install a GPU driver or Mesa's lavapipe: mesa-vulkan-drivers libvulkan1)",
+                    r.adapter_info()
+                ),
+                None => eprintln!("puppet-render: rendering on {}", r.adapter_info()),
+            }
             Some(r)
         }
         None => None,

@@ -144,21 +144,14 @@ fn a_take_gives_a_pc2_cache_and_pngs() {
         "--deform".into(),
         "idw".into(),
     ];
-    let render = std::env::var_os("PUPPET_RENDER_NO_GPU").is_none();
-    if render {
-        args.extend([
-            "--out".into(),
-            out_dir.display().to_string(),
-            "--markers".into(),
-        ]);
-    }
+    args.extend([
+        "--out".into(),
+        out_dir.display().to_string(),
+        "--markers".into(),
+    ]);
     args.extend(frames.iter().map(|f| f.display().to_string()));
     let out = bin().args(&args).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    if !out.status.success() && err.contains("no graphics adapter") {
-        eprintln!("skipping the rendering part: {err}");
-        return;
-    }
     assert!(out.status.success(), "{err}");
     let cache = facecap_puppet::pc2::read_pc2(&pc2).unwrap();
     assert_eq!(cache.frames.len(), 3);
@@ -173,17 +166,15 @@ fn a_take_gives_a_pc2_cache_and_pngs() {
         dz1 > 0.2 && dz1 < 0.55 && (dz2 - 2.0 * dz1).abs() < 0.1,
         "{dz1} {dz2}"
     );
-    if render {
-        for k in 0..3 {
-            let p = out_dir.join(format!("f{k}.png"));
-            let img = image::open(&p).unwrap().to_rgba8();
-            assert_eq!(img.dimensions(), (640, 480));
-            assert!(
-                img.pixels().filter(|q| q.0[0] > 100).count() > 1000,
-                "{} looks empty",
-                p.display()
-            );
-        }
+    for k in 0..3 {
+        let p = out_dir.join(format!("f{k}.png"));
+        let img = image::open(&p).unwrap().to_rgba8();
+        assert_eq!(img.dimensions(), (640, 480));
+        assert!(
+            img.pixels().filter(|q| q.0[0] > 100).count() > 1000,
+            "{} looks empty",
+            p.display()
+        );
     }
 }
 
@@ -323,10 +314,6 @@ fn the_sample_puppet_renders() {
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    if !out.status.success() && err.contains("no graphics adapter") {
-        eprintln!("skipping: {err}");
-        return;
-    }
     assert!(out.status.success(), "{err}");
     let a = image::open(out_dir.join("take0.png")).unwrap().to_rgba8();
     let b = image::open(out_dir.join("take1.png")).unwrap().to_rgba8();
@@ -334,4 +321,68 @@ fn the_sample_puppet_renders() {
     assert!(lit > 20_000, "the head covers only {lit} pixels");
     let changed = a.pixels().zip(b.pixels()).filter(|(x, y)| x != y).count();
     assert!(changed > 200, "the jaw drop changed only {changed} pixels");
+}
+
+/// Without any graphics adapter (the Vulkan loader pointed at no driver), the default
+/// `--renderer auto` says so in one line and renders on the CPU, the same bytes as
+/// `--renderer cpu`; `--renderer gpu` fails with a one-line error naming what to install.
+#[test]
+fn without_an_adapter_auto_renders_on_the_cpu() {
+    let root = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/puppet"));
+    let golden = PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../tests/golden/track"
+    ));
+    let frames: Vec<PathBuf> = ["frame_0000", "frame_0007"]
+        .iter()
+        .map(|f| golden.join(format!("{f}.asf3d")))
+        .collect();
+    let d = tempfile::tempdir().unwrap();
+    let run = |renderer: &str| {
+        let out_dir = d.path().join(renderer);
+        let out = bin()
+            .env("VK_ICD_FILENAMES", d.path().join("no-such-driver.json"))
+            .env("VK_DRIVER_FILES", d.path().join("no-such-driver.json"))
+            .args(["--puppet", root.join("head.obj").to_str().unwrap()])
+            .args(["--strings", root.join("head.strings").to_str().unwrap()])
+            .args(["--renderer", renderer, "--out", out_dir.to_str().unwrap()])
+            .args(&frames)
+            .output()
+            .unwrap();
+        (out, out_dir)
+    };
+    let (auto, auto_dir) = run("auto");
+    let err = String::from_utf8_lossy(&auto.stderr);
+    assert!(auto.status.success(), "{err}");
+    let notes: Vec<&str> = err
+        .lines()
+        .filter(|l| l.contains("graphics adapter"))
+        .collect();
+    assert_eq!(notes.len(), 1, "{err}");
+    assert!(notes[0].contains("rendering on the CPU") && notes[0].contains("mesa-vulkan-drivers"));
+    let (cpu, cpu_dir) = run("cpu");
+    assert!(
+        cpu.status.success(),
+        "{}",
+        String::from_utf8_lossy(&cpu.stderr)
+    );
+    for f in ["frame_0000.png", "frame_0007.png"] {
+        let a = std::fs::read(auto_dir.join(f)).unwrap();
+        let b = std::fs::read(cpu_dir.join(f)).unwrap();
+        assert!(
+            a == b,
+            "{f}: auto without an adapter differs from --renderer cpu"
+        );
+        let img = image::load_from_memory(&a).unwrap().to_rgba8();
+        let lit = img.pixels().filter(|p| p.0[0] > 80).count();
+        assert!(lit > 20_000, "{f}: the head covers only {lit} pixels");
+    }
+    let (gpu, _) = run("gpu");
+    let err = String::from_utf8_lossy(&gpu.stderr);
+    assert_eq!(gpu.status.code(), Some(2), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.contains("no graphics adapter") && err.contains("mesa-vulkan-drivers"),
+        "{err}"
+    );
 }

@@ -1,10 +1,10 @@
-//! Offscreen frames per second at 640x480: upload new vertex positions, render, read back.
-//! Uses the ICT FaceKit neutral mesh when ../shared/data is there, else a 6k-triangle
-//! sphere. Skips where no Vulkan adapter exists.
+//! Offscreen frames per second at 640x480 on both back ends: upload new vertex positions,
+//! render, read back. Uses the ICT FaceKit neutral mesh when ../shared/data is there,
+//! beside a 6k-triangle sphere. The wgpu back end is skipped where no adapter exists.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use facecap_mesh::TriMesh;
-use facecap_render::{Camera, Overlay, RenderOptions, Renderer};
+use facecap_render::{BackendChoice, Camera, Overlay, RenderOptions, Renderer};
 use nalgebra::Vector3;
 use std::hint::black_box;
 
@@ -37,17 +37,23 @@ fn bench(c: &mut Criterion) {
     if let Ok(m) = TriMesh::load_obj(&ict) {
         meshes.push(("ict_53k", m));
     }
-    for samples in [1u32, 4] {
-        let mut r = match Renderer::new_offscreen_with_samples(640, 480, samples) {
+    for (backend, samples) in [
+        (BackendChoice::Gpu, 1u32),
+        (BackendChoice::Gpu, 4),
+        (BackendChoice::Cpu, 1),
+        (BackendChoice::Cpu, 4),
+    ] {
+        let mut r = match Renderer::offscreen(640, 480, samples, backend) {
             Ok(r) => r,
             Err(e) => {
-                eprintln!("skipping offscreen benchmark: {e}");
-                return;
+                eprintln!("skipping the {backend:?} back end: {e}");
+                continue;
             }
         };
+        let tag = format!("{backend:?}").to_lowercase();
         eprintln!("adapter: {}", r.adapter_info());
         for (name, m) in &meshes {
-            let name = format!("{name}_msaa{samples}");
+            let name = format!("{tag}_{name}_msaa{samples}");
             r.set_mesh(m);
             let bb = m.bounding_box().expect("bbox");
             let cam = Camera::frontal(bb.center(), 0.5 * bb.diagonal());
