@@ -16,7 +16,7 @@
 use crate::{Camera, LineVertex, Overlay, RenderError, RenderOptions, line_lists};
 use facecap_mesh::TriMesh;
 use facecap_raster::{Coverage, GridVertex, Sampling, linear_to_srgb8};
-use glam::{Mat4, Vec3, Vec4};
+use glam::{Vec3, Vec4};
 use rayon::prelude::*;
 
 struct CpuMesh {
@@ -108,14 +108,8 @@ impl CpuRenderer {
     ) -> image::RgbaImage {
         let (w, h) = (self.width, self.height);
         let aspect = w as f64 / h as f64;
-        let vp64 = camera.view_projection(aspect);
-        let vp32: nalgebra::Matrix4<f32> = vp64.cast();
-        let vp = Mat4::from_cols_slice(vp32.as_slice());
-        let eye = Vec3::new(
-            camera.eye.x as f32,
-            camera.eye.y as f32,
-            camera.eye.z as f32,
-        );
+        let vp = camera.view_projection_f32(aspect);
+        let eye = camera.eye_f32();
         let project = |p: [f32; 3]| -> Option<Screen> {
             let c = vp * Vec4::new(p[0], p[1], p[2], 1.0);
             if !c.is_finite() || c.w <= 0.0 || c.z < 0.0 || c.z > c.w {

@@ -6,7 +6,6 @@ use crate::{
     line_lists,
 };
 use facecap_mesh::TriMesh;
-use nalgebra::Matrix4;
 
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
@@ -564,16 +563,10 @@ impl GpuRenderer {
     }
 
     fn write_uniforms(&self, buf: &wgpu::Buffer, camera: &Camera, depth_offset: f32) {
-        let vp = camera.view_projection(self.width as f64 / self.height as f64);
-        let vp: Matrix4<f32> = vp.cast();
+        let vp = camera.view_projection_f32(self.width as f64 / self.height as f64);
         let u = Uniforms {
-            view_proj: vp.into(),
-            eye: [
-                camera.eye.x as f32,
-                camera.eye.y as f32,
-                camera.eye.z as f32,
-                1.0,
-            ],
+            view_proj: vp.to_cols_array_2d(),
+            eye: camera.eye_f32().extend(1.0).to_array(),
             params: [depth_offset, 0.0, 0.0, 0.0],
         };
         self.queue.write_buffer(buf, 0, bytemuck::bytes_of(&u));

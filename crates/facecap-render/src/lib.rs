@@ -412,6 +412,18 @@ impl Camera {
     pub fn view_projection(&self, aspect: f64) -> Matrix4<f64> {
         self.projection(aspect) * self.view()
     }
+
+    /// [`Camera::view_projection`] in f32, as both back ends transform vertices with it
+    /// (the wgpu uniform and the CPU rasterizer's vertex stage).
+    pub fn view_projection_f32(&self, aspect: f64) -> glam::Mat4 {
+        let m: Matrix4<f32> = self.view_projection(aspect).cast();
+        glam::Mat4::from_cols_slice(m.as_slice())
+    }
+
+    /// The eye position in f32.
+    pub fn eye_f32(&self) -> glam::Vec3 {
+        glam::DVec3::new(self.eye.x, self.eye.y, self.eye.z).as_vec3()
+    }
 }
 
 /// Per-frame drawing options.
