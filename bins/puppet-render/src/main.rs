@@ -20,6 +20,14 @@
 //! Esc/`Q` quits; playback loops. `--exit-after-frames N` closes the window after N drawn
 //! frames (for tests and demos).
 //!
+//! The stream is read line by line: with `--stdin` every frame is posed and its PNG
+//! written as its line arrives, and `--stdin --window` plays live
+//! (`aam-track --stdout ... | puppet-render --stdin --window`): the window shows each
+//! frame as it arrives (pause to look back over the frames received, resume to follow
+//! again); when the stream ends it goes on playing the whole take, looping. Closing the
+//! window while the stream is still open stops at once with exit code 1 (no PC2 cache is
+//! written then).
+//!
 //! Control shapes have x and y relative to their image (a v3 stream says each frame's
 //! size; `.asf3d` files and older streams are taken as `--image-size`, default 640x480)
 //! and z in pixels growing away from the camera (`.asf3d`); they are brought into the
@@ -222,41 +230,35 @@ fn run(cli: Cli) -> Result<()> {
     let puppet =
         Puppet::bind(mesh, strings, scheme.as_ref(), kind).context("cannot bind the puppet")?;
 
-    // Frames: (name, shape, the image size its relative coordinates refer to), in order.
     let default_size = (iw as f64, ih as f64);
-    let mut frames: Vec<(String, Shape3, (f64, f64))> = Vec::new();
-    if cli.stdin {
-        let stdin = std::io::stdin().lock();
-        for f in StreamReader::new(stdin) {
-            let f = f.context("standard input")?;
-            let size = f.size.map_or(default_size, |(w, h)| (w as f64, h as f64));
-            frames.push((f.name, f.shape, size));
+    // Frames as they come: (name, shape, the image size its relative coordinates refer
+    // to). A stream is read line by line, so each frame is posed and drawn as it arrives.
+    let files = cli.frames.clone();
+    let stdin = cli.stdin;
+    // Made where it is read (standard input's lock stays on one thread).
+    let source = move || -> Source {
+        if stdin {
+            Box::new(StreamReader::new(std::io::stdin().lock()).map(move |f| {
+                let f = f.context("standard input")?;
+                let size = f.size.map_or(default_size, |(w, h)| (w as f64, h as f64));
+                Ok((f.name, f.shape, size))
+            }))
+        } else {
+            Box::new(files.into_iter().enumerate().map(move |(i, p)| {
+                let name = p
+                    .file_stem()
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .unwrap_or_else(|| format!("frame{i}"));
+                Ok((name, read_frame(&p)?, default_size))
+            }))
         }
-    } else {
-        for p in &cli.frames {
-            let name = p
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_else(|| format!("frame{}", frames.len()));
-            frames.push((name, read_frame(p)?, default_size));
-        }
-    }
-    if frames.is_empty() {
-        bail!("no frames");
-    }
-    let (base, (w, h)) = match &cli.base {
-        Some(p) => (read_frame(p)?, default_size),
-        None => (frames[0].1.clone(), frames[0].2),
     };
-    let base_what = cli
-        .base
-        .as_ref()
-        .map(|p| p.display().to_string())
-        .unwrap_or_else(|| format!("the first frame ({})", frames[0].0));
-    let animator = Animator::new(&puppet.l_base, &to_puppet_axes(&base, w, h))
-        .with_context(|| format!("base control shape {base_what}"))?;
+    let base = match &cli.base {
+        Some(p) => Some((read_frame(p)?, default_size, p.display().to_string())),
+        None => None,
+    };
 
-    let mut renderer = match &cli.out {
+    let renderer = match &cli.out {
         Some(dir) => {
             std::fs::create_dir_all(dir)
                 .with_context(|| format!("cannot create {}", dir.display()))?;
@@ -280,7 +282,7 @@ fn run(cli: Cli) -> Result<()> {
     };
     let lb = facecap_mesh::Aabb::of_points(&puppet.l_base).context("no landmarks")?;
     let radius = 0.75 * lb.diagonal();
-    let center = lb.center() + Vector3::new(0.0, 0.0, 0.0);
+    let center = lb.center();
     let camera = match cli.camera {
         View::Frontal => Camera::frontal(center, radius),
         View::NearProfile => Camera::near_profile(center, radius),
@@ -295,9 +297,10 @@ fn run(cli: Cli) -> Result<()> {
                 .collect()
         })
         .unwrap_or_default();
+    let markers = cli.markers;
     let overlay_of = |p32: &[[f32; 3]]| -> Overlay {
         let mut overlay = Overlay::default();
-        if cli.markers {
+        if markers {
             let lm: Vec<Vector3<f64>> = puppet
                 .strings
                 .vertices
@@ -319,62 +322,193 @@ fn run(cli: Cli) -> Result<()> {
         wireframe: cli.wireframe,
         ..Default::default()
     };
-    let keep = cli.pc2.is_some() || cli.window;
-    let mut cache: Vec<Vec<[f32; 3]>> = Vec::new();
-    let mut posed = Vec::new();
-    for (i, (name, shape, (w, h))) in frames.iter().enumerate() {
-        let (w, h) = (*w, *h);
-        let t = animator
-            .translations(&to_puppet_axes(shape, w, h))
-            .with_context(|| format!("frame {i} ({name})"))?;
-        puppet.pose_into(&t, &mut posed)?;
-        let p32: Vec<[f32; 3]> = posed.iter().map(|p| [p.x, p.y, p.z]).collect();
-        if let (Some(r), Some(dir)) = (renderer.as_mut(), &cli.out) {
-            r.set_positions(&p32)?;
-            let img = r.render(&camera, &opts, &overlay_of(&p32))?;
-            let out = dir.join(format!("{name}.png"));
-            let mut bytes = Vec::new();
-            img.write_to(
-                &mut std::io::Cursor::new(&mut bytes),
-                image::ImageFormat::Png,
-            )?;
-            facecap_core::fsutil::write_atomic(&out, &bytes)
-                .with_context(|| format!("cannot write {}", out.display()))?;
+    let mut take = Take {
+        puppet: &puppet,
+        base,
+        animator: None,
+        renderer,
+        out: cli.out.clone(),
+        camera,
+        opts,
+        overlay_of: &overlay_of,
+        keep: cli.pc2.is_some() || cli.window,
+        posed: Vec::new(),
+        frames: Vec::new(),
+        names: Vec::new(),
+    };
+    let preset = match cli.camera {
+        View::Frontal => CameraPreset::Frontal,
+        View::NearProfile => CameraPreset::NearProfile,
+        View::Orbit => CameraPreset::Orbit,
+    };
+    let wopts = window::WindowOptions {
+        size: (rw, rh),
+        samples: cli.samples,
+        render: opts,
+        exit_after_frames: cli.exit_after_frames,
+    };
+    let live = cli.window && cli.stdin;
+    if live {
+        // The stream is read, posed (and written as PNG frames) on a thread of its own;
+        // the window shows each frame as it arrives.
+        let (tx, rx) = std::sync::mpsc::channel::<window::LiveFrame>();
+        let playback = Playback::live(cli.fps)?.with_camera(preset, cli.yaw, cli.pitch);
+        std::thread::scope(|scope| -> Result<()> {
+            let producer = scope.spawn(move || {
+                let r = take.run(source(), |name, p| {
+                    // A closed window ends the take; the stream is not read further.
+                    tx.send(window::LiveFrame {
+                        name: name.to_string(),
+                        positions: p.to_vec(),
+                    })
+                    .is_ok()
+                });
+                drop(tx);
+                r.map(|n| (n, take.frames))
+            });
+            let wtake = window::Take {
+                mesh: &puppet.mesh,
+                frames: Vec::new(),
+                names: Vec::new(),
+                overlay: &overlay_of,
+                center,
+                radius,
+                live: Some(rx),
+            };
+            let played = window::play(wtake, playback, &wopts)?;
+            eprintln!(
+                "puppet-render: window closed after {} drawn frames",
+                played.drawn
+            );
+            if !producer.is_finished() {
+                // The stream is still open (its reader may be waiting for input, so it
+                // cannot be joined): stop here, saying what was and was not done.
+                eprintln!(
+                    "puppet-render: the window closed before the stream ended: stopping after {} frames{}",
+                    played.frames,
+                    if cli.pc2.is_some() {
+                        "; no PC2 cache written"
+                    } else {
+                        ""
+                    }
+                );
+                std::process::exit(facecap_cli::EXIT_PARTIAL.into());
+            }
+            let (n, frames) = producer
+                .join()
+                .map_err(|_| anyhow::anyhow!("the stream reader failed"))??;
+            finish(&cli, &frames, n)
+        })
+    } else {
+        let n = take.run(source(), |_, _| true)?;
+        if cli.window {
+            let wtake = window::Take {
+                mesh: &puppet.mesh,
+                frames: std::mem::take(&mut take.frames),
+                names: std::mem::take(&mut take.names),
+                overlay: &overlay_of,
+                center,
+                radius,
+                live: None,
+            };
+            let playback = Playback::new(n, cli.fps)?.with_camera(preset, cli.yaw, cli.pitch);
+            let played = window::play(wtake, playback, &wopts)?;
+            eprintln!(
+                "puppet-render: window closed after {} drawn frames",
+                played.drawn
+            );
         }
-        if keep {
-            cache.push(p32);
-        }
+        finish(&cli, &take.frames, n)
     }
+}
+
+/// Writes the PC2 cache (when asked for) and says how many frames there were.
+fn finish(cli: &Cli, frames: &[Vec<[f32; 3]>], n: usize) -> Result<()> {
     if let Some(p) = &cli.pc2 {
-        pc2::write_pc2(p, puppet.mesh.vertex_count(), 0.0, 1.0, &cache)?;
+        let nv = frames.first().map_or(0, Vec::len);
+        pc2::write_pc2(p, nv, 0.0, 1.0, frames)?;
     }
-    if cli.window {
-        drop(renderer);
-        let names: Vec<String> = frames.iter().map(|(n, _, _)| n.clone()).collect();
-        let overlay = |i: usize| cache.get(i).map(|p| overlay_of(p)).unwrap_or_default();
-        let take = window::Take {
-            mesh: &puppet.mesh,
-            frames: &cache,
-            names: &names,
-            overlay: &overlay,
-            center,
-            radius,
-        };
-        let preset = match cli.camera {
-            View::Frontal => CameraPreset::Frontal,
-            View::NearProfile => CameraPreset::NearProfile,
-            View::Orbit => CameraPreset::Orbit,
-        };
-        let playback = Playback::new(cache.len(), cli.fps)?.with_camera(preset, cli.yaw, cli.pitch);
-        let wopts = window::WindowOptions {
-            size: (rw, rh),
-            samples: cli.samples,
-            render: opts,
-            exit_after_frames: cli.exit_after_frames,
-        };
-        let drawn = window::play(&take, playback, &wopts)?;
-        eprintln!("puppet-render: window closed after {drawn} drawn frames");
-    }
-    eprintln!("puppet-render: {} frames", frames.len());
+    eprintln!("puppet-render: {n} frames");
     Ok(())
+}
+
+/// A frame of input: name, control shape, the image size its coordinates refer to.
+type Input = (String, Shape3, (f64, f64));
+
+/// The input frames in order.
+type Source<'a> = Box<dyn Iterator<Item = Result<Input>> + 'a>;
+
+/// Poses the puppet for each input frame as it comes and writes what is asked for.
+struct Take<'a> {
+    puppet: &'a Puppet,
+    /// `--base`: shape, image size, what to call it.
+    base: Option<(Shape3, (f64, f64), String)>,
+    animator: Option<Animator>,
+    renderer: Option<Renderer>,
+    out: Option<PathBuf>,
+    camera: Camera,
+    opts: RenderOptions,
+    overlay_of: &'a (dyn Fn(&[[f32; 3]]) -> Overlay + Sync),
+    /// Keep every posed frame (for the PC2 cache and the window).
+    keep: bool,
+    posed: Vec<Vector3<f32>>,
+    frames: Vec<Vec<[f32; 3]>>,
+    names: Vec<String>,
+}
+
+impl Take<'_> {
+    /// Runs the take over `source`, calling `each(name, positions)` after every frame
+    /// (it returns false to stop early). Returns the number of frames.
+    fn run(
+        &mut self,
+        source: Source,
+        mut each: impl FnMut(&str, &[[f32; 3]]) -> bool,
+    ) -> Result<usize> {
+        let mut n = 0;
+        for (i, input) in source.enumerate() {
+            let (name, shape, (w, h)) = input?;
+            if self.animator.is_none() {
+                let (base, (bw, bh), what) = match &self.base {
+                    Some((s, size, what)) => (s, *size, what.clone()),
+                    None => (&shape, (w, h), format!("the first frame ({name})")),
+                };
+                let a = Animator::new(&self.puppet.l_base, &to_puppet_axes(base, bw, bh))
+                    .with_context(|| format!("base control shape {what}"))?;
+                self.animator = Some(a);
+            }
+            let Some(animator) = &self.animator else {
+                unreachable!("set above");
+            };
+            let t = animator
+                .translations(&to_puppet_axes(&shape, w, h))
+                .with_context(|| format!("frame {i} ({name})"))?;
+            self.puppet.pose_into(&t, &mut self.posed)?;
+            let p32: Vec<[f32; 3]> = self.posed.iter().map(|p| [p.x, p.y, p.z]).collect();
+            if let (Some(r), Some(dir)) = (self.renderer.as_mut(), &self.out) {
+                r.set_positions(&p32)?;
+                let img = r.render(&self.camera, &self.opts, &(self.overlay_of)(&p32))?;
+                let out = dir.join(format!("{name}.png"));
+                let mut bytes = Vec::new();
+                img.write_to(
+                    &mut std::io::Cursor::new(&mut bytes),
+                    image::ImageFormat::Png,
+                )?;
+                facecap_core::fsutil::write_atomic(&out, &bytes)
+                    .with_context(|| format!("cannot write {}", out.display()))?;
+            }
+            n += 1;
+            let go_on = each(&name, &p32);
+            if self.keep {
+                self.frames.push(p32);
+                self.names.push(name);
+            }
+            if !go_on {
+                break;
+            }
+        }
+        if n == 0 {
+            bail!("no frames");
+        }
+        Ok(n)
+    }
 }

@@ -1,4 +1,6 @@
-//! `--window`: interactive playback of the posed frames in a winit window.
+//! `--window`: interactive playback of the posed frames in a winit window, either a
+//! finished take or, with `--stdin`, a live stream whose frames arrive over a channel
+//! from the thread that reads and poses them (each shown as soon as it arrives).
 //!
 //! All the state (frame, pause, camera) lives in [`facecap_render::playback::Playback`];
 //! this module only turns winit events into its actions, paces redraws to the frame rate
@@ -10,6 +12,7 @@ use facecap_render::playback::{Action, Key, Playback};
 use facecap_render::{Overlay, RenderOptions, Renderer};
 use nalgebra::Vector3;
 use std::sync::Arc;
+use std::sync::mpsc::{Receiver, TryRecvError};
 use std::time::{Duration, Instant};
 use winit::application::ApplicationHandler;
 use winit::dpi::{PhysicalPosition, PhysicalSize};
@@ -18,20 +21,39 @@ use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
 use winit::keyboard::{Key as WKey, NamedKey};
 use winit::window::{Window, WindowId};
 
+/// One posed frame of a live stream.
+pub struct LiveFrame {
+    pub name: String,
+    pub positions: Vec<[f32; 3]>,
+}
+
+/// How often the window looks for new frames of a live stream.
+const LIVE_POLL: Duration = Duration::from_millis(5);
+
 /// What the window plays.
 pub struct Take<'a> {
     /// The puppet mesh (topology and colours).
     pub mesh: &'a TriMesh,
-    /// Posed vertex positions of every frame.
-    pub frames: &'a [Vec<[f32; 3]>],
+    /// Posed vertex positions of every frame (so far, when live).
+    pub frames: Vec<Vec<[f32; 3]>>,
     /// Frame names (for the title).
-    pub names: &'a [String],
-    /// The overlay of a frame.
-    pub overlay: &'a dyn Fn(usize) -> Overlay,
+    pub names: Vec<String>,
+    /// The overlay of a frame's positions.
+    pub overlay: &'a (dyn Fn(&[[f32; 3]]) -> Overlay + Sync),
     /// Point the cameras look at.
     pub center: Vector3<f64>,
     /// Radius the cameras fit in view.
     pub radius: f64,
+    /// The live stream's frames, until it ends.
+    pub live: Option<Receiver<LiveFrame>>,
+}
+
+/// What happened in the window.
+pub struct Played {
+    /// Frames drawn.
+    pub drawn: u64,
+    /// Frames of the take when the window closed (received so far, when live).
+    pub frames: usize,
 }
 
 /// How the window plays it.
@@ -46,9 +68,8 @@ pub struct WindowOptions {
     pub exit_after_frames: Option<u64>,
 }
 
-/// Plays `take` with `playback` until the user quits (or `exit_after_frames`); returns
-/// the number of frames drawn.
-pub fn play(take: &Take<'_>, playback: Playback, opts: &WindowOptions) -> Result<u64> {
+/// Plays `take` with `playback` until the user quits (or `exit_after_frames`).
+pub fn play(take: Take<'_>, playback: Playback, opts: &WindowOptions) -> Result<Played> {
     let event_loop = EventLoop::new().map_err(|e| {
         anyhow!(
             "cannot open a window: {e} (--window needs an X11 display: set DISPLAY, or run under Xvfb)"
@@ -74,11 +95,14 @@ pub fn play(take: &Take<'_>, playback: Playback, opts: &WindowOptions) -> Result
     if let Some(e) = app.error {
         return Err(e);
     }
-    Ok(app.drawn)
+    Ok(Played {
+        drawn: app.drawn,
+        frames: app.take.frames.len(),
+    })
 }
 
 struct App<'a> {
-    take: &'a Take<'a>,
+    take: Take<'a>,
     opts: &'a WindowOptions,
     playback: Playback,
     window: Option<Arc<Window>>,
@@ -120,10 +144,17 @@ impl App<'_> {
         let mut r = Renderer::new_for_surface(&instance, surface, w, h, self.opts.samples)
             .context("cannot draw into the window")?;
         r.set_mesh(self.take.mesh);
+        let what = if self.playback.is_live() {
+            "the stream live".to_string()
+        } else {
+            format!(
+                "{} frames at {} fps",
+                self.playback.frames(),
+                self.playback.fps()
+            )
+        };
         eprintln!(
-            "puppet-render: playing {} frames at {} fps on {} (Space pause, arrows step/orbit, 1/2/3 cameras, R restart, Esc quit)",
-            self.playback.frames(),
-            self.playback.fps(),
+            "puppet-render: playing {what} on {} (Space pause, arrows step/orbit, 1/2/3 cameras, R restart, Esc quit)",
             r.adapter_info()
         );
         self.renderer = Some(r);
@@ -138,25 +169,33 @@ impl App<'_> {
             return Ok(());
         };
         let i = self.playback.frame();
-        let frame = self
-            .take
-            .frames
-            .get(i)
-            .with_context(|| format!("frame {i} out of range"))?;
-        if self.uploaded != Some(i) {
-            r.set_positions(frame)?;
-            self.uploaded = Some(i);
-        }
+        // A live take with no frame yet shows the puppet at rest.
+        let overlay = match self.take.frames.get(i) {
+            Some(frame) => {
+                if self.uploaded != Some(i) {
+                    r.set_positions(frame)?;
+                    self.uploaded = Some(i);
+                }
+                (self.take.overlay)(frame)
+            }
+            None if self.take.frames.is_empty() => Overlay::default(),
+            None => anyhow::bail!("frame {i} out of range"),
+        };
         let camera = self.playback.camera(self.take.center, self.take.radius);
-        let overlay = (self.take.overlay)(i);
         if r.present(&camera, &self.opts.render, &overlay)? {
             self.drawn += 1;
         }
-        let name = self.take.names.get(i).map(String::as_str).unwrap_or("");
+        let name = self
+            .take
+            .names
+            .get(i)
+            .map(String::as_str)
+            .unwrap_or("waiting");
         let title = format!(
-            "puppet-render: {name} ({}/{}){}",
-            i + 1,
+            "puppet-render: {name} ({}/{}){}{}",
+            (i + 1).min(self.playback.frames()),
             self.playback.frames(),
+            if self.playback.is_live() { " live" } else { "" },
             if self.playback.is_playing() {
                 ""
             } else {
@@ -276,16 +315,40 @@ impl ApplicationHandler for App<'_> {
         let now = Instant::now();
         let dt = now.duration_since(self.last_tick).as_secs_f64();
         self.last_tick = now;
-        let moved = self.playback.advance(dt);
-        if moved > 0
-            && let Some(w) = &self.window
-        {
+        let mut moved = self.playback.advance(dt) > 0;
+        if let Some(rx) = &self.take.live {
+            loop {
+                match rx.try_recv() {
+                    Ok(f) => {
+                        self.take.frames.push(f.positions);
+                        self.take.names.push(f.name);
+                        moved = true;
+                    }
+                    Err(TryRecvError::Empty) => break,
+                    Err(TryRecvError::Disconnected) => {
+                        self.take.live = None;
+                        self.playback.end_live();
+                        moved = true;
+                        break;
+                    }
+                }
+            }
+            self.playback.set_frames(self.take.frames.len());
+        }
+        if moved && let Some(w) = &self.window {
             w.request_redraw();
         }
-        match self.playback.time_to_next_frame() {
-            Some(t) => event_loop.set_control_flow(ControlFlow::WaitUntil(
-                now + Duration::from_secs_f64(t.clamp(0.0, 1.0)),
-            )),
+        let next = self
+            .playback
+            .time_to_next_frame()
+            .map(|t| now + Duration::from_secs_f64(t.clamp(0.0, 1.0)));
+        let next = match (next, self.take.live.is_some()) {
+            (Some(t), true) => Some(t.min(now + LIVE_POLL)),
+            (None, true) => Some(now + LIVE_POLL),
+            (t, false) => t,
+        };
+        match next {
+            Some(t) => event_loop.set_control_flow(ControlFlow::WaitUntil(t)),
             None => event_loop.set_control_flow(ControlFlow::Wait),
         }
     }

@@ -248,3 +248,170 @@ fn the_window_plays_under_xvfb_and_exits_after_n_frames() {
         "{err}"
     );
 }
+
+/// The take as an `aam-track --stdout` stream: its header lines, then one line per frame.
+fn stream_of(frames: &[PathBuf]) -> (Vec<u8>, Vec<Vec<u8>>) {
+    use facecap_core::formats::stream::{StreamFrame, StreamWriter};
+    let mut all = Vec::new();
+    let mut w = StreamWriter::new(&mut all, 36, Some("facecap-sparse")).unwrap();
+    for (k, f) in frames.iter().enumerate() {
+        let frame = StreamFrame {
+            name: format!("take{k:02}"),
+            status: "converged".into(),
+            reason: None,
+            error: 0.01,
+            shape: facecap_core::formats::read_shape(f).unwrap(),
+            size: None,
+        };
+        w.frame(&frame, 640, 480).unwrap();
+    }
+    let text = String::from_utf8(all).unwrap();
+    let (mut header, mut lines) = (Vec::new(), Vec::new());
+    for l in text.lines() {
+        if l.starts_with('#') {
+            header.extend_from_slice(format!("{l}\n").as_bytes());
+        } else {
+            lines.push(format!("{l}\n").into_bytes());
+        }
+    }
+    assert_eq!(lines.len(), frames.len());
+    (header, lines)
+}
+
+fn private_runtime(dir: &Path) -> PathBuf {
+    let runtime = dir.join("xdg");
+    std::fs::create_dir_all(&runtime).unwrap();
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&runtime, std::fs::Permissions::from_mode(0o700)).unwrap();
+    }
+    runtime
+}
+
+/// `--stdin --out`: each frame's PNG is written as its line arrives, while the stream is
+/// still open (no display needed).
+#[test]
+fn a_stream_is_rendered_frame_by_frame_as_it_arrives() {
+    use std::io::Write;
+    let d = tempfile::tempdir().unwrap();
+    let (obj, strings) = sample();
+    let (header, lines) = stream_of(&write_take(d.path(), 3));
+    let out_dir = d.path().join("png");
+    let mut child = bin()
+        .env("XDG_RUNTIME_DIR", private_runtime(d.path()))
+        .args(["--puppet", obj.to_str().unwrap()])
+        .args(["--strings", strings.to_str().unwrap()])
+        .args([
+            "--stdin",
+            "--renderer",
+            "cpu",
+            "--out",
+            out_dir.to_str().unwrap(),
+        ])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    stdin.write_all(&header).unwrap();
+    for (k, line) in lines.iter().enumerate() {
+        stdin.write_all(line).unwrap();
+        stdin.flush().unwrap();
+        // The frame's picture appears before the next line is even written.
+        let png = out_dir.join(format!("take{k:02}.png"));
+        let start = Instant::now();
+        while !png.exists() {
+            assert!(
+                start.elapsed() < Duration::from_secs(60),
+                "{} not written while the stream is open",
+                png.display()
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let next = out_dir.join(format!("take{:02}.png", k + 1));
+        assert!(!next.exists());
+    }
+    drop(stdin);
+    let out = wait_with_timeout(child, Duration::from_secs(60));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("3 frames"), "{err}");
+}
+
+/// `aam-track --stdout | puppet-render --stdin --window`: the window plays the stream
+/// live, drawing frames while the stream is still open; closing the window (here after N
+/// drawn frames) before the stream ends stops with exit code 1 and says what it did.
+/// When the stream ends first, the window goes on playing the whole take, looping.
+#[test]
+fn the_window_plays_a_stream_live() {
+    use std::io::Write;
+    let Some(xvfb_exe) = find_on_path("Xvfb") else {
+        eprintln!("skipping: Xvfb not found on PATH (apt-get install xvfb)");
+        return;
+    };
+    let Some(x) = start_xvfb(&xvfb_exe) else {
+        eprintln!("skipping: {} did not start a display", xvfb_exe.display());
+        return;
+    };
+    let d = tempfile::tempdir().unwrap();
+    let (obj, strings) = sample();
+    let (header, lines) = stream_of(&write_take(d.path(), 40));
+    let runtime = private_runtime(d.path());
+    let run = |n: u32, close_after: Option<usize>| {
+        let mut child = bin()
+            .env("DISPLAY", &x.display)
+            .env_remove("WAYLAND_DISPLAY")
+            .env("XDG_RUNTIME_DIR", &runtime)
+            .args(["--puppet", obj.to_str().unwrap()])
+            .args(["--strings", strings.to_str().unwrap()])
+            .args(["--stdin", "--window", "--size", "320x240", "--samples", "1"])
+            .args(["--fps", "50", "--exit-after-frames", &n.to_string()])
+            .stdin(Stdio::piped())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut stdin = child.stdin.take().unwrap();
+        let (header, lines) = (header.clone(), lines.clone());
+        // Frames every 30 ms; with `close_after`, the stream ends after that many, else
+        // it stays open (the writer stops when the reader is gone).
+        let writer = std::thread::spawn(move || {
+            if stdin.write_all(&header).is_err() {
+                return;
+            }
+            for (k, line) in lines.iter().cycle().enumerate() {
+                if close_after == Some(k) || k > 2000 {
+                    return;
+                }
+                if stdin.write_all(line).and_then(|_| stdin.flush()).is_err() {
+                    return;
+                }
+                std::thread::sleep(Duration::from_millis(30));
+            }
+        });
+        let out = wait_with_timeout(child, Duration::from_secs(120));
+        let _ = writer.join();
+        out
+    };
+    let out = run(5, None);
+    let err = String::from_utf8_lossy(&out.stderr);
+    if err.contains("no graphics adapter") {
+        eprintln!("skipping: {err}");
+        return;
+    }
+    assert!(err.contains("playing the stream live"), "{err}");
+    assert!(err.contains("window closed after 5 drawn frames"), "{err}");
+    assert!(
+        err.contains("closed before the stream ended: stopping after"),
+        "{err}"
+    );
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    // A stream of 3 frames that ends: the window then loops over them until N frames.
+    let out = run(12, Some(3));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("window closed after 12 drawn frames"), "{err}");
+    assert!(err.contains("puppet-render: 3 frames"), "{err}");
+}

@@ -139,6 +139,8 @@ pub struct Playback {
     /// Fraction of a frame time already elapsed towards the next frame.
     carry: f64,
     quit: bool,
+    /// Frames come from a live stream: while playing, show the newest.
+    live: bool,
 }
 
 impl Playback {
@@ -167,7 +169,39 @@ impl Playback {
             pitch: 0.0,
             carry: 0.0,
             quit: false,
+            live: false,
         })
+    }
+
+    /// Playback of a live stream at `fps` (the stream's nominal rate): no frames yet;
+    /// [`Playback::set_frames`] announces each new one and, while playing, shows it at
+    /// once. Pausing stops following the stream (stepping moves over the frames received
+    /// so far); resuming jumps back to the newest. [`Playback::end_live`] turns it into
+    /// ordinary looping playback of everything received.
+    pub fn live(fps: f64) -> Result<Playback, RenderError> {
+        let mut p = Playback::new(1, fps)?;
+        p.frames = 0;
+        p.live = true;
+        Ok(p)
+    }
+
+    /// Whether frames still come from a live stream.
+    pub fn is_live(&self) -> bool {
+        self.live
+    }
+
+    /// A live stream now has `frames` frames (never fewer than before).
+    pub fn set_frames(&mut self, frames: usize) {
+        self.frames = self.frames.max(frames);
+        if self.live && self.playing && self.frames > 0 {
+            self.frame = self.frames - 1;
+        }
+    }
+
+    /// The live stream ended: play what was received, looping, from the frame shown.
+    pub fn end_live(&mut self) {
+        self.live = false;
+        self.carry = 0.0;
     }
 
     /// Starts with this camera preset and orbit angles (degrees; the pitch is clamped to
@@ -234,7 +268,7 @@ impl Playback {
 
     /// Seconds of play left until the next frame is due (`None` while paused).
     pub fn time_to_next_frame(&self) -> Option<f64> {
-        self.playing
+        (self.playing && !self.live && self.frames > 0)
             .then(|| ((1.0 - self.carry) / self.fps).max(0.0))
     }
 
@@ -254,10 +288,16 @@ impl Playback {
 
     /// Applies a user action.
     pub fn apply(&mut self, action: Action) {
+        if self.frames == 0 && matches!(action, Action::StepForward | Action::StepBack) {
+            return;
+        }
         match action {
             Action::TogglePause => {
                 self.playing = !self.playing;
                 self.carry = 0.0;
+                if self.live && self.playing && self.frames > 0 {
+                    self.frame = self.frames - 1;
+                }
             }
             Action::StepForward if !self.playing => {
                 self.frame = (self.frame + 1) % self.frames;
@@ -284,7 +324,8 @@ impl Playback {
     /// (looping at the end) and carries the remainder; returns how many frames it moved.
     /// Negative or non-finite times count as none.
     pub fn advance(&mut self, seconds: f64) -> usize {
-        if !(self.playing && seconds.is_finite() && seconds > 0.0) {
+        if !(self.playing && seconds.is_finite() && seconds > 0.0) || self.live || self.frames == 0
+        {
             return 0;
         }
         let t = self.carry + seconds * self.fps;
@@ -306,6 +347,40 @@ mod tests {
         p.apply(Action::TogglePause);
         assert!(!p.is_playing());
         p
+    }
+
+    #[test]
+    fn live_playback_follows_the_newest_frame_until_paused() {
+        let mut p = Playback::live(25.0).unwrap();
+        assert!(p.is_live() && p.frames() == 0);
+        // Nothing received: time and steps do nothing (and do not divide by zero).
+        assert_eq!(p.advance(1.0), 0);
+        p.apply(Action::TogglePause);
+        p.apply(Action::StepForward);
+        p.apply(Action::StepBack);
+        p.apply(Action::TogglePause);
+        assert_eq!(p.time_to_next_frame(), None);
+        p.set_frames(1);
+        assert_eq!(p.frame(), 0);
+        p.set_frames(5);
+        assert_eq!(p.frame(), 4);
+        // Time does not move a live take; the stream does.
+        assert_eq!(p.advance(1.0), 0);
+        assert_eq!(p.frame(), 4);
+        // Paused: new frames arrive but the view stays; stepping moves over them.
+        p.apply(Action::TogglePause);
+        p.set_frames(8);
+        assert_eq!(p.frame(), 4);
+        p.apply(Action::StepBack);
+        assert_eq!(p.frame(), 3);
+        // Resumed: back to the newest.
+        p.apply(Action::TogglePause);
+        assert_eq!(p.frame(), 7);
+        // The stream ends: ordinary looping playback from there.
+        p.end_live();
+        assert!(!p.is_live());
+        assert_eq!(p.advance(1.0 / 25.0), 1);
+        assert_eq!(p.frame(), 0);
     }
 
     #[test]
