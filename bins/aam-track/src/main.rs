@@ -49,6 +49,10 @@ struct Cli {
     /// header with the point count, scheme and frame size, then one line per frame).
     #[arg(long)]
     stdout: bool,
+    /// Frame rate of the input frames, written into the stream's header (`#% fps`) for
+    /// players such as `puppet-render --stdin --window`.
+    #[arg(long, value_parser = positive)]
+    fps: Option<f64>,
     /// Maximum search iterations per level.
     #[arg(long, default_value_t = 30)]
     max_iterations: usize,
@@ -157,7 +161,13 @@ fn run(cli: &Cli) -> Result<()> {
             facecap_cli::Stdout::lock(),
             model.shape.n_points,
             model.settings.scheme.as_deref(),
-        ) {
+        )
+        .and_then(|mut w| {
+            if let Some(f) = cli.fps {
+                w.fps(f)?;
+            }
+            Ok(w)
+        }) {
             Ok(w) => Some(w),
             Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => {
                 gone = true;

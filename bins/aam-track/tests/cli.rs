@@ -69,6 +69,8 @@ fn tracks_frames_and_streams() {
             "--overlay",
             overlay.to_str().unwrap(),
             "--stdout",
+            "--fps",
+            "12.5",
             "-q",
         ])
         .output()
@@ -83,6 +85,7 @@ fn tracks_frames_and_streams() {
     assert_eq!(frames_out.len(), 4);
     // The header says the point count; every frame the size it refers to.
     assert_eq!(reader.points(), Some(model.shape.n_points));
+    assert_eq!(reader.fps(), Some(12.5));
     assert!(frames_out.iter().all(|f| f.size == Some((160, 120))));
     for (k, t) in truth_files.iter().enumerate() {
         let name = format!("{k:03}");
@@ -114,7 +117,7 @@ fn tracks_frames_and_streams() {
         assert_eq!(f[7], want, "{line}");
     }
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(text.starts_with("# facecap stream v3"), "{text}");
+    assert!(text.starts_with("# facecap stream v4"), "{text}");
     // The robust search tracks the same frames; a bad threshold is refused.
     let robust_dir = d.path().join("robust");
     let out = Command::new(env!("CARGO_BIN_EXE_aam-track"))

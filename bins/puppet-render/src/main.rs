@@ -119,9 +119,10 @@ struct Cli {
     /// With --window: close after drawing N frames (for tests and demos).
     #[arg(long, value_name = "N")]
     exit_after_frames: Option<u64>,
-    /// Frame rate of the input (PC2 sampling, window playback).
-    #[arg(long, default_value_t = 25.0)]
-    fps: f64,
+    /// Frame rate of the input for window playback [default: 25; after a live stream
+    /// ends, its `#% fps` (`aam-track --fps`) when it has one].
+    #[arg(long)]
+    fps: Option<f64>,
     /// Write the animated vertices as a Blender PC2 point cache.
     #[arg(long)]
     pc2: Option<PathBuf>,
@@ -180,7 +181,7 @@ fn run(cli: Cli) -> Result<()> {
     if !cli.stdin && cli.frames.is_empty() {
         bail!("no control shapes: give FRAMES... or --stdin");
     }
-    if !(cli.fps.is_finite() && cli.fps > 0.0) {
+    if cli.fps.is_some_and(|f| !(f.is_finite() && f > 0.0)) {
         bail!("--fps must be positive");
     }
     let (iw, ih) = facecap_cli::parse_size(&cli.image_size, "--image-size")?;
@@ -235,13 +236,22 @@ fn run(cli: Cli) -> Result<()> {
     // to). A stream is read line by line, so each frame is posed and drawn as it arrives.
     let files = cli.frames.clone();
     let stdin = cli.stdin;
+    // The stream's frame rate, once its header is read.
+    let stream_fps = std::sync::Arc::new(std::sync::OnceLock::<f64>::new());
+    let seen_fps = stream_fps.clone();
     // Made where it is read (standard input's lock stays on one thread).
     let source = move || -> Source {
         if stdin {
-            Box::new(StreamReader::new(std::io::stdin().lock()).map(move |f| {
-                let f = f.context("standard input")?;
-                let size = f.size.map_or(default_size, |(w, h)| (w as f64, h as f64));
-                Ok((f.name, f.shape, size))
+            let mut reader = StreamReader::new(std::io::stdin().lock());
+            Box::new(std::iter::from_fn(move || {
+                let f = reader.next()?;
+                if let Some(r) = reader.fps() {
+                    let _ = seen_fps.set(r);
+                }
+                Some(f.context("standard input").map(|f| {
+                    let size = f.size.map_or(default_size, |(w, h)| (w as f64, h as f64));
+                    (f.name, f.shape, size)
+                }))
             }))
         } else {
             Box::new(files.into_iter().enumerate().map(move |(i, p)| {
@@ -352,7 +362,10 @@ fn run(cli: Cli) -> Result<()> {
         // The stream is read, posed (and written as PNG frames) on a thread of its own;
         // the window shows each frame as it arrives.
         let (tx, rx) = std::sync::mpsc::channel::<window::LiveFrame>();
-        let playback = Playback::live(cli.fps)?.with_camera(preset, cli.yaw, cli.pitch);
+        // Live frames are shown as they come; the rate (--fps, else the stream's, else
+        // the default) only paces the looping after the stream ends.
+        let fps = cli.fps.unwrap_or(DEFAULT_FPS);
+        let playback = Playback::live(fps)?.with_camera(preset, cli.yaw, cli.pitch);
         std::thread::scope(|scope| -> Result<()> {
             let producer = scope.spawn(move || {
                 let r = take.run(source(), |name, p| {
@@ -374,6 +387,7 @@ fn run(cli: Cli) -> Result<()> {
                 center,
                 radius,
                 live: Some(rx),
+                stream_fps: cli.fps.is_none().then(|| stream_fps.clone()),
             };
             let played = window::play(wtake, playback, &wopts)?;
             eprintln!(
@@ -410,8 +424,10 @@ fn run(cli: Cli) -> Result<()> {
                 center,
                 radius,
                 live: None,
+                stream_fps: None,
             };
-            let playback = Playback::new(n, cli.fps)?.with_camera(preset, cli.yaw, cli.pitch);
+            let fps = cli.fps.unwrap_or(DEFAULT_FPS);
+            let playback = Playback::new(n, fps)?.with_camera(preset, cli.yaw, cli.pitch);
             let played = window::play(wtake, playback, &wopts)?;
             eprintln!(
                 "puppet-render: window closed after {} drawn frames",
@@ -431,6 +447,9 @@ fn finish(cli: &Cli, frames: &[Vec<[f32; 3]>], n: usize) -> Result<()> {
     eprintln!("puppet-render: {n} frames");
     Ok(())
 }
+
+/// Playback rate when neither `--fps` nor the stream gives one.
+const DEFAULT_FPS: f64 = 25.0;
 
 /// A frame of input: name, control shape, the image size its coordinates refer to.
 type Input = (String, Shape3, (f64, f64));

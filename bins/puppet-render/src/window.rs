@@ -11,8 +11,8 @@ use facecap_mesh::TriMesh;
 use facecap_render::playback::{Action, Key, Playback};
 use facecap_render::{Overlay, RenderOptions, Renderer};
 use nalgebra::Vector3;
-use std::sync::Arc;
 use std::sync::mpsc::{Receiver, TryRecvError};
+use std::sync::{Arc, OnceLock};
 use std::time::{Duration, Instant};
 use winit::application::ApplicationHandler;
 use winit::dpi::{PhysicalPosition, PhysicalSize};
@@ -46,6 +46,9 @@ pub struct Take<'a> {
     pub radius: f64,
     /// The live stream's frames, until it ends.
     pub live: Option<Receiver<LiveFrame>>,
+    /// The live stream's frame rate, once its header is read (`--fps` not given): the
+    /// take loops at it after the stream ends.
+    pub stream_fps: Option<Arc<OnceLock<f64>>>,
 }
 
 /// What happened in the window.
@@ -327,7 +330,15 @@ impl ApplicationHandler for App<'_> {
                     Err(TryRecvError::Empty) => break,
                     Err(TryRecvError::Disconnected) => {
                         self.take.live = None;
+                        if let Some(f) = self.take.stream_fps.as_ref().and_then(|f| f.get()) {
+                            self.playback.set_fps(*f);
+                        }
                         self.playback.end_live();
+                        eprintln!(
+                            "puppet-render: the stream ended after {} frames; playing them at {} fps",
+                            self.take.frames.len(),
+                            self.playback.fps()
+                        );
                         moved = true;
                         break;
                     }

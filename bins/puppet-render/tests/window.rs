@@ -343,7 +343,8 @@ fn a_stream_is_rendered_frame_by_frame_as_it_arrives() {
 /// `aam-track --stdout | puppet-render --stdin --window`: the window plays the stream
 /// live, drawing frames while the stream is still open; closing the window (here after N
 /// drawn frames) before the stream ends stops with exit code 1 and says what it did.
-/// When the stream ends first, the window goes on playing the whole take, looping.
+/// When the stream ends first, the window goes on playing the whole take, looping at the
+/// rate the stream's header gives.
 #[test]
 fn the_window_plays_a_stream_live() {
     use std::io::Write;
@@ -367,7 +368,7 @@ fn the_window_plays_a_stream_live() {
             .args(["--puppet", obj.to_str().unwrap()])
             .args(["--strings", strings.to_str().unwrap()])
             .args(["--stdin", "--window", "--size", "320x240", "--samples", "1"])
-            .args(["--fps", "50", "--exit-after-frames", &n.to_string()])
+            .args(["--exit-after-frames", &n.to_string()])
             .stdin(Stdio::piped())
             .stdout(Stdio::null())
             .stderr(Stdio::piped())
@@ -378,7 +379,7 @@ fn the_window_plays_a_stream_live() {
         // Frames every 30 ms; with `close_after`, the stream ends after that many, else
         // it stays open (the writer stops when the reader is gone).
         let writer = std::thread::spawn(move || {
-            if stdin.write_all(&header).is_err() {
+            if stdin.write_all(&header).is_err() || stdin.write_all(b"#% fps 40\n").is_err() {
                 return;
             }
             for (k, line) in lines.iter().cycle().enumerate() {
@@ -414,4 +415,9 @@ fn the_window_plays_a_stream_live() {
     assert!(out.status.success(), "{err}");
     assert!(err.contains("window closed after 12 drawn frames"), "{err}");
     assert!(err.contains("puppet-render: 3 frames"), "{err}");
+    // It then loops at the stream's own rate.
+    assert!(
+        err.contains("the stream ended after 3 frames; playing them at 40 fps"),
+        "{err}"
+    );
 }

@@ -198,6 +198,14 @@ impl Playback {
         }
     }
 
+    /// Changes the frame rate (ignored unless positive and finite), e.g. to the rate a
+    /// live stream's header gave.
+    pub fn set_fps(&mut self, fps: f64) {
+        if fps.is_finite() && fps > 0.0 {
+            self.fps = fps;
+        }
+    }
+
     /// The live stream ended: play what was received, looping, from the frame shown.
     pub fn end_live(&mut self) {
         self.live = false;
@@ -376,10 +384,15 @@ mod tests {
         // Resumed: back to the newest.
         p.apply(Action::TogglePause);
         assert_eq!(p.frame(), 7);
-        // The stream ends: ordinary looping playback from there.
+        // The stream ends: ordinary looping playback from there (at the stream's rate).
+        p.set_fps(f64::NAN);
+        p.set_fps(-1.0);
+        assert_eq!(p.fps(), 25.0);
+        p.set_fps(50.0);
+        assert_eq!(p.fps(), 50.0);
         p.end_live();
         assert!(!p.is_live());
-        assert_eq!(p.advance(1.0 / 25.0), 1);
+        assert_eq!(p.advance(1.0 / 50.0), 1);
         assert_eq!(p.frame(), 0);
     }
 

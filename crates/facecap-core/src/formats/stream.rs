@@ -2,24 +2,26 @@
 //! read by `puppet-render --stdin`, line by line as frames arrive.
 //!
 //! ```text
-//! # facecap stream v3: frame<TAB>name<TAB>status<TAB>error<TAB>n<TAB>x y z ...<TAB>why
+//! # facecap stream v4: frame<TAB>name<TAB>status<TAB>error<TAB>n<TAB>x y z ...<TAB>why
 //! #% points 73
 //! #% scheme imm-73
 //! #% size 640x480
+//! #% fps 25
 //! frame<TAB>00000<TAB>converged<TAB>0.8024<TAB>73<TAB>0.3805 0.4119 2.1 ...<TAB>-
 //! ```
 //!
 //! * Lines starting with `#` are comments, except `#% KEY VALUE` header lines: `points
 //!   N` (every frame then has N points), `scheme NAME` (the landmark scheme), `size WxH`
 //!   (the frame size the relative coordinates refer to; repeated before a frame whose
-//!   size differs from the one before). Unknown keys are an error, so a reader never
+//!   size differs from the one before), `fps F` (the frame rate of the input, when the
+//!   tracker was told it; optional). Unknown keys are an error, so a reader never
 //!   silently misreads a newer stream.
 //! * A frame line has tab-separated fields: the word `frame`, the frame name (no
 //!   whitespace), the status word, the fit error, the point count `n`, `3n` numbers (x
 //!   and y relative to the frame size, z in the same pixel scale as x), and why the
 //!   frame is lost (`-` for a found frame). Every number must be finite.
 //! * Versions: v1 lines lack the `why` field; v2 streams have no `#%` lines (the frame
-//!   size is then unknown to the reader). Both are still read.
+//!   size is then unknown to the reader); v3 has no `fps`. All are still read.
 
 use std::io::{BufRead, Write};
 
@@ -28,7 +30,7 @@ use nalgebra::Vector3;
 use crate::shape::{Coordinates, PointInfo, Shape3};
 
 /// The first line of a stream.
-pub const HEADER: &str = "# facecap stream v3: frame<TAB>name<TAB>status<TAB>error<TAB>n<TAB>x y z ...<TAB>why (- or the reason a frame is lost)";
+pub const HEADER: &str = "# facecap stream v4: frame<TAB>name<TAB>status<TAB>error<TAB>n<TAB>x y z ...<TAB>why (- or the reason a frame is lost)";
 
 /// What is wrong with a stream line.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -82,6 +84,18 @@ impl<W: Write> StreamWriter<W> {
             points,
             size: None,
         })
+    }
+
+    /// Writes the `#% fps` header line: the input's frame rate (positive and finite).
+    pub fn fps(&mut self, fps: f64) -> std::io::Result<()> {
+        if !(fps.is_finite() && fps > 0.0) {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                format!("frame rate {fps}: must be positive"),
+            ));
+        }
+        writeln!(self.out, "#% fps {fps}")?;
+        self.out.flush()
     }
 
     /// Writes one frame of a `width` x `height` image (a frame that carries a size must
@@ -159,6 +173,7 @@ pub struct StreamReader<R: BufRead> {
     points: Option<usize>,
     scheme: Option<String>,
     size: Option<(u32, u32)>,
+    fps: Option<f64>,
     done: bool,
     buf: String,
 }
@@ -172,6 +187,7 @@ impl<R: BufRead> StreamReader<R> {
             points: None,
             scheme: None,
             size: None,
+            fps: None,
             done: false,
             buf: String::new(),
         }
@@ -185,6 +201,11 @@ impl<R: BufRead> StreamReader<R> {
     /// The point count the header named, once read.
     pub fn points(&self) -> Option<usize> {
         self.points
+    }
+
+    /// The frame rate the header named, once read.
+    pub fn fps(&self) -> Option<f64> {
+        self.fps
     }
 
     fn header(&mut self, rest: &str) -> Result<(), StreamError> {
@@ -209,6 +230,14 @@ impl<R: BufRead> StreamReader<R> {
                     .filter(|&(w, h)| w > 0 && h > 0)
                     .ok_or_else(|| err(format!("size: '{value}' is not WxH")))?;
                 self.size = Some((w, h));
+            }
+            "fps" => {
+                let f: f64 = value
+                    .parse()
+                    .ok()
+                    .filter(|f: &f64| f.is_finite() && *f > 0.0)
+                    .ok_or_else(|| err(format!("fps: '{value}' is not a positive rate")))?;
+                self.fps = Some(f);
             }
             _ => return Err(err(format!("unknown header line '#% {}'", rest.trim()))),
         }
@@ -361,6 +390,8 @@ mod tests {
         let mut buf = Vec::new();
         {
             let mut w = StreamWriter::new(&mut buf, 2, Some("facecap-sparse")).unwrap();
+            w.fps(29.97).unwrap();
+            assert!(w.fps(0.0).is_err() && w.fps(f64::NAN).is_err());
             w.frame(&frame("frame 01", "converged", None, 0.0125), 640, 480)
                 .unwrap();
             w.frame(&frame("b", "lost", Some("no-face"), 0.5), 640, 480)
@@ -375,6 +406,7 @@ mod tests {
         let f: Vec<StreamFrame> = r.by_ref().collect::<Result<_, _>>().unwrap();
         assert_eq!(r.scheme(), Some("facecap-sparse"));
         assert_eq!(r.points(), Some(2));
+        assert_eq!(r.fps(), Some(29.97));
         assert_eq!(f.len(), 3);
         assert_eq!(f[0].name, "frame_01");
         assert_eq!((f[0].status.as_str(), f[0].error), ("converged", 0.0125));
@@ -417,6 +449,8 @@ mod tests {
             ),
             ("#% size 0x480\n", "2: size: '0x480' is not WxH"),
             ("#% colour red\n", "2: unknown header line"),
+            ("#% fps -3\n", "2: fps: '-3' is not a positive rate"),
+            ("#% fps inf\n", "2: fps: 'inf' is not a positive rate"),
             ("frame a lost 0.1 1 1 2 3\n", "2: expected 'frame'"),
         ];
         for (bad, want) in cases {
