@@ -5,8 +5,30 @@ use std::process::Command;
 use facecap_aam::AamModel;
 use facecap_aam::settings::BuildSettings;
 use facecap_aam::synthetic::{SyntheticSpec, make_training_set, write_training_folder};
+use facecap_cli::testing::{Ran, ran};
 use facecap_core::formats::read_shape;
 use facecap_core::formats::stream::StreamReader;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_aam-track"))
+}
+
+/// Tracks `frames` with `model` into `out`, with further options.
+fn track(
+    model: &std::path::Path,
+    frames: &std::path::Path,
+    out: &std::path::Path,
+    rest: &[&str],
+) -> Ran {
+    let mut a = vec![
+        model.to_str().unwrap(),
+        frames.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    a.extend_from_slice(rest);
+    ran(bin().args(&a))
+}
 
 /// Mean landmark distance (pixels of the 160x120 synthetic frames) between a tracked
 /// shape file and its truth.
@@ -60,27 +82,22 @@ fn tracks_frames_and_streams() {
     .unwrap();
     let out_dir = d.path().join("out");
     let overlay = d.path().join("ov");
-    let out = Command::new(env!("CARGO_BIN_EXE_aam-track"))
-        .args([
-            mp.to_str().unwrap(),
-            &format!("{}/*.png", frames.display()),
-            "--out",
-            out_dir.to_str().unwrap(),
+    let pattern = format!("{}/*.png", frames.display());
+    let r = track(
+        &mp,
+        std::path::Path::new(&pattern),
+        &out_dir,
+        &[
             "--overlay",
             overlay.to_str().unwrap(),
             "--stdout",
             "--fps",
             "12.5",
             "-q",
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let mut reader = StreamReader::new(&out.stdout[..]);
+        ],
+    )
+    .ok();
+    let mut reader = StreamReader::new(r.stdout.as_bytes());
     let frames_out: Vec<_> = reader.by_ref().collect::<Result<_, _>>().unwrap();
     assert_eq!(frames_out.len(), 4);
     // The header says the point count; every frame the size it refers to.
@@ -116,75 +133,30 @@ fn tracks_frames_and_streams() {
         let want = if i == 0 { "grid" } else { "tracked" };
         assert_eq!(f[7], want, "{line}");
     }
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(text.starts_with("# facecap stream v4"), "{text}");
+    assert!(r.stdout.starts_with("# facecap stream v4"), "{}", r.stdout);
     // The robust search tracks the same frames; a bad threshold is refused.
     let robust_dir = d.path().join("robust");
-    let out = Command::new(env!("CARGO_BIN_EXE_aam-track"))
-        .args([
-            mp.to_str().unwrap(),
-            frames.to_str().unwrap(),
-            "--out",
-            robust_dir.to_str().unwrap(),
-            "--robust",
-            "1.5",
-            "-q",
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    track(&mp, &frames, &robust_dir, &["--robust", "1.5", "-q"]).ok();
     for (k, t) in truth_files.iter().enumerate() {
         let err = frame_error(&robust_dir.join(format!("{k:03}.asf3d")), t);
         // Measured: up to 1.57 px (the plain search: under 1.5).
         assert!(err < 2.0, "robust, frame {k}: {err:.2} px");
     }
-    let out = Command::new(env!("CARGO_BIN_EXE_aam-track"))
-        .args([
-            mp.to_str().unwrap(),
-            frames.to_str().unwrap(),
-            "--out",
-            robust_dir.to_str().unwrap(),
-            "--robust",
-            "0",
-        ])
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    assert!(
-        String::from_utf8_lossy(&out.stderr).contains("must be a finite positive number"),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    track(&mp, &frames, &robust_dir, &["--robust", "0"])
+        .fails_with(2, "must be a finite positive number");
     // A missing model is a clear error.
-    let out = Command::new(env!("CARGO_BIN_EXE_aam-track"))
-        .args([
-            "missing.amf",
-            frames.to_str().unwrap(),
-            "--out",
-            out_dir.to_str().unwrap(),
-        ])
-        .current_dir(d.path())
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("missing.amf"));
+    track(&d.path().join("missing.amf"), &frames, &out_dir, &[]).fails_with(2, "missing.amf");
     // A stream reader that goes away (`| head`): exit 0, nothing on stderr, and
     // summary.csv for the frames tracked, each with its shape file.
     let cut_dir = d.path().join("cut");
-    let out = facecap_cli::output_with_closed_stdout(
-        Command::new(env!("CARGO_BIN_EXE_aam-track")).args([
-            mp.to_str().unwrap(),
-            frames.to_str().unwrap(),
-            "--out",
-            cut_dir.to_str().unwrap(),
-            "--stdout",
-            "-q",
-        ]),
-    )
+    let out = facecap_cli::testing::output_with_closed_stdout(bin().args([
+        mp.to_str().unwrap(),
+        frames.to_str().unwrap(),
+        "--out",
+        cut_dir.to_str().unwrap(),
+        "--stdout",
+        "-q",
+    ]))
     .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(

@@ -1,13 +1,20 @@
 //! The puppet-render command line: bad input gives clear errors, a take gives PNGs and a
 //! PC2 cache whose frames are the posed puppet.
 
+mod common;
+
+use common::{bin, sample, write_take};
+use facecap_cli::testing::{Ran, ran};
 use facecap_core::shape::{Coordinates, Shape3};
 use nalgebra::Vector3;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_puppet-render"))
+/// Runs the tool on a puppet and strings, with further arguments.
+fn puppet(obj: &Path, strings: &Path, rest: &[&str]) -> Ran {
+    ran(bin()
+        .args(["--puppet", obj.to_str().unwrap()])
+        .args(["--strings", strings.to_str().unwrap()])
+        .args(rest))
 }
 
 /// A 6 x 6 curved grid puppet with 4 strings; returns (obj, strings, landmark positions).
@@ -55,12 +62,6 @@ fn write_frame(path: &Path, lm: &[Vector3<f64>]) {
         .unwrap();
 }
 
-fn stderr_of(cmd: &mut Command) -> String {
-    let out = cmd.output().unwrap();
-    assert!(!out.status.success(), "expected failure");
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
 #[test]
 fn bad_input_is_reported_clearly() {
     let d = tempfile::tempdir().unwrap();
@@ -70,16 +71,10 @@ fn bad_input_is_reported_clearly() {
     // An .obj without faces.
     let pts = d.path().join("points.obj");
     std::fs::write(&pts, "v 0 0 0\nv 1 0 0\nv 0 1 0\n").unwrap();
-    let e = stderr_of(bin().args([
-        "--puppet",
-        pts.to_str().unwrap(),
-        "--strings",
-        strings.to_str().unwrap(),
-        "--pc2",
-        "x.pc2",
-        f0.to_str().unwrap(),
-    ]));
-    assert!(e.contains("points.obj") && e.contains("no faces"), "{e}");
+    let f0s = f0.to_str().unwrap();
+    puppet(&pts, &strings, &["--pc2", "x.pc2", f0s])
+        .fails_with(2, "points.obj")
+        .says("no faces");
     // Strings naming vertices the mesh lacks.
     let bad = d.path().join("bad.strings");
     std::fs::write(
@@ -87,37 +82,20 @@ fn bad_input_is_reported_clearly() {
         "facecap-strings 1\nscheme grid-4\nlandmarks 4\n0 0\n1 5\n2 300\n3 21\n",
     )
     .unwrap();
-    let e = stderr_of(bin().args([
-        "--puppet",
-        obj.to_str().unwrap(),
-        "--strings",
-        bad.to_str().unwrap(),
-        "--pc2",
-        "x.pc2",
-        f0.to_str().unwrap(),
-    ]));
-    assert!(
-        e.contains("bad.strings")
-            && e.contains("landmark 2 is tied to vertex 300 but the mesh has only 36 vertices"),
-        "{e}"
-    );
+    puppet(&obj, &bad, &["--pc2", "x.pc2", f0s])
+        .fails_with(2, "bad.strings")
+        .says("landmark 2 is tied to vertex 300 but the mesh has only 36 vertices");
     // Control shapes with a different landmark count.
     let f3 = d.path().join("three.asf3d");
     write_frame(&f3, &lm[..3]);
-    let e = stderr_of(bin().args([
-        "--puppet",
-        obj.to_str().unwrap(),
-        "--strings",
-        strings.to_str().unwrap(),
-        "--pc2",
-        "x.pc2",
-        f0.to_str().unwrap(),
-        f3.to_str().unwrap(),
-    ]));
-    assert!(
-        e.contains("frame 1 (three)") && e.contains("3 landmarks") && e.contains("have 4"),
-        "{e}"
-    );
+    puppet(
+        &obj,
+        &strings,
+        &["--pc2", "x.pc2", f0s, f3.to_str().unwrap()],
+    )
+    .fails_with(2, "frame 1 (three)")
+    .says("3 landmarks")
+    .says("have 4");
 }
 
 #[test]
@@ -229,7 +207,7 @@ fn a_stream_on_stdin_poses_the_puppet_as_the_files_do() {
         String::from_utf8_lossy(&out.stderr)
     );
     let from_stream = d.path().join("stream.pc2");
-    let out = facecap_cli::output_with_stdin(
+    let out = facecap_cli::testing::output_with_stdin(
         bin()
             .args(common(&from_stream))
             .args(["--stdin", "--image-size", "100x100"]),
@@ -246,7 +224,7 @@ fn a_stream_on_stdin_poses_the_puppet_as_the_files_do() {
     assert_eq!(a.frames.len(), 3);
     assert_eq!(a.frames, b.frames);
     // A damaged stream is refused with its line.
-    let out = facecap_cli::output_with_stdin(
+    let out = facecap_cli::testing::output_with_stdin(
         bin().args(common(&d.path().join("x.pc2"))).arg("--stdin"),
         b"#% points 4\nframe\ta\tconverged\t0.1\t4\t1 2 3\n",
     )
@@ -263,60 +241,17 @@ fn a_stream_on_stdin_poses_the_puppet_as_the_files_do() {
 /// facecap-sparse strings) renders a small take: neutral, then the jaw dropped.
 #[test]
 fn the_sample_puppet_renders() {
-    let root = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/puppet"));
-    let (obj, strings) = (root.join("head.obj"), root.join("head.strings"));
-    let mesh = facecap_mesh::TriMesh::load_obj(&obj).unwrap();
-    let s = facecap_puppet::Strings::read(&strings).unwrap();
-    let scheme = facecap_core::scheme::Scheme::builtin("facecap-sparse").unwrap();
-    let l = s.l_base(&mesh).unwrap();
-    let bb = facecap_mesh::Aabb::of_points(&l).unwrap();
+    let (obj, strings) = sample();
     let d = tempfile::tempdir().unwrap();
-    let lower = scheme.lower_lip().unwrap().to_vec();
-    let corners = scheme.mouth_corners().unwrap();
-    let mut frames = Vec::new();
-    for k in 0..2 {
-        let pts: Vec<Vector3<f64>> = l
-            .iter()
-            .enumerate()
-            .map(|(i, p)| {
-                let drop = if k == 1 && lower.contains(&i) && !corners.contains(&i) {
-                    0.08 * bb.size().y
-                } else {
-                    0.0
-                };
-                // Image axes: x right, y down, z away from the camera; 4 px per mesh unit.
-                Vector3::new(
-                    (320.0 + 4.0 * p.x) / 640.0,
-                    (240.0 - 4.0 * (p.y - drop)) / 480.0,
-                    -4.0 * p.z,
-                )
-            })
-            .collect();
-        let f = d.path().join(format!("take{k}.asf3d"));
-        facecap_core::formats::write_shape(&f, &Shape3::from_points(pts, Coordinates::Relative))
-            .unwrap();
-        frames.push(f);
-    }
+    let frames = write_take(d.path(), 2);
     let out_dir = std::env::var_os("SAMPLE_PUPPET_OUT")
         .map(PathBuf::from)
         .unwrap_or_else(|| d.path().join("png"));
-    let out = bin()
-        .args([
-            "--puppet",
-            obj.to_str().unwrap(),
-            "--strings",
-            strings.to_str().unwrap(),
-            "--out",
-            out_dir.to_str().unwrap(),
-            "--markers",
-        ])
-        .args(&frames)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{err}");
-    let a = image::open(out_dir.join("take0.png")).unwrap().to_rgba8();
-    let b = image::open(out_dir.join("take1.png")).unwrap().to_rgba8();
+    let mut args = vec!["--out", out_dir.to_str().unwrap(), "--markers"];
+    args.extend(frames.iter().map(|f| f.to_str().unwrap()));
+    puppet(&obj, &strings, &args).ok();
+    let a = image::open(out_dir.join("take00.png")).unwrap().to_rgba8();
+    let b = image::open(out_dir.join("take01.png")).unwrap().to_rgba8();
     let lit = a.pixels().filter(|p| p.0[0] > 80).count();
     assert!(lit > 20_000, "the head covers only {lit} pixels");
     let changed = a.pixels().zip(b.pixels()).filter(|(x, y)| x != y).count();
@@ -328,7 +263,7 @@ fn the_sample_puppet_renders() {
 /// `--renderer cpu`; `--renderer gpu` fails with a one-line error naming what to install.
 #[test]
 fn without_an_adapter_auto_renders_on_the_cpu() {
-    let root = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/puppet"));
+    let (obj, strings) = sample();
     let golden = PathBuf::from(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../../tests/golden/track"
@@ -340,20 +275,18 @@ fn without_an_adapter_auto_renders_on_the_cpu() {
     let d = tempfile::tempdir().unwrap();
     let run = |renderer: &str| {
         let out_dir = d.path().join(renderer);
-        let out = bin()
+        let out = ran(bin()
             .env("VK_ICD_FILENAMES", d.path().join("no-such-driver.json"))
             .env("VK_DRIVER_FILES", d.path().join("no-such-driver.json"))
-            .args(["--puppet", root.join("head.obj").to_str().unwrap()])
-            .args(["--strings", root.join("head.strings").to_str().unwrap()])
+            .args(["--puppet", obj.to_str().unwrap()])
+            .args(["--strings", strings.to_str().unwrap()])
             .args(["--renderer", renderer, "--out", out_dir.to_str().unwrap()])
-            .args(&frames)
-            .output()
-            .unwrap();
+            .args(&frames));
         (out, out_dir)
     };
     let (auto, auto_dir) = run("auto");
-    let err = String::from_utf8_lossy(&auto.stderr);
-    assert!(auto.status.success(), "{err}");
+    let auto = auto.ok();
+    let err = &auto.stderr;
     let notes: Vec<&str> = err
         .lines()
         .filter(|l| l.contains("graphics adapter"))
@@ -361,11 +294,7 @@ fn without_an_adapter_auto_renders_on_the_cpu() {
     assert_eq!(notes.len(), 1, "{err}");
     assert!(notes[0].contains("rendering on the CPU") && notes[0].contains("mesa-vulkan-drivers"));
     let (cpu, cpu_dir) = run("cpu");
-    assert!(
-        cpu.status.success(),
-        "{}",
-        String::from_utf8_lossy(&cpu.stderr)
-    );
+    cpu.ok();
     for f in ["frame_0000.png", "frame_0007.png"] {
         let a = std::fs::read(auto_dir.join(f)).unwrap();
         let b = std::fs::read(cpu_dir.join(f)).unwrap();
@@ -378,8 +307,8 @@ fn without_an_adapter_auto_renders_on_the_cpu() {
         assert!(lit > 20_000, "{f}: the head covers only {lit} pixels");
     }
     let (gpu, _) = run("gpu");
-    let err = String::from_utf8_lossy(&gpu.stderr);
-    assert_eq!(gpu.status.code(), Some(2), "{err}");
+    let gpu = gpu.fails_with(2, "no graphics adapter");
+    let err = &gpu.stderr;
     assert_eq!(err.lines().count(), 1, "{err}");
     assert!(
         err.contains("no graphics adapter") && err.contains("mesa-vulkan-drivers"),

@@ -3,6 +3,8 @@
 use std::path::Path;
 use std::process::Command;
 
+use facecap_cli::testing::{Ran, ran};
+
 use facecap_core::formats::{read_shape, write_shape};
 use facecap_core::shape::{Coordinates, Shape2};
 use facecap_stereo::image::to_gray_u8;
@@ -11,6 +13,26 @@ use nalgebra::Vector2;
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_stereo-annotate"))
+}
+
+/// Runs the tool in `dir` with `args`.
+fn run(dir: &Path, args: &[&str]) -> Ran {
+    ran(bin().current_dir(dir).args(args))
+}
+
+/// `batch` on `rig.ini` with the test scenes' depth range, then the landmark files and
+/// further options.
+fn batch(dir: &Path, rest: &[&str]) -> Ran {
+    let mut a = vec![
+        "batch",
+        "--calib",
+        "rig.ini",
+        "--depth-range",
+        "450:900",
+        "--left-landmarks",
+    ];
+    a.extend_from_slice(rest);
+    run(dir, &a)
 }
 
 /// Writes `name-L.png`, `name-R.png` and `name-L.asf` (relative coordinates, host image).
@@ -47,25 +69,8 @@ fn batch_writes_one_asf3d_per_pair_and_fails_naming_the_bad_pair() {
     let pts = make_pair(d, "a", 550.0, true);
     make_pair(d, "b", 600.0, true);
 
-    let out = bin()
-        .current_dir(d)
-        .args([
-            "batch",
-            "--calib",
-            "rig.ini",
-            "--depth-range",
-            "450:900",
-            "--left-landmarks",
-            "*-L.asf",
-            "--out",
-            "out",
-        ])
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "stdout:\n{stdout}\nstderr:\n{stderr}");
-    assert!(stdout.contains("2 of 2 pairs written"), "{stdout}");
+    let r = batch(d, &["*-L.asf", "--out", "out"]).ok();
+    assert!(r.stdout.contains("2 of 2 pairs written"), "{}", r.stdout);
     let s = read_shape(&d.join("out/a-L.asf3d")).unwrap();
     assert_eq!(s.len(), 12);
     assert_eq!(s.coordinates, Coordinates::Relative);
@@ -75,24 +80,7 @@ fn batch_writes_one_asf3d_per_pair_and_fails_naming_the_bad_pair() {
     assert!(d.join("out/b-L.asf3d").is_file());
 
     // JSON output.
-    let out = bin()
-        .current_dir(d)
-        .args([
-            "batch",
-            "--calib",
-            "rig.ini",
-            "--depth-range",
-            "450:900",
-            "--left-landmarks",
-            "a-L.asf",
-            "--out",
-            "out2",
-            "--json",
-            "r.json",
-        ])
-        .output()
-        .unwrap();
-    assert!(out.status.success());
+    batch(d, &["a-L.asf", "--out", "out2", "--json", "r.json"]).ok();
     let j: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("r.json")).unwrap()).unwrap();
     let p0 = &j[0]["points"][0];
@@ -101,27 +89,12 @@ fn batch_writes_one_asf3d_per_pair_and_fails_naming_the_bad_pair() {
 
     // A pair without its right image fails, is named, and writes nothing.
     make_pair(d, "c", 600.0, false);
-    let out = bin()
-        .current_dir(d)
-        .args([
-            "batch",
-            "--calib",
-            "rig.ini",
-            "--depth-range",
-            "450:900",
-            "--left-landmarks",
-            "*-L.asf",
-            "--out",
-            "out3",
-            "-q",
-        ])
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    let r = batch(d, &["*-L.asf", "--out", "out3", "-q"]);
+    assert_eq!(r.code, Some(1), "{}", r.stderr);
     assert!(
-        stderr.contains("c-L.asf") && stderr.contains("c-R.png"),
-        "{stderr}"
+        r.stderr.contains("c-L.asf") && r.stderr.contains("c-R.png"),
+        "{}",
+        r.stderr
     );
     assert!(d.join("out3/a-L.asf3d").is_file());
     assert!(!d.join("out3/c-L.asf3d").exists());
@@ -132,9 +105,9 @@ fn batch_writes_one_asf3d_per_pair_and_fails_naming_the_bad_pair() {
     );
 
     // The aspect test prints its table.
-    let out = bin()
-        .current_dir(d)
-        .args([
+    let r = run(
+        d,
+        &[
             "aspect-test",
             "--calib",
             "rig.ini",
@@ -143,18 +116,13 @@ fn batch_writes_one_asf3d_per_pair_and_fails_naming_the_bad_pair() {
             "--left-landmarks",
             "a-L.asf",
             "b-L.asf",
-        ])
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
+        ],
+    )
+    .ok();
     assert!(
-        out.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert!(
-        stdout.contains("Mahalanobis") && stdout.contains("a-L"),
-        "{stdout}"
+        r.stdout.contains("Mahalanobis") && r.stdout.contains("a-L"),
+        "{}",
+        r.stdout
     );
 }
 
@@ -164,30 +132,23 @@ fn user_mistakes_are_errors_not_panics() {
     let d = dir.path();
     std::fs::write(d.join("bad.ini"), "# SVS Engine v 4.0\n[external]\nTx 1\n").unwrap();
     make_pair(d, "a", 600.0, true);
-    let out = bin()
-        .current_dir(d)
-        .args(["batch", "--calib", "bad.ini", "--left-landmarks", "a-L.asf"])
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2));
-    assert!(
-        stderr.contains("bad.ini") && stderr.contains("'Ty'"),
-        "{stderr}"
-    );
-    let out = bin()
-        .current_dir(d)
-        .args([
+    let r = run(
+        d,
+        &["batch", "--calib", "bad.ini", "--left-landmarks", "a-L.asf"],
+    )
+    .fails_with(2, "bad.ini");
+    assert!(r.stderr.contains("'Ty'"), "{}", r.stderr);
+    run(
+        d,
+        &[
             "batch",
             "--calib",
             "bad.ini",
             "--left-landmarks",
             "nothing*.asf",
-        ])
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("pattern matches no landmark file"));
+        ],
+    )
+    .fails_with(2, "pattern matches no landmark file");
 }
 
 #[test]
@@ -203,48 +164,34 @@ fn fill_from_prior_completes_a_pair_with_an_unmatched_landmark() {
     let mut s = read_shape(&asf).unwrap();
     s.points[0].x = 4.0 / 640.0;
     write_shape(&asf, &s).unwrap();
-    let args = |extra: &[&str], out: &str| {
-        let mut a = vec![
-            "batch",
-            "--calib",
-            "rig.ini",
-            "--depth-range",
-            "450:900",
-            "--left-landmarks",
-            "*-L.asf",
-            "--out",
-        ];
-        a.push(out);
-        a.extend_from_slice(extra);
-        a.iter().map(|s| s.to_string()).collect::<Vec<_>>()
-    };
     // Strict: pair e fails.
-    let out = bin()
-        .current_dir(d)
-        .args(args(&["-q"], "strict"))
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("e-L.asf"));
+    batch(d, &["*-L.asf", "--out", "strict", "-q"]).fails_with(1, "e-L.asf");
     assert!(!d.join("strict/e-L.asf3d").exists());
     // With the prior every pair is written; the filled landmark is warned about and
     // flagged in the JSON.
-    let out = bin()
-        .current_dir(d)
-        .args(args(&["--fill-from-prior", "--json", "r.json"], "prior"))
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stdout}\n{stderr}");
-    assert!(stdout.contains("4 of 4 pairs written"), "{stdout}");
+    let r = batch(
+        d,
+        &[
+            "*-L.asf",
+            "--out",
+            "prior",
+            "--fill-from-prior",
+            "--json",
+            "r.json",
+        ],
+    )
+    .ok();
+    assert!(r.stdout.contains("4 of 4 pairs written"), "{}", r.stdout);
     assert!(
-        stdout.contains("shape prior from 3 completely matched pairs: 1 landmarks filled"),
-        "{stdout}"
+        r.stdout
+            .contains("shape prior from 3 completely matched pairs: 1 landmarks filled"),
+        "{}",
+        r.stdout
     );
     assert!(
-        stderr.contains("e-L.asf") && stderr.contains("landmark #0"),
-        "{stderr}"
+        r.stderr.contains("e-L.asf") && r.stderr.contains("landmark #0"),
+        "{}",
+        r.stderr
     );
     let e3 = read_shape(&d.join("prior/e-L.asf3d")).unwrap();
     assert_eq!(e3.len(), 12);
@@ -263,32 +210,22 @@ fn fill_from_prior_completes_a_pair_with_an_unmatched_landmark() {
     assert_eq!(e["points"][0]["from_prior"], true);
     assert_eq!(e["points"][1]["from_prior"], false);
     // Too few complete pairs for a prior is an error that says so.
-    let out = bin()
-        .current_dir(d)
-        .args([
-            "batch",
-            "--calib",
-            "rig.ini",
-            "--depth-range",
-            "450:900",
-            "--left-landmarks",
-            "a-L.asf",
-            "e-L.asf",
-            "--out",
-            "few",
-            "--fill-from-prior",
-        ])
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(stderr.contains("at least 3"), "{stderr}");
+    batch(
+        d,
+        &["a-L.asf", "e-L.asf", "--out", "few", "--fill-from-prior"],
+    )
+    .fails_with(2, "at least 3");
     assert!(!d.join("few/a-L.asf3d").exists(), "nothing written");
     // It does not combine with --use-low-confidence.
-    let out = bin()
-        .current_dir(d)
-        .args(args(&["--fill-from-prior", "--use-low-confidence"], "x"))
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
+    let r = batch(
+        d,
+        &[
+            "*-L.asf",
+            "--out",
+            "x",
+            "--fill-from-prior",
+            "--use-low-confidence",
+        ],
+    );
+    assert!(!r.success());
 }

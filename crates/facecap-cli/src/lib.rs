@@ -14,6 +14,8 @@
 //!
 //! Errors are printed as one line, `TOOL: error: CONTEXT: CAUSE ...` ([`error_line`]).
 
+pub mod testing;
+
 use std::io::{self, Write};
 use std::process::ExitCode;
 
@@ -139,36 +141,6 @@ pub fn parse_size(s: &str, what: &str) -> anyhow::Result<(u32, u32)> {
         anyhow::bail!("{what}: {s} has a zero side");
     }
     Ok((w, h))
-}
-
-/// For tests of the binaries: runs `cmd` with its standard output a pipe that is closed
-/// before the tool writes anything (as `tool | head -c 0` does), and returns its output.
-pub fn output_with_closed_stdout(
-    cmd: &mut std::process::Command,
-) -> io::Result<std::process::Output> {
-    use std::process::Stdio;
-    let mut child = cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn()?;
-    drop(child.stdout.take());
-    child.wait_with_output()
-}
-
-/// For tests of the binaries: runs `cmd` with `input` on its standard input, and returns
-/// its output.
-pub fn output_with_stdin(
-    cmd: &mut std::process::Command,
-    input: &[u8],
-) -> io::Result<std::process::Output> {
-    use std::process::Stdio;
-    let mut child = cmd
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()?;
-    if let Some(mut stdin) = child.stdin.take() {
-        // A tool that stops reading early closes the pipe: not an error here.
-        let _ = stdin.write_all(input);
-    }
-    child.wait_with_output()
 }
 
 /// The progress bar every tool shows on standard error: elapsed time, bar, position of
