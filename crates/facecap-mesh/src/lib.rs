@@ -40,6 +40,7 @@
 //! assert_eq!(adj.bfs_hops(&[1]), vec![1, 0, 1, 2]);
 //! ```
 
+pub mod archive;
 mod graph;
 mod obj;
 mod ray;

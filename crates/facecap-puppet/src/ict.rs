@@ -7,7 +7,6 @@
 use crate::PuppetError;
 use crate::strings::Strings;
 use nalgebra::Vector3;
-use std::io::Read;
 use std::path::Path;
 
 /// ICT vertex ranges of the README's "Full face area" (vertices 0..9409) and "Narrow face
@@ -54,60 +53,17 @@ pub fn ibug68_strings(path: impl AsRef<Path>) -> Result<Strings, PuppetError> {
     Ok(s)
 }
 
-/// The vertex positions (`v` lines) of an `.obj` text.
-pub fn obj_positions(text: &str, name: &str) -> Result<Vec<Vector3<f64>>, PuppetError> {
-    let mut out = Vec::new();
-    for (ln, line) in text.lines().enumerate() {
-        let Some(rest) = line.strip_prefix("v ") else {
-            continue;
-        };
-        let mut it = rest.split_whitespace().map(|s| s.parse::<f64>());
-        match (it.next(), it.next(), it.next()) {
-            (Some(Ok(x)), Some(Ok(y)), Some(Ok(z))) => out.push(Vector3::new(x, y, z)),
-            _ => {
-                return Err(PuppetError::Parse {
-                    path: name.into(),
-                    line: ln + 1,
-                    message: "malformed vertex".into(),
-                });
-            }
-        }
-    }
-    Ok(out)
-}
-
 /// A named set of vertex positions (one blendshape).
-pub type NamedShape = (String, Vec<Vector3<f64>>);
+pub type NamedShape = facecap_mesh::archive::NamedPositions;
 
 /// What [`evaluate_blendshapes`] returns: one row per blendshape, then the pooled vertex
 /// errors of the deformed meshes and of the neutral mesh.
 pub type Evaluation = (Vec<BlendshapeError>, Vec<f64>, Vec<f64>);
 
 /// The blendshapes of `blendshapes.tar.gz`: (expression name, vertex positions), sorted by
-/// name.
+/// name (`facecap_mesh::archive::read_obj_archive`).
 pub fn read_blendshapes(path: impl AsRef<Path>) -> Result<Vec<NamedShape>, PuppetError> {
-    let path = path.as_ref();
-    let io = |source| PuppetError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let file = std::fs::File::open(path).map_err(io)?;
-    let mut ar = tar::Archive::new(flate2::read::GzDecoder::new(std::io::BufReader::new(file)));
-    let mut out = Vec::new();
-    for entry in ar.entries().map_err(io)? {
-        let mut e = entry.map_err(io)?;
-        let name = e.path().map_err(io)?.to_string_lossy().into_owned();
-        let Some(stem) = name.strip_suffix(".obj") else {
-            continue;
-        };
-        let stem = stem.rsplit('/').next().unwrap_or(stem).to_string();
-        let mut text = String::new();
-        e.read_to_string(&mut text).map_err(io)?;
-        let pos = obj_positions(&text, &format!("{}:{name}", path.display()))?;
-        out.push((stem, pos));
-    }
-    out.sort_by(|a, b| a.0.cmp(&b.0));
-    Ok(out)
+    Ok(facecap_mesh::archive::read_obj_archive(path.as_ref())?)
 }
 
 /// The vertex errors of one deformed blendshape against the true one.

@@ -3,8 +3,8 @@
 //!
 //! An expression is the neutral mesh plus the weighted sum of blendshape offsets,
 //! `X = X_0 + Σ w_i (X_i - X_0)`, over the 53 expression shapes of `blendshapes.tar.gz`
-//! (same topology as the neutral mesh; the archive is read in place with `tar` and
-//! `flate2`, never unpacked into the repository). The kit is in centimetres; the head is
+//! (same topology as the neutral mesh; the archive is read in place by
+//! `facecap_mesh::archive`, never unpacked into the repository). The kit is in centimetres; the head is
 //! converted to millimetres and moved so that its origin lies between the eyes at
 //! [`crate::scene::FACE_DEPTH_MM`] behind the eye corners (the procedural head's frame:
 //! x to the subject's left, y up, z out of the face).
@@ -16,7 +16,6 @@
 //! `ibug68_NN`).
 
 use std::collections::BTreeMap;
-use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -286,62 +285,35 @@ impl IctModel {
     }
 }
 
-/// Reads the `v` lines of every `blendshapes/NAME.obj` in the archive as offsets from the
-/// neutral positions (mm).
+/// Reads every `blendshapes/NAME.obj` in the archive (`facecap_mesh::archive`) as offsets
+/// from the neutral positions (mm).
 fn read_blendshapes(
     tgz: &Path,
     neutral_cm: &[Vector3<f64>],
 ) -> Result<BTreeMap<String, Vec<[f32; 3]>>, SynthError> {
-    let file = std::fs::File::open(tgz).map_err(|source| SynthError::Io {
-        path: tgz.to_path_buf(),
-        source,
-    })?;
-    let mut archive =
-        tar::Archive::new(flate2::read::GzDecoder::new(std::io::BufReader::new(file)));
-    let io = |e: std::io::Error| SynthError::Format(format!("{}: {e}", tgz.display()));
+    let shapes = facecap_mesh::archive::read_obj_archive(tgz)
+        .map_err(|e| SynthError::Format(e.to_string()))?;
     let mut out = BTreeMap::new();
-    for entry in archive.entries().map_err(io)? {
-        let mut entry = entry.map_err(io)?;
-        let path = entry.path().map_err(io)?.to_path_buf();
-        let Some(stem) = path.file_stem().map(|s| s.to_string_lossy().into_owned()) else {
-            continue;
-        };
-        if path.extension().is_none_or(|e| e != "obj") {
-            continue;
-        }
-        let mut text = String::new();
-        entry.read_to_string(&mut text).map_err(io)?;
-        let mut d = Vec::with_capacity(neutral_cm.len());
-        for (ln, line) in text.lines().enumerate() {
-            let Some(rest) = line.strip_prefix("v ") else {
-                continue;
-            };
-            let mut it = rest.split_ascii_whitespace().map(|s| s.parse::<f64>());
-            let (Some(Ok(x)), Some(Ok(y)), Some(Ok(z))) = (it.next(), it.next(), it.next()) else {
-                return Err(SynthError::Format(format!(
-                    "{}: {}: line {}: bad vertex",
-                    tgz.display(),
-                    path.display(),
-                    ln + 1
-                )));
-            };
-            let i = d.len();
-            let n = neutral_cm.get(i).copied().unwrap_or_else(Vector3::zeros);
-            d.push([
-                ((x - n.x) * 10.0) as f32,
-                ((y - n.y) * 10.0) as f32,
-                ((z - n.z) * 10.0) as f32,
-            ]);
-        }
-        if d.len() != neutral_cm.len() {
+    for (stem, positions) in shapes {
+        if positions.len() != neutral_cm.len() {
             return Err(SynthError::Format(format!(
-                "{}: {} has {} vertices, the neutral mesh {}",
+                "{}: {stem}.obj has {} vertices, the neutral mesh {}",
                 tgz.display(),
-                path.display(),
-                d.len(),
+                positions.len(),
                 neutral_cm.len()
             )));
         }
+        let d = positions
+            .iter()
+            .zip(neutral_cm)
+            .map(|(p, n)| {
+                [
+                    ((p.x - n.x) * 10.0) as f32,
+                    ((p.y - n.y) * 10.0) as f32,
+                    ((p.z - n.z) * 10.0) as f32,
+                ]
+            })
+            .collect();
         out.insert(stem, d);
     }
     if out.is_empty() {
