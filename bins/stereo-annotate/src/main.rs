@@ -100,7 +100,7 @@ fn rules(a: &PairsArgs) -> Result<Vec<NamingRule>> {
     }
     a.naming
         .iter()
-        .map(|s| NamingRule::parse(s).map_err(anyhow::Error::msg))
+        .map(|s| NamingRule::parse(s).map_err(anyhow::Error::from))
         .collect()
 }
 
@@ -160,7 +160,6 @@ fn batch(a: &BatchArgs) -> Result<Outcome> {
             true,
             a.prior_outlier_mm,
         )
-        .map_err(anyhow::Error::msg)
         .context("--fill-from-prior")?;
         writeln!(
             out,

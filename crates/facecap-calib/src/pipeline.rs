@@ -7,7 +7,7 @@ use nalgebra::Vector2;
 use rayon::prelude::*;
 
 use crate::calibrate::{CalibError, MonoCalibration, calibrate_camera};
-use crate::chessboard::{BoardSize, Chessboard, DetectorOptions, find_chessboard};
+use crate::chessboard::{BoardSize, Chessboard, DetectError, DetectorOptions, find_chessboard};
 use crate::gray::GrayF32;
 use crate::stereo::{StereoCalibration, StereoOptions, stereo_calibrate};
 
@@ -25,8 +25,8 @@ pub struct ImagePair {
 pub struct PairDetection {
     pub left_name: String,
     pub right_name: String,
-    pub left: Result<Chessboard, String>,
-    pub right: Result<Chessboard, String>,
+    pub left: Result<Chessboard, DetectError>,
+    pub right: Result<Chessboard, DetectError>,
 }
 
 impl PairDetection {
@@ -94,7 +94,7 @@ pub enum RigError {
         source: CalibError,
     },
     #[error("rectification: {0}")]
-    Rectify(String),
+    Rectify(#[from] facecap_stereo::rectify::RectifyError),
 }
 
 /// Detects the chessboard in every image of every pair (in parallel); the right board
@@ -111,8 +111,8 @@ pub fn detect_pairs(
         .par_iter()
         .map(|p| {
             let (l, r) = rayon::join(
-                || find_chessboard(&p.left, board, opts).map_err(|e| e.to_string()),
-                || find_chessboard(&p.right, board, opts).map_err(|e| e.to_string()),
+                || find_chessboard(&p.left, board, opts),
+                || find_chessboard(&p.right, board, opts),
             );
             let r = match (&l, r) {
                 (Ok(lb), Ok(rb)) => Ok(rb.aligned_to(lb)),
@@ -187,7 +187,7 @@ pub fn calibrate_detections(
         let larger = detections.iter().any(|d| {
             [&d.left, &d.right]
                 .iter()
-                .any(|r| r.as_ref().is_err_and(|e| e.contains("more inner corners")))
+                .any(|r| matches!(r, Err(DetectError::BoardLarger { .. })))
         });
         let hint = if larger {
             "; the board has more inner corners than stated: check --board".to_string()
@@ -233,8 +233,7 @@ pub fn calibrate_detections(
             source,
         },
     )?;
-    let rectification = Rectification::compute(&stereo.rig, &opts.rectify)
-        .map_err(|e| RigError::Rectify(e.to_string()))?;
+    let rectification = Rectification::compute(&stereo.rig, &opts.rectify)?;
     Ok(RigCalibration {
         detections,
         used,

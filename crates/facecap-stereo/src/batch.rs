@@ -33,6 +33,37 @@ use crate::image::{GrayF32, to_gray_f32};
 use crate::matching::MatchStatus;
 use crate::prior::{RELIABLE_CONFIDENCE, ShapePrior};
 
+/// What goes wrong with one pair of a batch (or with the batch's options).
+#[derive(Debug, thiserror::Error)]
+pub enum BatchError {
+    #[error("naming rule '{0}' must be LEFT:RIGHT with two different non-empty tokens, e.g. -L:-R")]
+    NamingRule(String),
+    #[error("{}: the file name has none of the left tokens {tokens:?} (set the naming rule)", left.display())]
+    NoLeftToken { left: PathBuf, tokens: Vec<String> },
+    #[error("no right image: tried {}", tried.join(", "))]
+    NoRightImage { tried: Vec<String> },
+    #[error("{}: no host image (and no image with the same name beside it)", .0.display())]
+    NoHostImage(PathBuf),
+    #[error("{}: {source}", path.display())]
+    Image {
+        path: PathBuf,
+        source: image::ImageError,
+    },
+    #[error("{}: {source}", path.display())]
+    Shape {
+        path: PathBuf,
+        source: facecap_core::shape::ShapeError,
+    },
+    #[error(transparent)]
+    Format(#[from] facecap_core::formats::FormatError),
+    #[error(transparent)]
+    Annotate(#[from] AnnotateError),
+    #[error(transparent)]
+    Aspect(#[from] crate::aspect::AspectError),
+    #[error(transparent)]
+    Prior(#[from] crate::prior::PriorError),
+}
+
 /// A left/right file-name token pair.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct NamingRule {
@@ -42,15 +73,13 @@ pub struct NamingRule {
 
 impl NamingRule {
     /// Parses `LEFT:RIGHT` (e.g. `-L:-R`, `left:right`).
-    pub fn parse(s: &str) -> Result<Self, String> {
+    pub fn parse(s: &str) -> Result<Self, BatchError> {
         match s.split_once(':') {
             Some((l, r)) if !l.is_empty() && !r.is_empty() && l != r => Ok(NamingRule {
                 left: l.to_string(),
                 right: r.to_string(),
             }),
-            _ => Err(format!(
-                "naming rule '{s}' must be LEFT:RIGHT with two different non-empty tokens, e.g. -L:-R"
-            )),
+            _ => Err(BatchError::NamingRule(s.to_string())),
         }
     }
 
@@ -87,7 +116,7 @@ impl NamingRule {
 }
 
 /// The right image of a left one by the first matching rule whose file exists.
-pub fn find_right_image(left: &Path, rules: &[NamingRule]) -> Result<PathBuf, String> {
+pub fn find_right_image(left: &Path, rules: &[NamingRule]) -> Result<PathBuf, BatchError> {
     let mut tried = Vec::new();
     for r in rules {
         if let Some(p) = r.right_of(left) {
@@ -98,13 +127,12 @@ pub fn find_right_image(left: &Path, rules: &[NamingRule]) -> Result<PathBuf, St
         }
     }
     if tried.is_empty() {
-        let toks: Vec<&str> = rules.iter().map(|r| r.left.as_str()).collect();
-        Err(format!(
-            "{}: the file name has none of the left tokens {toks:?} (set the naming rule)",
-            left.display()
-        ))
+        Err(BatchError::NoLeftToken {
+            left: left.to_path_buf(),
+            tokens: rules.iter().map(|r| r.left.clone()).collect(),
+        })
     } else {
-        Err(format!("no right image: tried {}", tried.join(", ")))
+        Err(BatchError::NoRightImage { tried })
     }
 }
 
@@ -180,10 +208,13 @@ fn point_reports(r: &PairResult) -> Vec<PointReport> {
 }
 
 /// Loads an image as grey `f32`.
-pub fn load_gray(path: &Path) -> Result<GrayF32, String> {
+pub fn load_gray(path: &Path) -> Result<GrayF32, BatchError> {
     image::open(path)
         .map(|i| to_gray_f32(&i))
-        .map_err(|e| format!("{}: {e}", path.display()))
+        .map_err(|source| BatchError::Image {
+            path: path.to_path_buf(),
+            source,
+        })
 }
 
 /// Where the `.asf3d` of a landmark file goes: `out_dir` (or the landmark file's folder)
@@ -214,14 +245,10 @@ pub fn run_pair(
         warnings: Vec::new(),
         points: Vec::new(),
     };
-    let result = (|| -> Result<(), String> {
-        let shape = read_shape2(landmarks).map_err(|e| e.to_string())?;
-        let left = host_image_path(landmarks, &shape).ok_or_else(|| {
-            format!(
-                "{}: no host image (and no image with the same name beside it)",
-                landmarks.display()
-            )
-        })?;
+    let result = (|| -> Result<(), BatchError> {
+        let shape = read_shape2(landmarks)?;
+        let left = host_image_path(landmarks, &shape)
+            .ok_or_else(|| BatchError::NoHostImage(landmarks.to_path_buf()))?;
         report.left_image = Some(left.clone());
         let right = find_right_image(&left, rules)?;
         report.right_image = Some(right.clone());
@@ -242,7 +269,7 @@ pub fn run_pair(
                     let out = output_path(landmarks, out_dir);
                     let out_parent = out.parent().unwrap_or(Path::new(""));
                     s3.host_image = Some(host_image_relative_to(out_parent, &left));
-                    write_shape(&out, &s3).map_err(|e| e.to_string())?;
+                    write_shape(&out, &s3)?;
                     report.output = Some(out);
                 }
                 Ok(())
@@ -253,12 +280,12 @@ pub fn run_pair(
                 if let Ok(px) = shape.to_pixels(s.width, s.height) {
                     report.points = point_reports(&annotator.annotate(&l, &r, &px.points));
                 }
-                Err(AnnotateError::Rejected(rej).to_string())
+                Err(AnnotateError::Rejected(rej).into())
             }
-            Err(e) => Err(e.to_string()),
+            Err(e) => Err(e.into()),
         }
     })();
-    report.error = result.err();
+    report.error = result.err().map(|e| e.to_string());
     report
 }
 
@@ -287,9 +314,9 @@ pub fn complete_from_prior(
     out_dir: Option<&Path>,
     write: bool,
     outlier_mm: f64,
-) -> Result<PriorSummary, String> {
+) -> Result<PriorSummary, BatchError> {
     if !(outlier_mm.is_finite() && outlier_mm > 0.0) {
-        return Err(crate::prior::PriorError::BadThreshold(outlier_mm).to_string());
+        return Err(crate::prior::PriorError::BadThreshold(outlier_mm).into());
     }
     let known = |r: &PairReport| -> Vec<Option<Vector3<f64>>> {
         r.points
@@ -312,7 +339,7 @@ pub fn complete_from_prior(
                 .collect()
         })
         .collect();
-    let prior = ShapePrior::from_shapes(&shapes, Some(&reliable)).map_err(|e| e.to_string())?;
+    let prior = ShapePrior::from_shapes(&shapes, Some(&reliable))?;
     let mut summary = PriorSummary {
         prior_shapes: prior.shapes,
         completed: 0,
@@ -344,13 +371,16 @@ pub fn complete_from_prior(
                 continue;
             }
         };
-        let result = (|| -> Result<Option<PathBuf>, String> {
-            let shape = read_shape2(&report.landmarks).map_err(|e| e.to_string())?;
-            let px = shape
-                .to_pixels(size.width, size.height)
-                .map_err(|e| format!("{}: {e}", report.landmarks.display()))?;
-            let mut s3 = training_shape(&px, &completion.points, size.width, size.height)
-                .map_err(|e| e.to_string())?;
+        let result = (|| -> Result<Option<PathBuf>, BatchError> {
+            let shape = read_shape2(&report.landmarks)?;
+            let px =
+                shape
+                    .to_pixels(size.width, size.height)
+                    .map_err(|source| BatchError::Shape {
+                        path: report.landmarks.clone(),
+                        source,
+                    })?;
+            let mut s3 = training_shape(&px, &completion.points, size.width, size.height)?;
             if !write {
                 return Ok(None);
             }
@@ -359,7 +389,7 @@ pub fn complete_from_prior(
                 let out_parent = out.parent().unwrap_or(Path::new(""));
                 s3.host_image = Some(host_image_relative_to(out_parent, left));
             }
-            write_shape(&out, &s3).map_err(|e| e.to_string())?;
+            write_shape(&out, &s3)?;
             Ok(Some(out))
         })();
         match result {
@@ -389,7 +419,7 @@ pub fn complete_from_prior(
                 summary.dropped += completion.dropped.len();
             }
             Err(e) => {
-                report.error = Some(e);
+                report.error = Some(e.to_string());
                 report.output = None;
             }
         }
@@ -418,7 +448,7 @@ mod tests {
         assert!(NamingRule::parse("L:L").is_err());
         let e = find_right_image(Path::new("/nonexistent/face.png"), &NamingRule::defaults())
             .unwrap_err();
-        assert!(e.contains("left tokens"), "{e}");
+        assert!(e.to_string().contains("left tokens"), "{e}");
         assert_eq!(
             output_path(Path::new("d/face-L.asf"), None),
             PathBuf::from("d/face-L.asf3d")

@@ -105,4 +105,4 @@ pub use files::{
     write_rig,
 };
 pub use rectify::{Rectification, RectifyError, RectifyOptions};
-pub use rig::{ImageSize, StereoRig};
+pub use rig::{ImageSize, RigInvalid, StereoRig};

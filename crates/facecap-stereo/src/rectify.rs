@@ -37,7 +37,7 @@ impl Default for RectifyOptions {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum RectifyError {
     #[error("invalid rig: {0}")]
-    InvalidRig(String),
+    InvalidRig(#[from] crate::rig::RigInvalid),
     #[error("the baseline is mostly vertical (T = {0:?}); only horizontal rigs are supported")]
     VerticalRig([f64; 3]),
     #[error("invalid rectification: {0}")]
@@ -72,7 +72,7 @@ pub struct Rectification {
 impl Rectification {
     /// Bouguet's rectification of `rig` (as OpenCV's `stereoRectify` with `alpha = -1`).
     pub fn compute(rig: &StereoRig, options: &RectifyOptions) -> Result<Self, RectifyError> {
-        rig.validate().map_err(RectifyError::InvalidRig)?;
+        rig.validate()?;
         // Half the relative rotation for each camera.
         let om = rodrigues_inverse(&rig.rotation);
         let r_r = rodrigues(om * -0.5);

@@ -91,18 +91,18 @@ impl StereoRig {
         )
     }
 
-    /// True when the rig's numbers are usable: valid intrinsics, finite distortion, an
+    /// Checks that the rig's numbers are usable: valid intrinsics, finite distortion, an
     /// orthonormal R with determinant 1, a non-zero finite T and a non-empty image size.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), RigInvalid> {
         for (name, c) in [("left", &self.left), ("right", &self.right)] {
             if !c.intrinsics.is_valid() {
-                return Err(format!(
-                    "{name} camera: invalid intrinsics {:?}",
-                    c.intrinsics
-                ));
+                return Err(RigInvalid::Intrinsics {
+                    camera: name,
+                    intrinsics: format!("{:?}", c.intrinsics),
+                });
             }
             if !c.distortion.to_array().iter().all(|v| v.is_finite()) {
-                return Err(format!("{name} camera: non-finite distortion"));
+                return Err(RigInvalid::Distortion { camera: name });
             }
         }
         let r = &self.rotation;
@@ -110,19 +110,37 @@ impl StereoRig {
             || (r.transpose() * r - Matrix3::identity()).norm() > 1e-6
             || (r.determinant() - 1.0).abs() > 1e-6
         {
-            return Err(format!("R is not a rotation: {r}"));
+            return Err(RigInvalid::Rotation(format!("{r}")));
         }
         if !self.translation.iter().all(|v| v.is_finite()) || self.translation.norm() == 0.0 {
-            return Err(format!("T is not usable: {}", self.translation));
+            return Err(RigInvalid::Translation(format!("{}", self.translation)));
         }
         if self.image_size.width == 0 || self.image_size.height == 0 {
-            return Err(format!(
-                "image size {}x{} is empty",
-                self.image_size.width, self.image_size.height
-            ));
+            return Err(RigInvalid::ImageSize {
+                width: self.image_size.width,
+                height: self.image_size.height,
+            });
         }
         Ok(())
     }
+}
+
+/// Why a rig's numbers are not usable ([`StereoRig::validate`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RigInvalid {
+    #[error("{camera} camera: invalid intrinsics {intrinsics}")]
+    Intrinsics {
+        camera: &'static str,
+        intrinsics: String,
+    },
+    #[error("{camera} camera: non-finite distortion")]
+    Distortion { camera: &'static str },
+    #[error("R is not a rotation: {0}")]
+    Rotation(String),
+    #[error("T is not usable: {0}")]
+    Translation(String),
+    #[error("image size {width}x{height} is empty")]
+    ImageSize { width: u32, height: u32 },
 }
 
 #[cfg(test)]

@@ -100,7 +100,7 @@ pub enum CalibFileError {
     #[error("key '{key}': {message}")]
     BadValue { key: String, message: String },
     #[error("the calibration is not usable: {0}")]
-    Invalid(String),
+    Invalid(#[from] crate::rig::RigInvalid),
 }
 
 fn section_suffix(section: &Option<String>) -> String {
@@ -159,7 +159,7 @@ pub fn write_rig(path: &Path, rig: &StereoRig) -> Result<(), CalibFileError> {
 
 /// The text of a calibration file in the given format (see [`write_calibration`]).
 pub fn to_string(calib: &CalibrationFile, format: CalibFormat) -> Result<String, CalibFileError> {
-    calib.rig.validate().map_err(CalibFileError::Invalid)?;
+    calib.rig.validate()?;
     let rect = calib.rectification.or_else(|| {
         Rectification::compute(&calib.rig, &crate::rectify::RectifyOptions::default()).ok()
     });

@@ -501,7 +501,7 @@ impl OpenCvCalibration {
             translation: self.t.ok_or_else(|| miss("T"))?,
             image_size: self.image_size.ok_or_else(|| miss("image_width"))?,
         };
-        rig.validate().map_err(CalibFileError::Invalid)?;
+        rig.validate()?;
         Ok(rig)
     }
 

@@ -318,7 +318,7 @@ pub fn parse(text: &str) -> Result<CalibrationFile, CalibFileError> {
         translation: t,
         image_size: size_l,
     };
-    rig.validate().map_err(CalibFileError::Invalid)?;
+    rig.validate()?;
     let have_rect = doc.num_or("image", "have_rect", Some(0.0))? != 0.0;
     let rectification = if have_rect {
         let (p1, r1) = doc.proj_rect("left camera")?;
