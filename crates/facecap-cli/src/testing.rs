@@ -57,12 +57,7 @@ impl Ran {
     #[track_caller]
     pub fn fails_with(self, code: i32, needle: &str) -> Ran {
         assert_eq!(self.code, Some(code), "{}", self.report());
-        assert!(
-            self.stderr.contains(needle),
-            "standard error lacks {needle:?}: {}",
-            self.report()
-        );
-        self
+        self.says(needle)
     }
 
     /// Asserts that standard error contains `needle`.

@@ -250,11 +250,7 @@ impl GpuRenderer {
         ))
     }
 
-    /// A renderer drawing into a window surface of `width` x `height` (the window's inner
-    /// size in pixels) with `samples`-fold multisampling (1 or 4), sharing the pipelines
-    /// and draw code of the offscreen path. `instance` must be the one that created
-    /// `surface` (e.g. [`vulkan_instance`] and `instance.create_surface(window)`). Draw
-    /// frames with [`Renderer::present`]; call [`Renderer::resize`] when the window does.
+    /// The window renderer of [`crate::Renderer::new_for_surface`].
     pub fn new_for_surface(
         instance: &wgpu::Instance,
         surface: wgpu::Surface<'static>,
