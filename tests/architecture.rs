@@ -37,27 +37,30 @@ const ALLOWED: [(&str, &[&str]); 12] = [
     ),
 ];
 
-/// (package, is a binary crate under bins/) -> its normal facecap dependencies.
-fn graph() -> BTreeMap<(String, bool), BTreeSet<String>> {
+/// Runs `cargo ARGS` offline in the workspace root and returns its standard output,
+/// failing the test with cargo's message when it fails.
+fn cargo(args: &[&str]) -> String {
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let out = std::process::Command::new(cargo)
-        .args([
-            "metadata",
-            "--format-version",
-            "1",
-            "--no-deps",
-            "--offline",
-        ])
+        .args(args)
+        .arg("--offline")
         .current_dir(&root)
         .output()
-        .expect("cargo metadata runs");
+        .expect("cargo runs");
     assert!(
         out.status.success(),
-        "cargo metadata: {}",
+        "cargo {args:?}: {}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let m: serde_json::Value = serde_json::from_slice(&out.stdout).expect("metadata is JSON");
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// (package, is a binary crate under bins/) -> its normal facecap dependencies.
+fn graph() -> BTreeMap<(String, bool), BTreeSet<String>> {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let out = cargo(&["metadata", "--format-version", "1", "--no-deps"]);
+    let m: serde_json::Value = serde_json::from_str(&out).expect("metadata is JSON");
     let bins = root.join("bins").canonicalize().expect("bins folder");
     let mut g = BTreeMap::new();
     for p in m["packages"].as_array().expect("packages") {
@@ -133,8 +136,6 @@ fn library_crates_depend_only_on_what_architecture_md_allows() {
 /// their normal dependency trees, so their builds and outputs do not depend on a driver.
 #[test]
 fn cpu_crates_pull_in_no_gpu_library() {
-    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     for krate in [
         "facecap-raster",
         "facecap-synth",
@@ -142,26 +143,7 @@ fn cpu_crates_pull_in_no_gpu_library() {
         "facecap-calib",
         "facecap-aam",
     ] {
-        let out = std::process::Command::new(&cargo)
-            .args([
-                "tree",
-                "--offline",
-                "-e",
-                "normal",
-                "--prefix",
-                "none",
-                "-p",
-                krate,
-            ])
-            .current_dir(&root)
-            .output()
-            .expect("cargo tree runs");
-        assert!(
-            out.status.success(),
-            "cargo tree -p {krate}: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let tree = String::from_utf8_lossy(&out.stdout);
+        let tree = cargo(&["tree", "-e", "normal", "--prefix", "none", "-p", krate]);
         assert!(tree.contains(krate), "{krate}: {tree}");
         for gpu in ["wgpu ", "winit ", "facecap-render "] {
             assert!(

@@ -486,17 +486,18 @@ impl Take<'_> {
         let mut n = 0;
         for (i, input) in source.enumerate() {
             let (name, shape, (w, h)) = input?;
-            if self.animator.is_none() {
-                let (base, (bw, bh), what) = match &self.base {
-                    Some((s, size, what)) => (s, *size, what.clone()),
-                    None => (&shape, (w, h), format!("the first frame ({name})")),
-                };
-                let a = Animator::new(&self.puppet.l_base, &to_puppet_axes(base, bw, bh))
-                    .with_context(|| format!("base control shape {what}"))?;
-                self.animator = Some(a);
-            }
-            let Some(animator) = &self.animator else {
-                unreachable!("set above");
+            // The base is the first frame unless --base gave one.
+            let animator = match &mut self.animator {
+                Some(a) => &*a,
+                slot @ None => {
+                    let (base, (bw, bh), what) = match &self.base {
+                        Some((s, size, what)) => (s, *size, what.clone()),
+                        None => (&shape, (w, h), format!("the first frame ({name})")),
+                    };
+                    let a = Animator::new(&self.puppet.l_base, &to_puppet_axes(base, bw, bh))
+                        .with_context(|| format!("base control shape {what}"))?;
+                    slot.insert(a)
+                }
             };
             let t = animator
                 .translations(&to_puppet_axes(&shape, w, h))

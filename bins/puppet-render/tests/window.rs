@@ -69,25 +69,29 @@ fn xvfb() -> Option<Xvfb> {
     x
 }
 
+/// The tool on the sample puppet in display `x`, with a private runtime folder.
+fn on_display(x: &Xvfb, runtime: &std::path::Path) -> std::process::Command {
+    let (obj, strings) = sample();
+    let mut c = bin();
+    c.env("DISPLAY", &x.display)
+        .env_remove("WAYLAND_DISPLAY")
+        .env("XDG_RUNTIME_DIR", runtime)
+        .args(["--puppet", obj.to_str().unwrap()])
+        .args(["--strings", strings.to_str().unwrap()]);
+    c
+}
+
 #[test]
 fn the_window_plays_under_xvfb_and_exits_after_n_frames() {
     let Some(x) = xvfb() else {
         return;
     };
     let d = tempfile::tempdir().unwrap();
-    let (obj, strings) = sample();
     let frames = write_take(d.path(), 4);
     let runtime = private_runtime(d.path());
     let n = 6; // more than the take: it must loop
-    let child = bin()
-        .env("DISPLAY", &x.display)
-        .env_remove("WAYLAND_DISPLAY")
-        .env("XDG_RUNTIME_DIR", &runtime)
+    let child = on_display(&x, &runtime)
         .args([
-            "--puppet",
-            obj.to_str().unwrap(),
-            "--strings",
-            strings.to_str().unwrap(),
             "--window",
             "--size",
             "320x240",
@@ -180,16 +184,10 @@ fn the_window_plays_a_stream_live() {
         return;
     };
     let d = tempfile::tempdir().unwrap();
-    let (obj, strings) = sample();
     let (header, lines) = stream_of(&write_take(d.path(), 40));
     let runtime = private_runtime(d.path());
     let run = |n: u32, close_after: Option<usize>| {
-        let mut child = bin()
-            .env("DISPLAY", &x.display)
-            .env_remove("WAYLAND_DISPLAY")
-            .env("XDG_RUNTIME_DIR", &runtime)
-            .args(["--puppet", obj.to_str().unwrap()])
-            .args(["--strings", strings.to_str().unwrap()])
+        let mut child = on_display(&x, &runtime)
             .args(["--stdin", "--window", "--size", "320x240", "--samples", "1"])
             .args(["--exit-after-frames", &n.to_string()])
             .stdin(Stdio::piped())

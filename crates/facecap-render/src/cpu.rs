@@ -62,9 +62,11 @@ impl CpuRenderer {
         (self.width, self.height)
     }
 
-    pub(crate) fn resize(&mut self, width: u32, height: u32) {
+    pub(crate) fn resize(&mut self, width: u32, height: u32) -> Result<(), RenderError> {
+        crate::check_samples_and_size(self.samples, width, height)?;
         self.width = width;
         self.height = height;
+        Ok(())
     }
 
     pub(crate) fn set_mesh(&mut self, mesh: &TriMesh) {

@@ -303,11 +303,7 @@ impl Renderer {
     pub fn resize(&mut self, width: u32, height: u32) -> Result<(), RenderError> {
         match &mut self.inner {
             Inner::Gpu(g) => g.resize(width, height),
-            Inner::Cpu(c) => {
-                check_samples_and_size(1, width, height)?;
-                c.resize(width, height);
-                Ok(())
-            }
+            Inner::Cpu(c) => c.resize(width, height),
         }
     }
 
