@@ -11,10 +11,10 @@ use std::collections::{BTreeMap, BTreeSet};
 const ALLOWED: [(&str, &[&str]); 12] = [
     ("facecap-core", &[]),
     ("facecap-raster", &[]),
-    ("facecap-capture", &[]),
+    ("facecap-capture", &["facecap-core"]),
     ("facecap-cli", &[]),
     ("facecap-mesh", &["facecap-core"]),
-    ("facecap-stereo", &["facecap-core"]),
+    ("facecap-stereo", &["facecap-core", "facecap-capture"]),
     ("facecap-calib", &["facecap-core", "facecap-stereo"]),
     ("facecap-puppet", &["facecap-core", "facecap-mesh"]),
     (

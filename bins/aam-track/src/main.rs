@@ -20,8 +20,9 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use facecap_aam::detection::DetectorSettings;
 use facecap_aam::init::read_init;
-use facecap_aam::track::{FrameSource, ImageFolderSource, TrackSettings, Tracker, draw_overlay};
+use facecap_aam::track::{TrackSettings, Tracker, draw_overlay};
 use facecap_aam::{AamModel, FitSettings};
+use facecap_capture::{FrameSource, ImageFiles};
 use facecap_core::formats::format_shape;
 use facecap_core::fsutil::{write_atomic, write_atomic_unsynced};
 
@@ -49,8 +50,9 @@ struct Cli {
     /// header with the point count, scheme and frame size, then one line per frame).
     #[arg(long)]
     stdout: bool,
-    /// Frame rate of the input frames, written into the stream's header (`#% fps`) for
-    /// players such as `puppet-render --stdin --window`.
+    /// Frame rate of the input frames: frame i's time is i / FPS, and the stream gets
+    /// the rate in its header (`#% fps`) and each frame's time (for players such as
+    /// `puppet-render --stdin --window`).
     #[arg(long, value_parser = positive)]
     fps: Option<f64>,
     /// Maximum search iterations per level.
@@ -124,7 +126,11 @@ fn run(cli: &Cli) -> Result<()> {
         );
     }
     let model = AamModel::load(&cli.model)?;
-    let mut source = ImageFolderSource::new(&cli.frames)?.with_channels(model.settings.channels);
+    let mut source =
+        ImageFiles::new(&cli.frames)?.with_channels(model.settings.channels.frame_channels());
+    if let Some(f) = cli.fps {
+        source = source.with_fps(f).context("--fps")?;
+    }
     std::fs::create_dir_all(&cli.out).with_context(|| format!("{}", cli.out.display()))?;
     if let Some(o) = &cli.overlay {
         std::fs::create_dir_all(o).with_context(|| format!("{}", o.display()))?;
@@ -202,7 +208,7 @@ fn run(cli: &Cli) -> Result<()> {
             .shape
             .to_relative(w as u32, h as u32)
             .map_err(|e| anyhow::anyhow!("frame {}: {e}", frame.name))?;
-        rel.host_image = frame.path.clone();
+        rel.host_image = frame.path().map(std::path::Path::to_path_buf);
         let ext = if cli.flat { "asf" } else { "asf3d" };
         // One file per frame: atomic, without a disk sync each (see write_atomic_unsynced).
         let p = cli.out.join(format!("{}.{ext}", frame.name));
@@ -233,6 +239,7 @@ fn run(cli: &Cli) -> Result<()> {
                 error: result.error,
                 shape: rel.clone(),
                 size: None,
+                time: frame.seconds(),
             };
             match st.frame(&line, w as u32, h as u32) {
                 Ok(()) => {}

@@ -103,6 +103,9 @@ fn tracks_frames_and_streams() {
     // The header says the point count; every frame the size it refers to.
     assert_eq!(reader.points(), Some(model.shape.n_points));
     assert_eq!(reader.fps(), Some(12.5));
+    // Image files timed by --fps: frame k at k / 12.5 s.
+    let times: Vec<Option<f64>> = frames_out.iter().map(|f| f.time).collect();
+    assert_eq!(times, [Some(0.0), Some(0.08), Some(0.16), Some(0.24)]);
     assert!(frames_out.iter().all(|f| f.size == Some((160, 120))));
     for (k, t) in truth_files.iter().enumerate() {
         let name = format!("{k:03}");
@@ -133,7 +136,7 @@ fn tracks_frames_and_streams() {
         let want = if i == 0 { "grid" } else { "tracked" };
         assert_eq!(f[7], want, "{line}");
     }
-    assert!(r.stdout.starts_with("# facecap stream v4"), "{}", r.stdout);
+    assert!(r.stdout.starts_with("# facecap stream v5"), "{}", r.stdout);
     // The robust search tracks the same frames; a bad threshold is refused.
     let robust_dir = d.path().join("robust");
     track(&mp, &frames, &robust_dir, &["--robust", "1.5", "-q"]).ok();

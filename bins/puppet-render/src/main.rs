@@ -120,7 +120,8 @@ struct Cli {
     #[arg(long, value_name = "N")]
     exit_after_frames: Option<u64>,
     /// Frame rate of the input for window playback [default: 25; after a live stream
-    /// ends, its `#% fps` (`aam-track --fps`) when it has one].
+    /// ends, its `#% fps` (`aam-track --fps`) when it has one, else the rate of its
+    /// frame times].
     #[arg(long)]
     fps: Option<f64>,
     /// Write the animated vertices as a Blender PC2 point cache.
@@ -244,10 +245,18 @@ fn run(cli: Cli) -> Result<()> {
         if stdin {
             let mut reader = StreamReader::new(std::io::stdin().lock());
             Box::new(std::iter::from_fn(move || {
-                let f = reader.next()?;
+                let f = reader.next();
                 if let Some(r) = reader.fps() {
                     let _ = seen_fps.set(r);
                 }
+                // A stream without a rate in its header but with frame times plays at
+                // the rate of its times.
+                let f = f.or_else(|| {
+                    if let Some(r) = reader.timed_rate() {
+                        let _ = seen_fps.set(r);
+                    }
+                    None
+                })?;
                 Some(f.context("standard input").map(|f| {
                     let size = f.size.map_or(default_size, |(w, h)| (w as f64, h as f64));
                     (f.name, f.shape, size)

@@ -180,6 +180,7 @@ fn a_stream_on_stdin_poses_the_puppet_as_the_files_do() {
                 error: 0.01,
                 shape,
                 size: None,
+                time: None,
             };
             w.frame(&frame, 640, 480).unwrap();
             files.push(f.display().to_string());

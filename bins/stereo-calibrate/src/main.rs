@@ -3,36 +3,22 @@
 mod args;
 
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::ExitCode;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use clap::Parser;
 use facecap_calib::gray::GrayF32;
 use facecap_calib::pipeline::{
     ImagePair, RigOptions, calibrate_detections, check_sizes, detect_pairs, rectified_pair_image,
 };
 use facecap_calib::subpix::SubPixMethod;
+use facecap_capture::StereoFiles;
 use facecap_core::fsutil::write_atomic;
 use facecap_stereo::{CalibrationFile, write_calibration};
 use rayon::prelude::*;
 
 use args::Args;
-
-/// Expands files, folders and glob patterns ([`facecap_capture::inputs`]) to a sorted
-/// list of image files (left and right images are paired in sorted order).
-fn expand(inputs: &[String], what: &str) -> Result<Vec<PathBuf>> {
-    let mut files = facecap_capture::expand(inputs, &facecap_capture::FileKind::IMAGES)
-        .with_context(|| format!("{what} images"))?;
-    files.sort();
-    Ok(files)
-}
-
-fn load(path: &Path) -> Result<GrayF32> {
-    let img =
-        image::open(path).with_context(|| format!("cannot read image `{}`", path.display()))?;
-    Ok(GrayF32::from_dynamic(&img))
-}
 
 fn bar(n: usize, msg: &'static str, quiet: bool) -> facecap_cli::ProgressBar {
     let b = facecap_cli::progress(n as u64, quiet);
@@ -42,25 +28,19 @@ fn bar(n: usize, msg: &'static str, quiet: bool) -> facecap_cli::ProgressBar {
 
 fn run(args: Args) -> Result<()> {
     let mut out = facecap_cli::Stdout::lock();
-    let left = expand(&args.left, "left")?;
-    let right = expand(&args.right, "right")?;
-    if left.len() != right.len() {
-        bail!(
-            "{} left images but {} right images: they are paired in sorted order",
-            left.len(),
-            right.len()
-        );
-    }
-    let pb = bar(left.len(), "loading", args.quiet);
-    let pairs: Vec<ImagePair> = left
-        .par_iter()
-        .zip(right.par_iter())
-        .map(|(l, r)| {
+    // Left and right images paired in sorted order, loaded in parallel.
+    let files = StereoFiles::sorted(&args.left, &args.right)?;
+    let pb = bar(files.pairs().len(), "loading", args.quiet);
+    let pairs: Vec<ImagePair> = (0..files.pairs().len())
+        .into_par_iter()
+        .map(|i| {
+            let (l, r) = &files.pairs()[i];
+            let p = files.load(i).context("a pair index")??;
             let pair = ImagePair {
                 left_name: l.display().to_string(),
                 right_name: r.display().to_string(),
-                left: load(l)?,
-                right: load(r)?,
+                left: GrayF32::from_core(p.left.image.into_grey()),
+                right: GrayF32::from_core(p.right.image.into_grey()),
             };
             pb.inc(1);
             Ok(pair)

@@ -125,14 +125,16 @@ fn fits_in(c: &mut Criterion, channels: TextureChannels) {
         ImagePyramid::Grey(p) => FrameImage::Grey(p.levels()[0].clone()),
         ImagePyramid::Rgb(v) => FrameImage::Rgb(v[0].clone()),
         // Edge pyramids keep no image: the frame is the file (or a synthetic stand-in).
-        ImagePyramid::Edge(_) => FrameImage::load(&ex.image_path, TextureChannels::Grey)
-            .unwrap_or_else(|_| {
-                FrameImage::Grey(facecap_core::imageops::ImageF32::from_fn(
-                    640,
-                    480,
-                    |x, y| ((x * 7 + y * 3) % 255) as f32,
-                ))
-            }),
+        ImagePyramid::Edge(_) => {
+            FrameImage::load(&ex.image_path, facecap_core::frame_image::Channels::Grey)
+                .unwrap_or_else(|_| {
+                    FrameImage::Grey(facecap_core::imageops::ImageF32::from_fn(
+                        640,
+                        480,
+                        |x, y| ((x * 7 + y * 3) % 255) as f32,
+                    ))
+                })
+        }
     };
     c.bench_function(&format!("pyramid {ch}: 3 levels of a 640x480 frame"), |b| {
         b.iter(|| black_box(fitter.pyramid(&img).unwrap().len()))

@@ -253,11 +253,8 @@ pub fn evaluate_model(
                         .as_mut()
                         .ok_or_else(|| AamError::Eval("no tracker".into()))?;
                     t.reset();
-                    let frame = crate::track::Frame {
-                        name: e.stem(),
-                        path: None,
-                        image: e.frame()?,
-                    };
+                    let mut frame = facecap_capture::Frame::new(e.frame()?, 0);
+                    frame.name = e.stem();
                     let r = t.track(&frame)?;
                     let found = r.status != crate::track::FrameStatus::Lost;
                     (r.fit, f64::NAN, Some((r.score, found)))

@@ -29,7 +29,8 @@
 
 use std::time::Instant;
 
-use crate::pyramid::{FrameImage, ImagePyramid};
+use crate::pyramid::ImagePyramid;
+use facecap_core::frame_image::FrameImage;
 use facecap_core::shape::Shape3;
 use nalgebra::{DVector, Vector2};
 

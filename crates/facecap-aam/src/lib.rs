@@ -23,7 +23,7 @@
 //! | [`detection`] | face detector boxes against the model's pose: calibration, starts, agreement |
 //! | [`quality`] | the fit score and the lost/found test, cross-validated at build time |
 //! | [`view`] | views of a frame scaled to the model's face size |
-//! | [`track`] | frame sources, tracking state (lost / re-initialise), the stream format |
+//! | [`track`] | the tracker over `facecap-capture`'s frames: tracking state (lost / re-initialise), overlays |
 //! | [`measures`] | error measures, statistics, cumulative error distribution |
 //! | [`starts`] | evaluation starts: perturbed, deliberately wrong, on the background |
 //! | [`eval`] | cross-validation and its report (re-exports `measures` and `starts`) |
@@ -86,8 +86,9 @@ pub mod training;
 pub mod view;
 
 pub use error::{AamError, Result};
+pub use facecap_core::frame_image::FrameImage;
 pub use fit::{FitResult, FitSettings, FitState, Fitter};
 pub use model::{AamModel, Pose};
-pub use pyramid::{FrameImage, ImagePyramid, TextureChannels};
+pub use pyramid::{ImagePyramid, TextureChannels};
 pub use settings::BuildSettings;
 pub use training::TrainingSet;

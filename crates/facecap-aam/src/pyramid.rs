@@ -19,19 +19,17 @@
 //! a real video of a person outside the training set they fit better than grey or RGB
 //! textures (BENCHMARKS.md).
 
-use std::path::Path;
 use std::sync::Arc;
 
-use facecap_core::imageops::{ImageF32, LUMA_B, LUMA_G, LUMA_R, Pyramid, load_dynamic};
+use facecap_core::frame_image::Channels;
+use facecap_core::frame_image::{FrameImage, RgbF32};
+use facecap_core::imageops::{ImageF32, Pyramid};
 use facecap_core::warp::{PiecewiseAffine, ReferenceFrame};
-use image::{DynamicImage, ImageBuffer, LumaA, Rgb};
+use image::{ImageBuffer, LumaA};
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{AamError, Result};
-
-/// An RGB image of floats on the 8-bit scale, channels interleaved.
-pub type RgbF32 = ImageBuffer<Rgb<f32>, Vec<f32>>;
 
 /// A two-channel float image: the normalised x and y gradient of a grey level
 /// ([`edge_features`]).
@@ -61,6 +59,15 @@ impl TextureChannels {
         }
     }
 
+    /// The channels frames are decoded into for this texture: grey for grey and edge
+    /// textures, RGB for RGB ones.
+    pub fn frame_channels(self) -> Channels {
+        match self {
+            TextureChannels::Grey | TextureChannels::Edge => Channels::Grey,
+            TextureChannels::Rgb => Channels::Rgb,
+        }
+    }
+
     /// The name used in settings files and reports (`grey`, `rgb`).
     pub fn name(self) -> &'static str {
         match self {
@@ -69,151 +76,6 @@ impl TextureChannels {
             TextureChannels::Edge => "edge",
         }
     }
-}
-
-/// One image, grey or RGB.
-#[derive(Debug, Clone, PartialEq)]
-pub enum FrameImage {
-    /// Grey values.
-    Grey(ImageF32),
-    /// RGB values.
-    Rgb(RgbF32),
-}
-
-impl FrameImage {
-    /// Converts a decoded image to the given channels (colour images become luma for
-    /// grey; grey images are repeated into the three channels for RGB).
-    pub fn from_dynamic(img: &DynamicImage, channels: TextureChannels) -> Self {
-        match channels {
-            TextureChannels::Grey | TextureChannels::Edge => {
-                FrameImage::Grey(ImageF32::from_dynamic(img))
-            }
-            TextureChannels::Rgb => {
-                let mut c = img.to_rgb32f();
-                for v in c.iter_mut() {
-                    *v *= 255.0;
-                }
-                FrameImage::Rgb(c)
-            }
-        }
-    }
-
-    /// Loads an image file in the given channels; errors name the file.
-    pub fn load(path: &Path, channels: TextureChannels) -> Result<Self> {
-        match channels {
-            // Grey straight from the file (JPEG luma without the colour conversion).
-            TextureChannels::Grey | TextureChannels::Edge => {
-                Ok(FrameImage::Grey(facecap_core::imageops::load_gray(path)?))
-            }
-            TextureChannels::Rgb => Ok(Self::from_dynamic(&load_dynamic(path)?, channels)),
-        }
-    }
-
-    /// The channels held.
-    pub fn channels(&self) -> TextureChannels {
-        match self {
-            FrameImage::Grey(_) => TextureChannels::Grey,
-            FrameImage::Rgb(_) => TextureChannels::Rgb,
-        }
-    }
-
-    /// Width and height in pixels.
-    pub fn size(&self) -> (usize, usize) {
-        match self {
-            FrameImage::Grey(g) => (g.width(), g.height()),
-            FrameImage::Rgb(c) => (c.width() as usize, c.height() as usize),
-        }
-    }
-
-    /// The image in the given channels (a copy when it already has them).
-    pub fn to_channels(&self, channels: TextureChannels) -> FrameImage {
-        match (self, channels) {
-            (FrameImage::Grey(_), TextureChannels::Grey | TextureChannels::Edge)
-            | (FrameImage::Rgb(_), TextureChannels::Rgb) => self.clone(),
-            (FrameImage::Rgb(c), TextureChannels::Grey | TextureChannels::Edge) => {
-                FrameImage::Grey(luma(c))
-            }
-            (FrameImage::Grey(g), TextureChannels::Rgb) => {
-                let (w, h) = (g.width() as u32, g.height() as u32);
-                let raw: Vec<f32> = g.data().iter().flat_map(|&v| [v, v, v]).collect();
-                FrameImage::Rgb(RgbF32::from_raw(w, h, raw).unwrap_or_else(|| RgbF32::new(w, h)))
-            }
-        }
-    }
-
-    /// The rectangle `[x, y, w, h]` scaled by `factor`
-    /// ([`facecap_core::imageops::ImageF32::scaled_region`], channel by channel).
-    pub fn scaled_region(&self, rect: [f64; 4], factor: f64) -> Option<FrameImage> {
-        match self {
-            FrameImage::Grey(g) => g.scaled_region(rect, factor).map(FrameImage::Grey),
-            FrameImage::Rgb(c) => {
-                let (w, h) = (c.width() as usize, c.height() as usize);
-                let planes: Vec<ImageF32> = (0..3)
-                    .map(|k| {
-                        let data: Vec<f32> =
-                            c.as_raw().iter().skip(k).step_by(3).copied().collect();
-                        ImageF32::from_vec(w, h, data)
-                            .ok()
-                            .and_then(|p| p.scaled_region(rect, factor))
-                    })
-                    .collect::<Option<_>>()?;
-                let (ow, oh) = (planes[0].width(), planes[0].height());
-                let raw: Vec<f32> = (0..ow * oh)
-                    .flat_map(|i| {
-                        [
-                            planes[0].data()[i],
-                            planes[1].data()[i],
-                            planes[2].data()[i],
-                        ]
-                    })
-                    .collect();
-                RgbF32::from_raw(ow as u32, oh as u32, raw).map(FrameImage::Rgb)
-            }
-        }
-    }
-
-    /// The grey version (luma of an RGB image).
-    pub fn to_grey(&self) -> ImageF32 {
-        match self {
-            FrameImage::Grey(g) => g.clone(),
-            FrameImage::Rgb(c) => luma(c),
-        }
-    }
-
-    /// As 8-bit RGB (for drawing overlays on the frame).
-    pub fn to_rgb8(&self) -> image::RgbImage {
-        match self {
-            FrameImage::Grey(g) => {
-                let grey = g.to_gray();
-                DynamicImage::ImageLuma8(grey).into_rgb8()
-            }
-            FrameImage::Rgb(c) => {
-                let (w, h) = (c.width(), c.height());
-                let raw: Vec<u8> = c
-                    .as_raw()
-                    .iter()
-                    .map(|&v| {
-                        if v.is_nan() {
-                            0
-                        } else {
-                            v.round().clamp(0.0, 255.0) as u8
-                        }
-                    })
-                    .collect();
-                image::RgbImage::from_raw(w, h, raw).unwrap_or_else(|| image::RgbImage::new(w, h))
-            }
-        }
-    }
-}
-
-fn luma(c: &RgbF32) -> ImageF32 {
-    let (w, h) = (c.width() as usize, c.height() as usize);
-    let data: Vec<f32> = c
-        .as_raw()
-        .chunks_exact(3)
-        .map(|p| LUMA_R * p[0] + LUMA_G * p[1] + LUMA_B * p[2])
-        .collect();
-    ImageF32::from_vec(w, h, data).unwrap_or_else(|_| ImageF32::new(w, h))
 }
 
 /// The pixels of one pyramid level.
@@ -387,7 +249,7 @@ impl ImagePyramid {
         match channels {
             TextureChannels::Edge => {
                 let ImagePyramid::Grey(p) =
-                    ImagePyramid::new(image.to_channels(TextureChannels::Grey), levels)?
+                    ImagePyramid::new(image.to_channels(Channels::Grey), levels)?
                 else {
                     return Err(AamError::Fit("edge features need a grey pyramid".into()));
                 };
@@ -395,7 +257,7 @@ impl ImagePyramid {
                     p.levels().iter().map(edge_features).collect(),
                 )))
             }
-            c => ImagePyramid::new(image.to_channels(c), levels),
+            c => ImagePyramid::new(image.to_channels(c.frame_channels()), levels),
         }
     }
 
@@ -557,9 +419,8 @@ mod tests {
                 ((x * y) % 256) as u8,
             ])
         });
-        let dynamic = DynamicImage::ImageRgb8(rgb.clone());
-        let p =
-            ImagePyramid::new(FrameImage::from_dynamic(&dynamic, TextureChannels::Rgb), 3).unwrap();
+        let dynamic = image::DynamicImage::ImageRgb8(rgb.clone());
+        let p = ImagePyramid::new(FrameImage::from_dynamic(&dynamic, Channels::Rgb), 3).unwrap();
         assert_eq!(p.len(), 3);
         assert_eq!(p.channels(), TextureChannels::Rgb);
         for k in 0..3 {
@@ -585,14 +446,14 @@ mod tests {
             }
         }
         // Luma of the RGB frame equals the grey frame of the same file.
-        let grey = FrameImage::from_dynamic(&dynamic, TextureChannels::Grey);
-        let from_rgb = FrameImage::from_dynamic(&dynamic, TextureChannels::Rgb).to_grey();
+        let grey = FrameImage::from_dynamic(&dynamic, Channels::Grey);
+        let from_rgb = FrameImage::from_dynamic(&dynamic, Channels::Rgb).to_grey();
         let FrameImage::Grey(g) = grey else { panic!() };
         for (a, b) in g.data().iter().zip(from_rgb.data()) {
             assert!((a - b).abs() < 1e-2, "{a} {b}");
         }
         // Round trip to 8 bits.
-        let back = FrameImage::from_dynamic(&dynamic, TextureChannels::Rgb).to_rgb8();
+        let back = FrameImage::from_dynamic(&dynamic, Channels::Rgb).to_rgb8();
         assert_eq!(back, rgb);
     }
 
@@ -655,8 +516,7 @@ mod tests {
             assert_eq!(e.as_raw(), edge_features(grey.level(l).unwrap()).as_raw());
         }
         // An RGB frame gives the features of its luma.
-        let rgb =
-            FrameImage::Grey(grey.level(0).unwrap().clone()).to_channels(TextureChannels::Rgb);
+        let rgb = FrameImage::Grey(grey.level(0).unwrap().clone()).to_channels(Channels::Rgb);
         let q = ImagePyramid::with_channels(&rgb, TextureChannels::Edge, 1).unwrap();
         let (Some(LevelPixels::Edge(a)), Some(LevelPixels::Edge(b))) = (
             p.level(0).map(|v| v.pixels()),
@@ -672,7 +532,7 @@ mod tests {
     #[test]
     fn grey_to_rgb_repeats_the_value() {
         let g = ImageF32::from_fn(3, 2, |x, y| (x + 10 * y) as f32);
-        let FrameImage::Rgb(c) = FrameImage::Grey(g).to_channels(TextureChannels::Rgb) else {
+        let FrameImage::Rgb(c) = FrameImage::Grey(g).to_channels(Channels::Rgb) else {
             panic!()
         };
         assert_eq!(c.get_pixel(2, 1).0, [12.0, 12.0, 12.0]);

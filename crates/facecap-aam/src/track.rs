@@ -1,8 +1,8 @@
 //! Tracking: frame sources and the tracker state.
 //!
-//! A [`FrameSource`] yields named frames; [`ImageFolderSource`] reads image files from
-//! folders, globs or lists (video files and cameras come with the capture work through the
-//! same trait).
+//! Frames come from `facecap-capture` ([`facecap_capture::Frame`], any
+//! [`facecap_capture::FrameSource`]: image files, and cameras and video through the same
+//! trait), in any channels: the tracker converts each to the model's.
 //!
 //! # The tracker
 //! [`Tracker::track`] fits each frame from the previous frame's result and judges the
@@ -31,15 +31,13 @@
 //! [`facecap_core::formats::stream`] (`status` is `converged`, `not-converged` or `lost`;
 //! `why` the [`LossReason`] of a lost frame); `puppet-render --stdin` reads it.
 
-use std::path::{Path, PathBuf};
-
 use facecap_core::shape::Shape3;
 
 use std::collections::VecDeque;
 
 use facecap_core::imageops::ImageF32;
 
-use facecap_capture::FileKind;
+use facecap_capture::Frame;
 
 use crate::detection::{self, BoxCalibration, DetectorSettings, FaceBox, FaceDetector};
 use crate::error::{AamError, Result};
@@ -48,94 +46,10 @@ use crate::init::{AutoInitSettings, BoxSearchSettings, auto_init, box_search};
 use std::sync::Arc;
 
 use crate::model::{AamModel, Pose};
-use crate::pyramid::{FrameImage, ImagePyramid, TextureChannels};
+use crate::pyramid::ImagePyramid;
 use crate::quality::{self, Evidence, LossCalibration};
 use crate::view::{FitView, view_factor};
-
-/// One frame: a name (file stem or index) and its image.
-#[derive(Debug, Clone)]
-pub struct Frame {
-    /// The frame's name (used for output file names).
-    pub name: String,
-    /// Where it came from, when it is a file.
-    pub path: Option<PathBuf>,
-    /// The image (8-bit scale), grey or RGB; the tracker converts it to the model's
-    /// channels.
-    pub image: FrameImage,
-}
-
-/// A source of frames, in order.
-pub trait FrameSource: Iterator<Item = Result<Frame>> {
-    /// The number of frames, when known.
-    fn len_hint(&self) -> Option<usize> {
-        None
-    }
-}
-
-/// Whether a path has an image extension ([`FileKind::IMAGES`]).
-pub fn is_image_file(p: &Path) -> bool {
-    FileKind::IMAGES.accepts(p)
-}
-
-/// Image files from folders, globs or file names, in the inputs' order (each folder or
-/// glob sorted).
-#[derive(Debug, Clone)]
-pub struct ImageFolderSource {
-    files: Vec<PathBuf>,
-    next: usize,
-    channels: TextureChannels,
-}
-
-impl ImageFolderSource {
-    /// Expands the inputs ([`facecap_capture::inputs`]: files as given, folders' image
-    /// files, glob patterns' image files), in the inputs' order.
-    pub fn new(inputs: &[String]) -> Result<Self> {
-        let files = facecap_capture::expand(inputs, &FileKind::IMAGES)?;
-        if files.is_empty() {
-            return Err(AamError::Fit("no frames: no input given".into()));
-        }
-        Ok(ImageFolderSource {
-            files,
-            next: 0,
-            channels: TextureChannels::Grey,
-        })
-    }
-
-    /// Decodes frames in `channels` (default grey). Give the model's channels: an RGB
-    /// model fed grey frames sees the grey value in all three channels, without colour.
-    pub fn with_channels(mut self, channels: TextureChannels) -> Self {
-        self.channels = channels;
-        self
-    }
-
-    /// The files, in order.
-    pub fn files(&self) -> &[PathBuf] {
-        &self.files
-    }
-}
-
-impl Iterator for ImageFolderSource {
-    type Item = Result<Frame>;
-    fn next(&mut self) -> Option<Self::Item> {
-        let p = self.files.get(self.next)?.clone();
-        self.next += 1;
-        let name = p
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_else(|| format!("{:06}", self.next - 1));
-        Some(FrameImage::load(&p, self.channels).map(|image| Frame {
-            name,
-            path: Some(p),
-            image,
-        }))
-    }
-}
-
-impl FrameSource for ImageFolderSource {
-    fn len_hint(&self) -> Option<usize> {
-        Some(self.files.len() - self.next.min(self.files.len()))
-    }
-}
+use facecap_core::frame_image::FrameImage;
 
 /// The outcome of tracking one frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

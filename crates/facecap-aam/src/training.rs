@@ -9,8 +9,9 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::pyramid::{FrameImage, ImagePyramid, TextureChannels};
+use crate::pyramid::{ImagePyramid, TextureChannels};
 use facecap_core::formats::{host_image_path, read_shape};
+use facecap_core::frame_image::{Channels, FrameImage};
 use facecap_core::scheme::Scheme;
 use facecap_core::shape::{Coordinates, Shape3};
 
@@ -97,7 +98,7 @@ impl TrainingExample {
             LevelPixels::Grey(g) => FrameImage::Grey(g.clone()),
             LevelPixels::Rgb(c) => FrameImage::Rgb(c.clone()),
             LevelPixels::Edge(_) => {
-                let file = FrameImage::load(&self.image_path, TextureChannels::Grey)?;
+                let file = FrameImage::load(&self.image_path, Channels::Grey)?;
                 let (w, h) = self.pyramid.size();
                 if self.scale == 1.0 && self.origin == nalgebra::Vector2::zeros() {
                     file
@@ -234,7 +235,7 @@ impl TrainingSet {
                     f.display()
                 ))
             })?;
-            let image = FrameImage::load(&image_path, channels)?;
+            let image = FrameImage::load(&image_path, channels.frame_channels())?;
             let ex =
                 Self::example_scaled(f, &image_path, shape, image, channels, levels, face_width)?;
             if let Some(first) = examples.first()

@@ -19,7 +19,8 @@ use crate::detection::FaceBox;
 use crate::error::{AamError, Result};
 use crate::fit::{FitResult, FitState};
 use crate::model::{AamModel, Pose};
-use crate::pyramid::{FrameImage, ImagePyramid};
+use crate::pyramid::ImagePyramid;
+use facecap_core::frame_image::FrameImage;
 
 /// A pyramid to fit on and where it sits in the frame: view position
 /// `factor (p - origin) + (factor - 1) / 2` for frame position `p`.

@@ -133,7 +133,11 @@ fn three_d_errors(db: &Path, build: BuildSettings) {
     let (mut s3, mut sz, mut m) = (0.0, 0.0, 0.0);
     for f in &seq {
         let shape = read_shape2(f).unwrap();
-        let img = facecap_aam::FrameImage::load(&f.with_extension("png"), build.channels).unwrap();
+        let img = facecap_aam::FrameImage::load(
+            &f.with_extension("png"),
+            build.channels.frame_channels(),
+        )
+        .unwrap();
         let (w, h) = img.size();
         let px = shape.to_pixels(w as u32, h as u32).unwrap();
         let pyramid = fitter.pyramid(&img).unwrap();

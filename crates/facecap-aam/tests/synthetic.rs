@@ -8,8 +8,9 @@ use facecap_aam::settings::{BuildSettings, PredictionMethod};
 use facecap_aam::synthetic::{
     SyntheticSpec, base_and_modes, make_training_set_with_truth, texture_mode,
 };
-use facecap_aam::track::{Frame, FrameStatus, Source, TrackSettings, Tracker};
+use facecap_aam::track::{FrameStatus, Source, TrackSettings, Tracker};
 use facecap_aam::{FitSettings, Fitter, TrainingSet};
+use facecap_capture::Frame;
 use facecap_core::procrustes::{FitKind, align_points};
 use nalgebra::{DMatrix, DVector, Vector2};
 
@@ -334,11 +335,7 @@ fn tracker_follows_a_moving_face_and_marks_a_blank_frame_lost() {
         };
         let (img, shape) = facecap_aam::synthetic::render(&spec, &truth, 1.0, 0.0).unwrap();
         let t = tracker
-            .track(&Frame {
-                name: format!("{i}"),
-                path: None,
-                image: facecap_aam::FrameImage::Grey(img),
-            })
+            .track(&named(facecap_aam::FrameImage::Grey(img), format!("{i}")))
             .unwrap();
         let e = point_to_point(&t.fit.shape.xy(), &shape.xy()).unwrap();
         assert!(e < 1.0, "frame {i}: {e:.3} px ({t:?})");
@@ -360,11 +357,7 @@ fn tracker_follows_a_moving_face_and_marks_a_blank_frame_lost() {
     });
     for (name, img) in [("blank", blank), ("noise", noise)] {
         let t = tracker
-            .track(&Frame {
-                name: name.into(),
-                path: None,
-                image: facecap_aam::FrameImage::Grey(img),
-            })
+            .track(&named(facecap_aam::FrameImage::Grey(img), name))
             .unwrap();
         assert_eq!(t.status, FrameStatus::Lost, "{name}: {t:?}");
         assert!(t.score > t.limit, "{name}: {t:?}");
@@ -390,8 +383,9 @@ fn isoluminant(set: &TrainingSet, levels: usize) -> TrainingSet {
                 [128.0 + d, 128.0 - d * 0.299 / 0.587, 128.0]
             })
             .collect();
-        let rgb = facecap_aam::pyramid::RgbF32::from_raw(g.width() as u32, g.height() as u32, raw)
-            .unwrap();
+        let rgb =
+            facecap_core::frame_image::RgbF32::from_raw(g.width() as u32, g.height() as u32, raw)
+                .unwrap();
         e.pyramid =
             facecap_aam::ImagePyramid::new(facecap_aam::FrameImage::Rgb(rgb), levels).unwrap();
     }
@@ -540,11 +534,7 @@ fn tracker_finds_a_face_that_jumps_in_the_frame_where_it_jumps() {
         };
         let (img, shape) = facecap_aam::synthetic::render(&spec, &truth, 1.0, 0.0).unwrap();
         (
-            Frame {
-                name: format!("{tx}"),
-                path: None,
-                image: facecap_aam::FrameImage::Grey(img),
-            },
+            named(facecap_aam::FrameImage::Grey(img), format!("{tx}")),
             shape,
         )
     };
@@ -724,5 +714,13 @@ fn mirrored_copies_sample_what_the_mirror_image_shows() {
         let r = fitter.fit(&ex.pyramid, &st).unwrap();
         let err = point_to_point(&r.shape.xy(), &truth).unwrap();
         assert!(err < 0.5, "mirrored model: {err:.3} px");
+    }
+}
+
+/// A frame made in memory with this name.
+fn named(image: facecap_aam::FrameImage, name: impl Into<String>) -> Frame {
+    Frame {
+        name: name.into(),
+        ..Frame::new(image, 0)
     }
 }

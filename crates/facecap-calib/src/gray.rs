@@ -32,9 +32,20 @@ impl GrayF32 {
         }
     }
 
-    /// From any decoded image (converted to grey with the `image` crate's luma weights).
+    /// From any decoded image, by facecap's one grey rule (Rec. 601 luma, not rounded:
+    /// [`facecap_core::frame_image`]).
     pub fn from_dynamic(img: &image::DynamicImage) -> Self {
-        Self::from_luma8(&img.to_luma8())
+        Self::from_core(facecap_core::imageops::ImageF32::from_dynamic(img))
+    }
+
+    /// From a core grey image (the same values, no copy).
+    pub fn from_core(img: facecap_core::imageops::ImageF32) -> Self {
+        let (width, height) = (img.width(), img.height());
+        GrayF32 {
+            width,
+            height,
+            data: img.into_vec(),
+        }
     }
 
     /// To 8-bit grey pixels (rounded, clamped).

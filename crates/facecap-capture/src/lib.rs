@@ -1,11 +1,22 @@
-//! Where facecap's inputs come from. Today: [`inputs`], the one expansion of the folders,
-//! files and glob patterns a user names on a command line, used by every tool
-//! (`aam-build`, `aam-track`, `stereo-annotate`, `stereo-calibrate`). Frames, frame
-//! sources, cameras and stereo pairs move here next (issue #12, item 3).
+//! Where facecap's frames and files come from.
 //!
-//! Architecture invariant: no facecap crate; knows no model, landmark scheme or
-//! image format, only paths.
+//! | module | what |
+//! |---|---|
+//! | [`inputs`] | the one expansion of the folders, files and glob patterns a user names, used by every tool |
+//! | [`frame`] | [`Frame`] (image, name, index, timestamp, origin), the [`FrameSource`] trait, [`ImageFiles`] |
+//! | [`stereo`] | [`StereoFrame`], the [`StereoSource`] trait, [`StereoFiles`] (sorted lists or [`NamingRule`]s), [`Paired`] |
+//!
+//! Cameras and video files (issue #15) are frame sources of the same traits.
+//!
+//! Architecture invariant: `facecap-core` only (its frame images); knows no model,
+//! landmark scheme, stereo geometry or GPU.
 
+pub mod error;
+pub mod frame;
 pub mod inputs;
+pub mod stereo;
 
+pub use error::CaptureError;
+pub use frame::{Frame, FrameOrigin, FrameSource, ImageFiles};
 pub use inputs::{FileKind, InputError, expand, expand_one};
+pub use stereo::{NamingRule, Paired, StereoFiles, StereoFrame, StereoSource, find_right_file};

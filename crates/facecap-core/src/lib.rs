@@ -18,6 +18,7 @@
 
 pub mod cpu;
 pub mod formats;
+pub mod frame_image;
 pub mod fsutil;
 pub mod imageops;
 pub mod montage;

@@ -29,26 +29,20 @@ use nalgebra::Vector3;
 
 use crate::annotate::{AnnotateError, PairResult, StereoAnnotator};
 use crate::aspect::training_shape;
-use crate::image::{GrayF32, to_gray_f32};
+use crate::image::GrayF32;
 use crate::matching::MatchStatus;
 use crate::prior::{RELIABLE_CONFIDENCE, ShapePrior};
+use facecap_capture::{NamingRule, find_right_file};
 
 /// What goes wrong with one pair of a batch (or with the batch's options).
 #[derive(Debug, thiserror::Error)]
 pub enum BatchError {
-    #[error("naming rule '{0}' must be LEFT:RIGHT with two different non-empty tokens, e.g. -L:-R")]
-    NamingRule(String),
-    #[error("{}: the file name has none of the left tokens {tokens:?} (set the naming rule)", left.display())]
-    NoLeftToken { left: PathBuf, tokens: Vec<String> },
-    #[error("no right image: tried {}", tried.join(", "))]
-    NoRightImage { tried: Vec<String> },
+    #[error(transparent)]
+    Pairing(#[from] facecap_capture::CaptureError),
     #[error("{}: no host image (and no image with the same name beside it)", .0.display())]
     NoHostImage(PathBuf),
-    #[error("{}: {source}", path.display())]
-    Image {
-        path: PathBuf,
-        source: image::ImageError,
-    },
+    #[error(transparent)]
+    Image(#[from] facecap_core::imageops::ImageOpsError),
     #[error("{}: {source}", path.display())]
     Shape {
         path: PathBuf,
@@ -62,78 +56,6 @@ pub enum BatchError {
     Aspect(#[from] crate::aspect::AspectError),
     #[error(transparent)]
     Prior(#[from] crate::prior::PriorError),
-}
-
-/// A left/right file-name token pair.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct NamingRule {
-    pub left: String,
-    pub right: String,
-}
-
-impl NamingRule {
-    /// Parses `LEFT:RIGHT` (e.g. `-L:-R`, `left:right`).
-    pub fn parse(s: &str) -> Result<Self, BatchError> {
-        match s.split_once(':') {
-            Some((l, r)) if !l.is_empty() && !r.is_empty() && l != r => Ok(NamingRule {
-                left: l.to_string(),
-                right: r.to_string(),
-            }),
-            _ => Err(BatchError::NamingRule(s.to_string())),
-        }
-    }
-
-    /// The rules tried by default: `-L:-R`, `_L:_R`, `-l:-r`, `_l:_r`, `.left:.right`
-    /// (facecap-synth's `NAME.left.png`), `left:right`, `Left:Right`, `LEFT:RIGHT`.
-    pub fn defaults() -> Vec<NamingRule> {
-        [
-            "-L:-R",
-            "_L:_R",
-            "-l:-r",
-            "_l:_r",
-            ".left:.right",
-            "left:right",
-            "Left:Right",
-            "LEFT:RIGHT",
-        ]
-        .iter()
-        .map(|s| NamingRule::parse(s).expect("valid"))
-        .collect()
-    }
-
-    /// The right file's path for a left one, if the left token is in its file name.
-    pub fn right_of(&self, left: &Path) -> Option<PathBuf> {
-        let name = left.file_name()?.to_str()?;
-        let i = name.rfind(&self.left)?;
-        let new = format!(
-            "{}{}{}",
-            &name[..i],
-            self.right,
-            &name[i + self.left.len()..]
-        );
-        Some(left.with_file_name(new))
-    }
-}
-
-/// The right image of a left one by the first matching rule whose file exists.
-pub fn find_right_image(left: &Path, rules: &[NamingRule]) -> Result<PathBuf, BatchError> {
-    let mut tried = Vec::new();
-    for r in rules {
-        if let Some(p) = r.right_of(left) {
-            if p.is_file() {
-                return Ok(p);
-            }
-            tried.push(p.display().to_string());
-        }
-    }
-    if tried.is_empty() {
-        Err(BatchError::NoLeftToken {
-            left: left.to_path_buf(),
-            tokens: rules.iter().map(|r| r.left.clone()).collect(),
-        })
-    } else {
-        Err(BatchError::NoRightImage { tried })
-    }
 }
 
 /// One stereo pair's job and result.
@@ -207,14 +129,11 @@ fn point_reports(r: &PairResult) -> Vec<PointReport> {
         .collect()
 }
 
-/// Loads an image as grey `f32`.
+/// Loads an image as grey `f32` by facecap's one grey rule
+/// ([`facecap_core::frame_image`]: Rec. 601 luma, not rounded).
 pub fn load_gray(path: &Path) -> Result<GrayF32, BatchError> {
-    image::open(path)
-        .map(|i| to_gray_f32(&i))
-        .map_err(|source| BatchError::Image {
-            path: path.to_path_buf(),
-            source,
-        })
+    let g = facecap_core::imageops::load_gray(path)?;
+    Ok(crate::image::from_core(g))
 }
 
 /// Where the `.asf3d` of a landmark file goes: `out_dir` (or the landmark file's folder)
@@ -250,7 +169,7 @@ pub fn run_pair(
         let left = host_image_path(landmarks, &shape)
             .ok_or_else(|| BatchError::NoHostImage(landmarks.to_path_buf()))?;
         report.left_image = Some(left.clone());
-        let right = find_right_image(&left, rules)?;
+        let right = find_right_file(&left, rules)?;
         report.right_image = Some(right.clone());
         let l = load_gray(&left)?;
         let r = load_gray(&right)?;
@@ -432,23 +351,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn naming_rules() {
-        let r = NamingRule::parse("-L:-R").unwrap();
-        assert_eq!(
-            r.right_of(Path::new("a-L/face-L.png")),
-            Some(PathBuf::from("a-L/face-R.png"))
-        );
-        assert_eq!(r.right_of(Path::new("face.png")), None);
-        let r = NamingRule::parse("left:right").unwrap();
-        assert_eq!(
-            r.right_of(Path::new("x/left_007.jpg")),
-            Some(PathBuf::from("x/right_007.jpg"))
-        );
-        assert!(NamingRule::parse("L").is_err());
-        assert!(NamingRule::parse("L:L").is_err());
-        let e = find_right_image(Path::new("/nonexistent/face.png"), &NamingRule::defaults())
-            .unwrap_err();
-        assert!(e.to_string().contains("left tokens"), "{e}");
+    fn output_paths() {
         assert_eq!(
             output_path(Path::new("d/face-L.asf"), None),
             PathBuf::from("d/face-L.asf3d")

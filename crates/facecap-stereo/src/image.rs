@@ -6,12 +6,16 @@ use image::{DynamicImage, ImageBuffer, Luma};
 /// A grey-level image with `f32` samples (0..255 when converted from 8-bit images).
 pub type GrayF32 = ImageBuffer<Luma<f32>, Vec<f32>>;
 
-/// Converts any image to grey `f32` (0..255, Rec. 709 luma as the `image` crate does).
+/// Converts any image to grey `f32` by facecap's one grey rule (0..255, Rec. 601 luma,
+/// not rounded: [`facecap_core::frame_image`]).
 pub fn to_gray_f32(img: &DynamicImage) -> GrayF32 {
-    let g = img.to_luma8();
-    let (w, h) = g.dimensions();
-    GrayF32::from_raw(w, h, g.into_raw().into_iter().map(f32::from).collect())
-        .expect("buffer size matches")
+    from_core(facecap_core::imageops::ImageF32::from_dynamic(img))
+}
+
+/// A core grey image as this crate's image type (the same values, no copy).
+pub fn from_core(img: facecap_core::imageops::ImageF32) -> GrayF32 {
+    let (w, h) = (img.width() as u32, img.height() as u32);
+    GrayF32::from_raw(w, h, img.into_vec()).unwrap_or_else(|| GrayF32::new(w, h))
 }
 
 /// Converts a grey `f32` image back to 8 bits (rounded, clamped to 0..255).

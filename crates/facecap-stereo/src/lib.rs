@@ -62,7 +62,7 @@
 //! **Pipeline** ([`annotate`], [`batch`]): [`annotate::StereoAnnotator`]`::new(rig,
 //! Option<Rectification>, AnnotateOptions)`, `annotate(&left, &right, &landmarks_px) ->
 //! PairResult`, `training_shape(&left, &right, &Shape2) -> (Shape3, PairResult)`;
-//! [`batch::run_pair`], [`batch::NamingRule`] (`-L:-R`, `.left:.right`, ...),
+//! [`batch::run_pair`], [`facecap_capture::NamingRule`] (`-L:-R`, `.left:.right`, ...),
 //! [`batch::PairReport`] (what `stereo-annotate batch --json` writes),
 //! [`batch::complete_from_prior`] (`--fill-from-prior`: missing and outlying depths from
 //! the batch's robust mean face, [`prior::ShapePrior`]).

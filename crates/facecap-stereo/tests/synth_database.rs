@@ -301,7 +301,8 @@ fn batch_errors(
 
 #[test]
 fn shape_prior_mends_failed_and_wrong_landmarks() {
-    use facecap_stereo::batch::{NamingRule, complete_from_prior, run_pair};
+    use facecap_capture::NamingRule;
+    use facecap_stereo::batch::{complete_from_prior, run_pair};
     let dir = tempfile::tempdir().unwrap();
     let config = DatabaseConfig {
         subjects: 3,

@@ -155,6 +155,7 @@ pub fn stream_of(frames: &[PathBuf]) -> (Vec<u8>, Vec<Vec<u8>>) {
             error: 0.01,
             shape: facecap_core::formats::read_shape(f).unwrap(),
             size: None,
+            time: None,
         };
         w.frame(&frame, 640, 480).unwrap();
     }

@@ -2,12 +2,13 @@
 //! read by `puppet-render --stdin`, line by line as frames arrive.
 //!
 //! ```text
-//! # facecap stream v4: frame<TAB>name<TAB>status<TAB>error<TAB>n<TAB>x y z ...<TAB>why
+//! # facecap stream v5: frame<TAB>name<TAB>status<TAB>error<TAB>n<TAB>x y z ...<TAB>why<TAB>time
 //! #% points 73
 //! #% scheme imm-73
 //! #% size 640x480
 //! #% fps 25
-//! frame<TAB>00000<TAB>converged<TAB>0.8024<TAB>73<TAB>0.3805 0.4119 2.1 ...<TAB>-
+//! frame<TAB>00000<TAB>converged<TAB>0.8024<TAB>73<TAB>0.3805 0.4119 2.1 ...<TAB>-<TAB>0
+//! frame<TAB>00001<TAB>converged<TAB>0.7931<TAB>73<TAB>0.3807 0.4118 2.1 ...<TAB>-<TAB>0.04
 //! ```
 //!
 //! * Lines starting with `#` are comments, except `#% KEY VALUE` header lines: `points
@@ -19,9 +20,12 @@
 //! * A frame line has tab-separated fields: the word `frame`, the frame name (no
 //!   whitespace), the status word, the fit error, the point count `n`, `3n` numbers (x
 //!   and y relative to the frame size, z in the same pixel scale as x), and why the
-//!   frame is lost (`-` for a found frame). Every number must be finite.
+//!   frame is lost (`-` for a found frame), and the frame's time in seconds since the
+//!   source's first frame (`-` when the source has no clock: image files without a
+//!   rate). Every number must be finite; times are non-negative and never go back.
 //! * Versions: v1 lines lack the `why` field; v2 streams have no `#%` lines (the frame
-//!   size is then unknown to the reader); v3 has no `fps`. All are still read.
+//!   size is then unknown to the reader); v3 has no `fps`; v4 lines lack the time. All
+//!   are still read.
 
 use std::io::{BufRead, Write};
 
@@ -30,7 +34,7 @@ use nalgebra::Vector3;
 use crate::shape::{Coordinates, PointInfo, Shape3};
 
 /// The first line of a stream.
-pub const HEADER: &str = "# facecap stream v4: frame<TAB>name<TAB>status<TAB>error<TAB>n<TAB>x y z ...<TAB>why (- or the reason a frame is lost)";
+pub const HEADER: &str = "# facecap stream v5: frame<TAB>name<TAB>status<TAB>error<TAB>n<TAB>x y z ...<TAB>why (- or the reason a frame is lost)<TAB>time (seconds, or -)";
 
 /// What is wrong with a stream line.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -57,6 +61,9 @@ pub struct StreamFrame {
     pub shape: Shape3,
     /// The frame size the coordinates refer to (`None` in v1 and v2 streams).
     pub size: Option<(u32, u32)>,
+    /// Seconds since the source's first frame, when the source has a clock (`None` in
+    /// streams before v5).
+    pub time: Option<f64>,
 }
 
 /// Writes a stream: the header, then one line a frame (flushed, for live readers).
@@ -65,6 +72,7 @@ pub struct StreamWriter<W: Write> {
     out: W,
     points: usize,
     size: Option<(u32, u32)>,
+    time: Option<f64>,
 }
 
 impl<W: Write> StreamWriter<W> {
@@ -83,6 +91,7 @@ impl<W: Write> StreamWriter<W> {
             out,
             points,
             size: None,
+            time: None,
         })
     }
 
@@ -120,7 +129,18 @@ impl<W: Write> StreamWriter<W> {
                 frame.name, frame.size
             )));
         }
+        if let (Some(t), Some(before)) = (frame.time, self.time)
+            && t < before
+        {
+            return Err(bad(format!(
+                "frame {}: time {t} s is before the previous frame's {before} s",
+                frame.name
+            )));
+        }
         let text = line(frame).map_err(bad)?;
+        if frame.time.is_some() {
+            self.time = frame.time;
+        }
         if self.size != Some((width, height)) {
             writeln!(self.out, "#% size {width}x{height}")?;
             self.size = Some((width, height));
@@ -145,6 +165,14 @@ pub fn line(frame: &StreamFrame) -> Result<String, String> {
             frame.name
         ));
     }
+    if let Some(t) = frame.time
+        && !(t.is_finite() && t >= 0.0)
+    {
+        return Err(format!(
+            "frame {}: time {t} must be finite and not negative",
+            frame.name
+        ));
+    }
     let mut nums = Vec::with_capacity(3 * frame.shape.len());
     for p in &frame.shape.points {
         for v in [p.x, p.y, p.z] {
@@ -155,13 +183,14 @@ pub fn line(frame: &StreamFrame) -> Result<String, String> {
         }
     }
     Ok(format!(
-        "frame\t{}\t{}\t{}\t{}\t{}\t{}",
+        "frame\t{}\t{}\t{}\t{}\t{}\t{}\t{}",
         clean(&frame.name),
         clean(&frame.status),
         frame.error,
         frame.shape.len(),
         nums.join(" "),
-        frame.reason.as_deref().map_or("-".to_string(), clean)
+        frame.reason.as_deref().map_or("-".to_string(), clean),
+        frame.time.map_or("-".to_string(), |t| format!("{t}"))
     ))
 }
 
@@ -174,6 +203,8 @@ pub struct StreamReader<R: BufRead> {
     scheme: Option<String>,
     size: Option<(u32, u32)>,
     fps: Option<f64>,
+    /// The first and the last frame time read, and the timed frames between them.
+    times: Option<(f64, f64, usize)>,
     done: bool,
     buf: String,
 }
@@ -188,6 +219,7 @@ impl<R: BufRead> StreamReader<R> {
             scheme: None,
             size: None,
             fps: None,
+            times: None,
             done: false,
             buf: String::new(),
         }
@@ -206,6 +238,14 @@ impl<R: BufRead> StreamReader<R> {
     /// The frame rate the header named, once read.
     pub fn fps(&self) -> Option<f64> {
         self.fps
+    }
+
+    /// The mean frame rate of the timed frames read so far (frames after the first over
+    /// the time from the first to the last); `None` before two timed frames that are
+    /// apart in time.
+    pub fn timed_rate(&self) -> Option<f64> {
+        let (first, last, n) = self.times?;
+        (n > 1 && last > first).then(|| (n - 1) as f64 / (last - first))
     }
 
     fn header(&mut self, rest: &str) -> Result<(), StreamError> {
@@ -289,6 +329,21 @@ impl<R: BufRead> Iterator for StreamReader<R> {
                             message: format!("{} points where the header says {n}", f.shape.len()),
                         }));
                     }
+                    if let Some(t) = f.time {
+                        match self.times {
+                            Some((_, last, _)) if t < last => {
+                                self.done = true;
+                                return Some(Err(StreamError {
+                                    line: self.line_no,
+                                    message: format!(
+                                        "time {t} s is before the previous frame's {last} s"
+                                    ),
+                                }));
+                            }
+                            Some((first, _, n)) => self.times = Some((first, t, n + 1)),
+                            None => self.times = Some((t, t, 1)),
+                        }
+                    }
                     return Some(Ok(f));
                 }
                 Err(e) => {
@@ -312,11 +367,20 @@ pub fn parse_line(line: &str, line_no: usize) -> Result<Option<StreamFrame>, Str
         message: what.to_string(),
     };
     let f: Vec<&str> = t.split('\t').collect();
-    if !(f.len() == 6 || f.len() == 7) || f[0] != "frame" {
+    if !(6..=8).contains(&f.len()) || f[0] != "frame" {
         return Err(err(
-            "expected 'frame', name, status, error, point count, coordinates and (version 2) why, tab-separated",
+            "expected 'frame', name, status, error, point count, coordinates, why (version 2) and time (version 5), tab-separated",
         ));
     }
+    let time = match f.get(7).map(|w| w.trim()) {
+        None | Some("-") => None,
+        Some(w) => Some(
+            w.parse::<f64>()
+                .ok()
+                .filter(|t| t.is_finite() && *t >= 0.0)
+                .ok_or_else(|| err("time is not a finite non-negative number of seconds"))?,
+        ),
+    };
     let reason = match f.get(6).map(|w| w.trim()) {
         None | Some("-") => None,
         Some("") => return Err(err("empty 'why' field (use - for a found frame)")),
@@ -361,6 +425,7 @@ pub fn parse_line(line: &str, line_no: usize) -> Result<Option<StreamFrame>, Str
         error,
         shape,
         size: None,
+        time,
     }))
 }
 
@@ -382,6 +447,7 @@ mod tests {
                 Coordinates::Relative,
             ),
             size: None,
+            time: None,
         }
     }
 
@@ -486,5 +552,61 @@ mod tests {
             .collect::<Result<_, _>>()
             .unwrap();
         assert_eq!((f.len(), f[0].error), (1, f64::INFINITY));
+    }
+
+    #[test]
+    fn frame_times_round_trip_and_never_go_back() {
+        let mut buf = Vec::new();
+        {
+            let mut w = StreamWriter::new(&mut buf, 2, None).unwrap();
+            for (k, t) in [0.0, 0.04, 0.08, 0.2].iter().enumerate() {
+                let mut f = frame(&format!("f{k}"), "converged", None, 0.1);
+                f.time = Some(*t);
+                w.frame(&f, 640, 480).unwrap();
+            }
+            let mut back = frame("late", "converged", None, 0.1);
+            back.time = Some(0.1);
+            let e = w.frame(&back, 640, 480).unwrap_err();
+            assert!(e.to_string().contains("before the previous"), "{e}");
+            for bad in [-0.5, f64::NAN, f64::INFINITY] {
+                back.time = Some(bad);
+                assert!(w.frame(&back, 640, 480).is_err(), "{bad}");
+            }
+            // An untimed frame is written with '-'.
+            w.frame(&frame("untimed", "lost", Some("no-face"), 0.1), 640, 480)
+                .unwrap();
+        }
+        let text = String::from_utf8(buf).unwrap();
+        assert!(text.starts_with("# facecap stream v5"), "{text}");
+        let mut r = StreamReader::new(text.as_bytes());
+        let f: Vec<StreamFrame> = r.by_ref().collect::<Result<_, _>>().unwrap();
+        let times: Vec<Option<f64>> = f.iter().map(|f| f.time).collect();
+        assert_eq!(
+            times,
+            [Some(0.0), Some(0.04), Some(0.08), Some(0.2), None],
+            "{text}"
+        );
+        assert_eq!(f[4].reason.as_deref(), Some("no-face"));
+        // Three frame intervals in 0.2 s.
+        assert!((r.timed_rate().unwrap() - 15.0).abs() < 1e-9);
+        assert_eq!(r.fps(), None);
+        // A v4 line (no time) is still read; a time that goes back or is not a number
+        // stops the reader at its line.
+        let v4 = "frame\ta\tconverged\t0.5\t1\t0.5 0.5 1\t-\n";
+        assert_eq!(parse_line(v4, 1).unwrap().unwrap().time, None);
+        for (bad, want) in [
+            (
+                "0.5\nframe\tb\tconverged\t0\t1\t0 0 0\t-\t0.25",
+                "3: time 0.25 s is before",
+            ),
+            ("-1", "2: time is not a finite"),
+            ("soon", "2: time is not a finite"),
+        ] {
+            let text = format!("#% points 1\nframe\ta\tconverged\t0\t1\t0 0 0\t-\t{bad}\n");
+            let e = StreamReader::new(text.as_bytes())
+                .find_map(Result::err)
+                .unwrap();
+            assert!(e.to_string().contains(want), "{bad:?}: {e}");
+        }
     }
 }
