@@ -7,7 +7,6 @@ use facecap_cli::testing::{Ran, ran};
 
 use facecap_core::formats::{read_shape, write_shape};
 use facecap_core::shape::{Coordinates, Shape2};
-use facecap_stereo::image::to_gray_u8;
 use facecap_stereo::synthetic::{Scene, unrectified_rig};
 use nalgebra::Vector2;
 
@@ -39,13 +38,9 @@ fn batch(dir: &Path, rest: &[&str]) -> Ran {
 fn make_pair(dir: &Path, name: &str, z: f64, with_right: bool) -> Vec<Vector2<f64>> {
     let rig = unrectified_rig();
     let (l, r) = Scene::sphere_on_wall(z).render_pair(&rig);
-    to_gray_u8(&l)
-        .save(dir.join(format!("{name}-L.png")))
-        .unwrap();
+    l.to_gray().save(dir.join(format!("{name}-L.png"))).unwrap();
     if with_right {
-        to_gray_u8(&r)
-            .save(dir.join(format!("{name}-R.png")))
-            .unwrap();
+        r.to_gray().save(dir.join(format!("{name}-R.png"))).unwrap();
     }
     let pts: Vec<Vector2<f64>> = (0..12)
         .map(|k| {

@@ -8,7 +8,6 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use facecap_calib::gray::GrayF32;
 use facecap_calib::pipeline::{
     ImagePair, RigOptions, calibrate_detections, check_sizes, detect_pairs, rectified_pair_image,
 };
@@ -39,8 +38,8 @@ fn run(args: Args) -> Result<()> {
             let pair = ImagePair {
                 left_name: l.display().to_string(),
                 right_name: r.display().to_string(),
-                left: GrayF32::from_core(p.left.image.into_grey()),
-                right: GrayF32::from_core(p.right.image.into_grey()),
+                left: p.left.image.into_grey(),
+                right: p.right.image.into_grey(),
             };
             pb.inc(1);
             Ok(pair)

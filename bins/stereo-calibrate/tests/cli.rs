@@ -84,11 +84,11 @@ fn write_synthetic(dir: &Path, count: usize) {
     );
     for (i, pose) in test_poses(&b, count).iter().enumerate() {
         render(&lr, pose, &b, 0.8)
-            .to_luma8()
+            .to_gray()
             .save(dir.join(format!("left{i:02}.png")))
             .unwrap();
         render(&rr, &rig.right_pose().compose(pose), &b, 0.8)
-            .to_luma8()
+            .to_gray()
             .save(dir.join(format!("right{i:02}.png")))
             .unwrap();
     }

@@ -4,9 +4,9 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use facecap_calib::chessboard::{BoardSize, DetectorOptions, find_chessboard};
-use facecap_calib::gray::GrayF32;
 use facecap_calib::pipeline::{ImagePair, RigOptions, calibrate_rig};
 use facecap_calib::synthetic::{BoardModel, RayMap, render, test_poses, test_rig};
+use facecap_core::imageops::ImageF32;
 
 fn opencv_pairs() -> Option<Vec<ImagePair>> {
     let base = facecap_core::shared::data_dir();
@@ -17,7 +17,7 @@ fn opencv_pairs() -> Option<Vec<ImagePair>> {
         .filter(|n| n.starts_with("left") && n.ends_with(".jpg") && n.len() > "left.jpg".len())
         .collect();
     names.sort();
-    let load = |n: &str| GrayF32::from_dynamic(&image::open(dir.join(n)).unwrap());
+    let load = |n: &str| ImageF32::from_dynamic(&image::open(dir.join(n)).unwrap());
     Some(
         names
             .into_iter()

@@ -1,7 +1,7 @@
 //! Times detection and calibration on a folder of `leftNN.jpg` / `rightNN.jpg` pairs.
 use facecap_calib::chessboard::*;
-use facecap_calib::gray::GrayF32;
 use facecap_calib::pipeline::*;
+use facecap_core::imageops::ImageF32;
 fn main() {
     let dir = std::env::args().nth(1).expect("folder");
     let mut names: Vec<String> = std::fs::read_dir(&dir)
@@ -14,7 +14,8 @@ fn main() {
         .iter()
         .map(|l| {
             let r = l.replacen("left", "right", 1);
-            let load = |n: &str| GrayF32::from_dynamic(&image::open(format!("{dir}/{n}")).unwrap());
+            let load =
+                |n: &str| ImageF32::from_dynamic(&image::open(format!("{dir}/{n}")).unwrap());
             ImagePair {
                 left: load(l),
                 right: load(&r),

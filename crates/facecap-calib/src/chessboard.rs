@@ -27,8 +27,8 @@ use std::str::FromStr;
 
 use nalgebra::Vector2;
 
-use crate::gray::GrayF32;
 use crate::subpix::{SubPixOptions, corner_subpix};
+use facecap_core::imageops::ImageF32;
 
 /// The number of inner corners of a chessboard: `cols` per row, `rows` rows (`9x6`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
@@ -218,19 +218,20 @@ pub struct Candidate {
 }
 
 /// Scale-normalised saddle response `max over σ of -σ⁴ det H_σ` (zero where not a saddle).
-pub fn saddle_response(img: &GrayF32, scales: &[f64]) -> GrayF32 {
-    let (w, h) = (img.width, img.height);
-    let mut out = GrayF32::new(w, h);
+pub fn saddle_response(img: &ImageF32, scales: &[f64]) -> ImageF32 {
+    let (w, h) = (img.width(), img.height());
+    let mut out = ImageF32::new(w, h);
     for &s in scales {
-        let b = img.gaussian_blur(s);
+        // A scale that is not positive (or not a number) leaves the image as it is.
+        let b = img.gaussian_blur(s).unwrap_or_else(|_| img.clone());
         let norm = (s * s * s * s) as f32;
         for y in 1..h.saturating_sub(1) {
             let (up, row, down) = (
-                &b.data[(y - 1) * w..y * w],
-                &b.data[y * w..(y + 1) * w],
-                &b.data[(y + 1) * w..(y + 2) * w],
+                &b.data()[(y - 1) * w..y * w],
+                &b.data()[y * w..(y + 1) * w],
+                &b.data()[(y + 1) * w..(y + 2) * w],
             );
-            let o = &mut out.data[y * w..(y + 1) * w];
+            let o = &mut out.data_mut()[y * w..(y + 1) * w];
             for x in 1..w - 1 {
                 let c = row[x];
                 let ixx = row[x + 1] - 2.0 * c + row[x - 1];
@@ -247,10 +248,10 @@ pub fn saddle_response(img: &GrayF32, scales: &[f64]) -> GrayF32 {
 }
 
 /// Corner candidates: local maxima of the saddle response, strongest first.
-pub fn find_candidates(img: &GrayF32, opts: &DetectorOptions) -> Vec<Candidate> {
+pub fn find_candidates(img: &ImageF32, opts: &DetectorOptions) -> Vec<Candidate> {
     let resp = saddle_response(img, &opts.scales);
-    let (w, h) = (resp.width, resp.height);
-    let max = resp.data.iter().copied().fold(0.0f32, f32::max);
+    let (w, h) = (resp.width(), resp.height());
+    let max = resp.data().iter().copied().fold(0.0f32, f32::max);
     if max <= 0.0 {
         return Vec::new();
     }
@@ -260,7 +261,7 @@ pub fn find_candidates(img: &GrayF32, opts: &DetectorOptions) -> Vec<Candidate> 
     let mut out = Vec::new();
     for y in margin..h.saturating_sub(margin) {
         for x in margin..w.saturating_sub(margin) {
-            let v = resp.get(x, y);
+            let v = resp.at(x, y);
             if v < thr {
                 continue;
             }
@@ -270,7 +271,7 @@ pub fn find_candidates(img: &GrayF32, opts: &DetectorOptions) -> Vec<Candidate> 
                     if (xx, yy) == (x, y) {
                         continue;
                     }
-                    let u = resp.get(xx, yy);
+                    let u = resp.at(xx, yy);
                     // ties broken by raster order
                     if u > v || (u == v && (yy, xx) < (y, x)) {
                         is_max = false;
@@ -289,8 +290,8 @@ pub fn find_candidates(img: &GrayF32, opts: &DetectorOptions) -> Vec<Candidate> 
                     0.0
                 }
             };
-            let dx = fit(resp.get(x - 1, y), v, resp.get(x + 1, y));
-            let dy = fit(resp.get(x, y - 1), v, resp.get(x, y + 1));
+            let dx = fit(resp.at(x - 1, y), v, resp.at(x + 1, y));
+            let dy = fit(resp.at(x, y - 1), v, resp.at(x, y + 1));
             out.push(Candidate {
                 p: Vector2::new(x as f64 + dx as f64, y as f64 + dy as f64),
                 score: v,
@@ -381,12 +382,12 @@ impl Index {
 /// Whether the image around `p` looks like an X-junction at radius `r`: on a circle,
 /// intensity alternates dark, bright, dark, bright (an L- or T-junction at the board's
 /// outline, or an edge, gives two alternations).
-pub fn is_x_junction(img: &GrayF32, p: &Vector2<f64>, r: f64) -> bool {
+pub fn is_x_junction(img: &ImageF32, p: &Vector2<f64>, r: f64) -> bool {
     const N: usize = 32;
     let mut v = [0f32; N];
     for (k, vk) in v.iter_mut().enumerate() {
         let a = k as f64 * std::f64::consts::TAU / N as f64;
-        *vk = img.bilinear(p.x + r * a.cos(), p.y + r * a.sin());
+        *vk = img.sample(p.x + r * a.cos(), p.y + r * a.sin());
     }
     let lo = v.iter().copied().fold(f32::INFINITY, f32::min);
     let hi = v.iter().copied().fold(f32::NEG_INFINITY, f32::max);
@@ -481,7 +482,7 @@ fn try_extend(
     side: Side,
     pts: &[Vector2<f64>],
     index: &Index,
-    img: &GrayF32,
+    img: &ImageF32,
 ) -> Option<(Vec<usize>, f64)> {
     let lines = lines_towards(g, side);
     let in_grid = |i: usize| g.iter().any(|row| row.contains(&i));
@@ -521,7 +522,7 @@ fn dims_allowed(nr: usize, nc: usize, size: BoardSize) -> bool {
 }
 
 /// The smallest lattice cell around `seed`, as a 3x3 grid.
-fn seed_grid(seed: usize, pts: &[Vector2<f64>], index: &Index, img: &GrayF32) -> Option<Grid> {
+fn seed_grid(seed: usize, pts: &[Vector2<f64>], index: &Index, img: &ImageF32) -> Option<Grid> {
     let nb = index.knn(seed, 8, 200.0);
     let c = pts[seed];
     let mut best: Option<(f64, Grid)> = None;
@@ -541,7 +542,7 @@ fn seed_grid(seed: usize, pts: &[Vector2<f64>], index: &Index, img: &GrayF32) ->
             }
             // The four cells around the seed alternate dark and bright.
             let cell = |i: f64, j: f64| {
-                img.bilinear(
+                img.sample(
                     c.x + 0.5 * (i * da.x + j * db.x),
                     c.y + 0.5 * (i * da.y + j * db.y),
                 )
@@ -615,7 +616,7 @@ fn grow(
     pts: &[Vector2<f64>],
     index: &Index,
     size: BoardSize,
-    img: &GrayF32,
+    img: &ImageF32,
 ) -> Option<Grid> {
     let mut g = seed_grid(seed, pts, index, img)?;
     loop {
@@ -646,16 +647,16 @@ fn grow(
 /// Finds the `size` chessboard in `img`: corners in canonical order, refined to subpixel
 /// accuracy (see the module documentation).
 pub fn find_chessboard(
-    img: &GrayF32,
+    img: &ImageF32,
     size: BoardSize,
     opts: &DetectorOptions,
 ) -> Result<Chessboard, DetectError> {
-    if img.width < 16 || img.height < 16 {
-        return Err(DetectError::ImageTooSmall(img.width, img.height));
+    if img.width() < 16 || img.height() < 16 {
+        return Err(DetectError::ImageTooSmall(img.width(), img.height()));
     }
     let cands = find_candidates(img, opts);
     let pts: Vec<Vector2<f64>> = cands.iter().map(|c| c.p).collect();
-    let index = Index::new(pts.clone(), img.width, img.height, 16.0);
+    let index = Index::new(pts.clone(), img.width(), img.height(), 16.0);
     let mut tried = vec![false; pts.len()];
     let mut largest = (0usize, 0usize);
     let mut larger_board = false;

@@ -54,7 +54,6 @@
 
 pub mod calibrate;
 pub mod chessboard;
-pub mod gray;
 pub mod lm;
 pub mod model;
 pub mod pipeline;
@@ -65,6 +64,5 @@ pub mod zhang;
 
 pub use calibrate::{CalibError, CalibrationOptions, MonoCalibration, calibrate_camera};
 pub use chessboard::{BoardSize, Chessboard, DetectError, DetectorOptions, find_chessboard};
-pub use gray::GrayF32;
 pub use pipeline::{ImagePair, Report, RigCalibration, RigError, RigOptions, calibrate_rig};
 pub use stereo::{StereoCalibration, StereoOptions, stereo_calibrate};

@@ -8,16 +8,16 @@ use rayon::prelude::*;
 
 use crate::calibrate::{CalibError, MonoCalibration, calibrate_camera};
 use crate::chessboard::{BoardSize, Chessboard, DetectError, DetectorOptions, find_chessboard};
-use crate::gray::GrayF32;
 use crate::stereo::{StereoCalibration, StereoOptions, stereo_calibrate};
+use facecap_core::imageops::ImageF32;
 
 /// One stereo pair of chessboard images.
 #[derive(Debug, Clone)]
 pub struct ImagePair {
     pub left_name: String,
     pub right_name: String,
-    pub left: GrayF32,
-    pub right: GrayF32,
+    pub left: ImageF32,
+    pub right: ImageF32,
 }
 
 /// The chessboards found in one pair (the right one oriented as the left one).
@@ -145,14 +145,14 @@ pub struct RigCalibration {
 /// Checks that all images of all pairs have the size of the first.
 pub fn check_sizes(pairs: &[ImagePair]) -> Result<ImageSize, RigError> {
     let first = pairs.first().ok_or(RigError::NoPairs)?;
-    let (fw, fh) = (first.left.width, first.left.height);
+    let (fw, fh) = (first.left.width(), first.left.height());
     for p in pairs {
         for (name, img) in [(&p.left_name, &p.left), (&p.right_name, &p.right)] {
-            if (img.width, img.height) != (fw, fh) {
+            if (img.width(), img.height()) != (fw, fh) {
                 return Err(RigError::ImageSize {
                     name: name.clone(),
-                    width: img.width,
-                    height: img.height,
+                    width: img.width(),
+                    height: img.height(),
                     first: first.left_name.clone(),
                     fw,
                     fh,
@@ -464,20 +464,20 @@ impl RigCalibration {
 /// `line_every` rows, so that a person can check that rows correspond.
 pub fn rectified_pair_image(
     calib: &RigCalibration,
-    left: &GrayF32,
-    right: &GrayF32,
+    left: &ImageF32,
+    right: &ImageF32,
     line_every: usize,
 ) -> image::RgbImage {
     let rig = calib.rig();
     let rect = &calib.rectification;
-    let l = rect.rectify_left_image(rig, &left.to_stereo(), 0.0);
-    let r = rect.rectify_right_image(rig, &right.to_stereo(), 0.0);
+    let l = rect.rectify_left_image(rig, left, 0.0).to_gray();
+    let r = rect.rectify_right_image(rig, right, 0.0).to_gray();
     let (w, h) = l.dimensions();
     let mut out = image::RgbImage::new(2 * w, h);
     for y in 0..h {
         for x in 0..w {
-            let a = l.get_pixel(x, y).0[0].round().clamp(0.0, 255.0) as u8;
-            let b = r.get_pixel(x, y).0[0].round().clamp(0.0, 255.0) as u8;
+            let a = l.get_pixel(x, y).0[0];
+            let b = r.get_pixel(x, y).0[0];
             out.put_pixel(x, y, image::Rgb([a, a, a]));
             out.put_pixel(w + x, y, image::Rgb([b, b, b]));
         }

@@ -13,7 +13,7 @@
 
 use nalgebra::Vector2;
 
-use crate::gray::GrayF32;
+use facecap_core::imageops::ImageF32;
 
 /// Options of [`corner_subpix`]; the defaults are OpenCV's usual `winSize(11, 11)`,
 /// 30 iterations, epsilon 0.01.
@@ -60,7 +60,7 @@ impl Default for SubPixOptions {
 
 /// Refines `corners` in place (see the module documentation). A corner that would move
 /// by more than the half window keeps its initial position, as in OpenCV.
-pub fn corner_subpix(img: &GrayF32, corners: &mut [Vector2<f64>], opts: &SubPixOptions) {
+pub fn corner_subpix(img: &ImageF32, corners: &mut [Vector2<f64>], opts: &SubPixOptions) {
     let hw = opts.half_window as isize;
     let win = 2 * hw + 1;
     let mut mask = vec![0f64; (win * win) as usize];
@@ -91,9 +91,9 @@ pub fn corner_subpix(img: &GrayF32, corners: &mut [Vector2<f64>], opts: &SubPixO
                 let err = (n - c).norm_squared();
                 c = n;
                 if c.x < 0.0
-                    || c.x >= img.width as f64
+                    || c.x >= img.width() as f64
                     || c.y < 0.0
-                    || c.y >= img.height as f64
+                    || c.y >= img.height() as f64
                     || err <= eps2
                 {
                     break;
@@ -105,7 +105,7 @@ pub fn corner_subpix(img: &GrayF32, corners: &mut [Vector2<f64>], opts: &SubPixO
             let oy = c.y - (hw + 1) as f64;
             for i in 0..buf_w {
                 for j in 0..buf_w {
-                    buf[i * buf_w + j] = img.bilinear(ox + j as f64, oy + i as f64);
+                    buf[i * buf_w + j] = img.sample(ox + j as f64, oy + i as f64);
                 }
             }
             let (mut a, mut b, mut cc, mut bb1, mut bb2) = (0f64, 0f64, 0f64, 0f64, 0f64);
@@ -139,7 +139,7 @@ pub fn corner_subpix(img: &GrayF32, corners: &mut [Vector2<f64>], opts: &SubPixO
             );
             let err = (n - c).norm_squared();
             c = n;
-            if c.x < 0.0 || c.x >= img.width as f64 || c.y < 0.0 || c.y >= img.height as f64 {
+            if c.x < 0.0 || c.x >= img.width() as f64 || c.y < 0.0 || c.y >= img.height() as f64 {
                 break;
             }
             if err <= eps2 {
@@ -154,7 +154,7 @@ pub fn corner_subpix(img: &GrayF32, corners: &mut [Vector2<f64>], opts: &SubPixO
 }
 
 /// One step of the direct method: the window's own pixels, the mask centred on `c`.
-fn direct_step(img: &GrayF32, c: Vector2<f64>, hw: isize, zero: f64) -> Option<Vector2<f64>> {
+fn direct_step(img: &ImageF32, c: Vector2<f64>, hw: isize, zero: f64) -> Option<Vector2<f64>> {
     let (x0, y0) = (c.x.round() as isize, c.y.round() as isize);
     let inv = 1.0 / (hw as f64 * hw as f64);
     let (mut a, mut b, mut cc, mut bb1, mut bb2) = (0f64, 0f64, 0f64, 0f64, 0f64);

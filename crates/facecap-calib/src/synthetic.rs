@@ -12,7 +12,7 @@ use nalgebra::{Rotation3, Vector2, Vector3};
 use rayon::prelude::*;
 
 use crate::chessboard::BoardSize;
-use crate::gray::GrayF32;
+use facecap_core::imageops::ImageF32;
 
 /// A printed chessboard: `size` inner corners, squares of side `square`, a white margin
 /// of `margin` squares, on a grey background.
@@ -109,7 +109,7 @@ impl RayMap {
 /// is carried onto the board by the local Jacobian of the projection and the square wave
 /// of the squares is smoothed by it (an error function at the nearest edge). The image
 /// is thus free of aliasing, and edges of any orientation are placed exactly.
-pub fn render(rays: &RayMap, pose: &Pose, board: &BoardModel, psf_sigma: f64) -> GrayF32 {
+pub fn render(rays: &RayMap, pose: &Pose, board: &BoardModel, psf_sigma: f64) -> ImageF32 {
     let (w, h) = (rays.width, rays.height);
     let normal = pose.rotation.column(2).clone_owned();
     let nt = normal.dot(&pose.translation);
@@ -146,11 +146,7 @@ pub fn render(rays: &RayMap, pose: &Pose, board: &BoardModel, psf_sigma: f64) ->
             }
         })
         .collect();
-    GrayF32 {
-        width: w,
-        height: h,
-        data,
-    }
+    ImageF32::from_vec(w, h, data).expect("one value per ray")
 }
 
 /// The error function (Abramowitz and Stegun 7.1.26, |error| < 1.5e-7).
@@ -217,7 +213,7 @@ pub fn true_corners(cam: &Camera, pose: &Pose, board: &BoardModel) -> Vec<Vector
 }
 
 /// Adds deterministic pseudo-random noise of standard deviation about `sigma` grey levels.
-pub fn add_noise(img: &mut GrayF32, sigma: f32, seed: u64) {
+pub fn add_noise(img: &mut ImageF32, sigma: f32, seed: u64) {
     let mut s = seed
         .wrapping_mul(6364136223846793005)
         .wrapping_add(1442695040888963407)
@@ -228,7 +224,7 @@ pub fn add_noise(img: &mut GrayF32, sigma: f32, seed: u64) {
         s ^= s << 17;
         (s >> 11) as f64 / (1u64 << 53) as f64
     };
-    for v in img.data.iter_mut() {
+    for v in img.data_mut().iter_mut() {
         // sum of 4 uniforms: variance 4/12
         let u = next() + next() + next() + next() - 2.0;
         *v = (*v + sigma * (u * 3f64.sqrt()) as f32).clamp(0.0, 255.0);

@@ -3,9 +3,9 @@
 //! distortion), against the rig they were rendered with.
 
 use facecap_calib::chessboard::{BoardSize, Chessboard, DetectorOptions, find_chessboard};
-use facecap_calib::gray::GrayF32;
 use facecap_calib::pipeline::{ImagePair, RigOptions, calibrate_rig};
 use facecap_calib::subpix::SubPixMethod;
+use facecap_core::imageops::ImageF32;
 use facecap_synth::chessboard::{corner_pixels, random_planar_scene, render_board};
 use facecap_synth::rig::videre_unrectified;
 use facecap_synth::rng::Rng;
@@ -14,12 +14,9 @@ use nalgebra::{Rotation3, Vector2};
 
 const NVIEWS: usize = 16;
 
-fn gray(f: &facecap_synth::raster::Frame) -> GrayF32 {
-    GrayF32 {
-        width: f.width as usize,
-        height: f.height as usize,
-        data: f.to_gray8().into_iter().map(f32::from).collect(),
-    }
+fn gray(f: &facecap_synth::raster::Frame) -> ImageF32 {
+    let data = f.to_gray8().into_iter().map(f32::from).collect();
+    ImageF32::from_vec(f.width as usize, f.height as usize, data).unwrap()
 }
 
 #[test]

@@ -6,8 +6,8 @@
 use std::path::PathBuf;
 
 use facecap_calib::chessboard::BoardSize;
-use facecap_calib::gray::GrayF32;
 use facecap_calib::pipeline::{ImagePair, RigCalibration, RigOptions, calibrate_rig};
+use facecap_core::imageops::ImageF32;
 
 fn data_dir() -> Option<PathBuf> {
     let base = facecap_core::shared::data_dir();
@@ -72,7 +72,7 @@ fn pairs(dir: &std::path::Path) -> Vec<ImagePair> {
         .into_iter()
         .map(|l| {
             let r = l.replacen("left", "right", 1);
-            let load = |n: &str| GrayF32::from_dynamic(&image::open(dir.join(n)).unwrap());
+            let load = |n: &str| ImageF32::from_dynamic(&image::open(dir.join(n)).unwrap());
             ImagePair {
                 left: load(&l),
                 right: load(&r),

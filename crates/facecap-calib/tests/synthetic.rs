@@ -123,7 +123,7 @@ fn calibration_recovers_the_truth() {
 fn images_of_different_sizes_are_an_error() {
     let rig = test_rig();
     let mut imgs = pairs(&rig, 3, 0.0);
-    let small = facecap_calib::gray::GrayF32::new(320, 240);
+    let small = facecap_core::imageops::ImageF32::new(320, 240);
     imgs[1].right = small;
     let err = calibrate_rig(&imgs, &RigOptions::new(board().size, 25.0)).unwrap_err();
     assert!(matches!(err, RigError::ImageSize { .. }), "{err}");
@@ -161,10 +161,7 @@ fn fewer_than_three_views_is_an_error() {
     let rig = test_rig();
     let mut imgs = pairs(&rig, 3, 0.0);
     // a pair without a board
-    imgs[2].left = facecap_calib::gray::GrayF32 {
-        data: vec![128.0; 640 * 480],
-        ..imgs[2].left.clone()
-    };
+    imgs[2].left = facecap_core::imageops::ImageF32::filled(640, 480, 128.0);
     let err = calibrate_rig(&imgs, &RigOptions::new(board().size, 25.0)).unwrap_err();
     assert!(
         matches!(err, RigError::TooFewPairs { found: 2, .. }),
@@ -198,12 +195,13 @@ fn detection_is_robust() {
         let mut img = render(&rays, &pose, &b, psf);
         if uneven {
             // light falling from 100% at the left to 25% at the right, plus a vignette
-            for y in 0..img.height {
-                for x in 0..img.width {
-                    let (u, v) = (x as f32 / img.width as f32, y as f32 / img.height as f32);
+            let (w, h) = (img.width(), img.height());
+            for y in 0..h {
+                for x in 0..w {
+                    let (u, v) = (x as f32 / w as f32, y as f32 / h as f32);
                     let g =
                         (1.0 - 0.75 * u) * (1.0 - 0.3 * ((u - 0.5).powi(2) + (v - 0.5).powi(2)));
-                    img.data[y * img.width + x] *= g;
+                    img.data_mut()[y * w + x] *= g;
                 }
             }
         }

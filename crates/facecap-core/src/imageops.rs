@@ -9,9 +9,13 @@
 //! * Colour is turned into grey with the Rec. 601 luma weights
 //!   `Y = 0.299 R + 0.587 G + 0.114 B` (the weights of classic video and of most AAM
 //!   literature; note that the `image` crate's own `to_luma8` uses Rec. 709 weights).
-//! * [`ImageF32::sample`] interpolates bilinearly and clamps to the edge: a position
-//!   outside the image takes the value at the nearest point of the rectangle spanned by
-//!   the pixel centres, `[0, width - 1] × [0, height - 1]`.
+//! * One bilinear sampler, whose border is a parameter ([`ImageF32::sample_with`],
+//!   [`Border`]): [`ImageF32::sample`] clamps to the edge (a position outside the image
+//!   takes the value at the nearest point of the rectangle spanned by the pixel centres,
+//!   `[0, width - 1] × [0, height - 1]`; the AAM's warps and calibration's corner
+//!   windows), [`ImageF32::sample_inside`] has no value outside that rectangle (the
+//!   stereo matcher, which must not match against invented pixels). Inside, both give
+//!   the same number. [`ImageF32::remap`] resamples a whole image through a map.
 //!
 //! # Gradients
 //! [`ImageF32::gradients`] offers central differences, Sobel and Scharr. All three are
@@ -108,6 +112,24 @@ pub enum GradientKernel {
     Sobel,
     /// Scharr, `[3 10 3]ᵀ [-1 0 1] / 32`.
     Scharr,
+}
+
+/// What a sampler gives outside the image ([`ImageF32::sample_with`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Border {
+    /// The value at the nearest point of `[0, width - 1] × [0, height - 1]`.
+    #[default]
+    Clamp,
+    /// No value outside that rectangle.
+    Nothing,
+}
+
+/// `x.floor()` without a libm call (baseline x86-64 has no rounding instruction); exact
+/// for |x| < 2⁵², which every pixel coordinate is.
+#[inline]
+pub fn fast_floor(x: f64) -> f64 {
+    let t = x as i64 as f64;
+    if t > x { t - 1.0 } else { t }
 }
 
 /// An owned single-channel float image, row-major (see the module documentation).
@@ -268,6 +290,68 @@ impl ImageF32 {
         let top = self.data[r0 + x0] + fx * (self.data[r0 + x1] - self.data[r0 + x0]);
         let bottom = self.data[r1 + x0] + fx * (self.data[r1 + x1] - self.data[r1 + x0]);
         top + fy * (bottom - top)
+    }
+
+    /// Bilinear interpolation at `(x, y)` with the given border; `None` only for
+    /// [`Border::Nothing`] outside `[0, width - 1] × [0, height - 1]` (and for an empty
+    /// image or a NaN coordinate).
+    #[inline]
+    pub fn sample_with(&self, x: f64, y: f64, border: Border) -> Option<f32> {
+        match border {
+            Border::Clamp => Some(self.sample(x, y)),
+            Border::Nothing => self.sample_inside(x, y),
+        }
+    }
+
+    /// Bilinear interpolation at `(x, y)`, `None` outside `[0, width - 1] × [0, height -
+    /// 1]` ([`Border::Nothing`]); inside, the value of [`ImageF32::sample`].
+    #[inline]
+    pub fn sample_inside(&self, x: f64, y: f64) -> Option<f32> {
+        let inside =
+            x >= 0.0 && y >= 0.0 && x <= self.width as f64 - 1.0 && y <= self.height as f64 - 1.0;
+        inside.then(|| self.sample(x, y))
+    }
+
+    /// Pixel `(x, y)`, for loops that stay inside the image.
+    ///
+    /// # Panics
+    /// Outside the image (a bug of the caller, never a user's input).
+    #[inline]
+    pub fn at(&self, x: usize, y: usize) -> f32 {
+        assert!(x < self.width, "x {x} outside an image {} wide", self.width);
+        self.data[y * self.width + x]
+    }
+
+    /// A `width × height` image whose pixel `(u, v)` is this image sampled
+    /// ([`ImageF32::sample_inside`]) at `map(u, v)`; `fill` where that falls outside.
+    pub fn remap<F>(&self, width: usize, height: usize, fill: f32, map: F) -> ImageF32
+    where
+        F: Fn(f64, f64) -> Vector2<f64>,
+    {
+        self.remap_rows(width, 0..height, fill, map)
+    }
+
+    /// Like [`ImageF32::remap`] for the destination rows `rows` only: the result has
+    /// `rows.len()` rows, its row 0 being destination row `rows.start`.
+    pub fn remap_rows<F>(
+        &self,
+        width: usize,
+        rows: std::ops::Range<usize>,
+        fill: f32,
+        map: F,
+    ) -> ImageF32
+    where
+        F: Fn(f64, f64) -> Vector2<f64>,
+    {
+        let h = rows.end.saturating_sub(rows.start);
+        let mut out = ImageF32::new(width, h);
+        for (j, v) in rows.enumerate() {
+            for u in 0..width {
+                let p = map(u as f64, v as f64);
+                out.data[j * width + u] = self.sample_inside(p.x, p.y).unwrap_or(fill);
+            }
+        }
+        out
     }
 
     /// The mean intensity (0 for an empty image).
@@ -856,6 +940,56 @@ mod tests {
         assert!(img.sample(f64::NAN, 0.0).is_nan());
         let one = ImageF32::filled(1, 1, 7.0);
         assert_eq!(one.sample(0.3, -2.0), 7.0);
+    }
+
+    #[test]
+    fn the_border_is_a_parameter_of_one_sampler() {
+        let img = ramp(4, 3, 2.0, 10.0, 1.0);
+        // Inside (corners included) both borders give the clamped sampler's value.
+        for (x, y) in [(0.0, 0.0), (3.0, 2.0), (1.25, 0.5), (2.999, 1.001)] {
+            let v = img.sample(x, y);
+            assert_eq!(img.sample_inside(x, y), Some(v));
+            assert_eq!(img.sample_with(x, y, Border::Nothing), Some(v));
+            assert_eq!(img.sample_with(x, y, Border::Clamp), Some(v));
+        }
+        // Outside: nothing, or the nearest edge value.
+        for (x, y) in [
+            (-0.01, 1.0),
+            (3.01, 1.0),
+            (1.0, -0.5),
+            (1.0, 2.5),
+            (f64::NAN, 1.0),
+        ] {
+            assert_eq!(img.sample_inside(x, y), None, "({x}, {y})");
+        }
+        assert_eq!(img.sample_with(-1.0, 1.0, Border::Clamp), img.get(0, 1));
+        assert_eq!(ImageF32::new(0, 0).sample_inside(0.0, 0.0), None);
+        assert_eq!(img.at(3, 2), 27.0);
+        assert_eq!(fast_floor(-2.5), -3.0);
+        assert_eq!(fast_floor(2.0), 2.0);
+        assert_eq!(fast_floor(-0.0), 0.0);
+    }
+
+    #[test]
+    fn remap_samples_through_the_map_and_fills_outside() {
+        let img = ramp(6, 5, 2.0, 10.0, 1.0);
+        // Shift by (+0.5, +1): the ramp's value at the mapped point, exactly where the
+        // map stays inside; the fill value where it leaves.
+        let out = img.remap(6, 5, -1.0, |u, v| Vector2::new(u + 0.5, v + 1.0));
+        for v in 0..5 {
+            for u in 0..6 {
+                let want = if u < 5 && v < 4 {
+                    2.0 * (u as f32 + 0.5) + 10.0 * (v as f32 + 1.0) + 1.0
+                } else {
+                    -1.0
+                };
+                assert!((out.at(u, v) - want).abs() < 1e-4, "({u}, {v})");
+            }
+        }
+        // Rows 2..4 only: the same values as the whole remap's rows 2 and 3.
+        let rows = img.remap_rows(6, 2..4, -1.0, |u, v| Vector2::new(u + 0.5, v + 1.0));
+        assert_eq!((rows.width(), rows.height()), (6, 2));
+        assert_eq!(rows.data(), &out.data()[12..24]);
     }
 
     #[test]

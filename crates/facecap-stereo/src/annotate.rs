@@ -21,10 +21,10 @@ use facecap_core::shape::{Coordinates, Shape2, Shape3};
 use nalgebra::{Vector2, Vector3};
 
 use crate::aspect::{AspectError, training_shape};
-use crate::image::GrayF32;
 use crate::matching::{MatchParams, MatchStatus, Matcher, PointMatch, RectifiedView};
 use crate::rectify::{Rectification, RectifyError, RectifyOptions};
 use crate::rig::StereoRig;
+use facecap_core::imageops::ImageF32;
 
 /// Options of the pipeline.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -158,14 +158,14 @@ impl StereoAnnotator {
     }
 
     /// Checks that an image has the calibrated size.
-    pub fn check_size(&self, img: &GrayF32) -> Result<(), AnnotateError> {
+    pub fn check_size(&self, img: &ImageF32) -> Result<(), AnnotateError> {
         let s = self.rig.image_size;
-        if img.dimensions() != (s.width, s.height) {
+        if (img.width(), img.height()) != (s.width as usize, s.height as usize) {
             return Err(AnnotateError::ImageSize {
                 w: s.width,
                 h: s.height,
-                found_w: img.width(),
-                found_h: img.height(),
+                found_w: img.width() as u32,
+                found_h: img.height() as u32,
             });
         }
         Ok(())
@@ -175,8 +175,8 @@ impl StereoAnnotator {
     /// pixels the matching windows need are rectified.
     pub fn annotate(
         &self,
-        left: &GrayF32,
-        right: &GrayF32,
+        left: &ImageF32,
+        right: &ImageF32,
         landmarks: &[Vector2<f64>],
     ) -> PairResult {
         let (rig, rect) = (&self.rig, &self.rectification);
@@ -217,8 +217,8 @@ impl StereoAnnotator {
     /// per-point results. Fails, naming the landmarks, when any is not usable.
     pub fn training_shape(
         &self,
-        left: &GrayF32,
-        right: &GrayF32,
+        left: &ImageF32,
+        right: &ImageF32,
         annotation: &Shape2,
     ) -> Result<(Shape3, PairResult), AnnotateError> {
         self.check_size(left)?;
@@ -296,7 +296,7 @@ mod tests {
         assert_eq!(res.points.len(), 4);
         assert!(s.z().iter().all(|z| z.abs() < 2.0), "{:?}", s.z());
         assert!((s.points[0].x - 250.0 / 640.0).abs() < 1e-12);
-        let small = GrayF32::new(10, 10);
+        let small = ImageF32::new(10, 10);
         assert!(matches!(
             a.training_shape(&small, &r, &ann),
             Err(AnnotateError::ImageSize { .. })

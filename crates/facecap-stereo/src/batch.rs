@@ -25,11 +25,11 @@
 use std::path::{Path, PathBuf};
 
 use facecap_core::formats::{host_image_path, read_shape2, write_shape};
+use facecap_core::imageops::ImageF32;
 use nalgebra::Vector3;
 
 use crate::annotate::{AnnotateError, PairResult, StereoAnnotator};
 use crate::aspect::training_shape;
-use crate::image::GrayF32;
 use crate::matching::MatchStatus;
 use crate::prior::{RELIABLE_CONFIDENCE, ShapePrior};
 use facecap_capture::{NamingRule, find_right_file};
@@ -131,9 +131,8 @@ fn point_reports(r: &PairResult) -> Vec<PointReport> {
 
 /// Loads an image as grey `f32` by facecap's one grey rule
 /// ([`facecap_core::frame_image`]: Rec. 601 luma, not rounded).
-pub fn load_gray(path: &Path) -> Result<GrayF32, BatchError> {
-    let g = facecap_core::imageops::load_gray(path)?;
-    Ok(crate::image::from_core(g))
+pub fn load_gray(path: &Path) -> Result<ImageF32, BatchError> {
+    Ok(facecap_core::imageops::load_gray(path)?)
 }
 
 /// Where the `.asf3d` of a landmark file goes: `out_dir` (or the landmark file's folder)

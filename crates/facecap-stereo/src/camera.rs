@@ -358,12 +358,12 @@ impl Camera {
     /// come from outside the source image are `fill`.
     pub fn undistort_image(
         &self,
-        src: &crate::image::GrayF32,
+        src: &facecap_core::imageops::ImageF32,
         new_k: Option<&Intrinsics>,
         fill: f32,
-    ) -> crate::image::GrayF32 {
+    ) -> facecap_core::imageops::ImageF32 {
         let nk = *new_k.unwrap_or(&self.intrinsics);
-        crate::image::remap(src, src.width(), src.height(), fill, |u, v| {
+        src.remap(src.width(), src.height(), fill, |u, v| {
             let n = nk.to_normalised(Vector2::new(u, v));
             self.project_normalised(n)
         })

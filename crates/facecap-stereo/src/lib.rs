@@ -15,7 +15,7 @@
 //!   `project(&X_cam) -> Option<pixel>`, `project_normalised(n)`,
 //!   `project_from(&Pose, &X)`, `undistort_point(pixel) -> normalised`,
 //!   `undistort_pixel(pixel) -> pixel`, `ray(pixel) -> unit Vector3`,
-//!   `undistort_image(&GrayF32, new_k, fill)`.
+//!   `undistort_image(&ImageF32, new_k, fill)`.
 //! * [`Pose`] `{ rotation, translation }` (`X_cam = R X_ref + t`): `identity`,
 //!   `from_rodrigues`, `transform`, `inverse`, `compose`; [`rodrigues`],
 //!   [`rodrigues_inverse`].
@@ -42,7 +42,7 @@
 //! `stereoRectify`) or `from_matrices`; point and image (or row-strip) rectification.
 //!
 //! **Matching** ([`matching`]): [`matching::Matcher`]`::new(&left_view, &right_view,
-//! MatchParams)` over any [`matching::View`] (a rectified [`image::GrayF32`], or
+//! MatchParams)` over any [`matching::View`] (a rectified `facecap_core` `ImageF32`, or
 //! [`matching::RectifiedView`] which samples the original image through the
 //! rectification, so only the pixels the windows need are ever rectified);
 //! `match_point(p) -> PointMatch { left, disparity, cost, second_cost, confidence,
@@ -67,9 +67,10 @@
 //! [`batch::complete_from_prior`] (`--fill-from-prior`: missing and outlying depths from
 //! the batch's robust mean face, [`prior::ShapePrior`]).
 //!
-//! **Images** ([`image`]): `GrayF32`, `to_gray_f32`, `to_gray_u8`, `sample_bilinear`,
-//! `remap`, `remap_rows`, `gradients`. **Tests and benchmarks** ([`synthetic`]): rigs and
-//! ray-cast textured scenes with exact ground truth.
+//! **Images** are `facecap_core`'s grey `ImageF32` (the one grey rule, Rec. 601 luma;
+//! sampled with [`facecap_core::imageops::Border::Nothing`]: no value outside the image,
+//! so nothing is matched against invented pixels). **Tests and benchmarks**
+//! ([`synthetic`]): rigs and ray-cast textured scenes with exact ground truth.
 
 //! # Example
 //! ```
@@ -91,7 +92,6 @@ pub mod aspect;
 pub mod batch;
 pub mod camera;
 pub mod files;
-pub mod image;
 pub mod matching;
 pub mod prior;
 pub mod rectify;

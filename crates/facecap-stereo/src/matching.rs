@@ -28,7 +28,7 @@
 use nalgebra::{Matrix3, Vector2, Vector3};
 
 use crate::camera::{Camera, Intrinsics};
-use crate::image::{GrayF32, sample_bilinear};
+use facecap_core::imageops::{ImageF32, fast_floor};
 
 use crate::rectify::Rectification;
 use crate::rig::StereoRig;
@@ -62,10 +62,10 @@ pub trait View: Sync {
     }
 }
 
-impl View for GrayF32 {
+impl View for ImageF32 {
     #[inline]
     fn sample(&self, x: f64, y: f64) -> Option<f32> {
-        sample_bilinear(self, x, y)
+        self.sample_inside(x, y)
     }
 
     /// Every sample of the grid has the same fractional offset, hence the same bilinear
@@ -80,14 +80,14 @@ impl View for GrayF32 {
         valid: &mut Vec<bool>,
     ) {
         let (iw, ih) = (self.width() as i64, self.height() as i64);
-        let fx0 = crate::image::fast_floor(x0);
-        let fy0 = crate::image::fast_floor(y0);
+        let fx0 = fast_floor(x0);
+        let fy0 = fast_floor(y0);
         let (ax, ay) = ((x0 - fx0) as f32, (y0 - fy0) as f32);
         let (bx, by) = (fx0 as i64, fy0 as i64);
         // A sample at integer column c uses columns c and c + 1 (c + 1 only when ax > 0).
         let need_x1 = ax > 0.0;
         let need_y1 = ay > 0.0;
-        let raw = self.as_raw();
+        let raw = self.data();
         out.clear();
         valid.clear();
         out.resize(w * h, f32::NAN);
@@ -117,9 +117,10 @@ impl View for GrayF32 {
             for ((((o, &p), &q), &r), &t) in
                 o[i_lo..=i_hi].iter_mut().zip(a0).zip(b0).zip(a1).zip(b1)
             {
-                let top = p * (1.0 - ax) + q * ax;
-                let bot = r * (1.0 - ax) + t * ax;
-                *o = top * (1.0 - ay) + bot * ay;
+                // The arithmetic of ImageF32::sample, so the values are the same.
+                let top = p + ax * (q - p);
+                let bot = r + ax * (t - r);
+                *o = top + ay * (bot - top);
             }
             v[i_lo..=i_hi].fill(true);
         }
@@ -130,7 +131,7 @@ impl View for GrayF32 {
 /// at a rectified pixel samples the original image where that pixel comes from.
 #[derive(Debug, Clone, Copy)]
 pub struct RectifiedView<'a> {
-    image: &'a GrayF32,
+    image: &'a ImageF32,
     camera: Camera,
     /// Rectified-to-original rotation (R1ᵀ or R2ᵀ).
     back: Matrix3<f64>,
@@ -139,7 +140,7 @@ pub struct RectifiedView<'a> {
 
 impl<'a> RectifiedView<'a> {
     /// The rectified left view of `image` (the original left image).
-    pub fn left(rig: &StereoRig, rect: &Rectification, image: &'a GrayF32) -> Self {
+    pub fn left(rig: &StereoRig, rect: &Rectification, image: &'a ImageF32) -> Self {
         RectifiedView {
             image,
             camera: rig.left,
@@ -149,7 +150,7 @@ impl<'a> RectifiedView<'a> {
     }
 
     /// The rectified right view of `image` (the original right image).
-    pub fn right(rig: &StereoRig, rect: &Rectification, image: &'a GrayF32) -> Self {
+    pub fn right(rig: &StereoRig, rect: &Rectification, image: &'a ImageF32) -> Self {
         RectifiedView {
             image,
             camera: rig.right,
@@ -170,7 +171,7 @@ impl View for RectifiedView<'_> {
         let p = self
             .camera
             .project_normalised(Vector2::new(r.x / r.z, r.y / r.z));
-        sample_bilinear(self.image, p.x, p.y)
+        self.image.sample_inside(p.x, p.y)
     }
 }
 
@@ -853,8 +854,8 @@ mod tests {
 
     #[test]
     fn fast_grid_sampling_equals_sampling() {
-        let img = GrayF32::from_fn(50, 40, |x, y| {
-            image::Luma([((x * 7 + y * 13) % 17) as f32 + 0.1 * x as f32])
+        let img = ImageF32::from_fn(50, 40, |x, y| {
+            ((x * 7 + y * 13) % 17) as f32 + 0.1 * x as f32
         });
         for (x0, y0) in [
             (3.25, 4.5),
@@ -867,11 +868,11 @@ mod tests {
             img.sample_grid(x0, y0, 9, 7, &mut a, &mut va);
             for j in 0..7 {
                 for i in 0..9 {
-                    let s = img.sample(x0 + i as f64, y0 + j as f64);
+                    let s = View::sample(&img, x0 + i as f64, y0 + j as f64);
                     assert_eq!(s.is_some(), va[j * 9 + i], "({x0},{y0}) {i} {j}");
                     if let Some(s) = s {
                         assert!(
-                            (s - a[j * 9 + i]).abs() < 1e-4,
+                            s == a[j * 9 + i],
                             "({x0},{y0}) {i} {j}: {s} vs {}",
                             a[j * 9 + i]
                         );
@@ -883,7 +884,7 @@ mod tests {
 
     #[test]
     fn flat_texture_is_reported_not_used() {
-        let flat = GrayF32::from_pixel(200, 100, image::Luma([100.0]));
+        let flat = ImageF32::filled(200, 100, 100.0);
         let m = Matcher::new(
             &flat,
             &flat,
@@ -897,9 +898,8 @@ mod tests {
         let pm = m.match_point(Vector2::new(5.0, 50.0));
         assert_eq!(pm.status, MatchStatus::OutOfImage);
         // A periodic texture (period 10 px) is ambiguous: low confidence.
-        let stripes = GrayF32::from_fn(300, 100, |x, _| {
-            image::Luma([100.0 + 50.0 * ((x as f32) * 0.6283).sin()])
-        });
+        let stripes =
+            ImageF32::from_fn(300, 100, |x, _| 100.0 + 50.0 * ((x as f32) * 0.6283).sin());
         let m = Matcher::new(
             &stripes,
             &stripes,

@@ -14,8 +14,8 @@
 use nalgebra::{Matrix3, Matrix3x4, Matrix4, Vector2, Vector3, Vector4};
 
 use crate::camera::{Camera, Intrinsics, rodrigues, rodrigues_inverse};
-use crate::image::{GrayF32, remap_rows};
 use crate::rig::{ImageSize, StereoRig};
+use facecap_core::imageops::ImageF32;
 
 /// Options of [`Rectification::compute`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -269,12 +269,12 @@ impl Rectification {
     }
 
     /// The rectified left image (bilinear; `fill` outside the original).
-    pub fn rectify_left_image(&self, rig: &StereoRig, img: &GrayF32, fill: f32) -> GrayF32 {
+    pub fn rectify_left_image(&self, rig: &StereoRig, img: &ImageF32, fill: f32) -> ImageF32 {
         self.rectify_left_rows(rig, img, 0..self.image_size.height, fill)
     }
 
     /// The rectified right image (bilinear; `fill` outside the original).
-    pub fn rectify_right_image(&self, rig: &StereoRig, img: &GrayF32, fill: f32) -> GrayF32 {
+    pub fn rectify_right_image(&self, rig: &StereoRig, img: &ImageF32, fill: f32) -> ImageF32 {
         self.rectify_right_rows(rig, img, 0..self.image_size.height, fill)
     }
 
@@ -282,12 +282,13 @@ impl Rectification {
     pub fn rectify_left_rows(
         &self,
         rig: &StereoRig,
-        img: &GrayF32,
+        img: &ImageF32,
         rows: std::ops::Range<u32>,
         fill: f32,
-    ) -> GrayF32 {
+    ) -> ImageF32 {
         let k = self.left_intrinsics();
-        remap_rows(img, self.image_size.width, rows, fill, |u, v| {
+        let rows = rows.start as usize..rows.end as usize;
+        img.remap_rows(self.image_size.width as usize, rows, fill, |u, v| {
             unrectify_point(&rig.left, &self.r1, &k, Vector2::new(u, v))
         })
     }
@@ -296,12 +297,13 @@ impl Rectification {
     pub fn rectify_right_rows(
         &self,
         rig: &StereoRig,
-        img: &GrayF32,
+        img: &ImageF32,
         rows: std::ops::Range<u32>,
         fill: f32,
-    ) -> GrayF32 {
+    ) -> ImageF32 {
         let k = self.right_intrinsics();
-        remap_rows(img, self.image_size.width, rows, fill, |u, v| {
+        let rows = rows.start as usize..rows.end as usize;
+        img.remap_rows(self.image_size.width as usize, rows, fill, |u, v| {
             unrectify_point(&rig.right, &self.r2, &k, Vector2::new(u, v))
         })
     }
@@ -413,8 +415,8 @@ mod tests {
                 let (_, pr) = rig.project(&p);
                 let qr = rect.rectify_right_point(&rig, pr.unwrap());
                 assert!((qr.y - ql.y).abs() < 1e-6);
-                let a = crate::image::sample_bilinear(&rl, ql.x, ql.y).unwrap();
-                let b = crate::image::sample_bilinear(&rr, qr.x, qr.y).unwrap();
+                let a = rl.sample_inside(ql.x, ql.y).unwrap();
+                let b = rr.sample_inside(qr.x, qr.y).unwrap();
                 diff += (a - b).abs() as f64;
                 n += 1;
             }

@@ -7,8 +7,8 @@
 use nalgebra::{Matrix3, Vector2, Vector3};
 
 use crate::camera::{Camera, Distortion, Intrinsics, rodrigues};
-use crate::image::GrayF32;
 use crate::rig::{ImageSize, StereoRig};
+use facecap_core::imageops::ImageF32;
 
 /// A deliberately unrectified rig: a few degrees of relative rotation, different focal
 /// lengths and principal points, radial and tangential distortion, 90 mm baseline.
@@ -172,22 +172,22 @@ impl Scene {
         rotation: &Matrix3<f64>,
         t: &Vector3<f64>,
         size: ImageSize,
-    ) -> GrayF32 {
+    ) -> ImageF32 {
         let rt = rotation.transpose();
         let origin = -(rt * t);
-        GrayF32::from_fn(size.width, size.height, |u, v| {
+        ImageF32::from_fn(size.width as usize, size.height as usize, |u, v| {
             let mut acc = 0.0;
             for (du, dv) in [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)] {
                 let ray = cam.ray(Vector2::new(u as f64 + du, v as f64 + dv));
                 let dir = rt * ray;
                 acc += self.hit(&origin, &dir).map_or(0.0, |p| self.texture(&p));
             }
-            image::Luma([acc / 4.0])
+            acc / 4.0
         })
     }
 
     /// Renders the left and right images of the rig.
-    pub fn render_pair(&self, rig: &StereoRig) -> (GrayF32, GrayF32) {
+    pub fn render_pair(&self, rig: &StereoRig) -> (ImageF32, ImageF32) {
         let l = self.render(
             &rig.left,
             &Matrix3::identity(),
@@ -220,7 +220,7 @@ impl Scene {
 }
 
 /// A fronto-parallel plane pair (shortcut for tests).
-pub fn render_plane_pair(rig: &StereoRig, z: f64) -> (GrayF32, GrayF32) {
+pub fn render_plane_pair(rig: &StereoRig, z: f64) -> (ImageF32, ImageF32) {
     Scene::plane(z).render_pair(rig)
 }
 

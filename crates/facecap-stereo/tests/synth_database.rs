@@ -238,9 +238,8 @@ fn corner_target_error(rig_kind: RigKind) -> (f64, f64, f64) {
         left.push(q);
     }
     assert_eq!(left.len(), 48);
-    let to_img = |g: &Vec<f32>| {
-        facecap_stereo::image::GrayF32::from_raw(w as u32, h as u32, g.clone()).unwrap()
-    };
+    let to_img =
+        |g: &Vec<f32>| facecap_core::imageops::ImageF32::from_vec(w, h, g.clone()).unwrap();
     let (l, r) = (to_img(&grey[0]), to_img(&grey[1]));
     let ann = StereoAnnotator::new(rig, None, AnnotateOptions::for_depths(300.0, 600.0)).unwrap();
     let res = ann.annotate(&l, &r, &left);
