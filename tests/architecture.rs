@@ -8,14 +8,18 @@
 use std::collections::{BTreeMap, BTreeSet};
 
 /// Each library crate and the facecap crates it may depend on.
-const ALLOWED: [(&str, &[&str]); 12] = [
+const ALLOWED: [(&str, &[&str]); 13] = [
     ("facecap-core", &[]),
     ("facecap-raster", &[]),
     ("facecap-capture", &["facecap-core"]),
     ("facecap-cli", &[]),
     ("facecap-mesh", &["facecap-core"]),
-    ("facecap-stereo", &["facecap-core", "facecap-capture"]),
-    ("facecap-calib", &["facecap-core", "facecap-stereo"]),
+    ("facecap-camera", &["facecap-core"]),
+    (
+        "facecap-stereo",
+        &["facecap-core", "facecap-camera", "facecap-capture"],
+    ),
+    ("facecap-calib", &["facecap-core", "facecap-camera"]),
     ("facecap-puppet", &["facecap-core", "facecap-mesh"]),
     (
         "facecap-render",
@@ -27,7 +31,7 @@ const ALLOWED: [(&str, &[&str]); 12] = [
             "facecap-core",
             "facecap-mesh",
             "facecap-raster",
-            "facecap-stereo",
+            "facecap-camera",
         ],
     ),
     ("facecap-detect", &["facecap-core"]),
@@ -58,6 +62,11 @@ fn cargo(args: &[&str]) -> String {
 
 /// (package, is a binary crate under bins/) -> its normal facecap dependencies.
 fn graph() -> BTreeMap<(String, bool), BTreeSet<String>> {
+    graph_of(false)
+}
+
+/// Like [`graph`], with the dev-dependencies too when `dev`.
+fn graph_of(dev: bool) -> BTreeMap<(String, bool), BTreeSet<String>> {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let out = cargo(&["metadata", "--format-version", "1", "--no-deps"]);
     let m: serde_json::Value = serde_json::from_str(&out).expect("metadata is JSON");
@@ -71,7 +80,7 @@ fn graph() -> BTreeMap<(String, bool), BTreeSet<String>> {
             .as_array()
             .expect("dependencies")
             .iter()
-            .filter(|d| d["kind"].is_null())
+            .filter(|d| d["kind"].is_null() || (dev && d["kind"] == "dev"))
             .filter_map(|d| d["name"].as_str())
             .filter(|n| n.starts_with("facecap-"))
             .map(str::to_string)
@@ -128,6 +137,47 @@ fn library_crates_depend_only_on_what_architecture_md_allows() {
             doc.contains(&format!("### `crates/{name}`")),
             "ARCHITECTURE.md has no section for {name}"
         );
+    }
+}
+
+/// No cycle even through dev-dependencies: face-synth, whose ground truth the stereo,
+/// calibration, detector and AAM tests use, stands on the camera crate below them, so no
+/// test build compiles a library twice (the old stereo <-> synth cycle).
+#[test]
+fn no_crate_cycle_even_through_dev_dependencies() {
+    let g: BTreeMap<String, BTreeSet<String>> = graph_of(true)
+        .into_iter()
+        .map(|((n, _), d)| (n, d))
+        .collect();
+    // Depth-first search with the path on a stack; a dependency on the path is a cycle.
+    fn visit(
+        n: &str,
+        g: &BTreeMap<String, BTreeSet<String>>,
+        path: &mut Vec<String>,
+        done: &mut BTreeSet<String>,
+    ) -> Option<Vec<String>> {
+        if let Some(i) = path.iter().position(|p| p == n) {
+            let mut cycle = path[i..].to_vec();
+            cycle.push(n.to_string());
+            return Some(cycle);
+        }
+        if !done.insert(n.to_string()) {
+            return None;
+        }
+        path.push(n.to_string());
+        for d in g.get(n).into_iter().flatten() {
+            if let Some(c) = visit(d, g, path, done) {
+                return Some(c);
+            }
+        }
+        path.pop();
+        None
+    }
+    let mut done = BTreeSet::new();
+    for n in g.keys() {
+        if let Some(c) = visit(n, &g, &mut Vec::new(), &mut done) {
+            panic!("dependency cycle: {}", c.join(" -> "));
+        }
     }
 }
 

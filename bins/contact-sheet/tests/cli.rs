@@ -1,5 +1,11 @@
 use std::process::Command;
 
+use facecap_cli::testing::ran;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_contact-sheet"))
+}
+
 #[test]
 fn writes_a_grid_and_names_missing_files() {
     let dir = tempfile::tempdir().unwrap();
@@ -12,7 +18,7 @@ fn writes_a_grid_and_names_missing_files() {
         .save(&b)
         .unwrap();
     let out = dir.path().join("sheet.png");
-    let st = Command::new(env!("CARGO_BIN_EXE_contact-sheet"))
+    ran(bin()
         .args([
             "--columns",
             "2",
@@ -24,24 +30,14 @@ fn writes_a_grid_and_names_missing_files() {
         ])
         .arg(&out)
         .arg(&a)
-        .arg(&b)
-        .status()
-        .unwrap();
-    assert!(st.success());
+        .arg(&b))
+    .ok();
     let sheet = image::open(&out).unwrap().to_rgb8();
     // Default gap 6: the first cell starts at (6, 6), the second at (44, 6).
     assert_eq!(sheet.get_pixel(10, 10).0, [255, 0, 0]);
     assert_eq!(sheet.get_pixel(50, 10).0, [0, 0, 255]);
 
     let missing = dir.path().join("missing.png");
-    let o = Command::new(env!("CARGO_BIN_EXE_contact-sheet"))
-        .arg("-o")
-        .arg(dir.path().join("x.png"))
-        .arg(&missing)
-        .output()
-        .unwrap();
-    assert!(!o.status.success());
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("missing.png"), "{err}");
+    ran(bin().arg("-o").arg(dir.path().join("x.png")).arg(&missing)).fails_with(2, "missing.png");
     assert!(!dir.path().join("x.png").exists());
 }

@@ -162,7 +162,7 @@ fn rayon_threads(n: usize) -> Result<()> {
     if n == 0 {
         bail!("--threads must be at least 1");
     }
-    facecap_synth::set_threads(n).map_err(|e| anyhow::anyhow!("cannot set {n} threads: {e}"))
+    facecap_synth::set_threads(n).with_context(|| format!("{n} threads"))
 }
 
 fn main() -> ExitCode {

@@ -2,15 +2,15 @@
 
 use std::process::Command;
 
+use facecap_cli::testing::ran;
+
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_face-synth"))
 }
 
 #[test]
 fn help_documents_every_option() {
-    let out = bin().arg("--help").output().unwrap();
-    assert!(out.status.success());
-    let text = String::from_utf8_lossy(&out.stdout);
+    let text = ran(bin().arg("--help")).ok().stdout;
     for opt in [
         "--out",
         "--seed",
@@ -40,40 +40,18 @@ fn help_documents_every_option() {
 #[test]
 fn bad_options_and_missing_ict_kit_fail_clearly() {
     let dir = tempfile::tempdir().unwrap();
-    let out = bin()
-        .args(["--out"])
-        .arg(dir.path())
-        .args(["--expressions", "joy"])
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown expression 'joy'"));
-    let out = bin()
-        .args(["--out"])
-        .arg(dir.path())
-        .args(["--supersampling", "0"])
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let out = bin()
-        .args(["--out"])
-        .arg(dir.path())
-        .args(["--head", "ict", "--ict-dir", "/nonexistent/kit"])
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        err.contains("/nonexistent/kit/generic_neutral_mesh.obj not found"),
-        "{err}"
-    );
+    let synth = |args: &[&str]| ran(bin().arg("--out").arg(dir.path()).args(args));
+    synth(&["--expressions", "joy"]).fails_with(2, "unknown expression 'joy'");
+    synth(&["--supersampling", "0"]).fails_with(2, "--supersampling");
+    synth(&["--head", "ict", "--ict-dir", "/nonexistent/kit"])
+        .fails_with(2, "/nonexistent/kit/generic_neutral_mesh.obj not found");
 }
 
 #[test]
 fn small_database_and_obj_export() {
     let dir = tempfile::tempdir().unwrap();
     let obj = dir.path().join("head.obj");
-    let out = bin()
+    ran(bin()
         .args(["--out"])
         .arg(dir.path())
         .args([
@@ -88,14 +66,8 @@ fn small_database_and_obj_export() {
             "-q",
             "--export-obj",
         ])
-        .arg(&obj)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+        .arg(&obj))
+    .ok();
     let m: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("manifest.json")).unwrap())
             .unwrap();

@@ -9,12 +9,12 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
+use facecap_camera::read_calibration;
 use facecap_capture::NamingRule;
+use facecap_core::aspect::aspect_test;
 use facecap_stereo::annotate::{AnnotateOptions, StereoAnnotator};
-use facecap_stereo::aspect::aspect_test;
 use facecap_stereo::batch::{PairReport, complete_from_prior, run_pair};
 use facecap_stereo::matching::{MatchCost, MatchParams};
-use facecap_stereo::read_calibration;
 
 use facecap_cli::{Outcome, Stdout};
 

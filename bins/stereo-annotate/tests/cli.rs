@@ -5,9 +5,9 @@ use std::process::Command;
 
 use facecap_cli::testing::{Ran, ran};
 
+use facecap_camera::synthetic::{Scene, unrectified_rig};
 use facecap_core::formats::{read_shape, write_shape};
 use facecap_core::shape::{Coordinates, Shape2};
-use facecap_stereo::synthetic::{Scene, unrectified_rig};
 use nalgebra::Vector2;
 
 fn bin() -> Command {
@@ -60,7 +60,7 @@ fn make_pair(dir: &Path, name: &str, z: f64, with_right: bool) -> Vec<Vector2<f6
 fn batch_writes_one_asf3d_per_pair_and_fails_naming_the_bad_pair() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    facecap_stereo::write_rig(&d.join("rig.ini"), &unrectified_rig()).unwrap();
+    facecap_camera::write_rig(&d.join("rig.ini"), &unrectified_rig()).unwrap();
     let pts = make_pair(d, "a", 550.0, true);
     make_pair(d, "b", 600.0, true);
 
@@ -150,7 +150,7 @@ fn user_mistakes_are_errors_not_panics() {
 fn fill_from_prior_completes_a_pair_with_an_unmatched_landmark() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    facecap_stereo::write_rig(&d.join("rig.ini"), &unrectified_rig()).unwrap();
+    facecap_camera::write_rig(&d.join("rig.ini"), &unrectified_rig()).unwrap();
     for (name, z) in [("a", 550.0), ("b", 580.0), ("c", 610.0), ("e", 600.0)] {
         make_pair(d, name, z, true);
     }

@@ -86,6 +86,7 @@ pub enum SubPix {
 
 fn parse_board(s: &str) -> Result<BoardSize, String> {
     s.parse()
+        .map_err(|e: facecap_calib::chessboard::BoardSizeError| e.to_string())
 }
 
 fn parse_square(s: &str) -> Result<f64, String> {

@@ -12,9 +12,9 @@ use facecap_calib::pipeline::{
     ImagePair, RigOptions, calibrate_detections, check_sizes, detect_pairs, rectified_pair_image,
 };
 use facecap_calib::subpix::SubPixMethod;
+use facecap_camera::{CalibrationFile, write_calibration};
 use facecap_capture::StereoFiles;
 use facecap_core::fsutil::write_atomic;
-use facecap_stereo::{CalibrationFile, write_calibration};
 use rayon::prelude::*;
 
 use args::Args;
@@ -29,11 +29,11 @@ fn run(args: Args) -> Result<()> {
     let mut out = facecap_cli::Stdout::lock();
     // Left and right images paired in sorted order, loaded in parallel.
     let files = StereoFiles::sorted(&args.left, &args.right)?;
-    let pb = bar(files.pairs().len(), "loading", args.quiet);
-    let pairs: Vec<ImagePair> = (0..files.pairs().len())
+    let pb = bar(files.len(), "loading", args.quiet);
+    let pairs: Vec<ImagePair> = (0..files.len())
         .into_par_iter()
         .map(|i| {
-            let (l, r) = &files.pairs()[i];
+            let (l, r) = files.pair(i).context("a pair index")?;
             let p = files.load(i).context("a pair index")??;
             let pair = ImagePair {
                 left_name: l.display().to_string(),

@@ -1,7 +1,9 @@
 //! Runs the real `stereo-calibrate` binary in a fresh temporary folder.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
+
+use facecap_cli::testing::{Ran, ran};
 
 use facecap_calib::chessboard::BoardSize;
 use facecap_calib::synthetic::{BoardModel, RayMap, render, test_poses, test_rig};
@@ -21,19 +23,11 @@ fn opencv_dir() -> Option<PathBuf> {
     }
 }
 
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
-
 #[test]
 fn calibrates_the_opencv_pairs() {
     let Some(data) = opencv_dir() else { return };
     let tmp = tempfile::tempdir().unwrap();
-    let o = bin()
+    let out = ran(bin()
         .current_dir(tmp.path())
         .args(["--board", "9x6", "--square", "25", "-q"])
         .arg("--left")
@@ -49,14 +43,12 @@ fn calibrates_the_opencv_pairs() {
             "report.json",
             "--rectify-dir",
             "rect",
-        ])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
-    let out = text(&o);
+        ]))
+    .ok()
+    .stdout;
     assert!(out.contains("pairs used 13 of 13"), "{out}");
     for f in ["rig.ini", "rig.yml"] {
-        let cal = facecap_stereo::read_calibration(&tmp.path().join(f))
+        let cal = facecap_camera::read_calibration(&tmp.path().join(f))
             .unwrap_or_else(|e| panic!("{f}: {e}"));
         let b = cal.rig.baseline() / 25.0;
         assert!((b / 3.3449 - 1.0).abs() < 0.01, "{f}: baseline {b} squares");
@@ -94,8 +86,8 @@ fn write_synthetic(dir: &Path, count: usize) {
     }
 }
 
-fn run_in(dir: &Path, board: &str) -> Output {
-    bin()
+fn run_in(dir: &Path, board: &str) -> Ran {
+    ran(bin()
         .current_dir(dir)
         .args([
             "--board",
@@ -108,9 +100,7 @@ fn run_in(dir: &Path, board: &str) -> Output {
             "--right",
             "right*.png",
         ])
-        .args(["--out", "rig.ini", "--json", "report.json"])
-        .output()
-        .unwrap()
+        .args(["--out", "rig.ini", "--json", "report.json"]))
 }
 
 #[test]
@@ -118,12 +108,11 @@ fn synthetic_pairs_and_bad_input() {
     let tmp = tempfile::tempdir().unwrap();
     write_synthetic(tmp.path(), 4);
     // works
-    let o = run_in(tmp.path(), "9x6");
-    assert!(o.status.success(), "{}", text(&o));
+    run_in(tmp.path(), "9x6").ok();
     assert!(tmp.path().join("rig.ini").is_file());
 
     // the direct subpixel method
-    let o = bin()
+    ran(bin()
         .current_dir(tmp.path())
         .args([
             "--board", "9x6", "--square", "25", "-q", "--subpix", "direct",
@@ -135,27 +124,19 @@ fn synthetic_pairs_and_bad_input() {
             "right*.png",
             "--out",
             "rig.yml",
-        ])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
-    assert!(facecap_stereo::read_calibration(&tmp.path().join("rig.yml")).is_ok());
+        ]))
+    .ok();
+    assert!(facecap_camera::read_calibration(&tmp.path().join("rig.yml")).is_ok());
 
     // board size that does not match
     for wrong in ["8x6", "10x7"] {
-        let o = run_in(tmp.path(), wrong);
-        assert!(!o.status.success());
-        let t = text(&o);
-        assert!(
-            t.contains("--board") && t.contains("rejected left00.png"),
-            "{wrong}: {t}"
-        );
-        assert!(!t.contains("panicked"), "{t}");
+        let r = run_in(tmp.path(), wrong)
+            .fails_with(2, "--board")
+            .says("rejected left00.png");
+        assert!(!r.stderr.contains("panicked"), "{}", r.stderr);
     }
     // malformed board size
-    let o = run_in(tmp.path(), "9by6");
-    assert!(!o.status.success());
-    assert!(text(&o).contains("COLSxROWS"), "{}", text(&o));
+    run_in(tmp.path(), "9by6").fails_with(2, "COLSxROWS");
 
     // fewer than three usable views
     std::fs::remove_file(tmp.path().join("left03.png")).unwrap();
@@ -163,58 +144,39 @@ fn synthetic_pairs_and_bad_input() {
     image::GrayImage::from_pixel(640, 480, image::Luma([128]))
         .save(tmp.path().join("left02.png"))
         .unwrap();
-    let o = run_in(tmp.path(), "9x6");
-    assert!(!o.status.success());
-    let t = text(&o);
-    assert!(
-        t.contains("at least 3") && t.contains("rejected left02.png"),
-        "{t}"
-    );
+    run_in(tmp.path(), "9x6")
+        .fails_with(2, "at least 3")
+        .says("rejected left02.png");
 
     // images of different sizes
     image::GrayImage::from_pixel(320, 240, image::Luma([128]))
         .save(tmp.path().join("right02.png"))
         .unwrap();
-    let o = run_in(tmp.path(), "9x6");
-    assert!(!o.status.success());
-    let t = text(&o);
-    assert!(
-        t.contains("right02.png") && t.contains("320x240") && t.contains("same size"),
-        "{t}"
-    );
+    run_in(tmp.path(), "9x6")
+        .fails_with(2, "right02.png")
+        .says("320x240")
+        .says("same size");
 
     // unequal numbers of left and right images
     std::fs::remove_file(tmp.path().join("right02.png")).unwrap();
-    let o = run_in(tmp.path(), "9x6");
-    assert!(!o.status.success());
-    assert!(
-        text(&o).contains("3 left images but 2 right images"),
-        "{}",
-        text(&o)
-    );
+    run_in(tmp.path(), "9x6").fails_with(2, "3 left images but 2 right images");
 
     // no images at all
-    let o = bin()
-        .current_dir(tmp.path())
-        .args([
-            "--board",
-            "9x6",
-            "--square",
-            "25",
-            "--left",
-            "nothing*.png",
-            "--right",
-            "r*.png",
-            "--out",
-            "x.ini",
-        ])
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(2));
-    assert!(
-        text(&o).contains("left images: nothing*.png: pattern matches no image file"),
-        "{}",
-        text(&o)
+    ran(bin().current_dir(tmp.path()).args([
+        "--board",
+        "9x6",
+        "--square",
+        "25",
+        "--left",
+        "nothing*.png",
+        "--right",
+        "r*.png",
+        "--out",
+        "x.ini",
+    ]))
+    .fails_with(
+        2,
+        "left images: nothing*.png: pattern matches no image file",
     );
 }
 
@@ -233,12 +195,10 @@ fn left_and_right_folders() {
             std::fs::rename(tmp.path().join(&name), tmp.path().join(dir).join(&name)).unwrap();
         }
     }
-    let o = bin()
+    ran(bin()
         .current_dir(tmp.path())
         .args(["--board", "9x6", "--square", "25", "-q"])
-        .args(["--left", "l", "--right", "r", "--out", "rig.ini"])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
-    assert!(facecap_stereo::read_calibration(&tmp.path().join("rig.ini")).is_ok());
+        .args(["--left", "l", "--right", "r", "--out", "rig.ini"]))
+    .ok();
+    assert!(facecap_camera::read_calibration(&tmp.path().join("rig.ini")).is_ok());
 }

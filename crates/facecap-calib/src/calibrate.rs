@@ -2,7 +2,7 @@
 //! of the intrinsics, the distortion and every view's pose, minimising the reprojection
 //! error (OpenCV's `calibrateCamera`).
 
-use facecap_stereo::{Camera, ImageSize, Pose};
+use facecap_camera::{Camera, ImageSize, Pose};
 use nalgebra::{DMatrix, Matrix3, Rotation3, Vector2, Vector3};
 
 use crate::lm::{LmOptions, Problem, levenberg_marquardt};

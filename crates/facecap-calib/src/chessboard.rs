@@ -68,24 +68,42 @@ impl fmt::Display for BoardSize {
     }
 }
 
+/// Why a board size does not parse ([`BoardSize`]'s `FromStr`).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum BoardSizeError {
+    /// Not `COLSxROWS`.
+    #[error("board size `{0}` is not of the form COLSxROWS, e.g. 9x6")]
+    Form(String),
+    /// A side that is not a count.
+    #[error("board size `{size}`: `{side}` is not a number")]
+    NotANumber {
+        /// The size as given.
+        size: String,
+        /// The side at fault.
+        side: String,
+    },
+    /// Fewer than 3x3 inner corners.
+    #[error("board size `{0}`: at least 3x3 inner corners are needed")]
+    TooSmall(String),
+}
+
 impl FromStr for BoardSize {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = BoardSizeError;
+    fn from_str(s: &str) -> Result<Self, BoardSizeError> {
         let (a, b) = s
             .split_once(['x', 'X'])
-            .ok_or_else(|| format!("board size `{s}` is not of the form COLSxROWS, e.g. 9x6"))?;
-        let cols: usize = a
-            .trim()
-            .parse()
-            .map_err(|_| format!("board size `{s}`: `{a}` is not a number"))?;
-        let rows: usize = b
-            .trim()
-            .parse()
-            .map_err(|_| format!("board size `{s}`: `{b}` is not a number"))?;
+            .ok_or_else(|| BoardSizeError::Form(s.to_string()))?;
+        let side = |t: &str| {
+            t.trim()
+                .parse::<usize>()
+                .map_err(|_| BoardSizeError::NotANumber {
+                    size: s.to_string(),
+                    side: t.to_string(),
+                })
+        };
+        let (cols, rows) = (side(a)?, side(b)?);
         if cols < 3 || rows < 3 {
-            return Err(format!(
-                "board size `{s}`: at least 3x3 inner corners are needed"
-            ));
+            return Err(BoardSizeError::TooSmall(s.to_string()));
         }
         Ok(BoardSize { cols, rows })
     }

@@ -19,8 +19,8 @@
 //!    [`pipeline::Report`] (JSON) and text report.
 //!
 //! The camera model, rig, files and rectification are `facecap-stereo`'s
-//! ([`facecap_stereo::Camera`], [`facecap_stereo::StereoRig`],
-//! [`facecap_stereo::write_calibration`], [`facecap_stereo::Rectification`]);
+//! ([`facecap_camera::Camera`], [`facecap_camera::StereoRig`],
+//! [`facecap_camera::write_calibration`], [`facecap_camera::Rectification`]);
 //! [`model`] lays the camera out as a parameter vector for the solvers. [`synthetic`]
 //! renders chessboard images with known truth for tests and benchmarks.
 //!
@@ -63,6 +63,8 @@ pub mod synthetic;
 pub mod zhang;
 
 pub use calibrate::{CalibError, CalibrationOptions, MonoCalibration, calibrate_camera};
-pub use chessboard::{BoardSize, Chessboard, DetectError, DetectorOptions, find_chessboard};
+pub use chessboard::{
+    BoardSize, BoardSizeError, Chessboard, DetectError, DetectorOptions, find_chessboard,
+};
 pub use pipeline::{ImagePair, Report, RigCalibration, RigError, RigOptions, calibrate_rig};
 pub use stereo::{StereoCalibration, StereoOptions, stereo_calibrate};

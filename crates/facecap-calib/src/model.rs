@@ -1,11 +1,11 @@
 //! The camera model as a flat parameter vector, for the optimisers.
 //!
-//! The model is the stereo crate's ([`facecap_stereo::Camera`]: pinhole, `K` with skew,
+//! The model is the stereo crate's ([`facecap_camera::Camera`]: pinhole, `K` with skew,
 //! Brown-Conrady distortion `k1 k2 p1 p2 k3`, OpenCV's formulas); here its ten numbers
 //! are laid out as `[fx, fy, cx, cy, skew, k1, k2, p1, p2, k3]` so that a solver can
 //! free or fix each one.
 
-use facecap_stereo::{Camera, Distortion, Intrinsics, Pose};
+use facecap_camera::{Camera, Distortion, Intrinsics, Pose};
 use nalgebra::{Rotation3, Vector2, Vector3};
 
 /// Number of camera parameters.

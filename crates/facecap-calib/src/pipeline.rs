@@ -2,7 +2,7 @@
 //! parallel), each camera calibrated on the pairs found in both images, the rig refined
 //! jointly, rectified, and a report a person can check.
 
-use facecap_stereo::{ImageSize, Rectification, RectifyOptions, StereoRig};
+use facecap_camera::{ImageSize, Rectification, RectifyOptions, StereoRig};
 use nalgebra::Vector2;
 use rayon::prelude::*;
 
@@ -94,7 +94,7 @@ pub enum RigError {
         source: CalibError,
     },
     #[error("rectification: {0}")]
-    Rectify(#[from] facecap_stereo::rectify::RectifyError),
+    Rectify(#[from] facecap_camera::rectify::RectifyError),
 }
 
 /// Detects the chessboard in every image of every pair (in parallel); the right board
@@ -307,7 +307,7 @@ fn rows<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> [[f
     a
 }
 
-fn camera_report(m: &MonoCalibration, cam: &facecap_stereo::Camera) -> CameraReport {
+fn camera_report(m: &MonoCalibration, cam: &facecap_camera::Camera) -> CameraReport {
     let i = &cam.intrinsics;
     CameraReport {
         rms: m.rms,

@@ -3,7 +3,7 @@
 //! jointly with every view's board pose over both images (OpenCV's `stereoCalibrate`),
 //! the intrinsics fixed or refined.
 
-use facecap_stereo::{ImageSize, Pose, StereoRig};
+use facecap_camera::{ImageSize, Pose, StereoRig};
 use nalgebra::{DMatrix, Matrix3, Rotation3, Vector2, Vector3};
 
 use crate::calibrate::{

@@ -7,7 +7,7 @@
 //! the board plane, and coloured by the square it hits. The true inner corners are the
 //! board points projected through the same model ([`true_corners`]).
 
-use facecap_stereo::{Camera, ImageSize, Pose, StereoRig};
+use facecap_camera::{Camera, ImageSize, Pose, StereoRig};
 use nalgebra::{Rotation3, Vector2, Vector3};
 use rayon::prelude::*;
 
@@ -233,7 +233,7 @@ pub fn add_noise(img: &mut ImageF32, sigma: f32, seed: u64) {
 
 /// A stereo rig with distortion and a small rotation, for tests: 640x480, baseline 60 mm.
 pub fn test_rig() -> StereoRig {
-    use facecap_stereo::{Distortion, Intrinsics};
+    use facecap_camera::{Distortion, Intrinsics};
     let left = Camera::new(
         Intrinsics::new(820.0, 815.0, 322.5, 241.0),
         Distortion {

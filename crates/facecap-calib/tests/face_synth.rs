@@ -93,7 +93,7 @@ fn face_synth_pairs_recover_the_rig() {
 
 fn check(
     cal: &facecap_calib::pipeline::RigCalibration,
-    truth: &facecap_stereo::StereoRig,
+    truth: &facecap_camera::StereoRig,
     max_rot: f64,
 ) {
     assert_eq!(cal.used.len(), NVIEWS);

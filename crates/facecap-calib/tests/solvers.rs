@@ -8,8 +8,8 @@ use facecap_calib::synthetic::{BoardModel, test_poses, test_rig};
 use nalgebra::{Rotation3, Vector2, Vector3};
 
 fn views(
-    cam: &facecap_stereo::Camera,
-    poses: &[facecap_stereo::Pose],
+    cam: &facecap_camera::Camera,
+    poses: &[facecap_camera::Pose],
     object: &[Vector3<f64>],
 ) -> Vec<Vec<Vector2<f64>>> {
     poses

@@ -5,7 +5,7 @@ use facecap_calib::pipeline::{ImagePair, RigError, RigOptions, calibrate_rig};
 use facecap_calib::synthetic::{
     BoardModel, RayMap, add_noise, render, test_poses, test_rig, true_corners,
 };
-use facecap_stereo::StereoRig;
+use facecap_camera::StereoRig;
 use nalgebra::Rotation3;
 
 /// Lens blur of the synthetic camera (pixels).
@@ -173,7 +173,7 @@ fn fewer_than_three_views_is_an_error() {
 /// The board under hard conditions: strong blur, uneven light, steep perspective, noise.
 #[test]
 fn detection_is_robust() {
-    use facecap_stereo::Pose;
+    use facecap_camera::Pose;
     let rig = test_rig();
     let b = board();
     let rays = RayMap::new(&rig.left, rig.image_size);

@@ -88,7 +88,7 @@ pub trait FrameSource: Iterator<Item = Result<Frame, CaptureError>> {
 }
 
 /// The checked frame rate: finite and positive.
-pub(crate) fn check_fps(fps: f64) -> Result<f64, CaptureError> {
+fn check_fps(fps: f64) -> Result<f64, CaptureError> {
     if fps.is_finite() && fps > 0.0 {
         Ok(fps)
     } else {
@@ -97,7 +97,7 @@ pub(crate) fn check_fps(fps: f64) -> Result<f64, CaptureError> {
 }
 
 /// The frame of a file: named by its stem, at `index`, timed by `fps` when given.
-pub(crate) fn file_frame(
+fn file_frame(
     path: &Path,
     index: u64,
     channels: Channels,

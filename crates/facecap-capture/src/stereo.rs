@@ -16,7 +16,7 @@ use std::time::Duration;
 use facecap_core::frame_image::Channels;
 
 use crate::error::CaptureError;
-use crate::frame::{Frame, FrameSource, check_fps, file_frame};
+use crate::frame::{Frame, FrameSource, ImageFiles};
 use crate::inputs::{FileKind, expand};
 
 /// A left and a right frame taken together.
@@ -134,13 +134,11 @@ pub fn find_right_file(left: &Path, rules: &[NamingRule]) -> Result<PathBuf, Cap
     }
 }
 
-/// Stereo pairs of image files.
+/// Stereo pairs of image files: the left files and the right files as two
+/// [`ImageFiles`] sources, [`Paired`] frame by frame.
 #[derive(Debug, Clone)]
 pub struct StereoFiles {
-    pairs: Vec<(PathBuf, PathBuf)>,
-    next: usize,
-    channels: Channels,
-    fps: Option<f64>,
+    pairs: Paired<ImageFiles, ImageFiles>,
 }
 
 impl StereoFiles {
@@ -179,44 +177,54 @@ impl StereoFiles {
 
     /// These pairs of files, in this order; none is an error.
     pub fn from_pairs(pairs: Vec<(PathBuf, PathBuf)>) -> Result<Self, CaptureError> {
-        if pairs.is_empty() {
-            return Err(CaptureError::NoFrames);
-        }
+        let (l, r): (Vec<PathBuf>, Vec<PathBuf>) = pairs.into_iter().unzip();
         Ok(StereoFiles {
-            pairs,
-            next: 0,
-            channels: Channels::Grey,
-            fps: None,
+            pairs: Paired::new(ImageFiles::from_files(l)?, ImageFiles::from_files(r)?),
         })
     }
 
     /// Decodes frames in `channels` (default grey).
-    pub fn with_channels(mut self, channels: Channels) -> Self {
-        self.channels = channels;
-        self
+    pub fn with_channels(self, channels: Channels) -> Self {
+        let Paired { left, right, .. } = self.pairs;
+        StereoFiles {
+            pairs: Paired::new(left.with_channels(channels), right.with_channels(channels)),
+        }
     }
 
     /// Gives pair `i` (both of its frames) the timestamp `i / fps` seconds.
-    pub fn with_fps(mut self, fps: f64) -> Result<Self, CaptureError> {
-        self.fps = Some(check_fps(fps)?);
-        Ok(self)
+    pub fn with_fps(self, fps: f64) -> Result<Self, CaptureError> {
+        let Paired { left, right, .. } = self.pairs;
+        Ok(StereoFiles {
+            pairs: Paired::new(left.with_fps(fps)?, right.with_fps(fps)?),
+        })
     }
 
-    /// The pairs of files, in order.
-    pub fn pairs(&self) -> &[(PathBuf, PathBuf)] {
-        &self.pairs
+    /// The number of pairs.
+    pub fn len(&self) -> usize {
+        self.pairs.left.files().len()
+    }
+
+    /// Whether there are no pairs (never: an empty list is refused).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Pair `i`'s files.
+    pub fn pair(&self, i: usize) -> Option<(&Path, &Path)> {
+        let l = self.pairs.left.files().get(i)?;
+        let r = self.pairs.right.files().get(i)?;
+        Some((l, r))
     }
 
     /// Pair `i`, decoded now (the iterator's position does not move), for callers that
     /// load pairs in parallel.
     pub fn load(&self, i: usize) -> Option<Result<StereoFrame, CaptureError>> {
-        let (l, r) = self.pairs.get(i)?;
-        let index = i as u64;
+        let (l, r) = (self.pairs.left.load(i)?, self.pairs.right.load(i)?);
         Some((|| {
             Ok(StereoFrame {
-                index,
-                left: file_frame(l, index, self.channels, self.fps)?,
-                right: file_frame(r, index, self.channels, self.fps)?,
+                index: i as u64,
+                left: l?,
+                right: r?,
             })
         })())
     }
@@ -225,31 +233,24 @@ impl StereoFiles {
 impl Iterator for StereoFiles {
     type Item = Result<StereoFrame, CaptureError>;
     fn next(&mut self) -> Option<Self::Item> {
-        let p = self.load(self.next)?;
-        self.next += 1;
-        Some(p)
-    }
-
-    fn size_hint(&self) -> (usize, Option<usize>) {
-        let n = self.pairs.len() - self.next.min(self.pairs.len());
-        (n, Some(n))
+        self.pairs.next()
     }
 }
 
 impl StereoSource for StereoFiles {
     fn len_hint(&self) -> Option<usize> {
-        Some(self.pairs.len() - self.next.min(self.pairs.len()))
+        self.pairs.len_hint()
     }
 
     fn fps(&self) -> Option<f64> {
-        self.fps
+        self.pairs.fps()
     }
 }
 
 /// Two frame sources as one stereo source, frame by frame (two cameras, or two
 /// recordings). It ends when both end; when only one does, the next item is an error
 /// ([`CaptureError::PairEnded`]) and then it ends.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct Paired<L, R> {
     left: L,
     right: R,
@@ -310,7 +311,6 @@ impl<L: FrameSource, R: FrameSource> StereoSource for Paired<L, R> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::frame::ImageFiles;
     use facecap_core::frame_image::FrameImage;
 
     fn png(dir: &Path, name: &str, v: u8) {

@@ -16,6 +16,7 @@
 //! assert_eq!(px.points[0], Vector2::new(160.0, 240.0));
 //! ```
 
+pub mod aspect;
 pub mod cpu;
 pub mod formats;
 pub mod frame_image;

@@ -3,11 +3,11 @@
 //! reprojection, aspect-ratio step) on one core.
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use facecap_camera::synthetic::{Scene, unrectified_rig};
+use facecap_camera::{Rectification, RectifyOptions};
 use facecap_core::shape::{Coordinates, Shape2};
 use facecap_stereo::annotate::{AnnotateOptions, StereoAnnotator};
 use facecap_stereo::matching::{MatchParams, Matcher, RectifiedView};
-use facecap_stereo::synthetic::{Scene, unrectified_rig};
-use facecap_stereo::{Rectification, RectifyOptions};
 use nalgebra::Vector2;
 use std::hint::black_box;
 

@@ -1,11 +1,11 @@
 //! Evaluates matching settings on a facecap-synth database (generated into the given
 //! folder if it has none): `cargo run --release -p facecap-stereo --example eval_synth -- DIR [rectified|unrectified]`.
 
+use facecap_camera::read_calibration;
 use facecap_core::formats::read_shape2;
 use facecap_stereo::annotate::{AnnotateOptions, StereoAnnotator};
 use facecap_stereo::batch::load_gray;
 use facecap_stereo::matching::MatchCost;
-use facecap_stereo::read_calibration;
 use facecap_synth::database::{DatabaseConfig, FaceTruthFile, generate};
 use facecap_synth::expression::Expression;
 use facecap_synth::rig::RigKind;

@@ -2,11 +2,11 @@
 //! CPU time (from /proc/self/stat where available), which is steadier than wall-clock time
 //! on a loaded machine. `cargo run --release -p facecap-stereo --example stereo_timing`.
 
+use facecap_camera::synthetic::{Scene, unrectified_rig};
+use facecap_camera::{Rectification, RectifyOptions};
 use facecap_core::shape::{Coordinates, Shape2};
 use facecap_stereo::annotate::{AnnotateOptions, StereoAnnotator};
 use facecap_stereo::matching::{MatchParams, Matcher, RectifiedView};
-use facecap_stereo::synthetic::{Scene, unrectified_rig};
-use facecap_stereo::{Rectification, RectifyOptions};
 use nalgebra::Vector2;
 use std::hint::black_box;
 use std::time::Instant;

@@ -5,7 +5,7 @@
 //!
 //! ```
 //! use facecap_stereo::annotate::{AnnotateOptions, StereoAnnotator};
-//! use facecap_stereo::synthetic::{Scene, unrectified_rig};
+//! use facecap_camera::synthetic::{Scene, unrectified_rig};
 //! use nalgebra::Vector2;
 //!
 //! let rig = unrectified_rig();
@@ -20,10 +20,10 @@
 use facecap_core::shape::{Coordinates, Shape2, Shape3};
 use nalgebra::{Vector2, Vector3};
 
-use crate::aspect::{AspectError, training_shape};
 use crate::matching::{MatchParams, MatchStatus, Matcher, PointMatch, RectifiedView};
-use crate::rectify::{Rectification, RectifyError, RectifyOptions};
-use crate::rig::StereoRig;
+use facecap_camera::rectify::{Rectification, RectifyError, RectifyOptions};
+use facecap_camera::rig::StereoRig;
+use facecap_core::aspect::{AspectError, training_shape};
 use facecap_core::imageops::ImageF32;
 
 /// Options of the pipeline.
@@ -240,7 +240,7 @@ impl StereoAnnotator {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::synthetic::{Scene, rectified_rig, unrectified_rig};
+    use facecap_camera::synthetic::{Scene, rectified_rig, unrectified_rig};
 
     #[test]
     fn sphere_landmarks_reproject_to_the_surface() {

@@ -29,10 +29,10 @@ use facecap_core::imageops::ImageF32;
 use nalgebra::Vector3;
 
 use crate::annotate::{AnnotateError, PairResult, StereoAnnotator};
-use crate::aspect::training_shape;
 use crate::matching::MatchStatus;
 use crate::prior::{RELIABLE_CONFIDENCE, ShapePrior};
 use facecap_capture::{NamingRule, find_right_file};
+use facecap_core::aspect::training_shape;
 
 /// What goes wrong with one pair of a batch (or with the batch's options).
 #[derive(Debug, thiserror::Error)]
@@ -53,7 +53,7 @@ pub enum BatchError {
     #[error(transparent)]
     Annotate(#[from] AnnotateError),
     #[error(transparent)]
-    Aspect(#[from] crate::aspect::AspectError),
+    Aspect(#[from] facecap_core::aspect::AspectError),
     #[error(transparent)]
     Prior(#[from] crate::prior::PriorError),
 }

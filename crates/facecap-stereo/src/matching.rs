@@ -27,11 +27,11 @@
 
 use nalgebra::{Matrix3, Vector2, Vector3};
 
-use crate::camera::{Camera, Intrinsics};
+use facecap_camera::camera::{Camera, Intrinsics};
 use facecap_core::imageops::{ImageF32, fast_floor};
 
-use crate::rectify::Rectification;
-use crate::rig::StereoRig;
+use facecap_camera::rectify::Rectification;
+use facecap_camera::rig::StereoRig;
 
 /// Something that can be sampled at real positions (pixel centres at integers).
 pub trait View: Sync {
@@ -791,8 +791,8 @@ impl<'a, L: View + ?Sized, R: View + ?Sized> Matcher<'a, L, R> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rectify::RectifyOptions;
-    use crate::synthetic::{Scene, rectified_rig, unrectified_rig};
+    use facecap_camera::rectify::RectifyOptions;
+    use facecap_camera::synthetic::{Scene, rectified_rig, unrectified_rig};
 
     fn check_scene(rig: &StereoRig, scene: &Scene, cost: MatchCost) -> (f64, f64, usize) {
         let rect = Rectification::compute(rig, &RectifyOptions::default()).unwrap();

@@ -3,10 +3,10 @@
 //! disparity, for the rectified and the unrectified rig; and the thesis's precision test
 //! (section 12.2) on the chessboard corner target.
 
+use facecap_camera::read_calibration;
 use facecap_core::formats::read_shape2;
 use facecap_stereo::annotate::{AnnotateOptions, StereoAnnotator};
 use facecap_stereo::batch::load_gray;
-use facecap_stereo::read_calibration;
 use facecap_synth::database::{DatabaseConfig, FaceTruthFile, generate};
 use facecap_synth::expression::Expression;
 use facecap_synth::rig::RigKind;
@@ -280,7 +280,7 @@ fn thesis_precision_test_on_the_corner_target() {
 /// number of pairs that succeeded.
 fn batch_errors(
     reports: &[facecap_stereo::batch::PairReport],
-    rect: &facecap_stereo::Rectification,
+    rect: &facecap_camera::Rectification,
 ) -> (Vec<f64>, usize) {
     let mut errs = Vec::new();
     for r in reports.iter().filter(|r| r.ok()) {

@@ -17,8 +17,8 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-pub use facecap_stereo::camera::{Camera, Distortion, Intrinsics, Pose};
-pub use facecap_stereo::rig::{ImageSize, StereoRig};
+pub use facecap_camera::camera::{Camera, Distortion, Intrinsics, Pose};
+pub use facecap_camera::rig::{ImageSize, StereoRig};
 
 /// Rotation matrix of a Rodrigues vector (axis × angle, radians), computed with `libm`
 /// so that the result is the same on every platform.

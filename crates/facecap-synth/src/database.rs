@@ -204,10 +204,10 @@ pub fn generate(
     }
     let rig = config.rig.rig();
     let mut files: Vec<String> = Vec::new();
-    let rect = facecap_stereo::rectify::Rectification::compute(&rig, &Default::default()).ok();
+    let rect = facecap_camera::rectify::Rectification::compute(&rig, &Default::default()).ok();
     for name in ["rig.ini", "rig.yml"] {
         let p = out.join(name);
-        facecap_stereo::files::write_rig(&p, &rig)
+        facecap_camera::files::write_rig(&p, &rig)
             .map_err(|e| SynthError::Format(format!("{}: {e}", p.display())))?;
         files.push(name.into());
     }
@@ -536,7 +536,7 @@ fn write_face(
     scheme: &str,
     colour: bool,
     rig: &StereoRig,
-    rect: Option<&facecap_stereo::rectify::Rectification>,
+    rect: Option<&facecap_camera::rectify::Rectification>,
 ) -> Result<(), SynthError> {
     let base = out.join(dir);
     let left = format!("{}.left.png", item.name);

@@ -92,12 +92,14 @@ pub enum SynthError {
     Format(String),
     #[error("invalid parameter: {0}")]
     Invalid(String),
+    #[error("cannot set up the worker threads: {0}")]
+    Threads(String),
 }
 
 /// Sets the number of worker threads of the global pool (call before any rendering).
-pub fn set_threads(n: usize) -> Result<(), String> {
+pub fn set_threads(n: usize) -> Result<(), SynthError> {
     rayon::ThreadPoolBuilder::new()
         .num_threads(n)
         .build_global()
-        .map_err(|e| e.to_string())
+        .map_err(|e| SynthError::Threads(e.to_string()))
 }

@@ -4,7 +4,7 @@
 //! # The `.asf3d` training shape
 //! [`training_shape`] is *the* definition of the generator's `.asf3d` ground truth, and it
 //! is the one `stereo-annotate` applies: the thesis's aspect-ratio step
-//! ([`facecap_stereo::aspect::training_shape`]). The true 3D landmarks (mm, left camera
+//! ([`facecap_core::aspect::training_shape`]). The true 3D landmarks (mm, left camera
 //! frame) are aligned by a similarity Procrustes fit onto the left-image annotation lifted
 //! to `z = 0` (pixels); x and y of the result are the annotation's divided by the image
 //! width and height, and z is the aligned depth, in pixels. For a face roughly parallel to
@@ -156,7 +156,7 @@ pub fn training_shape(
     height: u32,
 ) -> Result<Shape3, SynthError> {
     let pts: Vec<Vector3<f64>> = points_mm.iter().map(|p| Vector3::from(*p)).collect();
-    facecap_stereo::aspect::training_shape(annotation, &pts, width, height)
+    facecap_core::aspect::training_shape(annotation, &pts, width, height)
         .map_err(|e| SynthError::Invalid(format!("aspect-ratio step: {e}")))
 }
 

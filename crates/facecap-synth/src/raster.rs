@@ -3,7 +3,7 @@
 //!
 //! # Method
 //! Vertices are taken into the camera frame (`X_cam = R X_ref + t`) and projected
-//! *through the lens* ([`facecap_stereo::camera::Camera::project`], OpenCV's Brown-Conrady
+//! *through the lens* ([`facecap_camera::camera::Camera::project`], OpenCV's Brown-Conrady
 //! model). Triangles are then filled with straight edges between the distorted vertex
 //! images: lens distortion is applied per vertex, which for the few-pixel triangles of a
 //! head mesh is exact to far below a pixel, and makes every mesh vertex (so every

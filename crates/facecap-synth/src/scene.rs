@@ -5,7 +5,7 @@
 //! The landmarks are mesh vertices. Their 3D positions are the very positions the
 //! rasterizer draws (the posed mesh in the reference frame = the left camera's frame), and
 //! their 2D positions come from the same call the rasterizer makes per vertex,
-//! `camera.project(pose.transform(X))` of [`facecap_stereo::camera::Camera`]: the image
+//! `camera.project(pose.transform(X))` of [`facecap_camera::camera::Camera`]: the image
 //! and the ground truth are one computation. Reprojecting the written 3D points through
 //! the written calibration therefore reproduces the written 2D points to rounding
 //! (the files hold shortest round-trip decimals, so in practice exactly).

@@ -28,7 +28,7 @@ fn check(dir: &Path) -> (f64, f64, usize) {
     let mut worst_asf: f64 = 0.0;
     let mut n = 0;
     for calib in ["rig.ini", "rig.yml"] {
-        let rig = facecap_stereo::files::read_rig(&dir.join(calib)).unwrap();
+        let rig = facecap_camera::files::read_rig(&dir.join(calib)).unwrap();
         for e in std::fs::read_dir(dir.join("faces")).unwrap() {
             let p = e.unwrap().path();
             if !p.to_string_lossy().ends_with(".gt.json") {

@@ -150,8 +150,8 @@ impl<W: Write> StreamWriter<W> {
     }
 }
 
-/// A frame as a line (no newline; no size).
-pub fn line(frame: &StreamFrame) -> Result<String, String> {
+/// A frame as a line (no newline; no size), or why the writer refuses it.
+fn line(frame: &StreamFrame) -> Result<String, String> {
     let clean = |s: &str| -> String {
         s.chars()
             .map(|c| if c.is_whitespace() { '_' } else { c })

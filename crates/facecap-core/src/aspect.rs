@@ -10,8 +10,8 @@
 
 use std::fmt;
 
-use facecap_core::procrustes::{FitKind, align_points};
-use facecap_core::shape::{Coordinates, Shape2, Shape3};
+use crate::procrustes::{FitKind, align_points};
+use crate::shape::{Coordinates, Shape2, Shape3};
 use nalgebra::{Vector2, Vector3};
 
 /// Errors of the aspect-ratio step.
