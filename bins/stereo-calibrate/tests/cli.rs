@@ -6,7 +6,7 @@ use std::process::Command;
 use facecap_cli::testing::{Ran, ran};
 
 use facecap_calib::chessboard::BoardSize;
-use facecap_calib::synthetic::{BoardModel, RayMap, render, test_poses, test_rig};
+use facecap_synth::analytic_board::{BoardModel, RayMap, render, test_poses, test_rig};
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_stereo-calibrate"))

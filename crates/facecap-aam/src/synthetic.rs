@@ -11,6 +11,7 @@
 use facecap_core::imageops::ImageF32;
 
 use crate::pyramid::ImagePyramid;
+use facecap_core::rng::SplitMix as Rng;
 use facecap_core::shape::{Coordinates, PointInfo, PointType, Shape2, Shape3};
 use facecap_core::triangulation::delaunay;
 use facecap_core::warp::{ReferenceFrame, paint_texture};
@@ -74,36 +75,6 @@ pub struct SyntheticTruth {
     pub t: [f64; 2],
     /// Scale, angle (radians), translation of the face.
     pub pose: (f64, f64, f64, f64),
-}
-
-/// A small deterministic random generator (SplitMix64).
-#[derive(Debug, Clone)]
-pub struct Rng(u64);
-
-impl Rng {
-    /// A generator from a seed.
-    pub fn new(seed: u64) -> Self {
-        Rng(seed)
-    }
-    /// Uniform in [0, 1).
-    pub fn uniform(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 53) as f64
-    }
-    /// Uniform in [lo, hi).
-    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.uniform()
-    }
-    /// Standard normal (Box-Muller).
-    pub fn normal(&mut self) -> f64 {
-        let u = self.uniform().max(1e-12);
-        let v = self.uniform();
-        (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
-    }
 }
 
 /// The base shape in units of the face width (centred, x in [-0.5, 0.5]).

@@ -351,7 +351,7 @@ fn tracker_follows_a_moving_face_and_marks_a_blank_frame_lost() {
     }
     // A blank frame and a frame of noise are lost, and say why.
     let blank = facecap_core::imageops::ImageF32::filled(spec.width, spec.height, 128.0);
-    let mut rng = facecap_aam::synthetic::Rng::new(3);
+    let mut rng = facecap_core::rng::SplitMix::new(3);
     let noise = facecap_core::imageops::ImageF32::from_fn(spec.width, spec.height, |_, _| {
         rng.range(0.0, 255.0) as f32
     });

@@ -5,8 +5,8 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use facecap_calib::chessboard::{BoardSize, DetectorOptions, find_chessboard};
 use facecap_calib::pipeline::{ImagePair, RigOptions, calibrate_rig};
-use facecap_calib::synthetic::{BoardModel, RayMap, render, test_poses, test_rig};
 use facecap_core::imageops::ImageF32;
+use facecap_synth::analytic_board::{BoardModel, RayMap, render, test_poses, test_rig};
 
 fn opencv_pairs() -> Option<Vec<ImagePair>> {
     let base = facecap_core::shared::data_dir();

@@ -15,20 +15,20 @@
 //! 3. [`stereo::stereo_calibrate`]: the right camera's `R`, `T`, refined jointly over all
 //!    views with the intrinsics fixed or refined (OpenCV's `stereoCalibrate`).
 //! 4. [`pipeline::calibrate_rig`]: all of it for a list of image pairs (detection in
-//!    parallel), with the rectification of `facecap-stereo` and a
+//!    parallel), with the rectification of `facecap-camera` and a
 //!    [`pipeline::Report`] (JSON) and text report.
 //!
-//! The camera model, rig, files and rectification are `facecap-stereo`'s
-//! ([`facecap_camera::Camera`], [`facecap_camera::StereoRig`],
+//! The camera model, rig, board size, files and rectification are `facecap-camera`'s
+//! ([`facecap_camera::Camera`], [`facecap_camera::StereoRig`], [`BoardSize`],
 //! [`facecap_camera::write_calibration`], [`facecap_camera::Rectification`]);
-//! [`model`] lays the camera out as a parameter vector for the solvers. [`synthetic`]
-//! renders chessboard images with known truth for tests and benchmarks.
+//! [`model`] lays the camera out as a parameter vector for the solvers. The test images
+//! (chessboards with known truth) are face-synth's (`facecap_synth::analytic_board`).
 //!
 //! # Example
 //! ```
 //! use facecap_calib::chessboard::BoardSize;
 //! use facecap_calib::pipeline::{ImagePair, RigOptions, calibrate_rig};
-//! use facecap_calib::synthetic::{BoardModel, RayMap, render, test_poses, test_rig};
+//! use facecap_synth::analytic_board::{BoardModel, RayMap, render, test_poses, test_rig};
 //!
 //! // Four synthetic pairs of a 9x6 board with 25 mm squares, seen by a known rig.
 //! let truth = test_rig();
@@ -59,7 +59,6 @@ pub mod model;
 pub mod pipeline;
 pub mod stereo;
 pub mod subpix;
-pub mod synthetic;
 pub mod zhang;
 
 pub use calibrate::{CalibError, CalibrationOptions, MonoCalibration, calibrate_camera};

@@ -6,9 +6,9 @@ use facecap_calib::chessboard::{BoardSize, Chessboard, DetectorOptions, find_che
 use facecap_calib::pipeline::{ImagePair, RigOptions, calibrate_rig};
 use facecap_calib::subpix::SubPixMethod;
 use facecap_core::imageops::ImageF32;
+use facecap_core::rng::Rng;
 use facecap_synth::chessboard::{corner_pixels, random_planar_scene, render_board};
 use facecap_synth::rig::videre_unrectified;
-use facecap_synth::rng::Rng;
 use facecap_synth::scene::stereo_views;
 use nalgebra::{Rotation3, Vector2};
 

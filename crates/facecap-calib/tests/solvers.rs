@@ -4,7 +4,7 @@
 use facecap_calib::calibrate::{CalibError, CalibrationOptions, calibrate_camera};
 use facecap_calib::chessboard::{BoardSize, Chessboard};
 use facecap_calib::stereo::{StereoOptions, stereo_calibrate};
-use facecap_calib::synthetic::{BoardModel, test_poses, test_rig};
+use facecap_synth::analytic_board::{BoardModel, test_poses, test_rig};
 use nalgebra::{Rotation3, Vector2, Vector3};
 
 fn views(

@@ -2,10 +2,10 @@
 
 use facecap_calib::chessboard::{BoardSize, Chessboard, DetectorOptions, find_chessboard};
 use facecap_calib::pipeline::{ImagePair, RigError, RigOptions, calibrate_rig};
-use facecap_calib::synthetic::{
+use facecap_camera::StereoRig;
+use facecap_synth::analytic_board::{
     BoardModel, RayMap, add_noise, render, test_poses, test_rig, true_corners,
 };
-use facecap_camera::StereoRig;
 use nalgebra::Rotation3;
 
 /// Lens blur of the synthetic camera (pixels).

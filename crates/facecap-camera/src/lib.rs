@@ -45,6 +45,10 @@
 //! from [`Rectification::compute`]`(&rig, &RectifyOptions)` (Bouguet, as OpenCV's
 //! `stereoRectify`) or `from_matrices`; point and image (or row-strip) rectification.
 //!
+//! **Calibration targets** ([`board`]): [`BoardSize`] `{ cols, rows }` (inner
+//! corners; `FromStr` of `9x6`, [`BoardSizeError`]), `object_points(square)` in detection
+//! order.
+//!
 //! **Triangulation** ([`triangulate`]): `reproject(&Q, x, y, d)`, `triangulate_dlt(&P1,
 //! &P2, x1, x2)`, `reprojection_error`.
 //!
@@ -66,6 +70,7 @@
 //! assert!((rect.r1.transpose() * back - x).norm() < 1e-6);
 //! ```
 
+pub mod board;
 pub mod camera;
 pub mod files;
 pub mod rectify;
@@ -73,6 +78,7 @@ pub mod rig;
 pub mod synthetic;
 pub mod triangulate;
 
+pub use board::{BoardSize, BoardSizeError};
 pub use camera::{Camera, Distortion, Intrinsics, Pose, rodrigues, rodrigues_inverse};
 pub use files::{
     CalibFileError, CalibFormat, CalibrationFile, read_calibration, read_rig, write_calibration,

@@ -10,26 +10,9 @@ use facecap_core::pca::{Pca, PcaOptions};
 use facecap_core::procrustes::{
     FitKind, GpaOptions, Similarity, align_with, generalized_procrustes,
 };
+use facecap_core::rng::Rng;
 use facecap_core::shape::{Coordinates, Shape};
 use nalgebra::{DMatrix, Quaternion, SVector, UnitQuaternion, Vector2, Vector3};
-
-/// SplitMix64 with a Box–Muller normal: deterministic data without extra dependencies.
-struct Rng(u64);
-
-impl Rng {
-    fn uniform(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn normal(&mut self) -> f64 {
-        let u1 = self.uniform().max(1e-300);
-        let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
-    }
-}
 
 /// `count` noisy, randomly placed copies of one random shape of `n` points.
 fn shape_set<const D: usize>(
@@ -72,7 +55,7 @@ fn sim3(rng: &mut Rng) -> Similarity<3> {
 }
 
 fn procrustes(c: &mut Criterion) {
-    let mut rng = Rng(1);
+    let mut rng = Rng::new(1);
     let shapes2 = shape_set(&mut rng, 73, 240, sim2);
     let shapes3 = shape_set(&mut rng, 73, 240, sim3);
     let opts = GpaOptions::default();
@@ -110,7 +93,7 @@ fn procrustes(c: &mut Criterion) {
 }
 
 fn pca(c: &mut Criterion) {
-    let mut rng = Rng(2);
+    let mut rng = Rng::new(2);
     let (d, n, rank) = (30_000, 100, 20);
     // Low-rank structure plus noise, like texture vectors.
     let basis = DMatrix::from_fn(d, rank, |_, _| rng.normal());

@@ -25,6 +25,7 @@ pub mod imageops;
 pub mod montage;
 pub mod pca;
 pub mod procrustes;
+pub mod rng;
 pub mod scheme;
 pub mod shape;
 pub mod shared;

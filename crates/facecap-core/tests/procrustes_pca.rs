@@ -5,37 +5,16 @@ use facecap_core::procrustes::{
     FitKind, GpaOptions, ProcrustesError, Similarity, align, align_points, align_with,
     centroid_size, generalized_procrustes, procrustes_distance,
 };
+use facecap_core::rng::Rng;
 use facecap_core::shape::{Coordinates, Shape, Shape2, Shape3};
 use nalgebra::{
     DMatrix, DVector, Matrix2, Matrix3, Quaternion, SMatrix, SVector, UnitQuaternion, Vector2,
     Vector3,
 };
 
-/// SplitMix64: a small deterministic generator, enough for test data.
-struct Rng(u64);
-
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, a: f64, b: f64) -> f64 {
-        a + (b - a) * self.uniform()
-    }
-    fn normal(&mut self) -> f64 {
-        let u1 = self.uniform().max(1e-300);
-        let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
-    }
-    fn count(&mut self, lo: usize, hi: usize) -> usize {
-        lo + (self.next_u64() % (hi - lo + 1) as u64) as usize
-    }
+/// An integer in `lo..=hi`.
+fn rng_count(rng: &mut Rng, lo: usize, hi: usize) -> usize {
+    lo + rng.below((hi - lo + 1) as u64) as usize
 }
 
 fn random_shape<const D: usize>(rng: &mut Rng, n: usize, spread: f64) -> Shape<D> {
@@ -101,9 +80,9 @@ fn assert_same_transform<const D: usize>(a: &Similarity<D>, b: &Similarity<D>, t
 
 #[test]
 fn recovers_random_similarity_2d() {
-    let mut rng = Rng(1);
+    let mut rng = Rng::new(1);
     for _ in 0..50 {
-        let n = rng.count(20, 73);
+        let n = rng_count(&mut rng, 20, 73);
         let source: Shape2 = random_shape(&mut rng, n, 10.0);
         let truth = random_similarity2(&mut rng);
         let target = truth.apply(&source);
@@ -118,9 +97,9 @@ fn recovers_random_similarity_2d() {
 
 #[test]
 fn recovers_random_similarity_3d() {
-    let mut rng = Rng(2);
+    let mut rng = Rng::new(2);
     for _ in 0..50 {
-        let n = rng.count(20, 73);
+        let n = rng_count(&mut rng, 20, 73);
         let source: Shape3 = random_shape(&mut rng, n, 10.0);
         let truth = random_similarity3(&mut rng);
         let target = truth.apply(&source);
@@ -134,7 +113,7 @@ fn recovers_random_similarity_3d() {
 #[test]
 fn recovers_similarity_of_flat_3d_shape() {
     // A planar point set is enough to determine a 3D rotation (rank 2 = D - 1).
-    let mut rng = Rng(3);
+    let mut rng = Rng::new(3);
     let pts = (0..30)
         .map(|_| Vector3::new(rng.normal(), rng.normal(), 0.0))
         .collect();
@@ -146,7 +125,7 @@ fn recovers_similarity_of_flat_3d_shape() {
 
 #[test]
 fn rigid_fit_keeps_unit_scale_and_finds_rotation() {
-    let mut rng = Rng(4);
+    let mut rng = Rng::new(4);
     let source: Shape3 = random_shape(&mut rng, 40, 5.0);
     let rigid = Similarity::new(
         1.0,
@@ -173,7 +152,7 @@ fn rigid_fit_keeps_unit_scale_and_finds_rotation() {
 
 #[test]
 fn translation_scale_and_translation_fits() {
-    let mut rng = Rng(5);
+    let mut rng = Rng::new(5);
     let source: Shape2 = random_shape(&mut rng, 25, 3.0);
     let truth = Similarity::new(2.5, Matrix2::identity(), Vector2::new(4.0, -7.0));
     let target = truth.apply(&source);
@@ -192,7 +171,7 @@ fn translation_scale_and_translation_fits() {
 
 #[test]
 fn mirrored_target_gives_proper_rotation() {
-    let mut rng = Rng(6);
+    let mut rng = Rng::new(6);
     // 2D: mirror x.
     let source: Shape2 = random_shape(&mut rng, 30, 4.0);
     let mut mirrored = source.clone();
@@ -253,7 +232,7 @@ fn mirrored_target_gives_proper_rotation() {
 
 #[test]
 fn inverse_compose_and_matrices() {
-    let mut rng = Rng(7);
+    let mut rng = Rng::new(7);
     let a = random_similarity3(&mut rng);
     let b = random_similarity3(&mut rng);
     let p = Vector3::new(0.3, -1.2, 2.0);
@@ -287,7 +266,7 @@ fn inverse_compose_and_matrices() {
 
 #[test]
 fn procrustes_distance_is_symmetric_and_similarity_invariant() {
-    let mut rng = Rng(8);
+    let mut rng = Rng::new(8);
     let a: Shape2 = random_shape(&mut rng, 40, 1.0);
     let b: Shape2 = random_shape(&mut rng, 40, 1.0);
     let dab = procrustes_distance(&a, &b).unwrap();
@@ -302,7 +281,7 @@ fn procrustes_distance_is_symmetric_and_similarity_invariant() {
 
 #[test]
 fn degenerate_inputs_are_errors() {
-    let mut rng = Rng(9);
+    let mut rng = Rng::new(9);
     let s3: Shape3 = random_shape(&mut rng, 10, 1.0);
     let s2: Shape2 = random_shape(&mut rng, 10, 1.0);
 
@@ -453,7 +432,7 @@ fn gpa_of_copies<const D: usize>(
 
 #[test]
 fn gpa_of_transformed_copies_returns_the_shape_2d() {
-    let mut rng = Rng(10);
+    let mut rng = Rng::new(10);
     let base: Shape2 = random_shape(&mut rng, 73, 20.0);
     let ts: Vec<_> = (0..30).map(|_| random_similarity2(&mut rng)).collect();
     gpa_of_copies(&base, &ts, &GpaOptions::default());
@@ -471,7 +450,7 @@ fn gpa_of_transformed_copies_returns_the_shape_2d() {
 
 #[test]
 fn gpa_of_transformed_copies_returns_the_shape_3d() {
-    let mut rng = Rng(11);
+    let mut rng = Rng::new(11);
     let base: Shape3 = random_shape(&mut rng, 58, 20.0);
     let ts: Vec<_> = (0..30).map(|_| random_similarity3(&mut rng)).collect();
     gpa_of_copies(&base, &ts, &GpaOptions::default());
@@ -506,7 +485,7 @@ fn dot<const D: usize>(a: &Shape<D>, b: &Shape<D>) -> f64 {
 
 #[test]
 fn gpa_alignment_properties_with_noise() {
-    let mut rng = Rng(12);
+    let mut rng = Rng::new(12);
     let base: Shape2 = random_shape(&mut rng, 40, 10.0);
     let shapes = noisy_set(&mut rng, &base, 50, 0.5, random_similarity2);
 
@@ -559,7 +538,7 @@ fn gpa_alignment_properties_with_noise() {
 
 #[test]
 fn gpa_3d_mean_keeps_reference_orientation() {
-    let mut rng = Rng(13);
+    let mut rng = Rng::new(13);
     let base: Shape3 = random_shape(&mut rng, 30, 10.0);
     let shapes = noisy_set(&mut rng, &base, 40, 0.3, random_similarity3);
     let r = generalized_procrustes(&shapes, &GpaOptions::default()).unwrap();
@@ -573,7 +552,7 @@ fn gpa_3d_mean_keeps_reference_orientation() {
 
 #[test]
 fn gpa_errors() {
-    let mut rng = Rng(14);
+    let mut rng = Rng::new(14);
     let opts = GpaOptions::default();
     assert_eq!(
         generalized_procrustes::<2>(&[], &opts),
@@ -695,7 +674,7 @@ fn assert_modes(pca: &Pca, modes: &DMatrix<f64>, sigmas: &[f64]) {
 
 #[test]
 fn pca_recovers_known_modes_both_routes() {
-    let mut rng = Rng(20);
+    let mut rng = Rng::new(20);
     let sigmas = [5.0, 3.0, 2.0, 1.0, 0.5];
     // d = 50 > n = 10: automatic Gram route, and the direct route forced.
     let d = 50;
@@ -728,7 +707,7 @@ fn pca_recovers_known_modes_both_routes() {
 
 #[test]
 fn pca_population_normalisation() {
-    let mut rng = Rng(21);
+    let mut rng = Rng::new(21);
     let sigmas = [2.0, 1.0];
     let modes = random_orthonormal(&mut rng, 6, 2);
     let x = symmetric_samples(&DVector::zeros(6), &modes, &sigmas);
@@ -746,7 +725,7 @@ fn pca_population_normalisation() {
 
 #[test]
 fn pca_gram_route_equals_direct_route() {
-    let mut rng = Rng(22);
+    let mut rng = Rng::new(22);
     let (d, n) = (60, 50);
     // Distinct variances per coordinate direction, so eigenvalues are well separated.
     let scales: Vec<f64> = (0..d).map(|i| 1.0 + 0.2 * i as f64).collect();
@@ -786,7 +765,7 @@ fn pca_gram_route_equals_direct_route() {
 
 #[test]
 fn pca_project_reconstruct_round_trip() {
-    let mut rng = Rng(23);
+    let mut rng = Rng::new(23);
     let (d, n) = (40, 12);
     let x = DMatrix::from_fn(d, n, |_, _| rng.normal());
     let pca = Pca::from_columns(&x).unwrap();
@@ -817,7 +796,7 @@ fn pca_project_reconstruct_round_trip() {
 
 #[test]
 fn pca_truncation() {
-    let mut rng = Rng(24);
+    let mut rng = Rng::new(24);
     let sigmas = [5.0, 3.0, 2.0, 1.0, 0.5]; // variances 25, 9, 4, 1, 0.25; total 39.25
     let modes = random_orthonormal(&mut rng, 30, 5);
     let x = symmetric_samples(&DVector::zeros(30), &modes, &sigmas);
@@ -949,7 +928,7 @@ fn pca_errors() {
 
 #[test]
 fn pca_from_samples_matches_from_columns() {
-    let mut rng = Rng(25);
+    let mut rng = Rng::new(25);
     let samples: Vec<DVector<f64>> = (0..7)
         .map(|_| DVector::from_fn(5, |_, _| rng.normal()))
         .collect();

@@ -310,13 +310,8 @@ mod tests {
 
     /// A face-like 3D point set at depth ~500 mm.
     fn face(jitter: f64, seed: u64) -> Vec<Vector3<f64>> {
-        let mut s = seed;
-        let mut rnd = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((s >> 11) as f64 / (1u64 << 53) as f64) - 0.5
-        };
+        let mut rng = facecap_core::rng::Rng::new(seed);
+        let mut rnd = || rng.uniform() - 0.5;
         (0..20)
             .map(|i| {
                 let a = i as f64 * 0.7;

@@ -9,7 +9,8 @@ use nalgebra::Vector2;
 
 use crate::procedural::{self, ProceduralHead};
 use crate::raster::Texture;
-use crate::rng::{Rng, fbm2, value_noise2};
+use crate::rng::{fbm2, value_noise2};
+use facecap_core::rng::Rng;
 
 /// The colours and marks of one subject's skin, eyes and mouth.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]

@@ -32,8 +32,8 @@ use crate::SynthError;
 use crate::camera::{Pose, StereoRig, rodrigues};
 use crate::output::{write_json, write_png};
 use crate::raster::{Frame, View};
-use crate::rng::Rng;
 use crate::scene::stereo_views;
+use facecap_core::rng::Rng;
 
 /// A rectangle of a board on a plane: `origin + u * u_axis + v * v_axis` for `u` in
 /// `[u0, u1]`, `v` in `[v0, v1]` (mm, board coordinates).

@@ -35,8 +35,9 @@ use crate::expression::Expression;
 use crate::head::Subject;
 use crate::output::{annotation, scheme_point_info, write_asf, write_json, write_png};
 use crate::raster::{Background, Light, RenderOptions, Texture};
-use crate::rng::{Rng, fbm2};
+use crate::rng::fbm2;
 use crate::scene::{HeadPose, Look, mono_view, random_light, render_shot};
+use facecap_core::rng::Rng;
 
 /// Face width over the outer-eye-corner distance.
 pub const FACE_WIDTH_PER_EYE_DISTANCE: f64 = 2.25;

@@ -41,8 +41,8 @@ use crate::output::{
 };
 use crate::raster::{Background, RenderOptions};
 use crate::rig::{RigKind, webcam};
-use crate::rng::Rng;
 use crate::scene::{self, HeadPose, LandmarkTruth, Look, mono_view, render_shot, stereo_views};
+use facecap_core::rng::Rng;
 
 /// Which head to render.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]

@@ -12,7 +12,7 @@
 
 use std::collections::BTreeMap;
 
-use crate::rng::Rng;
+use facecap_core::rng::Rng;
 
 /// The neutral face and the six universal expressions.
 #[derive(

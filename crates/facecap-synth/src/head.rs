@@ -8,7 +8,7 @@ use crate::camera::Pose;
 use crate::expression::Weights;
 use crate::procedural::{HeadShape, ProceduralHead};
 use crate::raster::{RenderMesh, Texture};
-use crate::rng::Rng;
+use facecap_core::rng::Rng;
 
 /// A head that can be rendered: the procedural head or the ICT-FaceKit head, with one
 /// subject's identity and textures applied.

@@ -61,6 +61,7 @@
 use std::path::PathBuf;
 
 pub mod albedo;
+pub mod analytic_board;
 pub mod camera;
 pub mod chessboard;
 pub mod clutter;

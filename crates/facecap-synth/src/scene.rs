@@ -20,7 +20,7 @@ use crate::camera::{Camera, Pose, StereoRig, rotation_ypr_deg};
 use crate::expression::Weights;
 use crate::head::Head;
 use crate::raster::{Background, Frame, Light, RenderOptions, View, render};
-use crate::rng::Rng;
+use facecap_core::rng::Rng;
 
 /// Depth tolerance of the visibility test (mm).
 pub const VISIBILITY_TOLERANCE_MM: f64 = 3.0;

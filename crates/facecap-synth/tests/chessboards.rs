@@ -2,11 +2,11 @@
 //! (OpenCV's cornerSubPix iteration, and a point-symmetry fit) started half a pixel away
 //! converges to the true image positions within 0.1 px, through lens distortion.
 
+use facecap_core::rng::Rng;
 use facecap_synth::chessboard::{
     corner_pixels, corner_target_scene, refine_corner, refine_corner_symmetric, render_board,
 };
 use facecap_synth::rig::{videre_rectified, videre_unrectified};
-use facecap_synth::rng::Rng;
 use facecap_synth::scene::stereo_views;
 use nalgebra::Vector2;
 

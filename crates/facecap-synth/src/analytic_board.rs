@@ -1,5 +1,9 @@
-//! Synthetic chessboard images with known truth, for tests and benchmarks: a planar
-//! board ray-cast through a camera with lens distortion, anti-aliased by supersampling.
+//! Analytic chessboard images with known truth, for the calibration tests and
+//! benchmarks: a planar board seen through a camera with lens distortion, each pixel the
+//! board blurred by a Gaussian point-spread function and integrated over the pixel in
+//! closed form (no sampling, so no aliasing bias on the corners). The ray-traced boards
+//! of [`crate::chessboard`] are face-synth's database scenes; these are the calibration
+//! crate's test images, kept beside them so that all synthetic data lives here.
 //!
 //! Each pixel is split into `n x n` samples; each sample's ray is the camera's
 //! undistorted ray at that sample (the undistortion, by Newton's method, is computed once
@@ -11,7 +15,7 @@ use facecap_camera::{Camera, ImageSize, Pose, StereoRig};
 use nalgebra::{Rotation3, Vector2, Vector3};
 use rayon::prelude::*;
 
-use crate::chessboard::BoardSize;
+use facecap_camera::BoardSize;
 use facecap_core::imageops::ImageF32;
 
 /// A printed chessboard: `size` inner corners, squares of side `square`, a white margin
@@ -212,22 +216,12 @@ pub fn true_corners(cam: &Camera, pose: &Pose, board: &BoardModel) -> Vec<Vector
         .collect()
 }
 
-/// Adds deterministic pseudo-random noise of standard deviation about `sigma` grey levels.
+/// Adds deterministic Gaussian noise of standard deviation `sigma` grey levels (clamped
+/// to 0..=255), from facecap's one seeded generator.
 pub fn add_noise(img: &mut ImageF32, sigma: f32, seed: u64) {
-    let mut s = seed
-        .wrapping_mul(6364136223846793005)
-        .wrapping_add(1442695040888963407)
-        | 1;
-    let mut next = || {
-        s ^= s << 13;
-        s ^= s >> 7;
-        s ^= s << 17;
-        (s >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut rng = facecap_core::rng::Rng::new(seed);
     for v in img.data_mut().iter_mut() {
-        // sum of 4 uniforms: variance 4/12
-        let u = next() + next() + next() + next() - 2.0;
-        *v = (*v + sigma * (u * 3f64.sqrt()) as f32).clamp(0.0, 255.0);
+        *v = (*v + sigma * rng.normal() as f32).clamp(0.0, 255.0);
     }
 }
 
