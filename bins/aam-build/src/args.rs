@@ -1,5 +1,6 @@
 //! Command-line arguments of `aam-build`.
 
+use facecap_cli::positive;
 use std::path::PathBuf;
 
 use clap::{Args, Parser, ValueEnum};
@@ -189,13 +190,4 @@ pub struct EvalCli {
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
-}
-
-/// A finite positive number (for `--robust`).
-fn positive(s: &str) -> Result<f64, String> {
-    match s.parse::<f64>() {
-        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
-        Ok(v) => Err(format!("{v} must be a finite positive number")),
-        Err(e) => Err(format!("{s:?}: {e}")),
-    }
 }

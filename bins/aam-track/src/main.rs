@@ -11,6 +11,7 @@
 //! (`aam-track --stdout ... | head`), tracking stops there, `summary.csv` is written for
 //! the frames done, and the exit code is 0.
 
+use facecap_cli::{finite, positive};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -257,22 +258,4 @@ fn run(cli: &Cli) -> Result<()> {
     let p = cli.out.join("summary.csv");
     write_atomic(&p, csv.as_bytes()).with_context(|| format!("{}", p.display()))?;
     Ok(())
-}
-
-/// A finite number.
-fn finite(s: &str) -> Result<f64, String> {
-    match s.parse::<f64>() {
-        Ok(v) if v.is_finite() => Ok(v),
-        Ok(v) => Err(format!("{v} is not a finite number")),
-        Err(e) => Err(format!("{s:?}: {e}")),
-    }
-}
-
-/// A finite positive number (for `--robust`).
-fn positive(s: &str) -> Result<f64, String> {
-    match s.parse::<f64>() {
-        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
-        Ok(v) => Err(format!("{v} must be a finite positive number")),
-        Err(e) => Err(format!("{s:?}: {e}")),
-    }
 }

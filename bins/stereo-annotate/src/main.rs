@@ -62,13 +62,8 @@ fn annotator(a: &PairsArgs) -> Result<StereoAnnotator> {
         None if a.min_disparity.is_none() && a.max_disparity.is_none() => Some((300.0, 900.0)),
         None => None,
         Some(s) => {
-            let (n, f) = s
-                .split_once(':')
-                .and_then(|(n, f)| {
-                    Some((n.trim().parse::<f64>().ok()?, f.trim().parse::<f64>().ok()?))
-                })
-                .with_context(|| format!("--depth-range '{s}' must be NEAR:FAR in mm"))?;
-            if !(n > 0.0 && f > n) {
+            let (n, f) = facecap_cli::parse_range(s, "--depth-range", "mm")?;
+            if n <= 0.0 {
                 bail!("--depth-range needs 0 < NEAR < FAR, got {s}");
             }
             Some((n, f))

@@ -143,6 +143,38 @@ pub fn parse_size(s: &str, what: &str) -> anyhow::Result<(u32, u32)> {
     Ok((w, h))
 }
 
+/// A range `LO:HI` of finite numbers with `lo < hi` (spaces allowed around the numbers);
+/// errors name the argument `what` (e.g. `--depth-range`) and its unit (e.g. `mm`).
+pub fn parse_range(s: &str, what: &str, unit: &str) -> anyhow::Result<(f64, f64)> {
+    use anyhow::Context;
+    let (lo, hi) = s
+        .split_once(':')
+        .and_then(|(a, b)| Some((a.trim().parse::<f64>().ok()?, b.trim().parse::<f64>().ok()?)))
+        .filter(|(a, b)| a.is_finite() && b.is_finite())
+        .with_context(|| format!("{what} '{s}' must be LO:HI in {unit}, e.g. 300:900"))?;
+    if lo >= hi {
+        anyhow::bail!("{what} needs LO < HI, got {s}");
+    }
+    Ok((lo, hi))
+}
+
+/// A finite number (a clap `value_parser`).
+pub fn finite(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        Ok(v) => Err(format!("{v} is not a finite number")),
+        Err(e) => Err(format!("{s:?}: {e}")),
+    }
+}
+
+/// A finite positive number (a clap `value_parser`).
+pub fn positive(s: &str) -> Result<f64, String> {
+    match finite(s)? {
+        v if v > 0.0 => Ok(v),
+        v => Err(format!("{v} must be a finite positive number")),
+    }
+}
+
 /// The progress bar every tool shows on standard error: elapsed time, bar, position of
 /// `len` and a message; hidden when `quiet`. A length of 0 can be set later.
 pub fn progress(len: u64, quiet: bool) -> ProgressBar {
@@ -188,6 +220,35 @@ mod tests {
             Err(io::Error::new(io::ErrorKind::BrokenPipe, "gone")).context("writing the stream")
         };
         assert_eq!(code(main("t", pipe)), code(ExitCode::SUCCESS));
+    }
+
+    #[test]
+    fn ranges_and_numbers_parse_and_bad_ones_say_why() {
+        assert_eq!(
+            parse_range("320:700", "--depth-range", "mm").unwrap(),
+            (320.0, 700.0)
+        );
+        assert_eq!(parse_range(" -2.5 : 4 ", "--x", "px").unwrap(), (-2.5, 4.0));
+        for (bad, want) in [
+            ("700", "must be LO:HI in mm"),
+            ("a:3", "must be LO:HI in mm"),
+            ("1:inf", "must be LO:HI in mm"),
+            ("5:5", "needs LO < HI"),
+            ("9:2", "needs LO < HI"),
+        ] {
+            let e = parse_range(bad, "--depth-range", "mm").unwrap_err();
+            let t = e.to_string();
+            assert!(
+                t.contains("--depth-range") && t.contains(want),
+                "{bad}: {t}"
+            );
+        }
+        assert_eq!(finite(" -1.5"), Ok(-1.5));
+        assert!(finite("NaN").is_err() && finite("x").is_err());
+        assert_eq!(positive("2"), Ok(2.0));
+        for bad in ["0", "-1", "inf", "nan", ""] {
+            assert!(positive(bad).is_err(), "{bad}");
+        }
     }
 
     #[test]
