@@ -287,9 +287,8 @@ impl Rectification {
         fill: f32,
     ) -> ImageF32 {
         let k = self.left_intrinsics();
-        let rows = rows.start as usize..rows.end as usize;
-        img.remap_rows(self.image_size.width as usize, rows, fill, |u, v| {
-            unrectify_point(&rig.left, &self.r1, &k, Vector2::new(u, v))
+        self.rows_of(img, rows, fill, |p| {
+            unrectify_point(&rig.left, &self.r1, &k, p)
         })
     }
 
@@ -302,9 +301,23 @@ impl Rectification {
         fill: f32,
     ) -> ImageF32 {
         let k = self.right_intrinsics();
+        self.rows_of(img, rows, fill, |p| {
+            unrectify_point(&rig.right, &self.r2, &k, p)
+        })
+    }
+
+    /// Rows of a rectified image: each rectified pixel sampled in `img` where `back`
+    /// puts it.
+    fn rows_of(
+        &self,
+        img: &ImageF32,
+        rows: std::ops::Range<u32>,
+        fill: f32,
+        back: impl Fn(Vector2<f64>) -> Vector2<f64>,
+    ) -> ImageF32 {
         let rows = rows.start as usize..rows.end as usize;
         img.remap_rows(self.image_size.width as usize, rows, fill, |u, v| {
-            unrectify_point(&rig.right, &self.r2, &k, Vector2::new(u, v))
+            back(Vector2::new(u, v))
         })
     }
 
