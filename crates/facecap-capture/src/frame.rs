@@ -112,7 +112,8 @@ fn file_frame(
         image,
         name,
         index,
-        timestamp: fps.map(|f| Duration::from_secs_f64(index as f64 / f)),
+        // A time beyond what a Duration holds (an absurdly slow rate) is left unknown.
+        timestamp: fps.and_then(|f| Duration::try_from_secs_f64(index as f64 / f).ok()),
         origin: FrameOrigin::File(path.to_path_buf()),
     })
 }
@@ -260,6 +261,10 @@ mod tests {
             let e = src.clone().with_fps(bad).unwrap_err();
             assert!(e.to_string().contains("frame rate"), "{e}");
         }
+        // An absurdly slow rate gives no time rather than a panic.
+        let mut slow = src.clone().with_fps(1e-300).unwrap();
+        slow.next();
+        assert_eq!(slow.next().unwrap().unwrap().timestamp, None);
         let mut it = src;
         let e = it.next().unwrap().unwrap_err();
         assert!(e.to_string().contains("broken.png"), "{e}");
