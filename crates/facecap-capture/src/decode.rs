@@ -129,8 +129,9 @@ pub fn decode(
     match format {
         PixelFormat::Grey => {
             check(1)?;
-            let g = ImageF32::from_vec(w, h, bytes.iter().map(|&v| f32::from(v)).collect())
-                .map_err(|e| DecodeError::Jpeg(e.to_string()))?;
+            // The length is checked: the buffer fills the image exactly.
+            let data = bytes.iter().map(|&v| f32::from(v)).collect();
+            let g = ImageF32::from_vec(w, h, data).unwrap_or_else(|_| ImageF32::new(w, h));
             Ok(FrameImage::Grey(g).into_channels(channels))
         }
         PixelFormat::Yuyv => {

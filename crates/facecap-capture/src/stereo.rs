@@ -31,6 +31,19 @@ pub struct StereoFrame {
 }
 
 impl StereoFrame {
+    /// The pair at `index` of two frames, or the first side's error.
+    pub fn of(
+        index: u64,
+        left: Result<Frame, CaptureError>,
+        right: Result<Frame, CaptureError>,
+    ) -> Result<Self, CaptureError> {
+        Ok(StereoFrame {
+            index,
+            left: left?,
+            right: right?,
+        })
+    }
+
     /// The pair's time: the left frame's.
     pub fn timestamp(&self) -> Option<std::time::Duration> {
         self.left.timestamp
@@ -220,13 +233,7 @@ impl StereoFiles {
     /// load pairs in parallel.
     pub fn load(&self, i: usize) -> Option<Result<StereoFrame, CaptureError>> {
         let (l, r) = (self.pairs.left.load(i)?, self.pairs.right.load(i)?);
-        Some((|| {
-            Ok(StereoFrame {
-                index: i as u64,
-                left: l?,
-                right: r?,
-            })
-        })())
+        Some(StereoFrame::of(i as u64, l, r))
     }
 }
 
@@ -287,13 +294,7 @@ impl<L: FrameSource, R: FrameSource> Iterator for Paired<L, R> {
                 self.done = true;
                 Some(Err(CaptureError::PairEnded { index }))
             }
-            (Some(l), Some(r)) => Some((|| {
-                Ok(StereoFrame {
-                    index,
-                    left: l?,
-                    right: r?,
-                })
-            })()),
+            (Some(l), Some(r)) => Some(StereoFrame::of(index, l, r)),
         }
     }
 }

@@ -3,8 +3,8 @@
 
 use facecap_camera::read_calibration;
 use facecap_core::formats::read_shape2;
+use facecap_core::imageops::load_gray;
 use facecap_stereo::annotate::{AnnotateOptions, StereoAnnotator};
-use facecap_stereo::batch::load_gray;
 use facecap_stereo::matching::MatchCost;
 use facecap_synth::database::{DatabaseConfig, FaceTruthFile, generate};
 use facecap_synth::expression::Expression;

@@ -25,7 +25,7 @@
 use std::path::{Path, PathBuf};
 
 use facecap_core::formats::{host_image_path, read_shape2, write_shape};
-use facecap_core::imageops::ImageF32;
+use facecap_core::imageops::load_gray;
 use nalgebra::Vector3;
 
 use crate::annotate::{AnnotateError, PairResult, StereoAnnotator};
@@ -127,12 +127,6 @@ fn point_reports(r: &PairResult) -> Vec<PointReport> {
             from_prior: false,
         })
         .collect()
-}
-
-/// Loads an image as grey `f32` by facecap's one grey rule
-/// ([`facecap_core::frame_image`]: Rec. 601 luma, not rounded).
-pub fn load_gray(path: &Path) -> Result<ImageF32, BatchError> {
-    Ok(facecap_core::imageops::load_gray(path)?)
 }
 
 /// Where the `.asf3d` of a landmark file goes: `out_dir` (or the landmark file's folder)
