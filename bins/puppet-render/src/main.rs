@@ -375,15 +375,24 @@ fn run(cli: Cli) -> Result<()> {
         // the default) only paces the looping after the stream ends.
         let fps = cli.fps.unwrap_or(DEFAULT_FPS);
         let playback = Playback::live(fps)?.with_camera(preset, cli.yaw, cli.pitch);
+        // Set when a frame found the window gone: the take was cut short, even when the
+        // reader has finished by the time the window's end is looked at.
+        let cut_short = std::sync::atomic::AtomicBool::new(false);
         std::thread::scope(|scope| -> Result<()> {
+            let cut = &cut_short;
             let producer = scope.spawn(move || {
                 let r = take.run(source(), |name, p| {
                     // A closed window ends the take; the stream is not read further.
-                    tx.send(window::LiveFrame {
-                        name: name.to_string(),
-                        positions: p.to_vec(),
-                    })
-                    .is_ok()
+                    let sent = tx
+                        .send(window::LiveFrame {
+                            name: name.to_string(),
+                            positions: p.to_vec(),
+                        })
+                        .is_ok();
+                    if !sent {
+                        cut.store(true, std::sync::atomic::Ordering::SeqCst);
+                    }
+                    sent
                 });
                 drop(tx);
                 r.map(|n| (n, take.frames))
@@ -403,9 +412,10 @@ fn run(cli: Cli) -> Result<()> {
                 "puppet-render: window closed after {} drawn frames",
                 played.drawn
             );
-            if !producer.is_finished() {
+            if !producer.is_finished() || cut_short.load(std::sync::atomic::Ordering::SeqCst) {
                 // The stream is still open (its reader may be waiting for input, so it
-                // cannot be joined): stop here, saying what was and was not done.
+                // cannot be joined), or a frame that came after the window closed ended
+                // it: stop here, saying what was and was not done.
                 eprintln!(
                     "puppet-render: the window closed before the stream ended: stopping after {} frames{}",
                     played.frames,
