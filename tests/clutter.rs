@@ -17,10 +17,10 @@ use std::path::Path;
 
 const SIZES: &str = "40,80,160,320,600";
 /// Bounds at or a little under what the reduced run measures (seed 1): found and fitted
-/// in all (measured 17 of 20), at every size (measured at least 2 of 4: the 40-pixel
-/// faces, whose misses are fits 0.053 and 0.067 off), and no frame kept that is more
-/// than 0.15 off (measured: the worst kept frame 0.067). The target, 99% at
-/// every size, is not met (BENCHMARKS.md has the full set).
+/// in all (measured 17 of 20), at every size (measured at least 2 of 4: the 320-pixel
+/// faces, whose misses are fits 0.051 and 0.056 off), and no frame kept that is more
+/// than 0.15 off (measured: the worst kept frame 0.071, at 40 pixels). The issue's
+/// target, 99% at every size, is not met (BENCHMARKS.md has the full set).
 const ALL_MIN: f64 = 0.8;
 const SIZE_MIN: f64 = 0.5;
 const KEPT_WORST: f64 = 0.15;

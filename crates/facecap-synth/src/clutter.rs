@@ -334,6 +334,65 @@ fn paint(
     }
 }
 
+/// Every frame's parameters (deterministic in the seed): size, subject, expression, pose
+/// (facing the camera, then a random turn), light and background. `eye_mm`: each subject's
+/// outer-eye-corner distance at neutral, mm.
+fn plan_frames(
+    config: &ClutterConfig,
+    eye_mm: &[f64],
+    pictures: Option<&[PathBuf]>,
+) -> Vec<ClutterFrame> {
+    let mut jobs: Vec<ClutterFrame> = Vec::new();
+    for &fw in &config.face_widths {
+        for k in 0..config.frames {
+            let name = format!("w{:03}_{k:03}", fw.round() as u32);
+            let mut rng = Rng::derive(config.seed, &format!("clutter/{name}"), 0);
+            let (width, height) = if fw <= 300.0 { (640, 480) } else { (1280, 960) };
+            let cam = camera_for(width);
+            let f = cam.intrinsics.fx;
+            let subject = rng.below(config.subjects as u64) as usize;
+            let expression = Expression::ALL[rng.below(Expression::ALL.len() as u64) as usize];
+            let distance = f * eye_mm[subject] * FACE_WIDTH_PER_EYE_DISTANCE / fw;
+            // The face centre anywhere the whole head stays inside the frame.
+            let margin = (0.75 * fw).min(0.45 * height as f64);
+            let u = rng.range(margin, width as f64 - margin);
+            let v = rng.range(margin, height as f64 - margin);
+            let mut pose = HeadPose::facing(
+                (u - cam.intrinsics.cx) * distance / f,
+                (v - cam.intrinsics.cy) * distance / f,
+                distance,
+            );
+            // Rotations relative to the line of sight: a head facing the camera wherever it
+            // is in the frame, then a random turn.
+            let (yaw, pitch) = facing_camera(pose.position_mm);
+            pose.yaw_deg = rng.range(-15.0, 15.0) + yaw;
+            pose.pitch_deg = rng.range(-10.0, 10.0) + pitch;
+            pose.roll_deg = rng.range(-10.0, 10.0);
+            let light = random_light(&mut rng);
+            let background = match pictures {
+                Some(p) => p[(jobs.len() + rng.below(p.len() as u64) as usize) % p.len()]
+                    .file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default(),
+                None => format!("clutter {}", rng.next_u64() % 1_000_000),
+            };
+            jobs.push(ClutterFrame {
+                name,
+                width,
+                height,
+                face_width: fw,
+                eye_distance_px: f64::NAN,
+                subject: config.first_subject + subject,
+                expression: expression.name().into(),
+                pose,
+                light,
+                background,
+            });
+        }
+    }
+    jobs
+}
+
 /// Generates a clutter set into `out` (created if needed).
 pub fn generate_clutter(
     config: &ClutterConfig,
@@ -394,55 +453,7 @@ pub fn generate_clutter(
         })
         .collect();
     // Every frame's parameters first (deterministic), then render in parallel.
-    let mut jobs: Vec<ClutterFrame> = Vec::new();
-    for &fw in &config.face_widths {
-        for k in 0..config.frames {
-            let name = format!("w{:03}_{k:03}", fw.round() as u32);
-            let mut rng = Rng::derive(config.seed, &format!("clutter/{name}"), 0);
-            let (width, height) = if fw <= 300.0 { (640, 480) } else { (1280, 960) };
-            let cam = camera_for(width);
-            let f = cam.intrinsics.fx;
-            let subject = rng.below(config.subjects as u64) as usize;
-            let expression = Expression::ALL[rng.below(Expression::ALL.len() as u64) as usize];
-            let distance = f * eye_mm[subject] * FACE_WIDTH_PER_EYE_DISTANCE / fw;
-            // The face centre anywhere the whole head stays inside the frame.
-            let margin = (0.75 * fw).min(0.45 * height as f64);
-            let u = rng.range(margin, width as f64 - margin);
-            let v = rng.range(margin, height as f64 - margin);
-            let mut pose = HeadPose::facing(
-                (u - cam.intrinsics.cx) * distance / f,
-                (v - cam.intrinsics.cy) * distance / f,
-                distance,
-            );
-            // Rotations relative to the line of sight: a head facing the camera wherever it
-            // is in the frame (positive yaw turns the face to the image's right, positive
-            // pitch tilts it down), then a random turn.
-            let (hx, hy, hz) = (pose.position_mm[0], pose.position_mm[1], distance);
-            pose.yaw_deg = rng.range(-15.0, 15.0) - (hx / hz).atan().to_degrees();
-            pose.pitch_deg = rng.range(-10.0, 10.0) + (hy / hz).atan().to_degrees();
-            pose.roll_deg = rng.range(-10.0, 10.0);
-            let light = random_light(&mut rng);
-            let background = match &pictures {
-                Some(p) => p[(jobs.len() + rng.below(p.len() as u64) as usize) % p.len()]
-                    .file_name()
-                    .map(|n| n.to_string_lossy().into_owned())
-                    .unwrap_or_default(),
-                None => format!("clutter {}", rng.next_u64() % 1_000_000),
-            };
-            jobs.push(ClutterFrame {
-                name,
-                width,
-                height,
-                face_width: fw,
-                eye_distance_px: f64::NAN,
-                subject: config.first_subject + subject,
-                expression: expression.name().into(),
-                pose,
-                light,
-                background,
-            });
-        }
-    }
+    let jobs = plan_frames(config, &eye_mm, pictures.as_deref());
     let done = std::sync::atomic::AtomicUsize::new(0);
     progress("clutter", 0, jobs.len());
     let results: Vec<Result<ClutterFrame, SynthError>> = jobs
@@ -509,9 +520,77 @@ pub fn generate_clutter(
     Ok(manifest)
 }
 
+/// The yaw and pitch (degrees, [`HeadPose`]'s conventions: positive yaw turns the face to
+/// the image's right, positive pitch tilts it down) that turn a head at `position_mm` (its
+/// frame's origin, camera coordinates) to face the camera: its face axis then points
+/// exactly at the camera centre. With `R = diag(1, -1, -1) Rx(pitch) Ry(yaw)` the face
+/// axis is `(sin yaw, sin pitch cos yaw, -cos pitch cos yaw)`, which is `-p / |p|` for
+/// `sin yaw = -x / |p|` and `tan pitch = -y / z`.
+pub fn facing_camera(position_mm: [f64; 3]) -> (f64, f64) {
+    let [x, y, z] = position_mm;
+    let yaw = (-x).atan2((y * y + z * z).sqrt());
+    let pitch = (-y).atan2(z);
+    (yaw.to_degrees(), pitch.to_degrees())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The angle (degrees) between a head's face axis and its line of sight to the camera.
+    fn off_line_of_sight(pose: &HeadPose) -> f64 {
+        let r = pose.pose().rotation;
+        let axis = r * nalgebra::Vector3::new(0.0, 0.0, 1.0);
+        let to_camera = -nalgebra::Vector3::from(pose.position_mm).normalize();
+        axis.dot(&to_camera).clamp(-1.0, 1.0).acos().to_degrees()
+    }
+
+    #[test]
+    fn facing_camera_points_the_face_at_the_camera_anywhere_in_the_frame() {
+        for (x, y) in [
+            (0.0, 0.0),
+            (400.0, 0.0),
+            (0.0, -300.0),
+            (-500.0, 350.0),
+            (300.0, 300.0),
+        ] {
+            let mut pose = HeadPose::facing(x, y, 900.0);
+            let (yaw, pitch) = facing_camera(pose.position_mm);
+            (pose.yaw_deg, pose.pitch_deg) = (yaw, pitch);
+            assert!(off_line_of_sight(&pose) < 1e-9, "({x}, {y}): {pose:?}");
+            // Without the turn the head off the axis is seen obliquely.
+            if x != 0.0 || y != 0.0 {
+                assert!(off_line_of_sight(&HeadPose::facing(x, y, 900.0)) > 10.0);
+            }
+        }
+    }
+
+    /// The frames' heads are turned from the line of sight by no more than the random
+    /// turn (15° of yaw, 10° of pitch and roll: at most about 18° in all), wherever they
+    /// are in the frame. (A sign error once doubled the pitch towards the frame's top
+    /// and bottom edges instead of cancelling it: 34° from the line of sight.)
+    #[test]
+    fn clutter_heads_turn_at_most_the_random_turn_from_the_line_of_sight() {
+        let config = ClutterConfig {
+            frames: 40,
+            subjects: 2,
+            ..ClutterConfig::default()
+        };
+        let frames = plan_frames(&config, &[62.0, 66.0], None);
+        assert_eq!(frames.len(), 200);
+        let mut worst: f64 = 0.0;
+        for f in &frames {
+            worst = worst.max(off_line_of_sight(&f.pose));
+        }
+        assert!(
+            worst < 19.0,
+            "a head {worst:.1} degrees off its line of sight"
+        );
+        assert!(
+            worst > 8.0,
+            "the turns are random: worst {worst:.1} degrees"
+        );
+    }
 
     #[test]
     fn clutter_is_deterministic_and_varied() {
