@@ -29,6 +29,27 @@ fn s(p: &Path) -> &str {
     p.to_str().expect("temporary paths are UTF-8")
 }
 
+/// The mean landmark distance of the fit `fit` to the truth `truth` (both shape files of a
+/// `width` x `height` frame) over the truth's eye-corner distance.
+fn normalised_error(truth: &Path, fit: &Path, width: u32, height: u32) -> f64 {
+    let scheme = Scheme::builtin("facecap-sparse").expect("built-in scheme");
+    let px = |p: &Path| {
+        read_shape(p)
+            .to_pixels(width, height)
+            .expect("relative shape")
+            .xy()
+    };
+    let (truth, fit) = (px(truth), px(fit));
+    let iod = scheme.normalisation_distance(&truth).expect("eye corners");
+    fit.points
+        .iter()
+        .zip(&truth.points)
+        .map(|(a, b)| (a - b).norm())
+        .sum::<f64>()
+        / truth.len() as f64
+        / iod
+}
+
 /// A face-synth database of `subjects` people with `frames` clutter frames a face size
 /// (of the same people), and a model built from its faces at the defaults.
 fn clutter_set_and_model(
@@ -84,7 +105,6 @@ fn faces_over_clutter_are_found_and_fitted_at_every_size() {
             "-q",
         ],
     );
-    let scheme = Scheme::builtin("facecap-sparse").expect("built-in scheme");
     let summary = std::fs::read_to_string(track.join("summary.csv")).expect("summary.csv");
     let manifest: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(clutter.join("clutter.json")).expect("clutter.json"),
@@ -100,23 +120,12 @@ fn faces_over_clutter_are_found_and_fitted_at_every_size() {
             f["width"].as_f64().expect("width"),
             f["height"].as_f64().expect("height"),
         );
-        let px = |shape: facecap_core::shape::Shape3| {
-            shape
-                .to_pixels(w as u32, h as u32)
-                .expect("relative shape")
-                .xy()
-        };
-        let truth = px(read_shape(&clutter.join(format!("{name}.asf"))));
-        let fit = px(read_shape(&track.join(format!("{name}.asf3d"))));
-        let iod = scheme.normalisation_distance(&truth).expect("eye corners");
-        let err = fit
-            .points
-            .iter()
-            .zip(&truth.points)
-            .map(|(a, b)| (a - b).norm())
-            .sum::<f64>()
-            / truth.len() as f64
-            / iod;
+        let err = normalised_error(
+            &clutter.join(format!("{name}.asf")),
+            &track.join(format!("{name}.asf3d")),
+            w as u32,
+            h as u32,
+        );
         let status = summary
             .lines()
             .find(|l| l.starts_with(&format!("{name},")))
@@ -226,25 +235,55 @@ fn a_face_that_leaves_is_found_again_where_it_returns() {
     );
     assert_eq!(source(6), "tracked", "{:?}", rows[6]);
     // And in the right place: within 0.05 of the eye distance of face B's truth.
-    let scheme = Scheme::builtin("facecap-sparse").expect("scheme");
     for i in [5, 6] {
-        let truth = read_shape(&clutter.join("w160_001.asf"))
-            .to_pixels(640, 480)
-            .expect("px")
-            .xy();
-        let fit = read_shape(&track.join(format!("f{i}.asf3d")))
-            .to_pixels(640, 480)
-            .expect("px")
-            .xy();
-        let iod = scheme.normalisation_distance(&truth).expect("eye corners");
-        let err = fit
-            .points
-            .iter()
-            .zip(&truth.points)
-            .map(|(a, b)| (a - b).norm())
-            .sum::<f64>()
-            / truth.len() as f64
-            / iod;
+        let err = normalised_error(
+            &clutter.join("w160_001.asf"),
+            &track.join(format!("f{i}.asf3d")),
+            640,
+            480,
+        );
         assert!(err < 0.05, "frame {i}: {err:.3} of the eye distance off");
     }
+}
+
+/// A 600-pixel face (a squinting disgust face of the clutter set, frame `w600_010`) that
+/// the detector's usual pass misses at full size: the second pass while searching, with
+/// its finer pyramid over every face size, finds it, and it is fitted (before, the grid
+/// search failed on it and the frame was lost as `no-face`).
+#[test]
+fn a_large_face_the_first_detection_pass_misses_is_found_by_the_second() {
+    let tmp = tempfile::tempdir().expect("temporary folder");
+    let root = tmp.path();
+    let (db, model) = clutter_set_and_model(root, 5, &["--pose-spread", "2.5"], "600", 11);
+    let one = root.join("one");
+    std::fs::create_dir_all(&one).expect("frame folder");
+    let clutter = db.join("clutter");
+    std::fs::copy(clutter.join("w600_010.png"), one.join("w600_010.png")).expect("copy frame");
+    let track = root.join("track");
+    run_tool(
+        &binary("aam-track"),
+        &[
+            s(&model),
+            "--out",
+            s(&track),
+            "--independent",
+            s(&one),
+            "-q",
+        ],
+    );
+    let summary = std::fs::read_to_string(track.join("summary.csv")).expect("summary.csv");
+    let row: Vec<&str> = summary
+        .lines()
+        .nth(1)
+        .expect("one frame")
+        .split(',')
+        .collect();
+    assert_eq!((row[3], row[7]), ("converged", "detected"), "{row:?}");
+    let err = normalised_error(
+        &clutter.join("w600_010.asf"),
+        &track.join("w600_010.asf3d"),
+        1280,
+        960,
+    );
+    assert!(err < 0.05, "{err:.3} of the eye distance off");
 }

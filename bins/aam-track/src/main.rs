@@ -88,8 +88,9 @@ struct Cli {
     /// differs from that by more than this factor (a large value: never).
     #[arg(long, value_name = "F", default_value_t = 1.6, value_parser = positive)]
     rescale_beyond: f64,
-    /// While searching, when no face of --min-face or more is found, look for faces down
-    /// to this size (slower: the frame is enlarged; at least 20; --min-face or more: never).
+    /// While searching, when no face of --min-face or more is found, look again with a
+    /// finer pyramid for faces of every size down to this one (slower: the frame is
+    /// enlarged; at least 20; --min-face or more: never).
     #[arg(long, value_name = "PX", default_value_t = 24.0, value_parser = finite)]
     search_min_face: f64,
     /// While tracking, check the fit against a face detection around it every N frames

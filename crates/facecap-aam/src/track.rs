@@ -147,9 +147,9 @@ pub struct TrackSettings {
     /// Fit a face on a view scaled to the model's face size ([`crate::view`]) when its
     /// size differs from the model's by more than this factor. Default 1.6.
     pub rescale_beyond: f64,
-    /// While searching and the detector finds no face of its minimum size, look again for
-    /// faces down to this size, pixels (the frame is enlarged for it: about three times
-    /// the time of a normal detection). Default 24.
+    /// While searching and the detector finds no face of its minimum size, look again,
+    /// with a finer pyramid, for faces of every size down to this one, pixels (the frame
+    /// is enlarged for it: about five times the time of a normal detection). Default 24.
     pub search_min_face: f64,
     /// While searching and the detector finds nothing, run the grid search on every
     /// this many frames, the first included (0: never). Default 10.
@@ -218,7 +218,7 @@ pub struct Tracker<'m> {
     fitter: Fitter<'m>,
     settings: TrackSettings,
     detector: Option<FaceDetector>,
-    /// The detector of the small-face pass (made when first needed).
+    /// The detector of the second pass while searching (made when first needed).
     small_detector: Option<FaceDetector>,
     boxes: BoxCalibration,
     loss: LossCalibration,
@@ -256,9 +256,10 @@ fn median(v: &VecDeque<f64>) -> Option<f64> {
     })
 }
 
-/// The detector's pyramid step in the small-face pass (the usual step is 0.7): finds
-/// the clutter set's 40-pixel faces turned by up to 17° that 0.7 misses, for about 1.4
-/// times the time (135 against 95 ms a 640x480 frame on 2 cores, only while searching).
+/// The detector's pyramid step in the second pass while searching (the usual step is
+/// 0.7): finds the clutter set's 40-pixel faces turned by up to 17° and a 600-pixel
+/// squinting face that 0.7 misses, only while searching and when the first pass found
+/// nothing (a 640x480 frame without a face: 183 ms in all, BENCHMARKS.md).
 const SMALL_PYRAMID_FACTOR: f64 = 0.8;
 
 /// A candidate fit of a frame with its judgement.
@@ -443,15 +444,16 @@ impl<'m> Tracker<'m> {
             if faces.is_empty() {
                 faces = self.detect(&grey, None);
             }
-            // Nothing of the usual sizes: look for smaller faces (the frame enlarged),
-            // with a finer pyramid (a face between two of the usual levels is missed
-            // at these sizes: on the clutter set, 40-pixel faces turned by 17°).
+            // Nothing of the usual sizes: look again, for smaller faces too (the frame
+            // enlarged), with a finer pyramid over every size: the cascade misses some
+            // faces at one scale and finds them at a neighbouring one (on the clutter
+            // set, 40-pixel faces turned by 17°, and a 600-pixel squinting face).
             let small = self.settings.search_min_face;
             if faces.is_empty()
                 && let Some(det) = self.detector.as_ref()
                 && small < det.settings().min_face
             {
-                let top = det.settings().min_face * 1.5;
+                let top = det.settings().max_face;
                 if self.small_detector.is_none() {
                     let s = DetectorSettings {
                         pyramid_factor: det.settings().pyramid_factor.max(SMALL_PYRAMID_FACTOR),
@@ -467,7 +469,7 @@ impl<'m> Tracker<'m> {
                     height: grey.height() as f64,
                 };
                 if let Some(d) = self.small_detector.as_mut() {
-                    faces = d.detect_region(&grey, whole, small.max(20.0), Some(top));
+                    faces = d.detect_region(&grey, whole, small.max(20.0), top);
                 }
             }
             saw_face = !faces.is_empty();
