@@ -119,6 +119,22 @@ impl LossCalibration {
         }
     }
 
+    /// The limit for a fit that only the grid search found in a frame where the face
+    /// detector looked and saw no face: the right fits' 99.5th percentile
+    /// (`right_high`) where that is below `T`. The grid keeps the best of many fits, so on
+    /// a frame without a face its best score lies lower than the calibration's single
+    /// wrong starts do (measured on generated empty scenes with the IMM model: down to
+    /// 2.856 against `T` = 2.890, `right_high` = 2.667; BENCHMARKS.md).
+    pub fn unconfirmed_limit(&self) -> f64 {
+        self.threshold.min(self.right_high)
+    }
+
+    /// Whether a fit that only the grid search found, with no face detected anywhere in
+    /// the frame, is found ([`Self::unconfirmed_limit`]).
+    pub fn unconfirmed_verdict(&self, score: f64) -> Option<Evidence> {
+        (score <= self.unconfirmed_limit()).then_some(Evidence::Score)
+    }
+
     /// The limit with a confirming detection.
     pub fn confirmed_limit(&self) -> f64 {
         self.threshold + MARGIN_SHARE * self.margin

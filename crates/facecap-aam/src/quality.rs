@@ -31,7 +31,11 @@
 //!   track's recent frames that passed on their own or with a detection: the residual
 //!   level of this person, camera and light, learnt from the frames that are known to be
 //!   right, so a person whose texture the model explains less well than the training
-//!   faces is not lost for that alone.
+//!   faces is not lost for that alone;
+//! * the right fits' 99.5th percentile, where that is below `T`, for a fit that only the
+//!   grid search found in a frame where the face detector looked and saw no face
+//!   ([`LossCalibration::unconfirmed_limit`]): the grid keeps the best of many fits, so
+//!   on a frame without a face its best lies lower than a single wrong start's.
 //!
 //! Measured on IMM (BENCHMARKS.md): in leave-one-person-out, right and wrong fits
 //! separate completely; on a real video of a person outside the set the right fits

@@ -486,11 +486,22 @@ impl<'m> Tracker<'m> {
             let full = frame.full()?;
             if let Ok(fit) = auto_init(&mut self.fitter, &full, &self.settings.auto) {
                 let score = self.score(&full, &fit)?;
-                let evidence = self.loss.verdict(score, false, None);
+                // Where the detector looked and saw no face at all, the grid's best fit is
+                // the weakest evidence there is: held to a stricter limit (a frame
+                // without a face has grid fits that pass `T`, see
+                // [`LossCalibration::unconfirmed_limit`]).
+                let (evidence, limit) = if self.detector.is_some() && !saw_face {
+                    (
+                        self.loss.unconfirmed_verdict(score),
+                        self.loss.unconfirmed_limit(),
+                    )
+                } else {
+                    (self.loss.verdict(score, false, None), self.loss.threshold)
+                };
                 let a = Attempt {
                     fit,
                     score,
-                    limit: self.loss.threshold,
+                    limit,
                     evidence,
                     source: Source::Grid,
                     detection: None,

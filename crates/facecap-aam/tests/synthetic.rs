@@ -538,13 +538,17 @@ fn tracker_finds_a_face_that_jumps_in_the_frame_where_it_jumps() {
             shape,
         )
     };
-    // Two frames on the left, then the face jumps 31 px to the right.
+    // Two frames on the left, then the face jumps 31 px to the right. No face detector:
+    // the synthetic pattern is no face it can see, and a fit that the grid alone finds
+    // where a detector saw nothing is held to a stricter limit (the right fits' 99.5th
+    // percentile) than this test is about.
     let frames = [frame(-16.0, 0.0), frame(-15.0, 0.0), frame(16.0, 0.0)];
     let run = |reinit_on_loss: bool| {
         let mut tracker = Tracker::new(
             &model,
             TrackSettings {
                 reinit_on_loss,
+                detector: None,
                 ..TrackSettings::default()
             },
         )
@@ -569,6 +573,52 @@ fn tracker_finds_a_face_that_jumps_in_the_frame_where_it_jumps() {
     // Without the immediate re-initialisation the jump frame is lost.
     assert_eq!(without[2].1, FrameStatus::Lost, "{without:?}");
     assert!(without[2].0 > 5.0, "{without:?}");
+}
+
+/// A fit that only the grid search found, in a frame where the face detector looked and
+/// saw no face (the synthetic pattern is no face it can see), is held to the right fits'
+/// 99.5th percentile of the calibration where that is below `T` (the grid's best fit on a
+/// frame without a face can pass `T`); without a detector the limit is `T`.
+#[test]
+fn a_grid_fit_where_the_detector_saw_no_face_is_held_to_the_right_fits_limit() {
+    let spec = SyntheticSpec {
+        images: 14,
+        levels: 2,
+        ..SyntheticSpec::default()
+    };
+    let (_set, model) = build(&spec, &calibrated(2));
+    let loss = model.loss_calibration();
+    assert!(
+        loss.right_high < loss.threshold,
+        "the right fits' 99.5th percentile {} is under T {}",
+        loss.right_high,
+        loss.threshold
+    );
+    let truth = facecap_aam::synthetic::SyntheticTruth {
+        b: [0.5, 0.0],
+        t: [0.0, 0.0],
+        pose: (1.0, 0.0, 2.0, -1.0),
+    };
+    let (img, _) = facecap_aam::synthetic::render(&spec, &truth, 1.0, 0.0).unwrap();
+    let frame = named(facecap_aam::FrameImage::Grey(img), "face");
+    for (detector, limit) in [
+        (TrackSettings::default().detector, loss.right_high),
+        (None, loss.threshold),
+    ] {
+        let with = detector.is_some();
+        let mut tracker = Tracker::new(
+            &model,
+            TrackSettings {
+                detector,
+                ..TrackSettings::default()
+            },
+        )
+        .unwrap();
+        let t = tracker.track(&frame).unwrap();
+        assert_eq!(t.source, Source::Grid, "detector {with}: {t:?}");
+        assert_eq!(t.limit, limit, "detector {with}");
+        assert_eq!(t.status == FrameStatus::Lost, t.score > limit, "{t:?}");
+    }
 }
 
 /// The set converted to another texture channel kind (edge features of the grey images).
