@@ -54,29 +54,26 @@ fn sim3(rng: &mut Rng) -> Similarity<3> {
     )
 }
 
+/// Times the similarity alignment of the first shape onto the second.
+fn bench_align<const D: usize>(c: &mut Criterion, name: &str, shapes: &[Shape<D>]) {
+    c.bench_function(name, |b| {
+        b.iter(|| {
+            align_with(
+                black_box(&shapes[0]),
+                black_box(&shapes[1]),
+                FitKind::Similarity,
+            )
+        })
+    });
+}
+
 fn procrustes(c: &mut Criterion) {
     let mut rng = Rng::new(1);
     let shapes2 = shape_set(&mut rng, 73, 240, sim2);
     let shapes3 = shape_set(&mut rng, 73, 240, sim3);
     let opts = GpaOptions::default();
-    c.bench_function("align_2d_73", |b| {
-        b.iter(|| {
-            align_with(
-                black_box(&shapes2[0]),
-                black_box(&shapes2[1]),
-                FitKind::Similarity,
-            )
-        })
-    });
-    c.bench_function("align_3d_73", |b| {
-        b.iter(|| {
-            align_with(
-                black_box(&shapes3[0]),
-                black_box(&shapes3[1]),
-                FitKind::Similarity,
-            )
-        })
-    });
+    bench_align(c, "align_2d_73", &shapes2);
+    bench_align(c, "align_3d_73", &shapes3);
     c.bench_function("gpa_2d_240x73", |b| {
         b.iter(|| generalized_procrustes(black_box(&shapes2), &opts))
     });

@@ -174,6 +174,18 @@ pub struct Pca {
     pub total_variance: f64,
 }
 
+/// The one argument of a method has `found` values where `expected` are needed.
+fn check_length(expected: usize, found: usize) -> Result<(), PcaError> {
+    if found != expected {
+        return Err(PcaError::DimensionMismatch {
+            index: 0,
+            expected,
+            found,
+        });
+    }
+    Ok(())
+}
+
 impl Pca {
     /// PCA of a `d × n` matrix holding one sample per column, with default options.
     pub fn from_columns(samples: &DMatrix<f64>) -> Result<Self, PcaError> {
@@ -275,37 +287,19 @@ impl Pca {
 
     /// The parameters of a sample: `b = Φᵀ (x − x̄)`.
     pub fn project(&self, x: &DVector<f64>) -> Result<DVector<f64>, PcaError> {
-        if x.len() != self.dim() {
-            return Err(PcaError::DimensionMismatch {
-                index: 0,
-                expected: self.dim(),
-                found: x.len(),
-            });
-        }
+        check_length(self.dim(), x.len())?;
         Ok(self.components.tr_mul(&(x - &self.mean)))
     }
 
     /// The sample for given parameters: `x = x̄ + Φ b`.
     pub fn reconstruct(&self, b: &DVector<f64>) -> Result<DVector<f64>, PcaError> {
-        if b.len() != self.n_modes() {
-            return Err(PcaError::DimensionMismatch {
-                index: 0,
-                expected: self.n_modes(),
-                found: b.len(),
-            });
-        }
+        check_length(self.n_modes(), b.len())?;
         Ok(&self.mean + &self.components * b)
     }
 
     /// The parameters of many samples (one per column): an `m × n` matrix.
     pub fn project_columns(&self, samples: &DMatrix<f64>) -> Result<DMatrix<f64>, PcaError> {
-        if samples.nrows() != self.dim() {
-            return Err(PcaError::DimensionMismatch {
-                index: 0,
-                expected: self.dim(),
-                found: samples.nrows(),
-            });
-        }
+        check_length(self.dim(), samples.nrows())?;
         let mut centred = samples.clone();
         for mut c in centred.column_iter_mut() {
             c -= &self.mean;

@@ -812,21 +812,26 @@ pub fn generalized_procrustes<const D: usize>(
     let mut next = vec![SVector::<f64, D>::zeros(); k];
     let mut aligned = normalised.clone();
     let mut fitted = vec![Similarity::<D>::identity(); shapes.len()];
+    let align_to = |mean: &[SVector<f64, D>],
+                    aligned: &mut [Vec<SVector<f64, D>>],
+                    fitted: &mut [Similarity<D>]| {
+        align_all(
+            &normalised,
+            &stats,
+            mean,
+            fit,
+            options.tangent_projection,
+            aligned,
+            fitted,
+        )
+    };
 
     let mut iterations = 0;
     let mut converged = false;
     while iterations < options.max_iterations {
         iterations += 1;
         // 3. Align all shapes to the mean.
-        align_all(
-            &normalised,
-            &stats,
-            &mean,
-            fit,
-            options.tangent_projection,
-            &mut aligned,
-            &mut fitted,
-        )?;
+        align_to(&mean, &mut aligned, &mut fitted)?;
         // 4. Re-estimate the mean and constrain it.
         for p in next.iter_mut() {
             *p = SVector::zeros();
@@ -850,15 +855,7 @@ pub fn generalized_procrustes<const D: usize>(
         }
     }
     // Final alignment to the returned mean.
-    align_all(
-        &normalised,
-        &stats,
-        &mean,
-        fit,
-        options.tangent_projection,
-        &mut aligned,
-        &mut fitted,
-    )?;
+    align_to(&mean, &mut aligned, &mut fitted)?;
 
     let transforms: Vec<Similarity<D>> =
         fitted.iter().zip(&pre).map(|(f, p)| f.compose(p)).collect();

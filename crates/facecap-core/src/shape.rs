@@ -223,33 +223,35 @@ impl<const D: usize> Shape<D> {
     /// x is multiplied by `width`, y by `height`; any further coordinate is left as it is.
     /// A shape already in pixels is returned unchanged.
     pub fn to_pixels(&self, width: u32, height: u32) -> Result<Self, ShapeError> {
-        Self::check_image_size(width, height)?;
-        if self.coordinates == Coordinates::Pixels {
-            return Ok(self.clone());
-        }
-        let mut out = self.clone();
-        for p in &mut out.points {
-            p[0] *= width as f64;
-            p[1] *= height as f64;
-        }
-        out.coordinates = Coordinates::Pixels;
-        Ok(out)
+        self.converted(width, height, Coordinates::Pixels, |v, size| v * size)
     }
 
     /// Converts pixel coordinates to relative ones for an image of the given size.
     ///
     /// The inverse of [`Shape::to_pixels`]. A relative shape is returned unchanged.
     pub fn to_relative(&self, width: u32, height: u32) -> Result<Self, ShapeError> {
+        self.converted(width, height, Coordinates::Relative, |v, size| v / size)
+    }
+
+    /// The shape in coordinates `to`, x mapped by `op` with `width`, y with `height`; a
+    /// shape already in `to` is returned unchanged.
+    fn converted(
+        &self,
+        width: u32,
+        height: u32,
+        to: Coordinates,
+        op: fn(f64, f64) -> f64,
+    ) -> Result<Self, ShapeError> {
         Self::check_image_size(width, height)?;
-        if self.coordinates == Coordinates::Relative {
+        if self.coordinates == to {
             return Ok(self.clone());
         }
         let mut out = self.clone();
         for p in &mut out.points {
-            p[0] /= width as f64;
-            p[1] /= height as f64;
+            p[0] = op(p[0], width as f64);
+            p[1] = op(p[1], height as f64);
         }
-        out.coordinates = Coordinates::Relative;
+        out.coordinates = to;
         Ok(out)
     }
 }

@@ -251,6 +251,17 @@ pub struct FittedPoints {
     pub height: usize,
 }
 
+/// Fails with the index of the first point that is not finite.
+fn check_finite(points: &[Vector2<f64>]) -> Result<(), ShapeError> {
+    match points
+        .iter()
+        .position(|p| !(p.x.is_finite() && p.y.is_finite()))
+    {
+        Some(index) => Err(ShapeError::NonFinite { index }),
+        None => Ok(()),
+    }
+}
+
 /// Scales and translates points so that their bounding box is `width - 1 - 2 margin`
 /// pixels wide with its top-left corner at `(margin, margin)`.
 ///
@@ -261,12 +272,7 @@ pub fn fit_points_to_width(
     width: usize,
     margin: f64,
 ) -> Result<FittedPoints, WarpError> {
-    if let Some(index) = points
-        .iter()
-        .position(|p| !(p.x.is_finite() && p.y.is_finite()))
-    {
-        return Err(ShapeError::NonFinite { index }.into());
-    }
+    check_finite(points)?;
     let first = points
         .first()
         .ok_or_else(|| ShapeError::Degenerate("no points".into()))?;
@@ -369,12 +375,7 @@ impl ReferenceFrame {
         width: usize,
         height: usize,
     ) -> Result<Self, WarpError> {
-        if let Some(index) = shape
-            .iter()
-            .position(|p| !(p.x.is_finite() && p.y.is_finite()))
-        {
-            return Err(ShapeError::NonFinite { index }.into());
-        }
+        check_finite(&shape)?;
         triangulation.validate(shape.len())?;
         if triangulation.len() >= u32::MAX as usize
             || width.saturating_mul(height) > MAX_FRAME_PIXELS

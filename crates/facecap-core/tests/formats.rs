@@ -82,14 +82,8 @@ fn read_shape_dispatches_and_names_the_file() {
                 connects_from: 0,
                 connects_to: 1,
                 user: None,
-            },
-            PointInfo {
-                path: 0,
-                point_type: PointType(PointType::OPEN_PATH),
-                connects_from: 0,
-                connects_to: 1,
-                user: None,
-            },
+            };
+            2
         ],
         coordinates: Coordinates::Relative,
         host_image: Some("face.png".into()),

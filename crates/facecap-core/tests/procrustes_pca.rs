@@ -2,7 +2,7 @@
 
 use facecap_core::pca::{CovarianceNorm, Pca, PcaError, PcaMethod, PcaOptions, Truncation};
 use facecap_core::procrustes::{
-    FitKind, GpaOptions, ProcrustesError, Similarity, align, align_points, align_with,
+    Alignment, FitKind, GpaOptions, ProcrustesError, Similarity, align, align_points, align_with,
     centroid_size, generalized_procrustes, procrustes_distance,
 };
 use facecap_core::rng::Rng;
@@ -169,43 +169,45 @@ fn translation_scale_and_translation_fits() {
     ));
 }
 
+/// Aligns `source` onto `target` with coordinate `axis` mirrored, by the similarity and the
+/// rigid fit: each is still a proper rotation and leaves a residual. Returns the mirrored
+/// target and the two fits.
+fn proper_fits_onto_mirror<const D: usize>(
+    source: &Shape<D>,
+    target: &Shape<D>,
+    axis: usize,
+) -> (Shape<D>, [Alignment<D>; 2]) {
+    let mut mirrored = target.clone();
+    for p in &mut mirrored.points {
+        p[axis] = -p[axis];
+    }
+    let fits = [FitKind::Similarity, FitKind::Rigid].map(|fit| {
+        let a = align_with(source, &mirrored, fit).unwrap();
+        let r = DMatrix::from_column_slice(D, D, a.transform.rotation.as_slice());
+        assert!(
+            (r.determinant() - 1.0).abs() < 1e-12,
+            "det {}",
+            r.determinant()
+        );
+        assert!((r.transpose() * &r - DMatrix::identity(D, D)).abs().max() < 1e-12);
+        assert!(a.sum_squared_error > 1e-3);
+        a
+    });
+    (mirrored, fits)
+}
+
 #[test]
 fn mirrored_target_gives_proper_rotation() {
     let mut rng = Rng::new(6);
     // 2D: mirror x.
     let source: Shape2 = random_shape(&mut rng, 30, 4.0);
-    let mut mirrored = source.clone();
-    for p in &mut mirrored.points {
-        p[0] = -p[0];
-    }
-    for fit in [FitKind::Similarity, FitKind::Rigid] {
-        let a = align_with(&source, &mirrored, fit).unwrap();
-        let r = a.transform.rotation;
-        assert!(
-            (r.determinant() - 1.0).abs() < 1e-12,
-            "det {}",
-            r.determinant()
-        );
-        assert!((r.transpose() * r - Matrix2::identity()).abs().max() < 1e-12);
-        assert!(a.sum_squared_error > 1e-3);
-    }
+    proper_fits_onto_mirror(&source, &source, 0);
     // 3D: mirror z; the best reflection would fit exactly, a rotation cannot.
     let source: Shape3 = random_shape(&mut rng, 30, 4.0);
     let truth = random_similarity3(&mut rng);
-    let mut mirrored = truth.apply(&source);
-    for p in &mut mirrored.points {
-        p[2] = -p[2];
-    }
-    for fit in [FitKind::Similarity, FitKind::Rigid] {
-        let a = align_with(&source, &mirrored, fit).unwrap();
+    let (mirrored, fits) = proper_fits_onto_mirror(&source, &truth.apply(&source), 2);
+    for a in fits {
         let r = a.transform.rotation;
-        assert!(
-            (r.determinant() - 1.0).abs() < 1e-12,
-            "det {}",
-            r.determinant()
-        );
-        assert!((r.transpose() * r - Matrix3::identity()).abs().max() < 1e-12);
-        assert!(a.sum_squared_error > 1e-3);
         // And it is the best rotation: no small perturbation does better.
         let sse = |rot: Matrix3<f64>| {
             let t = Similarity::new(a.transform.scale, rot, SVector::zeros());
