@@ -2,9 +2,66 @@
 //!
 //! Outputs are written atomically: to a temporary file in the destination folder, then
 //! renamed over the destination, so a crash or an error never leaves a half-written file.
+//!
+//! The errors of reading a file name it: [`FileError`] (the file could not be read or
+//! written) and [`LineError`] (a line of it is malformed), shared by every crate that reads
+//! its own file formats.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
+
+/// A file could not be read or written: `{path}: {source}`.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {source}", path.display())]
+pub struct FileError {
+    /// The file.
+    pub path: PathBuf,
+    /// The underlying error.
+    #[source]
+    pub source: std::io::Error,
+}
+
+impl FileError {
+    /// Names `path` in an I/O error: `.map_err(FileError::at(path))`.
+    pub fn at(path: &Path) -> impl Fn(std::io::Error) -> FileError + Copy + '_ {
+        move |source| FileError {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+}
+
+/// A line of a file is malformed: `{path}:{line}: {message}`.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{}:{line}: {message}", path.display())]
+pub struct LineError {
+    /// The file.
+    pub path: PathBuf,
+    /// 1-based line number.
+    pub line: usize,
+    /// What is wrong.
+    pub message: String,
+}
+
+/// The whole file as text; the error names the file.
+pub fn read_to_string(path: &Path) -> Result<String, FileError> {
+    std::fs::read_to_string(path).map_err(FileError::at(path))
+}
+
+/// The whole file; the error names the file.
+pub fn read(path: &Path) -> Result<Vec<u8>, FileError> {
+    std::fs::read(path).map_err(FileError::at(path))
+}
+
+/// The files in `dir` named `*.ext`, sorted (entries that cannot be read are passed over).
+pub fn files_with_extension(dir: &Path, ext: &str) -> std::io::Result<Vec<PathBuf>> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == ext))
+        .collect();
+    files.sort();
+    Ok(files)
+}
 
 /// Writes `bytes` to `path` atomically (temporary file in the same folder, then rename).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {

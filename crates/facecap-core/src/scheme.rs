@@ -80,10 +80,11 @@
 //! ```
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::Deserialize;
 
+use crate::fsutil::FileError;
 use crate::shape::Shape;
 
 /// Names of the groups with a meaning that facecap relies on.
@@ -153,14 +154,8 @@ const BUILTINS: &[(&str, &str)] = &[
 #[derive(Debug, thiserror::Error)]
 pub enum SchemeError {
     /// The scheme file could not be read.
-    #[error("cannot read scheme file {}: {source}", path.display())]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// What went wrong.
-        #[source]
-        source: std::io::Error,
-    },
+    #[error("cannot read scheme file {0}")]
+    Io(#[from] FileError),
     /// The text is not TOML, or not of the scheme's shape (missing key, wrong type,
     /// unknown key).
     #[error("{origin}: not a valid scheme file: {message}")]
@@ -274,10 +269,7 @@ impl Scheme {
     /// Reads and validates a scheme file.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Scheme, SchemeError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| SchemeError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = crate::fsutil::read_to_string(path)?;
         Self::from_toml_str(&text, &path.display().to_string())
     }
 

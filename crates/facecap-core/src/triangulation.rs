@@ -26,11 +26,12 @@
 //! meshes are comparable and so that signed areas mean something (a fitted shape whose
 //! triangle has flipped sign has folded over).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use nalgebra::Vector2;
 use spade::{DelaunayTriangulation, HasPosition, Point2, Triangulation as _};
 
+use crate::fsutil::{FileError, LineError};
 use crate::shape::Shape2;
 
 /// Errors of building, reading or checking a triangulation.
@@ -80,24 +81,12 @@ pub enum TriangulationError {
         index: usize,
     },
     /// A triangulation file could not be read or written.
-    #[error("{}: {source}", path.display())]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// The underlying error.
-        #[source]
-        source: std::io::Error,
-    },
-    /// A line of a triangulation file is malformed or refers to a missing point.
-    #[error("{}:{line}: {message}", file.display())]
-    Parse {
-        /// The file (`<string>` when parsed from text).
-        file: PathBuf,
-        /// 1-based line number.
-        line: usize,
-        /// What is wrong.
-        message: String,
-    },
+    #[error(transparent)]
+    Io(#[from] FileError),
+    /// A line of a triangulation file is malformed or refers to a missing point (the file
+    /// is `<string>` when parsed from text).
+    #[error(transparent)]
+    Parse(#[from] LineError),
 }
 
 /// A triangle mesh over the points of a shape: index triples into the points.
@@ -426,10 +415,12 @@ pub fn parse_triangulation(
         if line.is_empty() || line.starts_with('#') {
             continue;
         }
-        let err = |message: String| TriangulationError::Parse {
-            file: file.to_path_buf(),
-            line: n + 1,
-            message,
+        let err = |message: String| {
+            TriangulationError::Parse(LineError {
+                path: file.to_path_buf(),
+                line: n + 1,
+                message,
+            })
         };
         let fields: Vec<&str> = line.split_whitespace().collect();
         if fields.len() != 3 {
@@ -463,21 +454,14 @@ pub fn read_triangulation(
     path: &Path,
     point_count: Option<usize>,
 ) -> Result<Triangulation, TriangulationError> {
-    let text = std::fs::read_to_string(path).map_err(|source| TriangulationError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let text = crate::fsutil::read_to_string(path)?;
     parse_triangulation(&text, path, point_count)
 }
 
 /// Writes a triangulation file atomically, in the format [`read_triangulation`] reads.
 pub fn write_triangulation(path: &Path, tri: &Triangulation) -> Result<(), TriangulationError> {
-    crate::fsutil::write_atomic(path, tri.to_text().as_bytes()).map_err(|source| {
-        TriangulationError::Io {
-            path: path.to_path_buf(),
-            source,
-        }
-    })
+    crate::fsutil::write_atomic(path, tri.to_text().as_bytes()).map_err(FileError::at(path))?;
+    Ok(())
 }
 
 #[cfg(test)]

@@ -180,7 +180,7 @@ fn scheme_files_read_from_disk() {
 
     let missing = dir.path().join("missing.toml");
     let e = Scheme::from_file(&missing).unwrap_err();
-    assert!(matches!(e, SchemeError::Io { .. }));
+    assert!(matches!(e, SchemeError::Io(_)));
     assert!(e.to_string().contains("missing.toml"), "{e}");
 }
 
@@ -391,13 +391,7 @@ fn data_dir(name: &str) -> Option<PathBuf> {
 }
 
 fn asf_files(dir: &Path) -> Vec<PathBuf> {
-    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "asf"))
-        .collect();
-    v.sort();
-    v
+    facecap_core::fsutil::files_with_extension(dir, "asf").unwrap()
 }
 
 struct Pts<'a> {
