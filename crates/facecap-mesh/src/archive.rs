@@ -5,6 +5,7 @@
 //! them and `facecap-synth` animates its ICT head with them.
 
 use crate::MeshError;
+use facecap_core::fsutil::{FileError, LineError};
 use nalgebra::Vector3;
 use std::io::Read;
 use std::path::Path;
@@ -20,11 +21,11 @@ pub fn obj_positions(text: &str, name: &Path) -> Result<Vec<Vector3<f64>>, MeshE
         match (it.next(), it.next(), it.next()) {
             (Some(Ok(x)), Some(Ok(y)), Some(Ok(z))) => out.push(Vector3::new(x, y, z)),
             _ => {
-                return Err(MeshError::Parse {
+                return Err(MeshError::Parse(LineError {
                     path: name.to_path_buf(),
                     line: ln + 1,
                     message: "malformed vertex".into(),
-                });
+                }));
             }
         }
     }
@@ -37,10 +38,7 @@ pub type NamedPositions = (String, Vec<Vector3<f64>>);
 /// Every `.obj` in the `.tar.gz` archive at `path`: (file stem, vertex positions), sorted
 /// by name. Errors name the archive (and the member, as `ARCHIVE:MEMBER`).
 pub fn read_obj_archive(path: &Path) -> Result<Vec<NamedPositions>, MeshError> {
-    let io = |source| MeshError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
+    let io = FileError::at(path);
     let file = std::fs::File::open(path).map_err(io)?;
     let mut ar = tar::Archive::new(flate2::read::GzDecoder::new(std::io::BufReader::new(file)));
     let mut out = Vec::new();

@@ -48,6 +48,7 @@ mod ray;
 pub use graph::{Adjacency, UNREACHED};
 pub use ray::{Ray, RayHit};
 
+use facecap_core::fsutil::{FileError, LineError};
 use nalgebra::{Vector2, Vector3};
 use std::ops::Range;
 use std::path::PathBuf;
@@ -56,23 +57,11 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum MeshError {
     /// The file could not be read or written.
-    #[error("{path}: {source}")]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// The underlying error.
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Io(#[from] FileError),
     /// A line of an `.obj` file is malformed.
-    #[error("{path}:{line}: {message}")]
-    Parse {
-        /// The file.
-        path: PathBuf,
-        /// 1-based line number.
-        line: usize,
-        /// What is wrong.
-        message: String,
-    },
+    #[error(transparent)]
+    Parse(#[from] LineError),
     /// The `.obj` file has vertices but no faces (a point cloud is not a puppet).
     #[error("{path}: no faces (the file has {vertices} vertices but no 'f' lines)")]
     NoFaces {
@@ -421,6 +410,14 @@ impl TriMesh {
 
     /// The undirected edges of the mesh, each once as `(low, high)`, sorted.
     pub fn edges(&self) -> Vec<(u32, u32)> {
+        let mut e = self.triangle_edges();
+        e.dedup();
+        e
+    }
+
+    /// The edges of every triangle as `(low, high)`, sorted, an edge once for each triangle
+    /// that has it (degenerate edges left out).
+    fn triangle_edges(&self) -> Vec<(u32, u32)> {
         let mut e: Vec<(u32, u32)> = self
             .triangles
             .iter()
@@ -429,21 +426,13 @@ impl TriMesh {
             .filter(|(a, b)| a != b)
             .collect();
         e.sort_unstable();
-        e.dedup();
         e
     }
 
     /// The edges used by exactly one triangle (the borders of holes and of open meshes),
     /// each as `(low, high)`, sorted.
     pub fn boundary_edges(&self) -> Vec<(u32, u32)> {
-        let mut e: Vec<(u32, u32)> = self
-            .triangles
-            .iter()
-            .flat_map(|&[a, b, c]| [(a, b), (b, c), (c, a)])
-            .map(|(a, b)| if a < b { (a, b) } else { (b, a) })
-            .filter(|(a, b)| a != b)
-            .collect();
-        e.sort_unstable();
+        let e = self.triangle_edges();
         let mut out = Vec::new();
         let mut i = 0;
         while i < e.len() {

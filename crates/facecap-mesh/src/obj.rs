@@ -8,6 +8,7 @@
 //! Vertex numbering is exactly the file's `v` order.
 
 use crate::{Material, MeshError, Part, TriMesh};
+use facecap_core::fsutil::{self, FileError, LineError};
 use nalgebra::{Vector2, Vector3};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -19,10 +20,7 @@ impl TriMesh {
     /// out of range, faces with fewer than three corners, and files without faces.
     pub fn load_obj(path: impl AsRef<Path>) -> Result<TriMesh, MeshError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| MeshError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = fsutil::read_to_string(path)?;
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         parse_obj(&text, path, Some(&dir))
     }
@@ -43,10 +41,6 @@ impl TriMesh {
     /// written too (also atomically) and referenced by `mtllib`.
     pub fn write_obj(&self, path: impl AsRef<Path>) -> Result<(), MeshError> {
         let path = path.as_ref();
-        let io_err = |source| MeshError::Io {
-            path: path.to_path_buf(),
-            source,
-        };
         self.validate()?;
         let mtl_name = if self.materials.is_empty() {
             None
@@ -67,15 +61,10 @@ impl TriMesh {
                     mtl.push_str(&format!("map_Kd {t}\n"));
                 }
             }
-            facecap_core::fsutil::write_atomic(&mtl_path, mtl.as_bytes()).map_err(|source| {
-                MeshError::Io {
-                    path: mtl_path.clone(),
-                    source,
-                }
-            })?;
+            fsutil::write_atomic(&mtl_path, mtl.as_bytes()).map_err(FileError::at(&mtl_path))?;
             Some(name)
         };
-        facecap_core::fsutil::write_atomic_with(path, |w| {
+        fsutil::write_atomic_with(path, |w| {
             writeln!(w, "# written by facecap-mesh")?;
             if let Some(n) = &mtl_name {
                 writeln!(w, "mtllib {n}")?;
@@ -115,7 +104,8 @@ impl TriMesh {
             }
             Ok(())
         })
-        .map_err(io_err)
+        .map_err(FileError::at(path))?;
+        Ok(())
     }
 }
 
@@ -149,10 +139,12 @@ impl PartBuilder {
 }
 
 fn parse_obj(text: &str, path: &Path, mtl_dir: Option<&Path>) -> Result<TriMesh, MeshError> {
-    let perr = |line: usize, message: String| MeshError::Parse {
-        path: path.to_path_buf(),
-        line,
-        message,
+    let perr = |line: usize, message: String| {
+        MeshError::Parse(LineError {
+            path: path.to_path_buf(),
+            line,
+            message,
+        })
     };
     let mut positions: Vec<Vector3<f64>> = Vec::new();
     let mut texcoords: Vec<Vector2<f64>> = Vec::new();
@@ -182,6 +174,15 @@ fn parse_obj(text: &str, path: &Path, mtl_dir: Option<&Path>) -> Result<TriMesh,
         }
         Ok(v)
     };
+    let parse_vector3 = |it: &mut std::str::SplitWhitespace,
+                         line: usize,
+                         what: &str|
+     -> Result<Vector3<f64>, MeshError> {
+        let x = parse_f(it.next(), line, what)?;
+        let y = parse_f(it.next(), line, what)?;
+        let z = parse_f(it.next(), line, what)?;
+        Ok(Vector3::new(x, y, z))
+    };
 
     for (ln0, raw) in text.lines().enumerate() {
         let ln = ln0 + 1;
@@ -192,12 +193,7 @@ fn parse_obj(text: &str, path: &Path, mtl_dir: Option<&Path>) -> Result<TriMesh,
         let mut it = line.split_whitespace();
         let Some(key) = it.next() else { continue };
         match key {
-            "v" => {
-                let x = parse_f(it.next(), ln, "vertex")?;
-                let y = parse_f(it.next(), ln, "vertex")?;
-                let z = parse_f(it.next(), ln, "vertex")?;
-                positions.push(Vector3::new(x, y, z));
-            }
+            "v" => positions.push(parse_vector3(&mut it, ln, "vertex")?),
             "vt" => {
                 let u = parse_f(it.next(), ln, "texture coordinate")?;
                 let v = match it.next() {
@@ -206,12 +202,7 @@ fn parse_obj(text: &str, path: &Path, mtl_dir: Option<&Path>) -> Result<TriMesh,
                 };
                 texcoords.push(Vector2::new(u, v));
             }
-            "vn" => {
-                let x = parse_f(it.next(), ln, "normal")?;
-                let y = parse_f(it.next(), ln, "normal")?;
-                let z = parse_f(it.next(), ln, "normal")?;
-                file_normals.push(Vector3::new(x, y, z));
-            }
+            "vn" => file_normals.push(parse_vector3(&mut it, ln, "normal")?),
             "f" => {
                 poly.clear();
                 for c in it {

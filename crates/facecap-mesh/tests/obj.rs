@@ -35,8 +35,8 @@ f 3 4 8 7
 f 4 1 5 -1
 ";
 
-#[test]
-fn cube_parts_materials_and_normals() {
+/// [`CUBE`] and its material library written to a new folder, and the cube read back.
+fn load_cube() -> (tempfile::TempDir, TriMesh) {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("cube.obj"), CUBE).unwrap();
     std::fs::write(
@@ -45,6 +45,12 @@ fn cube_parts_materials_and_normals() {
     )
     .unwrap();
     let m = TriMesh::load_obj(dir.path().join("cube.obj")).unwrap();
+    (dir, m)
+}
+
+#[test]
+fn cube_parts_materials_and_normals() {
+    let (_dir, m) = load_cube();
     assert_eq!(m.vertex_count(), 8);
     assert_eq!(m.triangle_count(), 12);
     let names: Vec<_> = m
@@ -90,14 +96,7 @@ fn cube_parts_materials_and_normals() {
 
 #[test]
 fn write_read_round_trip() {
-    let dir = tempfile::tempdir().unwrap();
-    std::fs::write(dir.path().join("cube.obj"), CUBE).unwrap();
-    std::fs::write(
-        dir.path().join("cube.mtl"),
-        "newmtl red\nKd 1 0 0\nnewmtl blue\nKd 0 0 1\n",
-    )
-    .unwrap();
-    let m = TriMesh::load_obj(dir.path().join("cube.obj")).unwrap();
+    let (dir, m) = load_cube();
     let out = dir.path().join("again.obj");
     m.write_obj(&out).unwrap();
     assert!(dir.path().join("again.mtl").exists());
@@ -144,7 +143,7 @@ fn bad_files_give_clear_errors() {
     assert!(e.to_string().contains("at least 3"), "{e}");
 
     let e = TriMesh::load_obj(dir.path().join("missing.obj")).unwrap_err();
-    assert!(matches!(e, MeshError::Io { .. }) && e.to_string().contains("missing.obj"));
+    assert!(matches!(e, MeshError::Io(_)) && e.to_string().contains("missing.obj"));
 
     assert!(TriMesh::from_triangles(vec![Vector3::zeros()], vec![[0, 0, 1]]).is_err());
 }
