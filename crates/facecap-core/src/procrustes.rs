@@ -73,7 +73,11 @@
 //! assert!(gpa.converged);
 //! ```
 
-use nalgebra::{DMatrix, Matrix2, Matrix3, Matrix4, SMatrix, SVector, Vector2};
+use nalgebra::allocator::Allocator;
+use nalgebra::{
+    DMatrix, DefaultAllocator, DimDiff, DimSub, Matrix2, Matrix3, Matrix4, OMatrix, SMatrix,
+    SVector, U1, Vector2,
+};
 
 use crate::shape::Shape;
 
@@ -436,6 +440,22 @@ fn spread<const D: usize>(
     Ok((c, centred))
 }
 
+/// The eigenvalues of a symmetric matrix.
+fn symmetric_eigenvalues<D>(m: OMatrix<f64, D, D>) -> Result<Vec<f64>, ProcrustesError>
+where
+    D: DimSub<U1>,
+    DefaultAllocator: Allocator<D, D> + Allocator<D> + Allocator<DimDiff<D, U1>>,
+{
+    Ok(
+        nalgebra::SymmetricEigen::try_new(m, f64::EPSILON, MAX_DECOMPOSITION_ITERATIONS)
+            .ok_or(ProcrustesError::DecompositionFailed)?
+            .eigenvalues
+            .iter()
+            .copied()
+            .collect(),
+    )
+}
+
 /// Errors if the centred points span fewer than `D − 1` dimensions (a rotation to or from
 /// them is undetermined). Only meaningful for `D ≥ 3`.
 fn check_rank<const D: usize>(
@@ -450,22 +470,10 @@ fn check_rank<const D: usize>(
         let q = p - c;
         acc + q * q.transpose()
     });
-    let mut eig: Vec<f64> = if D == 3 {
-        let m = Matrix3::from_fn(|i, j| scatter[(i, j)]);
-        nalgebra::SymmetricEigen::try_new(m, f64::EPSILON, MAX_DECOMPOSITION_ITERATIONS)
-            .ok_or(ProcrustesError::DecompositionFailed)?
-            .eigenvalues
-            .iter()
-            .copied()
-            .collect()
+    let mut eig = if D == 3 {
+        symmetric_eigenvalues(Matrix3::from_fn(|i, j| scatter[(i, j)]))?
     } else {
-        let m = DMatrix::from_fn(D, D, |i, j| scatter[(i, j)]);
-        nalgebra::SymmetricEigen::try_new(m, f64::EPSILON, MAX_DECOMPOSITION_ITERATIONS)
-            .ok_or(ProcrustesError::DecompositionFailed)?
-            .eigenvalues
-            .iter()
-            .copied()
-            .collect()
+        symmetric_eigenvalues(DMatrix::from_fn(D, D, |i, j| scatter[(i, j)]))?
     };
     eig.sort_by(|a, b| b.total_cmp(a));
     if !finite_above(eig[D - 2], RANK_TOLERANCE * eig[0]) {

@@ -78,36 +78,40 @@ fn assert_same_transform<const D: usize>(a: &Similarity<D>, b: &Similarity<D>, t
 
 // ---------------------------------------------------------------- Procrustes: two shapes
 
-#[test]
-fn recovers_random_similarity_2d() {
-    let mut rng = Rng::new(1);
+/// Fifty random shapes, each aligned onto a random similarity of itself: the fit finds the
+/// similarity exactly; `more` checks each (source, target, truth, fit) further.
+fn recovers_random_similarities<const D: usize>(
+    seed: u64,
+    random_similarity: fn(&mut Rng) -> Similarity<D>,
+    more: impl Fn(&Shape<D>, &Shape<D>, &Similarity<D>, &Alignment<D>),
+) {
+    let mut rng = Rng::new(seed);
     for _ in 0..50 {
         let n = rng_count(&mut rng, 20, 73);
-        let source: Shape2 = random_shape(&mut rng, n, 10.0);
-        let truth = random_similarity2(&mut rng);
+        let source: Shape<D> = random_shape(&mut rng, n, 10.0);
+        let truth = random_similarity(&mut rng);
         let target = truth.apply(&source);
         let a = align_with(&source, &target, FitKind::Similarity).unwrap();
         assert_same_transform(&a.transform, &truth, 1e-9);
         assert!(a.rms < 1e-9, "rms {}", a.rms);
-        assert!(a.procrustes_distance < 1e-9);
-        assert!((a.transform.angle() - truth.angle()).abs() < 1e-9);
-        assert_same_transform(&align(&source, &target).unwrap(), &truth, 1e-9);
+        more(&source, &target, &truth, &a);
     }
 }
 
 #[test]
+fn recovers_random_similarity_2d() {
+    recovers_random_similarities(1, random_similarity2, |source, target, truth, a| {
+        assert!(a.procrustes_distance < 1e-9);
+        assert!((a.transform.angle() - truth.angle()).abs() < 1e-9);
+        assert_same_transform(&align(source, target).unwrap(), truth, 1e-9);
+    });
+}
+
+#[test]
 fn recovers_random_similarity_3d() {
-    let mut rng = Rng::new(2);
-    for _ in 0..50 {
-        let n = rng_count(&mut rng, 20, 73);
-        let source: Shape3 = random_shape(&mut rng, n, 10.0);
-        let truth = random_similarity3(&mut rng);
-        let target = truth.apply(&source);
-        let a = align_with(&source, &target, FitKind::Similarity).unwrap();
-        assert_same_transform(&a.transform, &truth, 1e-9);
-        assert!(a.rms < 1e-9, "rms {}", a.rms);
-        assert!(max_point_distance(&a.transform.apply(&source), &target) < 1e-9);
-    }
+    recovers_random_similarities(2, random_similarity3, |source, target, _, a| {
+        assert!(max_point_distance(&a.transform.apply(source), target) < 1e-9);
+    });
 }
 
 #[test]
