@@ -337,6 +337,29 @@ pub fn parse(text: &str) -> Result<CalibrationFile, CalibFileError> {
     Ok(CalibrationFile { rig, rectification })
 }
 
+/// The keys of a camera section that [`to_string`] writes, in order.
+const CAMERA_KEYS: [&str; 10] = [
+    "Cx", "Cy", "f", "fy", "alpha", "kappa1", "kappa2", "kappa3", "tau1", "tau2",
+];
+
+/// `key value` lines, one for each key and its value.
+fn write_keys(s: &mut String, keys: &[&str], values: &[f64]) {
+    use std::fmt::Write;
+    for (k, v) in keys.iter().zip(values) {
+        let _ = writeln!(s, "{k} {}", num(*v));
+    }
+}
+
+/// A `name` line, then the three rows of a matrix with `columns` columns, indented.
+fn write_matrix(s: &mut String, name: &str, columns: usize, at: impl Fn(usize, usize) -> f64) {
+    use std::fmt::Write;
+    let _ = writeln!(s, "{name}");
+    for row in 0..3 {
+        let v: Vec<String> = (0..columns).map(|c| num(at(row, c))).collect();
+        let _ = writeln!(s, "  {}", v.join(" "));
+    }
+}
+
 /// The text of an SVS parameter file for a rig and (optionally) its rectification.
 pub fn to_string(rig: &StereoRig, rect: Option<&Rectification>) -> String {
     use std::fmt::Write;
@@ -351,16 +374,8 @@ pub fn to_string(rig: &StereoRig, rect: Option<&Rectification>) -> String {
     let _ = writeln!(s, "\n[image]\nhave_rect {}", u8::from(rect.is_some()));
     let _ = writeln!(s, "\n[stereo]\nframe 1.0");
     let _ = writeln!(s, "\n[external]");
-    for (k, v) in [
-        ("Tx", t.x),
-        ("Ty", t.y),
-        ("Tz", t.z),
-        ("Rx", om.x),
-        ("Ry", om.y),
-        ("Rz", om.z),
-    ] {
-        let _ = writeln!(s, "{k} {}", num(v));
-    }
+    let external = [t.x, t.y, t.z, om.x, om.y, om.z];
+    write_keys(&mut s, &["Tx", "Ty", "Tz", "Rx", "Ry", "Rz"], &external);
     for (name, cam, pr) in [
         ("left camera", &rig.left, rect.map(|r| (r.p1, r.r1))),
         ("right camera", &rig.right, rect.map(|r| (r.p2, r.r2))),
@@ -374,31 +389,22 @@ pub fn to_string(rig: &StereoRig, rect: Option<&Rectification>) -> String {
             rig.image_size.width, rig.image_size.height
         );
         let _ = writeln!(s, "dpx 0.006\ndpy 0.006\nsx 1.0");
-        for (k, v) in [
-            ("Cx", i.cx),
-            ("Cy", i.cy),
-            ("f", i.fx),
-            ("fy", i.fy),
-            ("alpha", i.skew / i.fx),
-            ("kappa1", d.k1),
-            ("kappa2", d.k2),
-            ("kappa3", d.k3),
-            ("tau1", d.p1),
-            ("tau2", d.p2),
-        ] {
-            let _ = writeln!(s, "{k} {}", num(v));
-        }
+        let values = [
+            i.cx,
+            i.cy,
+            i.fx,
+            i.fy,
+            i.skew / i.fx,
+            d.k1,
+            d.k2,
+            d.k3,
+            d.p1,
+            d.p2,
+        ];
+        write_keys(&mut s, &CAMERA_KEYS, &values);
         if let Some((p, r)) = pr {
-            let _ = writeln!(s, "proj");
-            for row in 0..3 {
-                let v: Vec<String> = (0..4).map(|c| num(p[(row, c)])).collect();
-                let _ = writeln!(s, "  {}", v.join(" "));
-            }
-            let _ = writeln!(s, "rect");
-            for row in 0..3 {
-                let v: Vec<String> = (0..3).map(|c| num(r[(row, c)])).collect();
-                let _ = writeln!(s, "  {}", v.join(" "));
-            }
+            write_matrix(&mut s, "proj", 4, |row, c| p[(row, c)]);
+            write_matrix(&mut s, "rect", 3, |row, c| r[(row, c)]);
         }
     }
     let _ = writeln!(s, "\n[global]");
