@@ -5,7 +5,7 @@
 use facecap_camera::{Camera, ImageSize, Pose};
 use nalgebra::{DMatrix, Matrix3, Rotation3, Vector2, Vector3};
 
-use crate::lm::{LmOptions, Problem, levenberg_marquardt};
+use crate::lm::{LmOptions, LmResult, Problem, levenberg_marquardt};
 use crate::model::*;
 use crate::zhang;
 
@@ -99,6 +99,27 @@ pub(crate) fn rot_of(p: &[f64]) -> Matrix3<f64> {
     Rotation3::from_scaled_axis(Vector3::new(p[0], p[1], p[2])).into_inner()
 }
 
+/// Levenberg-Marquardt from `p0`, at most `max_iters` iterations; a non-finite final cost
+/// is [`CalibError::Diverged`].
+pub(crate) fn solve(
+    problem: &impl Problem,
+    p0: &[f64],
+    max_iters: usize,
+) -> Result<LmResult, CalibError> {
+    let lm = levenberg_marquardt(
+        problem,
+        p0,
+        &LmOptions {
+            max_iters,
+            ..Default::default()
+        },
+    );
+    if !lm.cost.is_finite() {
+        return Err(CalibError::Diverged);
+    }
+    Ok(lm)
+}
+
 #[inline]
 pub(crate) fn step_of(v: f64) -> f64 {
     1e-6 * v.abs().max(1e-2)
@@ -173,27 +194,17 @@ impl Problem for MonoProblem<'_> {
                 }
             }
             // pose
+            let at_pose = |q: &[f64; 6], out: &mut [f64]| {
+                let t = Vector3::new(q[3], q[4], q[5]);
+                view_residuals(&cam0, &rot_of(q), &t, self.object, obs, out);
+            };
             for j in 0..6 {
                 let h = if j < 3 { 1e-7 } else { step_of(q0[j]) };
                 let mut q = q0;
                 q[j] = q0[j] + h;
-                view_residuals(
-                    &cam0,
-                    &rot_of(&q),
-                    &Vector3::new(q[3], q[4], q[5]),
-                    self.object,
-                    obs,
-                    &mut rp,
-                );
+                at_pose(&q, &mut rp);
                 q[j] = q0[j] - h;
-                view_residuals(
-                    &cam0,
-                    &rot_of(&q),
-                    &Vector3::new(q[3], q[4], q[5]),
-                    self.object,
-                    obs,
-                    &mut rm,
-                );
+                at_pose(&q, &mut rm);
                 for r in 0..2 * n {
                     jac[(row0 + r, off + j)] = (rp[r] - rm[r]) / (2.0 * h);
                 }
@@ -303,17 +314,7 @@ pub fn calibrate_camera(
     for pose in &poses {
         p0.extend_from_slice(&pose_to_params(pose));
     }
-    let lm = levenberg_marquardt(
-        &problem,
-        &p0,
-        &LmOptions {
-            max_iters: opts.max_iters,
-            ..Default::default()
-        },
-    );
-    if !lm.cost.is_finite() {
-        return Err(CalibError::Diverged);
-    }
+    let lm = solve(&problem, &p0, opts.max_iters)?;
     let cam = problem.cam(&lm.params);
     let mut res = vec![0.0; problem.num_residuals()];
     problem.residuals(&lm.params, &mut res);

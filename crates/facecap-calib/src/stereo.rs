@@ -7,10 +7,10 @@ use facecap_camera::{ImageSize, Pose, StereoRig};
 use nalgebra::{DMatrix, Matrix3, Rotation3, Vector2, Vector3};
 
 use crate::calibrate::{
-    CalibError, CalibrationOptions, MonoCalibration, check_views, rms_of, rot_of, step_of,
+    CalibError, CalibrationOptions, MonoCalibration, check_views, rms_of, rot_of, solve, step_of,
     view_residuals,
 };
-use crate::lm::{LmOptions, Problem, levenberg_marquardt};
+use crate::lm::Problem;
 use crate::model::*;
 
 /// Options of [`stereo_calibrate`].
@@ -167,29 +167,17 @@ impl Problem for StereoProblem<'_> {
                     col(jac, side * nf + k, h, &rp, &rm);
                 }
             }
+            let at_relative = |q: &[f64; 6], out: &mut [f64]| {
+                let t = Vector3::new(q[3], q[4], q[5]);
+                self.view(v, &cl, &cr, &rot_of(q), &t, &q0, out);
+            };
             for j in 0..6 {
                 let h = if j < 3 { 1e-7 } else { step_of(rel0[j]) };
                 let mut q = rel0;
                 q[j] = rel0[j] + h;
-                self.view(
-                    v,
-                    &cl,
-                    &cr,
-                    &rot_of(&q),
-                    &Vector3::new(q[3], q[4], q[5]),
-                    &q0,
-                    &mut rp,
-                );
+                at_relative(&q, &mut rp);
                 q[j] = rel0[j] - h;
-                self.view(
-                    v,
-                    &cl,
-                    &cr,
-                    &rot_of(&q),
-                    &Vector3::new(q[3], q[4], q[5]),
-                    &q0,
-                    &mut rm,
-                );
+                at_relative(&q, &mut rm);
                 col(jac, ro + j, h, &rp, &rm);
             }
             for j in 0..6 {
@@ -272,17 +260,7 @@ pub fn stereo_calibrate(
     for pose in &left_cal.poses {
         p0.extend_from_slice(&pose_to_params(pose));
     }
-    let lm = levenberg_marquardt(
-        &problem,
-        &p0,
-        &LmOptions {
-            max_iters: opts.max_iters,
-            ..Default::default()
-        },
-    );
-    if !lm.cost.is_finite() {
-        return Err(CalibError::Diverged);
-    }
+    let lm = solve(&problem, &p0, opts.max_iters)?;
     let p = &lm.params;
     let (cl, cr) = problem.cams(p);
     let mut res = vec![0.0; problem.num_residuals()];

@@ -108,7 +108,7 @@ pub fn corner_subpix(img: &ImageF32, corners: &mut [Vector2<f64>], opts: &SubPix
                     buf[i * buf_w + j] = img.sample(ox + j as f64, oy + i as f64);
                 }
             }
-            let (mut a, mut b, mut cc, mut bb1, mut bb2) = (0f64, 0f64, 0f64, 0f64, 0f64);
+            let mut sums = CornerSums::default();
             for i in 0..win as usize {
                 let py = i as f64 - hw as f64;
                 let row = (i + 1) * buf_w;
@@ -117,26 +117,12 @@ pub fn corner_subpix(img: &ImageF32, corners: &mut [Vector2<f64>], opts: &SubPix
                     let k = row + j + 1;
                     let gx = (buf[k + 1] - buf[k - 1]) as f64;
                     let gy = (buf[k + buf_w] - buf[k - buf_w]) as f64;
-                    let gxx = gx * gx * m;
-                    let gxy = gx * gy * m;
-                    let gyy = gy * gy * m;
-                    let px = j as f64 - hw as f64;
-                    a += gxx;
-                    b += gxy;
-                    cc += gyy;
-                    bb1 += gxx * px + gxy * py;
-                    bb2 += gxy * px + gyy * py;
+                    sums.add(gx, gy, m, j as f64 - hw as f64, py);
                 }
             }
-            let det = a * cc - b * b;
-            if det.abs() <= f64::EPSILON * f64::EPSILON {
+            let Some(n) = sums.solve(c) else {
                 break;
-            }
-            let s = 1.0 / det;
-            let n = Vector2::new(
-                c.x + cc * s * bb1 - b * s * bb2,
-                c.y - b * s * bb1 + a * s * bb2,
-            );
+            };
             let err = (n - c).norm_squared();
             c = n;
             if c.x < 0.0 || c.x >= img.width() as f64 || c.y < 0.0 || c.y >= img.height() as f64 {
@@ -157,7 +143,7 @@ pub fn corner_subpix(img: &ImageF32, corners: &mut [Vector2<f64>], opts: &SubPix
 fn direct_step(img: &ImageF32, c: Vector2<f64>, hw: isize, zero: f64) -> Option<Vector2<f64>> {
     let (x0, y0) = (c.x.round() as isize, c.y.round() as isize);
     let inv = 1.0 / (hw as f64 * hw as f64);
-    let (mut a, mut b, mut cc, mut bb1, mut bb2) = (0f64, 0f64, 0f64, 0f64, 0f64);
+    let mut sums = CornerSums::default();
     for dy in -hw - 1..=hw + 1 {
         let y = y0 + dy;
         let py = y as f64 - c.y;
@@ -174,23 +160,48 @@ fn direct_step(img: &ImageF32, c: Vector2<f64>, hw: isize, zero: f64) -> Option<
             let m = wy * (-px * px * inv).exp();
             let gx = (img.get_clamped(x + 1, y) - img.get_clamped(x - 1, y)) as f64;
             let gy = (img.get_clamped(x, y + 1) - img.get_clamped(x, y - 1)) as f64;
-            let gxx = gx * gx * m;
-            let gxy = gx * gy * m;
-            let gyy = gy * gy * m;
-            a += gxx;
-            b += gxy;
-            cc += gyy;
-            bb1 += gxx * px + gxy * py;
-            bb2 += gxy * px + gyy * py;
+            sums.add(gx, gy, m, px, py);
         }
     }
-    let det = a * cc - b * b;
-    if det.abs() <= f64::EPSILON * f64::EPSILON {
-        return None;
+    sums.solve(c)
+}
+
+/// The normal equations of one refinement step: `Σ m g gᵀ` (`a b; b cc`) and
+/// `Σ m g gᵀ p` (`bb1, bb2`) over the window, `g` the gradient at offset `p` from the
+/// corner, `m` its weight.
+#[derive(Clone, Copy, Default)]
+struct CornerSums {
+    a: f64,
+    b: f64,
+    cc: f64,
+    bb1: f64,
+    bb2: f64,
+}
+
+impl CornerSums {
+    fn add(&mut self, gx: f64, gy: f64, m: f64, px: f64, py: f64) {
+        let gxx = gx * gx * m;
+        let gxy = gx * gy * m;
+        let gyy = gy * gy * m;
+        self.a += gxx;
+        self.b += gxy;
+        self.cc += gyy;
+        self.bb1 += gxx * px + gxy * py;
+        self.bb2 += gxy * px + gyy * py;
     }
-    let s = 1.0 / det;
-    Some(Vector2::new(
-        c.x + cc * s * bb1 - b * s * bb2,
-        c.y - b * s * bb1 + a * s * bb2,
-    ))
+
+    /// The refined corner: `c` plus the solution of the equations; `None` when they are
+    /// singular.
+    fn solve(&self, c: Vector2<f64>) -> Option<Vector2<f64>> {
+        let CornerSums { a, b, cc, bb1, bb2 } = *self;
+        let det = a * cc - b * b;
+        if det.abs() <= f64::EPSILON * f64::EPSILON {
+            return None;
+        }
+        let s = 1.0 / det;
+        Some(Vector2::new(
+            c.x + cc * s * bb1 - b * s * bb2,
+            c.y - b * s * bb1 + a * s * bb2,
+        ))
+    }
 }

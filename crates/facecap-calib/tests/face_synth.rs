@@ -2,6 +2,9 @@
 //! 9x6 boards of 25 mm squares ray traced through the unrectified Videre rig with lens
 //! distortion), against the rig they were rendered with.
 
+mod common;
+
+use common::assert_rig_recovered;
 use facecap_calib::chessboard::{BoardSize, Chessboard, DetectorOptions, find_chessboard};
 use facecap_calib::pipeline::{ImagePair, RigOptions, calibrate_rig};
 use facecap_calib::subpix::SubPixMethod;
@@ -10,7 +13,7 @@ use facecap_core::rng::Rng;
 use facecap_synth::chessboard::{corner_pixels, random_planar_scene, render_board};
 use facecap_synth::rig::videre_unrectified;
 use facecap_synth::scene::stereo_views;
-use nalgebra::{Rotation3, Vector2};
+use nalgebra::Vector2;
 
 const NVIEWS: usize = 16;
 
@@ -98,35 +101,5 @@ fn check(
 ) {
     assert_eq!(cal.used.len(), NVIEWS);
     let rig = cal.rig();
-    for (name, e, t) in [
-        ("left", &rig.left, &truth.left),
-        ("right", &rig.right, &truth.right),
-    ] {
-        let (e, t) = (&e.intrinsics, &t.intrinsics);
-        let (dfx, dfy) = ((e.fx / t.fx - 1.0).abs(), (e.fy / t.fy - 1.0).abs());
-        let dc = ((e.cx - t.cx).powi(2) + (e.cy - t.cy).powi(2)).sqrt();
-        eprintln!(
-            "{name}: fx {:.4}% fy {:.4}% principal point {dc:.3} px",
-            100.0 * dfx,
-            100.0 * dfy
-        );
-        assert!(dfx < 0.002 && dfy < 0.002, "{name}: {e:?} vs {t:?}");
-        assert!(dc < 1.0, "{name}: principal point {dc} px off");
-    }
-    let db = (rig.baseline() / truth.baseline() - 1.0).abs();
-    let dr = Rotation3::from_matrix(&(rig.rotation * truth.rotation.transpose()))
-        .angle()
-        .to_degrees();
-    eprintln!(
-        "baseline {:.4}%  rotation {dr:.4} deg  stereo rms {:.4} px",
-        100.0 * db,
-        cal.stereo.rms
-    );
-    assert!(
-        db < 0.002,
-        "baseline {} vs {}",
-        rig.baseline(),
-        truth.baseline()
-    );
-    assert!(dr < max_rot, "rotation {dr} degrees off");
+    assert_rig_recovered(rig, truth, cal.stereo.rms, max_rot);
 }

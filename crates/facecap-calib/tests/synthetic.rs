@@ -1,5 +1,8 @@
 //! Detection and calibration on synthetic chessboard pairs with known truth.
 
+mod common;
+
+use common::assert_rig_recovered;
 use facecap_calib::chessboard::{BoardSize, Chessboard, DetectorOptions, find_chessboard};
 use facecap_calib::pipeline::{ImagePair, RigError, RigOptions, calibrate_rig};
 use facecap_camera::StereoRig;
@@ -71,12 +74,6 @@ fn detection_is_subpixel_exact() {
     assert!(mean < 0.05, "mean corner error {mean} px");
 }
 
-fn rotation_error_deg(a: &nalgebra::Matrix3<f64>, b: &nalgebra::Matrix3<f64>) -> f64 {
-    Rotation3::from_matrix(&(a * b.transpose()))
-        .angle()
-        .to_degrees()
-}
-
 #[test]
 fn calibration_recovers_the_truth() {
     let truth = test_rig();
@@ -86,36 +83,7 @@ fn calibration_recovers_the_truth() {
     assert_eq!(cal.used.len(), 12, "every synthetic pair detected");
     let rig = cal.rig();
     eprintln!("{}", cal.text_report());
-    for (name, est, tru) in [
-        ("left", &rig.left, &truth.left),
-        ("right", &rig.right, &truth.right),
-    ] {
-        let (e, t) = (&est.intrinsics, &tru.intrinsics);
-        let dfx = (e.fx / t.fx - 1.0).abs();
-        let dfy = (e.fy / t.fy - 1.0).abs();
-        let dc = ((e.cx - t.cx).powi(2) + (e.cy - t.cy).powi(2)).sqrt();
-        eprintln!(
-            "{name}: fx {:.4}% fy {:.4}% principal point {dc:.3} px",
-            100.0 * dfx,
-            100.0 * dfy
-        );
-        assert!(dfx < 0.002 && dfy < 0.002, "{name} focal: {e:?} vs {t:?}");
-        assert!(dc < 1.0, "{name} principal point off by {dc} px");
-    }
-    let db = (rig.baseline() / truth.baseline() - 1.0).abs();
-    let dr = rotation_error_deg(&rig.rotation, &truth.rotation);
-    eprintln!(
-        "baseline {:.4}%  rotation {dr:.4} deg  stereo rms {:.4}",
-        100.0 * db,
-        cal.stereo.rms
-    );
-    assert!(
-        db < 0.002,
-        "baseline {} vs {}",
-        rig.baseline(),
-        truth.baseline()
-    );
-    assert!(dr < 0.05, "rotation off by {dr} degrees");
+    assert_rig_recovered(rig, &truth, cal.stereo.rms, 0.05);
     assert!(cal.stereo.rms < 0.1);
 }
 
