@@ -134,52 +134,53 @@ pub fn expand_one(input: &str, kind: &FileKind) -> Result<(Vec<PathBuf>, Origin)
             path: path.to_path_buf(),
             source,
         };
-        let mut out = Vec::new();
-        for e in std::fs::read_dir(p).map_err(|e| unreadable(p, e))? {
-            let f = e.map_err(|e| unreadable(p, e))?.path();
-            if f.is_file() && kind.accepts(&f) {
-                out.push(f);
-            }
-        }
-        if out.is_empty() {
-            return Err(InputError::EmptyFolder {
-                input: input.to_string(),
-                what: kind.what,
-                exts: kind.list(),
-            });
-        }
-        out.sort();
-        return Ok((out, Origin::Folder));
+        let entries = std::fs::read_dir(p).map_err(|e| unreadable(p, e))?;
+        let found = entries.map(|e| e.map(|e| e.path()).map_err(|e| unreadable(p, e)));
+        return found_files(input, kind, Origin::Folder, found);
     }
     if is_pattern(input) {
         let paths = glob::glob(input).map_err(|e| InputError::BadPattern {
             input: input.to_string(),
             message: e.to_string(),
         })?;
-        let mut out = Vec::new();
-        for entry in paths {
-            let f = entry.map_err(|e| InputError::Unreadable {
+        let found = paths.map(|entry| {
+            entry.map_err(|e| InputError::Unreadable {
                 input: input.to_string(),
                 path: e.path().to_path_buf(),
                 source: std::io::Error::from(e),
-            })?;
-            if f.is_file() && kind.accepts(&f) {
-                out.push(f);
-            }
-        }
-        if out.is_empty() {
-            return Err(InputError::NoMatch {
-                input: input.to_string(),
-                what: kind.what,
-                exts: kind.list(),
-            });
-        }
-        out.sort();
-        return Ok((out, Origin::Pattern));
+            })
+        });
+        return found_files(input, kind, Origin::Pattern, found);
     }
     Err(InputError::Missing {
         input: input.to_string(),
     })
+}
+
+/// The files of the kind among those a folder or a pattern `input` found, sorted; the first
+/// error met, or none of the kind found, is an error.
+fn found_files(
+    input: &str,
+    kind: &FileKind,
+    origin: Origin,
+    found: impl Iterator<Item = Result<PathBuf, InputError>>,
+) -> Result<(Vec<PathBuf>, Origin), InputError> {
+    let mut out = Vec::new();
+    for f in found {
+        let f = f?;
+        if f.is_file() && kind.accepts(&f) {
+            out.push(f);
+        }
+    }
+    if out.is_empty() {
+        let (input, what, exts) = (input.to_string(), kind.what, kind.list());
+        return Err(match origin {
+            Origin::Folder => InputError::EmptyFolder { input, what, exts },
+            Origin::File | Origin::Pattern => InputError::NoMatch { input, what, exts },
+        });
+    }
+    out.sort();
+    Ok((out, origin))
 }
 
 /// All inputs' files, in the inputs' order, repeats dropped.
