@@ -10,14 +10,7 @@ use facecap_calib::pipeline::{ImagePair, RigCalibration, RigOptions, calibrate_r
 use facecap_core::imageops::ImageF32;
 
 fn data_dir() -> Option<PathBuf> {
-    let base = facecap_core::shared::data_dir();
-    let dir = base.join("opencv-stereo");
-    if dir.join("REFERENCE-opencv-4.14.txt").is_file() {
-        Some(dir)
-    } else {
-        eprintln!("skipped: {} not found (set FACECAP_SHARED)", dir.display());
-        None
-    }
+    facecap_core::shared::shared_folder("opencv-stereo", &["REFERENCE-opencv-4.14.txt"])
 }
 
 /// OpenCV's figures, read from the reference file.

@@ -33,6 +33,15 @@ pub fn shared_path(rel: &str) -> Option<PathBuf> {
     }
 }
 
+/// The folder `dir` inside the shared data folder if it holds each of `files`; otherwise
+/// `None`, after [`shared_path`]'s line for the first one missing.
+pub fn shared_folder(dir: &str, files: &[&str]) -> Option<PathBuf> {
+    for f in files {
+        shared_path(&format!("{dir}/{f}"))?;
+    }
+    Some(data_dir().join(dir))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -569,11 +569,9 @@ mod tests {
 
     #[test]
     fn reads_icaam_triangulation() {
-        let path = crate::shared::data_dir().join("icaam-cootes/triangulation.txt");
-        if !path.exists() {
-            eprintln!("skipping: {} not present", path.display());
+        let Some(path) = crate::shared::shared_path("icaam-cootes/triangulation.txt") else {
             return;
-        }
+        };
         // The Cootes/ICAAM face annotations have 58 points.
         let t = read_triangulation(&path, Some(58)).unwrap();
         assert_eq!(t.len(), 93);

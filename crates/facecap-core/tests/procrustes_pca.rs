@@ -436,35 +436,42 @@ fn gpa_of_copies<const D: usize>(
     }
 }
 
-#[test]
-fn gpa_of_transformed_copies_returns_the_shape_2d() {
-    let mut rng = Rng::new(10);
-    let base: Shape2 = random_shape(&mut rng, 73, 20.0);
-    let ts: Vec<_> = (0..30).map(|_| random_similarity2(&mut rng)).collect();
-    gpa_of_copies(&base, &ts, &GpaOptions::default());
+/// GPA of 30 random similarities of a random shape of `n` points, with each of `options`.
+fn gpa_of_random_copies<const D: usize>(
+    seed: u64,
+    n: usize,
+    random_similarity: fn(&mut Rng) -> Similarity<D>,
+    options: &[GpaOptions],
+) {
+    let mut rng = Rng::new(seed);
+    let base: Shape<D> = random_shape(&mut rng, n, 20.0);
+    let ts: Vec<_> = (0..30).map(|_| random_similarity(&mut rng)).collect();
+    for o in options {
+        gpa_of_copies(&base, &ts, o);
+    }
+}
+
+/// The default options, then with the tangent projection, then with a rigid fit.
+fn gpa_variants() -> [GpaOptions; 3] {
     let tangent = GpaOptions {
         tangent_projection: true,
         ..Default::default()
     };
-    gpa_of_copies(&base, &ts, &tangent);
     let rigid = GpaOptions {
         fit: FitKind::Rigid,
         ..Default::default()
     };
-    gpa_of_copies(&base, &ts, &rigid);
+    [GpaOptions::default(), tangent, rigid]
+}
+
+#[test]
+fn gpa_of_transformed_copies_returns_the_shape_2d() {
+    gpa_of_random_copies(10, 73, random_similarity2, &gpa_variants());
 }
 
 #[test]
 fn gpa_of_transformed_copies_returns_the_shape_3d() {
-    let mut rng = Rng::new(11);
-    let base: Shape3 = random_shape(&mut rng, 58, 20.0);
-    let ts: Vec<_> = (0..30).map(|_| random_similarity3(&mut rng)).collect();
-    gpa_of_copies(&base, &ts, &GpaOptions::default());
-    let tangent = GpaOptions {
-        tangent_projection: true,
-        ..Default::default()
-    };
-    gpa_of_copies(&base, &ts, &tangent);
+    gpa_of_random_copies(11, 58, random_similarity3, &gpa_variants()[..2]);
 }
 
 fn noisy_set<const D: usize>(

@@ -216,6 +216,9 @@ fn good_tiny_scheme() {
 #[test]
 fn malformed_schemes_name_the_field() {
     let with_groups = |extra: &str| format!("{GOOD}{extra}\n");
+    let normalisation =
+        |n: &str| GOOD.replace("normalisation = [0, 3]", &format!("normalisation = {n}"));
+    let points = |header: &str| GOOD.replace("points = 8", header);
     let cases: Vec<(String, &str)> = vec![
         (
             with_groups("jaw = [6, 80]"),
@@ -258,19 +261,19 @@ fn malformed_schemes_name_the_field() {
             "test.toml: group 'lower_lip': point 6 is also in 'upper_lip' but is not a mouth corner",
         ),
         (
-            GOOD.replace("normalisation = [0, 3]", "normalisation = [3, 3]"),
+            normalisation("[3, 3]"),
             "test.toml: normalisation: the two points must be distinct, both are 3",
         ),
         (
-            GOOD.replace("normalisation = [0, 3]", "normalisation = [0, 1, 2]"),
+            normalisation("[0, 1, 2]"),
             "test.toml: normalisation: must list exactly 2 points, found 3",
         ),
         (
-            GOOD.replace("normalisation = [0, 3]", "normalisation = [0, 8]"),
+            normalisation("[0, 8]"),
             "test.toml: normalisation: index 8 out of range for 8 points",
         ),
         (
-            GOOD.replace("points = 8", "points = 0"),
+            points("points = 0"),
             "test.toml: points: must be at least 1, found 0",
         ),
         (
@@ -278,21 +281,15 @@ fn malformed_schemes_name_the_field() {
             "test.toml: name: must not be empty",
         ),
         (
-            GOOD.replace("points = 8", "points = 4\nnames = [\"a\", \"b\", \"c\"]"),
+            points("points = 4\nnames = [\"a\", \"b\", \"c\"]"),
             "test.toml: names: has 3 names for 4 points",
         ),
         (
-            GOOD.replace(
-                "points = 8",
-                "points = 4\nnames = [\"a\", \"b\", \"c\", \"a\"]",
-            ),
+            points("points = 4\nnames = [\"a\", \"b\", \"c\", \"a\"]"),
             "test.toml: names[3]: 'a' is already the name of point 0",
         ),
         (
-            GOOD.replace(
-                "points = 8",
-                "points = 4\nnames = [\"a\", \"\", \"c\", \"d\"]",
-            ),
+            points("points = 4\nnames = [\"a\", \"\", \"c\", \"d\"]"),
             "test.toml: names[1]: must not be empty",
         ),
     ];
@@ -380,14 +377,7 @@ fn read_asf_points(path: &Path) -> Vec<(f64, f64)> {
 }
 
 fn data_dir(name: &str) -> Option<PathBuf> {
-    let base = facecap_core::shared::data_dir();
-    let dir = base.join(name);
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        eprintln!("skipping: data folder {} is missing", dir.display());
-        None
-    }
+    facecap_core::shared::shared_path(name)
 }
 
 fn asf_files(dir: &Path) -> Vec<PathBuf> {
@@ -529,27 +519,16 @@ fn check_face(s: &Scheme, p: &[(f64, f64)], file: &Path) -> Result<(), String> {
 
     // Corners: extreme x of their outlines, right one on the image left.
     let [mr, ml] = s.mouth_corners().unwrap();
-    ensure_eq!(
-        q.extreme_x("outer_lips", false),
-        mr,
-        "{f}: right mouth corner"
-    );
-    ensure_eq!(
-        q.extreme_x("outer_lips", true),
-        ml,
-        "{f}: left mouth corner"
-    );
+    let mut corners = vec![
+        ("outer_lips", false, mr, "right mouth corner"),
+        ("outer_lips", true, ml, "left mouth corner"),
+    ];
     if let Ok([er, el]) = s.eye_corners_outer() {
-        ensure_eq!(
-            q.extreme_x("right_eye", false),
-            er,
-            "{f}: right outer eye corner"
-        );
-        ensure_eq!(
-            q.extreme_x("left_eye", true),
-            el,
-            "{f}: left outer eye corner"
-        );
+        corners.push(("right_eye", false, er, "right outer eye corner"));
+        corners.push(("left_eye", true, el, "left outer eye corner"));
+    }
+    for (outline, leftmost, corner, what) in corners {
+        ensure_eq!(q.extreme_x(outline, leftmost), corner, "{f}: {what}");
     }
     ensure!(
         s.normalisation_distance(&shape_of(p)).is_ok(),

@@ -2,6 +2,7 @@
 //! several sizes and places (always), and the IMM frontal photographs from `../shared`
 //! (skipped with a message when absent).
 
+use facecap_core::fsutil::files_with_extension;
 use facecap_core::imageops::ImageF32;
 use facecap_detect::{DetectorSettings, FaceBox, FaceDetector, Region};
 use facecap_synth::expression::Expression;
@@ -107,18 +108,11 @@ fn synthetic_faces_are_found_at_their_landmarks_and_regions_agree() {
 
 #[test]
 fn imm_faces_are_all_found() {
-    let dir = facecap_core::shared::data_dir().join("imm-frontal");
-    if !dir.is_dir() {
-        eprintln!("skipped: {} is missing", dir.display());
+    let Some(dir) = facecap_core::shared::shared_path("imm-frontal") else {
         return;
-    }
+    };
     let mut det = FaceDetector::new(DetectorSettings::default()).unwrap();
-    let mut files: Vec<_> = std::fs::read_dir(&dir)
-        .unwrap()
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|e| e == "asf"))
-        .collect();
-    files.sort();
+    let files = files_with_extension(&dir, "asf").unwrap();
     assert_eq!(files.len(), 100);
     let mut missed = Vec::new();
     for f in files.iter().step_by(5) {

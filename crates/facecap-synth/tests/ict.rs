@@ -10,14 +10,8 @@ use facecap_synth::rig::videre_rectified;
 use facecap_synth::scene::{HeadPose, Look, render_shot, stereo_views};
 
 fn kit() -> Option<PathBuf> {
-    let base = facecap_core::shared::data_dir();
-    let dir = base.join("ict-facekit");
-    if dir.join("generic_neutral_mesh.obj").is_file() && dir.join("blendshapes.tar.gz").is_file() {
-        Some(dir)
-    } else {
-        eprintln!("skipping: {} not found", dir.display());
-        None
-    }
+    let files = ["generic_neutral_mesh.obj", "blendshapes.tar.gz"];
+    facecap_core::shared::shared_folder("ict-facekit", &files)
 }
 
 #[test]
