@@ -2,7 +2,6 @@
 //! Skips (prints a note) when ../shared/data is absent.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use facecap_mesh::TriMesh;
 use facecap_puppet::{DeformKind, IdwOptions, Puppet, RbfOptions, ict};
 use nalgebra::Vector3;
 use std::hint::black_box;
@@ -22,8 +21,7 @@ fn bench(c: &mut Criterion) {
         eprintln!("skipping deform benchmark: {} is missing", dir.display());
         return;
     }
-    let mesh = TriMesh::load_obj(&obj).expect("ICT mesh");
-    let strings = ict::ibug68_strings(&json).expect("ICT strings");
+    let (mesh, strings) = ict::read_neutral(&dir).expect("ICT mesh and strings");
     let scheme = facecap_core::scheme::Scheme::builtin("ibug-68").expect("scheme");
     let t: Vec<Vector3<f64>> = (0..68)
         .map(|i| Vector3::new((i as f64 * 0.37).sin(), (i as f64 * 0.11).cos(), 0.1) * 0.3)

@@ -2,11 +2,11 @@
 //! (from /proc/thread-self/schedstat, so that a loaded machine does not inflate it):
 //! `cargo run --release -p facecap-puppet --example deform_timing [ICT_DIR]`.
 
+mod common;
+
 use facecap_core::scheme::Scheme;
-use facecap_mesh::TriMesh;
 use facecap_puppet::{DeformKind, IdwOptions, Puppet, RbfOptions, ict};
 use nalgebra::Vector3;
-use std::path::PathBuf;
 use std::time::Instant;
 
 fn thread_cpu_ns() -> Option<u64> {
@@ -19,12 +19,8 @@ fn thread_cpu_ns() -> Option<u64> {
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let dir = std::env::args()
-        .nth(1)
-        .map(PathBuf::from)
-        .unwrap_or_else(|| facecap_core::shared::data_dir().join("ict-facekit"));
-    let mesh = TriMesh::load_obj(dir.join("generic_neutral_mesh.obj"))?;
-    let strings = ict::ibug68_strings(dir.join("vertex_indices.json"))?;
+    let dir = common::ict_dir();
+    let (mesh, strings) = ict::read_neutral(&dir)?;
     let scheme = Scheme::builtin("ibug-68")?;
     let frames: Vec<Vec<Vector3<f64>>> = (0..64)
         .map(|f| {

@@ -1,27 +1,90 @@
 //! Prints the IDW vs RBF table of the ICT blendshape comparison (issue 7):
 //! `cargo run --release -p facecap-puppet --example ict_blendshape_table [DATA_DIR]`.
 
+mod common;
+
 use facecap_core::scheme::Scheme;
-use facecap_mesh::TriMesh;
 use facecap_puppet::{DeformKind, IdwOptions, Puppet, RbfKernel, RbfMetric, RbfOptions, ict};
-use std::path::PathBuf;
 use std::time::Instant;
 
+/// A variant of the default RBF deformer: its label and what it changes.
+type RbfVariant = (&'static str, fn(&mut RbfOptions));
+
+/// The pruning thresholds around the default (`PRUNE=1`; also the end of `FULL=1`).
+const PRUNE_VARIANTS: [RbfVariant; 3] = [
+    ("RBF default, prune 2e-2", |o| {
+        o.prune = 2e-2;
+    }),
+    ("RBF default, prune 1e-2", |o| {
+        o.prune = 1e-2;
+    }),
+    ("RBF default, prune 3e-2", |o| {
+        o.prune = 3e-2;
+    }),
+];
+
+/// Every other variant compared (`FULL=1`), before [`PRUNE_VARIANTS`].
+const FULL_VARIANTS: [RbfVariant; 13] = [
+    ("RBF Euclid, no static, no split", |o| {
+        o.static_radius = None;
+        o.lip_split = false;
+    }),
+    ("RBF Euclid, no static, split", |o| {
+        o.static_radius = None;
+    }),
+    ("RBF Euclid, static 0.3, no split", |o| {
+        o.lip_split = false;
+    }),
+    ("RBF Euclid, static 0.4", |o| {
+        o.static_radius = Some(0.4);
+    }),
+    ("RBF Euclid, static 0.5", |o| {
+        o.static_radius = Some(0.5);
+    }),
+    ("RBF Euclid, static 0.4, 128 centres", |o| {
+        o.static_centres = 128;
+    }),
+    ("RBF surface, static 0.4, split", |o| {
+        o.metric = RbfMetric::Surface;
+    }),
+    ("RBF surface, no static, no split", |o| {
+        o.metric = RbfMetric::Surface;
+        o.static_radius = None;
+        o.lip_split = false;
+    }),
+    ("RBF r^3 Euclid, static 0.4", |o| {
+        o.kernel = RbfKernel::Cubic;
+    }),
+    ("RBF thin plate Euclid, static 0.4", |o| {
+        o.kernel = RbfKernel::ThinPlate;
+    }),
+    ("RBF default, 16 per vertex", |o| {
+        o.max_landmarks = Some(16);
+    }),
+    ("RBF default, dense (no pruning)", |o| {
+        o.prune = 0.0;
+    }),
+    ("RBF default, prune 1e-3", |o| {
+        o.prune = 1e-3;
+    }),
+];
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let dir = std::env::args()
-        .nth(1)
-        .map(PathBuf::from)
-        .unwrap_or_else(|| facecap_core::shared::data_dir().join("ict-facekit"));
-    let mesh = TriMesh::load_obj(dir.join("generic_neutral_mesh.obj"))?;
-    let strings = ict::ibug68_strings(dir.join("vertex_indices.json"))?;
+    let dir = common::ict_dir();
+    let (mesh, strings) = ict::read_neutral(&dir)?;
     let scheme = Scheme::builtin("ibug-68")?;
     let t = Instant::now();
     let shapes = ict::read_blendshapes(dir.join("blendshapes.tar.gz"))?;
     eprintln!("{} blendshapes read in {:.2?}", shapes.len(), t.elapsed());
-    let rbf = |f: &dyn Fn(&mut RbfOptions)| {
-        let mut o = RbfOptions::default();
-        f(&mut o);
-        DeformKind::Rbf(o)
+    let rbf = |variants: &[RbfVariant]| {
+        variants
+            .iter()
+            .map(|&(label, change)| {
+                let mut o = RbfOptions::default();
+                change(&mut o);
+                (label.to_string(), DeformKind::Rbf(o), true)
+            })
+            .collect::<Vec<_>>()
     };
     let mut kinds: Vec<(String, DeformKind, bool)> = vec![
         (
@@ -41,148 +104,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ),
     ];
     if std::env::var_os("PRUNE").is_some() {
-        kinds.extend([
-            (
-                "RBF default, prune 2e-2".to_string(),
-                rbf(&|o| {
-                    o.prune = 2e-2;
-                }),
-                true,
-            ),
-            (
-                "RBF default, prune 1e-2".to_string(),
-                rbf(&|o| {
-                    o.prune = 1e-2;
-                }),
-                true,
-            ),
-            (
-                "RBF default, prune 3e-2".to_string(),
-                rbf(&|o| {
-                    o.prune = 3e-2;
-                }),
-                true,
-            ),
-        ]);
+        kinds.extend(rbf(&PRUNE_VARIANTS));
     }
     if std::env::var_os("FULL").is_some() {
-        kinds.extend([
-            (
-                "RBF Euclid, no static, no split".to_string(),
-                rbf(&|o| {
-                    o.static_radius = None;
-                    o.lip_split = false;
-                }),
-                true,
-            ),
-            (
-                "RBF Euclid, no static, split".to_string(),
-                rbf(&|o| {
-                    o.static_radius = None;
-                }),
-                true,
-            ),
-            (
-                "RBF Euclid, static 0.3, no split".to_string(),
-                rbf(&|o| {
-                    o.lip_split = false;
-                }),
-                true,
-            ),
-            (
-                "RBF Euclid, static 0.4".to_string(),
-                rbf(&|o| {
-                    o.static_radius = Some(0.4);
-                }),
-                true,
-            ),
-            (
-                "RBF Euclid, static 0.5".to_string(),
-                rbf(&|o| {
-                    o.static_radius = Some(0.5);
-                }),
-                true,
-            ),
-            (
-                "RBF Euclid, static 0.4, 128 centres".to_string(),
-                rbf(&|o| {
-                    o.static_centres = 128;
-                }),
-                true,
-            ),
-            (
-                "RBF surface, static 0.4, split".to_string(),
-                rbf(&|o| {
-                    o.metric = RbfMetric::Surface;
-                }),
-                true,
-            ),
-            (
-                "RBF surface, no static, no split".to_string(),
-                rbf(&|o| {
-                    o.metric = RbfMetric::Surface;
-                    o.static_radius = None;
-                    o.lip_split = false;
-                }),
-                true,
-            ),
-            (
-                "RBF r^3 Euclid, static 0.4".to_string(),
-                rbf(&|o| {
-                    o.kernel = RbfKernel::Cubic;
-                }),
-                true,
-            ),
-            (
-                "RBF thin plate Euclid, static 0.4".to_string(),
-                rbf(&|o| {
-                    o.kernel = RbfKernel::ThinPlate;
-                }),
-                true,
-            ),
-            (
-                "RBF default, 16 per vertex".to_string(),
-                rbf(&|o| {
-                    o.max_landmarks = Some(16);
-                }),
-                true,
-            ),
-            (
-                "RBF default, dense (no pruning)".to_string(),
-                rbf(&|o| {
-                    o.prune = 0.0;
-                }),
-                true,
-            ),
-            (
-                "RBF default, prune 1e-3".to_string(),
-                rbf(&|o| {
-                    o.prune = 1e-3;
-                }),
-                true,
-            ),
-            (
-                "RBF default, prune 2e-2".to_string(),
-                rbf(&|o| {
-                    o.prune = 2e-2;
-                }),
-                true,
-            ),
-            (
-                "RBF default, prune 1e-2".to_string(),
-                rbf(&|o| {
-                    o.prune = 1e-2;
-                }),
-                true,
-            ),
-            (
-                "RBF default, prune 3e-2".to_string(),
-                rbf(&|o| {
-                    o.prune = 3e-2;
-                }),
-                true,
-            ),
-        ]);
+        kinds.extend(rbf(&FULL_VARIANTS));
+        kinds.extend(rbf(&PRUNE_VARIANTS));
     }
 
     for (label, range) in [

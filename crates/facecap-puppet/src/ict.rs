@@ -6,6 +6,7 @@
 
 use crate::PuppetError;
 use crate::strings::Strings;
+use facecap_mesh::TriMesh;
 use nalgebra::Vector3;
 use std::path::Path;
 
@@ -19,10 +20,7 @@ pub const NARROW_FACE_VERTICES: std::ops::Range<usize> = 0..6706;
 /// iBUG-68 order.
 pub fn read_landmark_vertices(path: impl AsRef<Path>) -> Result<Vec<u32>, PuppetError> {
     let path = path.as_ref();
-    let text = std::fs::read_to_string(path).map_err(|source| PuppetError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let text = facecap_core::fsutil::read_to_string(path)?;
     let bad = |m: String| PuppetError::Invalid(format!("{}: {m}", path.display()));
     let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
     let list = v
@@ -51,6 +49,14 @@ pub fn ibug68_strings(path: impl AsRef<Path>) -> Result<Strings, PuppetError> {
     let mut s = Strings::from_vertices("ibug-68", v);
     s.mesh = Some("generic_neutral_mesh.obj".into());
     Ok(s)
+}
+
+/// The neutral mesh of the FaceKit in `dir` (`generic_neutral_mesh.obj`) and its iBUG-68
+/// strings (`vertex_indices.json`, [`ibug68_strings`]).
+pub fn read_neutral(dir: &Path) -> Result<(TriMesh, Strings), PuppetError> {
+    let mesh = TriMesh::load_obj(dir.join("generic_neutral_mesh.obj"))?;
+    let strings = ibug68_strings(dir.join("vertex_indices.json"))?;
+    Ok((mesh, strings))
 }
 
 /// A named set of vertex positions (one blendshape).

@@ -55,10 +55,10 @@ pub mod rbf;
 pub mod strings;
 pub mod weights;
 
+use facecap_core::fsutil::{FileError, LineError};
 use facecap_core::scheme::Scheme;
 use facecap_mesh::{Adjacency, TriMesh};
 use nalgebra::Vector3;
-use std::path::PathBuf;
 
 pub use animate::{Animator, to_puppet_axes};
 pub use rbf::{RbfDeformer, RbfKernel, RbfMetric, RbfOptions};
@@ -69,23 +69,11 @@ pub use weights::{IdwOptions, IdwWeights, LipSide, LipSplit};
 #[derive(Debug, thiserror::Error)]
 pub enum PuppetError {
     /// A file could not be read or written.
-    #[error("{path}: {source}")]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// The cause.
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Io(#[from] FileError),
     /// A line of a file is malformed.
-    #[error("{path}:{line}: {message}")]
-    Parse {
-        /// The file.
-        path: PathBuf,
-        /// 1-based line.
-        line: usize,
-        /// What is wrong.
-        message: String,
-    },
+    #[error(transparent)]
+    Parse(#[from] LineError),
     /// A control shape has the wrong number of landmarks.
     #[error("{what} has {found} landmarks, the puppet's strings have {expected}")]
     LandmarkCount {

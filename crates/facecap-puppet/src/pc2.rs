@@ -7,6 +7,7 @@
 //! file's, which facecap keeps).
 
 use crate::PuppetError;
+use facecap_core::fsutil::{self, FileError};
 use std::io::Write;
 use std::path::Path;
 
@@ -66,19 +67,14 @@ pub fn write_pc2(
         }
         Ok(())
     })
-    .map_err(|source| PuppetError::Io {
-        path: path.to_path_buf(),
-        source,
-    })
+    .map_err(FileError::at(path))?;
+    Ok(())
 }
 
 /// Reads a PC2 point cache.
 pub fn read_pc2(path: impl AsRef<Path>) -> Result<PointCache, PuppetError> {
     let path = path.as_ref();
-    let bytes = std::fs::read(path).map_err(|source| PuppetError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let bytes = fsutil::read(path)?;
     let bad = |m: String| PuppetError::Invalid(format!("{}: {m}", path.display()));
     if bytes.len() < 32 || &bytes[..12] != PC2_MAGIC {
         return Err(bad("not a PC2 file (no POINTCACHE2 header)".into()));

@@ -48,7 +48,7 @@
 //! overshoot badly; pruning is the robust way to make frames cheap.
 
 use crate::PuppetError;
-use crate::weights::{IdwWeights, LipSide, LipSplit};
+use crate::weights::{IdwWeights, LipSide, LipSplit, add_weighted};
 use facecap_mesh::Adjacency;
 use nalgebra::{DMatrix, Matrix4, Vector3, Vector4};
 
@@ -453,16 +453,8 @@ impl RbfDeformer {
                 let t4: Vec<[f32; 4]> = translations.iter().map(|t| [t.x, t.y, t.z, 0.0]).collect();
                 for (o, w) in out.iter_mut().zip(offsets.windows(2)) {
                     let (a, b) = (w[0] as usize, w[1] as usize);
-                    let mut d = [0f32; 4];
-                    for (&l, &c) in landmarks[a..b].iter().zip(&weights[a..b]) {
-                        let t = t4.get(l as usize).copied().unwrap_or_default();
-                        for k in 0..4 {
-                            d[k] += t[k] * c;
-                        }
-                    }
-                    o.x += d[0];
-                    o.y += d[1];
-                    o.z += d[2];
+                    let terms = landmarks[a..b].iter().map(|&l| l as usize);
+                    add_weighted(o, &t4, terms.zip(weights[a..b].iter().copied()));
                 }
             }
             RbfCoefficients::Dense { n, stride, rows } => {

@@ -32,6 +32,7 @@
 //!   nearest polygon it hits, and the corner of that polygon nearest the ray.
 
 use crate::PuppetError;
+use facecap_core::fsutil::{self, FileError, LineError};
 use facecap_mesh::{Ray, TriMesh};
 use nalgebra::{Matrix4, Vector3, Vector4};
 use std::fmt::Write as _;
@@ -199,31 +200,26 @@ impl Strings {
     /// Writes the strings file atomically.
     pub fn write(&self, path: impl AsRef<Path>) -> Result<(), PuppetError> {
         let path = path.as_ref();
-        facecap_core::fsutil::write_atomic(path, self.to_text().as_bytes()).map_err(|source| {
-            PuppetError::Io {
-                path: path.to_path_buf(),
-                source,
-            }
-        })
+        fsutil::write_atomic(path, self.to_text().as_bytes()).map_err(FileError::at(path))?;
+        Ok(())
     }
 
     /// Reads a strings file.
     pub fn read(path: impl AsRef<Path>) -> Result<Strings, PuppetError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| PuppetError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = fsutil::read_to_string(path)?;
         Self::parse(&text, path)
     }
 
     /// Parses strings file text; `path` names the file in errors.
     pub fn parse(text: &str, path: impl AsRef<Path>) -> Result<Strings, PuppetError> {
         let path: PathBuf = path.as_ref().to_path_buf();
-        let err = |line: usize, message: String| PuppetError::Parse {
-            path: path.clone(),
-            line,
-            message,
+        let err = |line: usize, message: String| {
+            PuppetError::Parse(LineError {
+                path: path.clone(),
+                line,
+                message,
+            })
         };
         let mut header = false;
         let mut scheme: Option<String> = None;

@@ -300,16 +300,28 @@ impl IdwWeights {
             .zip(self.landmarks.chunks_exact(k))
             .zip(self.weights.chunks_exact(k))
         {
-            let mut d = [0f32; 4];
-            for (&l, &c) in ls.iter().zip(ws) {
-                let t = t4.get(l as usize).copied().unwrap_or_default();
-                for j in 0..4 {
-                    d[j] += t[j] * c;
-                }
-            }
-            o.x += d[0];
-            o.y += d[1];
-            o.z += d[2];
+            let terms = ls.iter().map(|&l| l as usize);
+            add_weighted(o, &t4, terms.zip(ws.iter().copied()));
         }
     }
+}
+
+/// Adds `Σ c · t[l]` over the `(l, c)` terms to `o`, summed in `[f32; 4]` lanes (a
+/// landmark `l` out of range adds nothing).
+#[inline]
+pub(crate) fn add_weighted(
+    o: &mut Vector3<f32>,
+    t4: &[[f32; 4]],
+    terms: impl Iterator<Item = (usize, f32)>,
+) {
+    let mut d = [0f32; 4];
+    for (l, c) in terms {
+        let t = t4.get(l).copied().unwrap_or_default();
+        for k in 0..4 {
+            d[k] += t[k] * c;
+        }
+    }
+    o.x += d[0];
+    o.y += d[1];
+    o.z += d[2];
 }

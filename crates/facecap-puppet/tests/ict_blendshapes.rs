@@ -5,22 +5,17 @@
 
 mod common;
 
-use common::need;
+use common::{ict_neutral, need};
 use facecap_core::scheme::Scheme;
-use facecap_mesh::TriMesh;
 use facecap_puppet::{DeformKind, IdwOptions, Puppet, RbfOptions, ict};
 
 #[test]
 fn rbf_beats_idw_on_the_ict_blendshapes() {
-    let (Some(obj), Some(json), Some(tgz)) = (
-        need("ict-facekit/generic_neutral_mesh.obj"),
-        need("ict-facekit/vertex_indices.json"),
-        need("ict-facekit/blendshapes.tar.gz"),
-    ) else {
+    let (Some((mesh, strings)), Some(tgz)) =
+        (ict_neutral(), need("ict-facekit/blendshapes.tar.gz"))
+    else {
         return;
     };
-    let mesh = TriMesh::load_obj(obj).unwrap();
-    let strings = ict::ibug68_strings(json).unwrap();
     let scheme = Scheme::builtin("ibug-68").unwrap();
     let shapes = ict::read_blendshapes(tgz).unwrap();
     assert!(shapes.len() >= 53, "{} blendshapes", shapes.len());

@@ -10,7 +10,7 @@ use facecap_mesh::{Ray, TriMesh};
 use facecap_puppet::strings::{click_ray_pixels, pick_vertex};
 use facecap_puppet::{
     Animator, DeformKind, IdwOptions, LipSide, Puppet, PuppetError, RbfMetric, RbfOptions, Strings,
-    ict, pc2,
+    pc2,
 };
 use nalgebra::{Matrix3, Matrix4, Rotation3, Vector3};
 
@@ -366,37 +366,25 @@ fn check_split(mesh: TriMesh, strings: Strings, scheme: &Scheme, label: &str) {
         lower.len()
     );
     assert!(upper.len() >= 20 && lower.len() >= 20, "{label}");
-    for &l in &split.upper_only {
-        assert_eq!(
-            split.side[strings.vertices[l] as usize],
-            LipSide::Upper,
-            "{label}: landmark {l}"
-        );
-    }
-    for &l in &split.lower_only {
-        assert_eq!(
-            split.side[strings.vertices[l] as usize],
-            LipSide::Lower,
-            "{label}: landmark {l}"
-        );
-    }
-    // No upper-lip vertex takes weight from a lower-lip landmark, and vice versa.
-    for &v in &upper {
-        for &l in &split.lower_only {
+    for (side, vertices, own, other) in [
+        (LipSide::Upper, &upper, &split.upper_only, &split.lower_only),
+        (LipSide::Lower, &lower, &split.lower_only, &split.upper_only),
+    ] {
+        for &l in own {
             assert_eq!(
-                p.deformer.coefficient(v, l),
-                0.0,
-                "{label}: upper vertex {v} weighs lower landmark {l}"
+                split.side[strings.vertices[l] as usize], side,
+                "{label}: landmark {l}"
             );
         }
-    }
-    for &v in &lower {
-        for &l in &split.upper_only {
-            assert_eq!(
-                p.deformer.coefficient(v, l),
-                0.0,
-                "{label}: lower vertex {v}"
-            );
+        // No vertex of one lip takes weight from a landmark of the other lip.
+        for &v in vertices {
+            for &l in other {
+                assert_eq!(
+                    p.deformer.coefficient(v, l),
+                    0.0,
+                    "{label}: {side:?} vertex {v} weighs landmark {l} of the other lip"
+                );
+            }
         }
     }
     // Opening the mouth: lower-lip landmarks down by a tenth of the mouth width.
@@ -438,14 +426,9 @@ fn check_split(mesh: TriMesh, strings: Strings, scheme: &Scheme, label: &str) {
 
 #[test]
 fn mouth_split_on_ict() {
-    let (Some(obj), Some(json)) = (
-        need("ict-facekit/generic_neutral_mesh.obj"),
-        need("ict-facekit/vertex_indices.json"),
-    ) else {
+    let Some((mesh, strings)) = ict_neutral() else {
         return;
     };
-    let mesh = TriMesh::load_obj(obj).unwrap();
-    let strings = ict::ibug68_strings(json).unwrap();
     check_split(mesh, strings, &Scheme::builtin("ibug-68").unwrap(), "ICT");
 }
 

@@ -2,6 +2,7 @@
 #![allow(dead_code)]
 
 use facecap_mesh::TriMesh;
+use facecap_puppet::{Strings, ict};
 use nalgebra::Vector3;
 use std::path::PathBuf;
 
@@ -12,13 +13,20 @@ pub fn shared() -> PathBuf {
 
 /// The path if it exists, else `None` after saying so.
 pub fn need(rel: &str) -> Option<PathBuf> {
-    let p = shared().join(rel);
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!("skipping: {} is missing", p.display());
-        None
-    }
+    facecap_core::shared::shared_path(rel)
+}
+
+/// The ICT FaceKit neutral mesh and its iBUG-68 strings, if the kit's mesh and landmark
+/// file are there (else `None` after saying which is missing).
+pub fn ict_neutral() -> Option<(TriMesh, Strings)> {
+    let (Some(obj), Some(_json)) = (
+        need("ict-facekit/generic_neutral_mesh.obj"),
+        need("ict-facekit/vertex_indices.json"),
+    ) else {
+        return None;
+    };
+    let dir = obj.parent().unwrap();
+    Some(ict::read_neutral(dir).unwrap())
 }
 
 /// A curved `n x n` grid over [0, 1]^2 (a bump in z), counter-clockwise seen from +z.
