@@ -1,15 +1,16 @@
 //! Evaluates matching settings on a facecap-synth database (generated into the given
 //! folder if it has none): `cargo run --release -p facecap-stereo --example eval_synth -- DIR [rectified|unrectified]`.
 
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+use common::{generate_faces, landmark_errors, load_face};
+
 use facecap_camera::read_calibration;
-use facecap_core::formats::read_shape2;
-use facecap_core::imageops::load_gray;
+use facecap_core::fsutil::files_with_extension;
 use facecap_stereo::annotate::{AnnotateOptions, StereoAnnotator};
 use facecap_stereo::matching::MatchCost;
-use facecap_synth::database::{DatabaseConfig, FaceTruthFile, generate};
-use facecap_synth::expression::Expression;
 use facecap_synth::rig::RigKind;
-use nalgebra::Vector3;
 use std::collections::BTreeMap;
 
 fn main() {
@@ -21,39 +22,12 @@ fn main() {
         RigKind::Rectified
     };
     if !dir.join("rig.ini").exists() {
-        let config = DatabaseConfig {
-            subjects: 2,
-            expressions: Expression::ALL.to_vec(),
-            rig: kind,
-            supersampling: 2,
-            ..Default::default()
-        };
-        generate(&config, &dir, &|_, _, _| {}).unwrap();
+        generate_faces(&dir, kind);
     }
     let calib = read_calibration(&dir.join("rig.ini")).unwrap();
     let faces = dir.join("faces");
-    let mut names: Vec<_> = std::fs::read_dir(&faces)
-        .unwrap()
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|e| e == "asf"))
-        .collect();
-    names.sort();
-    let data: Vec<_> = names
-        .iter()
-        .map(|asf| {
-            let truth: FaceTruthFile = serde_json::from_str(
-                &std::fs::read_to_string(asf.with_extension("gt.json")).unwrap(),
-            )
-            .unwrap();
-            let shape = read_shape2(asf).unwrap().to_pixels(640, 480).unwrap();
-            (
-                truth.clone(),
-                shape,
-                load_gray(&faces.join(&truth.images[0])).unwrap(),
-                load_gray(&faces.join(&truth.images[1])).unwrap(),
-            )
-        })
-        .collect();
+    let names = files_with_extension(&faces, "asf").unwrap();
+    let data: Vec<_> = names.iter().map(|asf| load_face(&faces, asf)).collect();
     let verbose = std::env::var("VERBOSE").is_ok();
     let only = std::env::var("ONLY").is_ok();
     for cost in [
@@ -79,28 +53,22 @@ fn main() {
                 let (mut n, mut ok, mut within) = (0, 0, 0);
                 let mut e3 = Vec::new();
                 let mut per_name: BTreeMap<String, (usize, f64)> = BTreeMap::new();
-                for (truth, shape, l, r) in &data {
-                    let res = ann.annotate(l, r, &shape.points);
-                    for (i, p) in res.points.iter().enumerate() {
-                        let lm = &truth.landmarks;
-                        if !(lm.visible[0][i] && lm.visible[1][i]) {
-                            continue;
-                        }
+                for face in &data {
+                    let res = ann.annotate(&face.left, &face.right, &face.shape.points);
+                    for (i, errors) in landmark_errors(&rect, &face.truth, &res) {
                         n += 1;
-                        let x = Vector3::from(lm.points_mm[i]);
-                        let (_, d) = rect.project(&(rect.r1 * x)).unwrap();
-                        if !p.is_usable() {
+                        let Some((e, e_3d)) = errors else {
                             continue;
-                        }
+                        };
                         ok += 1;
-                        let e = (p.matched.disparity - d).abs();
                         if e < 0.5 {
                             within += 1;
                         }
-                        let pe = per_name.entry(lm.names[i].clone()).or_default();
+                        let name = face.truth.landmarks.names[i].clone();
+                        let pe = per_name.entry(name).or_default();
                         pe.0 += 1;
                         pe.1 += e;
-                        e3.push((rect.r1.transpose() * p.point_mm.unwrap() - x).norm());
+                        e3.push(e_3d);
                     }
                 }
                 e3.sort_by(f64::total_cmp);

@@ -2,12 +2,11 @@
 //! CPU time (from /proc/self/stat where available), which is steadier than wall-clock time
 //! on a loaded machine. `cargo run --release -p facecap-stereo --example stereo_timing`.
 
-use facecap_camera::synthetic::{Scene, unrectified_rig};
-use facecap_camera::{Rectification, RectifyOptions};
-use facecap_core::shape::{Coordinates, Shape2};
-use facecap_stereo::annotate::{AnnotateOptions, StereoAnnotator};
-use facecap_stereo::matching::{MatchParams, Matcher, RectifiedView};
-use nalgebra::Vector2;
+#[path = "../benches/common/mod.rs"]
+mod common;
+
+use common::Workload;
+use facecap_stereo::matching::Matcher;
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -39,58 +38,28 @@ fn time<T>(name: &str, iters: usize, mut f: impl FnMut() -> T) {
 }
 
 fn main() {
-    let rig = unrectified_rig();
-    let (l, r) = Scene::sphere_on_wall(550.0).render_pair(&rig);
-    let rect = Rectification::compute(&rig, &RectifyOptions::default()).unwrap();
-    let pts: Vec<Vector2<f64>> = (0..34)
-        .map(|k| {
-            let t = k as f64 * 0.9;
-            Vector2::new(320.0 + 60.0 * t.sin(), 240.0 + 70.0 * (1.7 * t).cos())
-        })
-        .collect();
-    let rl = rect.rectify_left_image(&rig, &l, 0.0);
-    let rr = rect.rectify_right_image(&rig, &r, 0.0);
-    let rpts: Vec<Vector2<f64>> = pts
-        .iter()
-        .map(|&p| rect.rectify_left_point(&rig, p))
-        .collect();
-    let params = MatchParams {
-        window: 21,
-        min_disparity: 70,
-        max_disparity: 134,
-        ..Default::default()
-    };
-    let m = Matcher::new(&rl, &rr, params);
+    let w = Workload::new();
+    let m = Matcher::new(&w.rectified_left, &w.rectified_right, w.params);
     let only_match = std::env::args().any(|a| a == "match");
     time(
         "match 34 landmarks, 21x21, 64 px (rectified images)",
         if only_match { 20 } else { 300 },
-        || m.match_points(&rpts),
+        || m.match_points(&w.rectified_landmarks),
     );
     if only_match {
         return;
     }
-    let lv = RectifiedView::left(&rig, &rect, &l);
-    let rv = RectifiedView::right(&rig, &rect, &r);
-    let m2 = Matcher::new(&lv, &rv, params);
+    let (lv, rv) = w.views();
+    let m2 = Matcher::new(&lv, &rv, w.params);
     time(
         "match 34 landmarks, 21x21, 64 px (through rectification)",
         300,
-        || m2.match_points(&rpts),
+        || m2.match_points(&w.rectified_landmarks),
     );
-    let opts = AnnotateOptions {
-        matching: params,
-        ..Default::default()
-    };
-    let ann = StereoAnnotator::new(rig, Some(rect), opts).unwrap();
-    let shape = Shape2::from_points(pts, Coordinates::Pixels);
+    let ann = w.annotator();
+    let shape = w.shape();
     time("whole pair (images decoded)", 300, || {
-        ann.training_shape(&l, &r, &shape).unwrap()
+        ann.training_shape(&w.left, &w.right, &shape).unwrap()
     });
-    time("full rectification of both images", 20, || {
-        (
-            rect.rectify_left_image(&rig, &l, 0.0),
-            rect.rectify_right_image(&rig, &r, 0.0),
-        )
-    });
+    time("full rectification of both images", 20, || w.rectify_both());
 }

@@ -33,23 +33,25 @@ use facecap_core::imageops::{ImageF32, fast_floor};
 use facecap_camera::rectify::Rectification;
 use facecap_camera::rig::StereoRig;
 
+/// The `w x h` sample positions `(x0 + i, y0 + j)`, `i < w`, `j < h`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Grid {
+    pub x0: f64,
+    pub y0: f64,
+    pub w: usize,
+    pub h: usize,
+}
+
 /// Something that can be sampled at real positions (pixel centres at integers).
 pub trait View: Sync {
     /// The grey value at `(x, y)`, or `None` outside the image.
     fn sample(&self, x: f64, y: f64) -> Option<f32>;
 
-    /// Samples the `w x h` grid `(x0 + i, y0 + j)` row by row into `out` (NaN outside),
-    /// with `valid` telling which samples are inside. Views may override it with a faster
-    /// version; it must give the same values as [`View::sample`].
-    fn sample_grid(
-        &self,
-        x0: f64,
-        y0: f64,
-        w: usize,
-        h: usize,
-        out: &mut Vec<f32>,
-        valid: &mut Vec<bool>,
-    ) {
+    /// Samples `grid` row by row into `out` (NaN outside), with `valid` telling which
+    /// samples are inside. Views may override it with a faster version; it must give the
+    /// same values as [`View::sample`].
+    fn sample_grid(&self, grid: Grid, out: &mut Vec<f32>, valid: &mut Vec<bool>) {
+        let Grid { x0, y0, w, h } = grid;
         out.clear();
         valid.clear();
         for j in 0..h {
@@ -70,15 +72,8 @@ impl View for ImageF32 {
 
     /// Every sample of the grid has the same fractional offset, hence the same bilinear
     /// weights: one tight loop per row.
-    fn sample_grid(
-        &self,
-        x0: f64,
-        y0: f64,
-        w: usize,
-        h: usize,
-        out: &mut Vec<f32>,
-        valid: &mut Vec<bool>,
-    ) {
+    fn sample_grid(&self, grid: Grid, out: &mut Vec<f32>, valid: &mut Vec<bool>) {
+        let Grid { x0, y0, w, h } = grid;
         let (iw, ih) = (self.width() as i64, self.height() as i64);
         let fx0 = fast_floor(x0);
         let fy0 = fast_floor(y0);
@@ -318,7 +313,13 @@ fn sample_features<V: View + ?Sized>(
     out: &mut Vec<f32>,
 ) {
     let (gw, gh) = (w + 2, n + 2);
-    view.sample_grid(x0 - 1.0, y0 - 1.0, gw, gh, grid, valid);
+    let positions = Grid {
+        x0: x0 - 1.0,
+        y0: y0 - 1.0,
+        w: gw,
+        h: gh,
+    };
+    view.sample_grid(positions, grid, valid);
     out.clear();
     match cost {
         MatchCost::GreySsd => {
@@ -865,7 +866,8 @@ mod tests {
             (0.0, 0.0),
         ] {
             let (mut a, mut va) = (Vec::new(), Vec::new());
-            img.sample_grid(x0, y0, 9, 7, &mut a, &mut va);
+            let grid = Grid { x0, y0, w: 9, h: 7 };
+            img.sample_grid(grid, &mut a, &mut va);
             for j in 0..7 {
                 for i in 0..9 {
                     let s = View::sample(&img, x0 + i as f64, y0 + j as f64);

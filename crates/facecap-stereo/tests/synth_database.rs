@@ -3,9 +3,11 @@
 //! disparity, for the rectified and the unrectified rig; and the thesis's precision test
 //! (section 12.2) on the chessboard corner target.
 
+mod common;
+
+use common::{generate_faces, landmark_errors, load_face};
 use facecap_camera::read_calibration;
-use facecap_core::formats::read_shape2;
-use facecap_core::imageops::load_gray;
+use facecap_core::fsutil::files_with_extension;
 use facecap_stereo::annotate::{AnnotateOptions, StereoAnnotator};
 use facecap_synth::database::{DatabaseConfig, FaceTruthFile, generate};
 use facecap_synth::expression::Expression;
@@ -23,61 +25,31 @@ struct Figures {
 
 fn face_figures(rig_kind: RigKind) -> Figures {
     let dir = tempfile::tempdir().unwrap();
-    let config = DatabaseConfig {
-        subjects: 2,
-        expressions: Expression::ALL.to_vec(),
-        rig: rig_kind,
-        supersampling: 2,
-        ..DatabaseConfig::default()
-    };
-    generate(&config, dir.path(), &|_, _, _| {}).unwrap();
+    generate_faces(dir.path(), rig_kind);
     let calib = read_calibration(&dir.path().join("rig.ini")).unwrap();
     let ann =
         StereoAnnotator::new(calib.rig, None, AnnotateOptions::for_depths(300.0, 900.0)).unwrap();
     let rect = ann.rectification;
     let faces = dir.path().join("faces");
-    let mut names: Vec<_> = std::fs::read_dir(&faces)
-        .unwrap()
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|e| e == "asf"))
-        .collect();
-    names.sort();
+    let names = files_with_extension(&faces, "asf").unwrap();
     assert!(!names.is_empty());
-    let (mut points, mut matched, mut within) = (0, 0, 0);
-    let mut derr = Vec::new();
-    let mut errs = Vec::new();
-    for asf in &names {
-        let truth: FaceTruthFile =
-            serde_json::from_str(&std::fs::read_to_string(asf.with_extension("gt.json")).unwrap())
-                .unwrap();
-        let shape = read_shape2(asf).unwrap().to_pixels(640, 480).unwrap();
-        let l = load_gray(&faces.join(&truth.images[0])).unwrap();
-        let r = load_gray(&faces.join(&truth.images[1])).unwrap();
-        let res = ann.annotate(&l, &r, &shape.points);
-        for (i, p) in res.points.iter().enumerate() {
-            let lm = &truth.landmarks;
-            if !(lm.visible[0][i] && lm.visible[1][i]) {
-                continue;
-            }
-            points += 1;
-            let x = Vector3::from(lm.points_mm[i]);
-            let (_, d_true) = rect.project(&(rect.r1 * x)).unwrap();
-            if !p.is_usable() {
-                continue;
-            }
-            matched += 1;
-            let e = (p.matched.disparity - d_true).abs();
-            derr.push(e);
-            if e < 0.5 {
-                within += 1;
-            }
-            errs.push((rect.r1.transpose() * p.point_mm.unwrap() - x).norm());
-        }
-    }
+    // Every landmark both cameras see, and the errors of those matched.
+    let seen: Vec<Option<(f64, f64)>> = names
+        .iter()
+        .flat_map(|asf| {
+            let face = load_face(&faces, asf);
+            let res = ann.annotate(&face.left, &face.right, &face.shape.points);
+            landmark_errors(&rect, &face.truth, &res)
+        })
+        .map(|(_, errors)| errors)
+        .collect();
+    let (derr, mut errs): (Vec<f64>, Vec<f64>) = seen.iter().flatten().copied().unzip();
+    let points = seen.len();
+    let within = derr.iter().filter(|&&e| e < 0.5).count();
     errs.sort_by(f64::total_cmp);
     Figures {
         points,
-        matched,
+        matched: derr.len(),
         within_half_px: within as f64 / points as f64,
         mean_disparity_error: derr.iter().sum::<f64>() / derr.len() as f64,
         mean_3d_error_mm: errs.iter().sum::<f64>() / errs.len() as f64,
@@ -312,12 +284,7 @@ fn shape_prior_mends_failed_and_wrong_landmarks() {
     generate(&config, dir.path(), &|_, _, _| {}).unwrap();
     let calib = read_calibration(&dir.path().join("rig.ini")).unwrap();
     let faces = dir.path().join("faces");
-    let mut names: Vec<_> = std::fs::read_dir(&faces)
-        .unwrap()
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|e| e == "asf"))
-        .collect();
-    names.sort();
+    let names = files_with_extension(&faces, "asf").unwrap();
     let rules = NamingRule::defaults();
     let run = |opts: AnnotateOptions| {
         let ann = StereoAnnotator::new(calib.rig, None, opts).unwrap();
