@@ -107,28 +107,25 @@ pub fn planar_scene(name: &str, square_mm: f64, pose: &Pose, rvec: Vector3<f64>)
         u_range: [-margin, cols as f64 * square_mm + margin],
         v_range: [-margin, rows as f64 * square_mm + margin],
     };
-    let mut corners = Vec::new();
-    for j in 1..rows {
-        for i in 1..cols {
-            let p = pose.transform(&Vector3::new(
-                (i - 1) as f64 * square_mm,
-                (j - 1) as f64 * square_mm,
-                0.0,
-            ));
-            corners.push([p.x, p.y, p.z]);
-        }
-    }
+    let corner = |i: usize, j: usize| {
+        pose.transform(&Vector3::new(
+            (i - 1) as f64 * square_mm,
+            (j - 1) as f64 * square_mm,
+            0.0,
+        ))
+    };
     BoardScene {
-        name: name.into(),
-        kind: "planar".into(),
-        squares: [cols, rows],
-        inner_corners: [cols - 1, rows - 1],
-        square_mm,
-        margin_mm: margin,
-        faces: vec![face],
         board_rvec: Some(rvec.into()),
         board_tvec: Some(pose.translation.into()),
-        corners_mm: corners,
+        ..BoardScene::grid(
+            name,
+            "planar",
+            [cols, rows],
+            square_mm,
+            margin,
+            vec![face],
+            corner,
+        )
     }
 }
 
@@ -207,30 +204,59 @@ pub fn corner_target_scene(name: &str) -> BoardScene {
         u_range: [fold, cols as f64 * sq + margin],
         v_range: [-margin, rows as f64 * sq + margin],
     };
-    let mut corners = Vec::new();
-    for j in 1..rows {
-        for i in 1..cols {
-            let u = i as f64 * sq;
-            let v = j as f64 * sq;
-            let p = if u <= fold {
-                edge_top + da * (fold - u) + Vector3::y() * v
-            } else {
-                edge_top + db * (u - fold) + Vector3::y() * v
-            };
-            corners.push([p.x, p.y, p.z]);
+    let corner = |i: usize, j: usize| {
+        let u = i as f64 * sq;
+        let v = j as f64 * sq;
+        if u <= fold {
+            edge_top + da * (fold - u) + Vector3::y() * v
+        } else {
+            edge_top + db * (u - fold) + Vector3::y() * v
         }
-    }
-    BoardScene {
-        name: name.into(),
-        kind: "corner".into(),
-        squares: [cols, rows],
-        inner_corners: [cols - 1, rows - 1],
-        square_mm: sq,
-        margin_mm: margin,
-        faces: vec![left, right],
-        board_rvec: None,
-        board_tvec: None,
-        corners_mm: corners,
+    };
+    BoardScene::grid(
+        name,
+        "corner",
+        [cols, rows],
+        sq,
+        margin,
+        vec![left, right],
+        corner,
+    )
+}
+
+impl BoardScene {
+    /// A board of `squares` (columns, rows) squares of `square_mm` with a `margin_mm` margin,
+    /// whose inner corner `(i, j)` (from 1, row by row) lies at `corner(i, j)`; no board
+    /// pose.
+    fn grid(
+        name: &str,
+        kind: &str,
+        squares: [usize; 2],
+        square_mm: f64,
+        margin_mm: f64,
+        faces: Vec<BoardFace>,
+        corner: impl Fn(usize, usize) -> Vector3<f64>,
+    ) -> BoardScene {
+        let [cols, rows] = squares;
+        let mut corners = Vec::new();
+        for j in 1..rows {
+            for i in 1..cols {
+                let p = corner(i, j);
+                corners.push([p.x, p.y, p.z]);
+            }
+        }
+        BoardScene {
+            name: name.into(),
+            kind: kind.into(),
+            squares,
+            inner_corners: [cols - 1, rows - 1],
+            square_mm,
+            margin_mm,
+            faces,
+            board_rvec: None,
+            board_tvec: None,
+            corners_mm: corners,
+        }
     }
 }
 

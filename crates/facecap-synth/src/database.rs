@@ -171,6 +171,41 @@ pub type Progress<'a> = &'a (dyn Fn(&str, usize, usize) + Sync);
 
 const CONVENTIONS: &str = "3D points in mm in the left camera frame (x right, y down, z forward; the rig's reference frame); pixels through the lens with the centre of the top-left pixel at (0, 0); visibility from the z-buffer with a 3 mm tolerance";
 
+/// Writes every item in parallel with `write`, reporting each one done to `progress` as
+/// `stage`.
+fn write_all<T: Sync>(
+    stage: &str,
+    items: &[T],
+    progress: Progress,
+    write: impl Fn(&T) -> Result<(), SynthError> + Sync + Send,
+) -> Result<(), SynthError> {
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    items
+        .par_iter()
+        .map(|item| {
+            write(item)?;
+            let d = done.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
+            progress(stage, d, items.len());
+            Ok(())
+        })
+        .collect::<Result<Vec<()>, SynthError>>()?;
+    Ok(())
+}
+
+/// Lists `folder/NAME.EXT` in `files` for each of `names` and each of `exts`.
+fn list_files<'a>(
+    files: &mut Vec<String>,
+    folder: &str,
+    names: impl Iterator<Item = &'a String>,
+    exts: &[&str],
+) {
+    for name in names {
+        for ext in exts {
+            files.push(format!("{folder}/{name}.{ext}"));
+        }
+    }
+}
+
 /// Generates a database into `out` (created if needed).
 pub fn generate(
     config: &DatabaseConfig,
@@ -288,42 +323,29 @@ pub fn generate(
         },
     };
     let views = stereo_views(&rig);
-    let done = std::sync::atomic::AtomicUsize::new(0);
+    let writer = FaceWriter {
+        out,
+        info: &info,
+        scheme: &config.scheme,
+        colour: config.colour,
+    };
     progress("faces", 0, faces.len());
-    faces
-        .par_iter()
-        .map(|item| {
-            let head = heads[item.subject].as_ref();
-            let shot = render_shot(
-                head,
-                &names,
-                &landmark_ids[item.subject],
-                &item.weights,
-                &item.pose,
-                &views,
-                &look_for(item.light, &item.name),
-            );
-            write_face(
-                out,
-                "faces",
-                item,
-                &shot,
-                &info,
-                &config.scheme,
-                config.colour,
-                &rig,
-                rect.as_ref(),
-            )?;
-            let d = done.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
-            progress("faces", d, faces.len());
-            Ok(())
-        })
-        .collect::<Result<Vec<()>, SynthError>>()?;
-    for f in &faces {
-        for ext in ["left.png", "right.png", "asf", "asf3d", "gt.json"] {
-            files.push(format!("faces/{}.{ext}", f.name));
-        }
-    }
+    write_all("faces", &faces, progress, |item| {
+        let head = heads[item.subject].as_ref();
+        let shot = render_shot(
+            head,
+            &names,
+            &landmark_ids[item.subject],
+            &item.weights,
+            &item.pose,
+            &views,
+            &look_for(item.light, &item.name),
+        );
+        writer.face("faces", item, &shot, &rig, rect.as_ref())
+    })?;
+    let face_files = ["left.png", "right.png", "asf", "asf3d", "gt.json"];
+    let listed = faces.iter().map(|f| &f.name);
+    list_files(&mut files, "faces", listed, &face_files);
 
     // Webcam sequence: subject 0 going through expressions with small in-plane motion.
     let mut sequence = Vec::new();
@@ -392,30 +414,21 @@ pub fn generate(
             });
         }
         let view = [mono_view(cam, w, h)];
-        let done = std::sync::atomic::AtomicUsize::new(0);
-        sequence
-            .par_iter()
-            .map(|item| {
-                let shot = render_shot(
-                    heads[0].as_ref(),
-                    &names,
-                    &landmark_ids[0],
-                    &item.weights,
-                    &item.pose,
-                    &view,
-                    &look_for(item.light, "sequence"),
-                );
-                write_frame(out, item, &shot, &info, &config.scheme, config.colour)?;
-                let d = done.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
-                progress("sequence", d, sequence.len());
-                Ok(())
-            })
-            .collect::<Result<Vec<()>, SynthError>>()?;
-        for f in &sequence {
-            for ext in ["png", "asf", "gt.json"] {
-                files.push(format!("sequence/{}.{ext}", f.name));
-            }
-        }
+        write_all("sequence", &sequence, progress, |item| {
+            let shot = render_shot(
+                heads[0].as_ref(),
+                &names,
+                &landmark_ids[0],
+                &item.weights,
+                &item.pose,
+                &view,
+                &look_for(item.light, "sequence"),
+            );
+            writer.frame(item, &shot)
+        })?;
+        let frame_files = ["png", "asf", "gt.json"];
+        let listed = sequence.iter().map(|f| &f.name);
+        list_files(&mut files, "sequence", listed, &frame_files);
     }
 
     // Chessboards.
@@ -430,21 +443,12 @@ pub fn generate(
     if config.corner_target {
         boards.push(chessboard::corner_target_scene("corner"));
     }
-    let done = std::sync::atomic::AtomicUsize::new(0);
-    boards
-        .par_iter()
-        .map(|b| {
-            chessboard::write_scene(out, b, &rig, config.board_supersampling.max(1))?;
-            let d = done.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
-            progress("chessboards", d, boards.len());
-            Ok(())
-        })
-        .collect::<Result<Vec<()>, SynthError>>()?;
-    for b in &boards {
-        for ext in ["left.png", "right.png", "gt.json"] {
-            files.push(format!("chessboards/{}.{ext}", b.name));
-        }
-    }
+    write_all("chessboards", &boards, progress, |b| {
+        chessboard::write_scene(out, b, &rig, config.board_supersampling.max(1))
+    })?;
+    let board_files = ["left.png", "right.png", "gt.json"];
+    let listed = boards.iter().map(|b| &b.name);
+    list_files(&mut files, "chessboards", listed, &board_files);
 
     let manifest = Manifest {
         generator: "face-synth".into(),
@@ -526,88 +530,86 @@ pub fn build_heads(
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-fn write_face(
-    out: &Path,
-    dir: &str,
-    item: &FaceItem,
-    shot: &scene::Shot,
-    info: &[facecap_core::shape::PointInfo],
-    scheme: &str,
+/// Where and how a database's face pictures and their ground truth are written.
+struct FaceWriter<'a> {
+    out: &'a Path,
+    info: &'a [facecap_core::shape::PointInfo],
+    scheme: &'a str,
     colour: bool,
-    rig: &StereoRig,
-    rect: Option<&facecap_camera::rectify::Rectification>,
-) -> Result<(), SynthError> {
-    let base = out.join(dir);
-    let left = format!("{}.left.png", item.name);
-    let right = format!("{}.right.png", item.name);
-    write_png(&base.join(&left), &shot.frames[0], colour)?;
-    write_png(&base.join(&right), &shot.frames[1], colour)?;
-    let (w, h) = (rig.image_size.width, rig.image_size.height);
-    let ann = annotation(&shot.truth.pixels[0], info, Some(&left));
-    write_asf(&base.join(format!("{}.asf", item.name)), &ann, w, h)?;
-    let ts = training_shape(&ann, &shot.truth.points_mm, w, h)?;
-    write_asf3d(&base.join(format!("{}.asf3d", item.name)), &ts)?;
-    let rectified = match rect {
-        Some(r)
-            if !(rig.rotation == nalgebra::Matrix3::identity()
-                && rig.left.distortion.is_zero()) =>
-        {
-            Some(
-                shot.truth
-                    .points_mm
-                    .iter()
-                    .map(|p| {
-                        let q = r.r1 * nalgebra::Vector3::from(*p);
-                        [q.x, q.y, q.z]
-                    })
-                    .collect(),
-            )
-        }
-        _ => None,
-    };
-    write_json(
-        &base.join(format!("{}.gt.json", item.name)),
-        &FaceTruthFile {
-            format: "facecap-synth face ground truth 1".into(),
-            conventions: CONVENTIONS.into(),
-            scheme: scheme.into(),
-            item: item.clone(),
-            images: vec![left, right],
-            landmarks: shot.truth.clone(),
-            points_rectified_left_mm: rectified,
-        },
-    )
 }
 
-fn write_frame(
-    out: &Path,
-    item: &FaceItem,
-    shot: &scene::Shot,
-    info: &[facecap_core::shape::PointInfo],
-    scheme: &str,
-    colour: bool,
-) -> Result<(), SynthError> {
-    let base = out.join("sequence");
-    let img = format!("{}.png", item.name);
-    write_png(&base.join(&img), &shot.frames[0], colour)?;
-    let ann = annotation(&shot.truth.pixels[0], info, Some(&img));
-    write_asf(
-        &base.join(format!("{}.asf", item.name)),
-        &ann,
-        shot.frames[0].width,
-        shot.frames[0].height,
-    )?;
-    write_json(
-        &base.join(format!("{}.gt.json", item.name)),
-        &FaceTruthFile {
-            format: "facecap-synth frame ground truth 1".into(),
+impl FaceWriter<'_> {
+    /// A stereo face in folder `dir`: both pictures, the left annotation, the training
+    /// shape and the ground truth.
+    fn face(
+        &self,
+        dir: &str,
+        item: &FaceItem,
+        shot: &scene::Shot,
+        rig: &StereoRig,
+        rect: Option<&facecap_camera::rectify::Rectification>,
+    ) -> Result<(), SynthError> {
+        let base = self.out.join(dir);
+        let left = format!("{}.left.png", item.name);
+        let right = format!("{}.right.png", item.name);
+        write_png(&base.join(&left), &shot.frames[0], self.colour)?;
+        write_png(&base.join(&right), &shot.frames[1], self.colour)?;
+        let (w, h) = (rig.image_size.width, rig.image_size.height);
+        let ann = annotation(&shot.truth.pixels[0], self.info, Some(&left));
+        write_asf(&base.join(format!("{}.asf", item.name)), &ann, w, h)?;
+        let ts = training_shape(&ann, &shot.truth.points_mm, w, h)?;
+        write_asf3d(&base.join(format!("{}.asf3d", item.name)), &ts)?;
+        let rectified = match rect {
+            Some(r)
+                if !(rig.rotation == nalgebra::Matrix3::identity()
+                    && rig.left.distortion.is_zero()) =>
+            {
+                Some(
+                    shot.truth
+                        .points_mm
+                        .iter()
+                        .map(|p| {
+                            let q = r.r1 * nalgebra::Vector3::from(*p);
+                            [q.x, q.y, q.z]
+                        })
+                        .collect(),
+                )
+            }
+            _ => None,
+        };
+        let truth = self.truth("face", item, vec![left, right], shot, rectified);
+        write_json(&base.join(format!("{}.gt.json", item.name)), &truth)
+    }
+
+    /// A webcam frame of the sequence: its picture, annotation and ground truth.
+    fn frame(&self, item: &FaceItem, shot: &scene::Shot) -> Result<(), SynthError> {
+        let base = self.out.join("sequence");
+        let img = format!("{}.png", item.name);
+        write_png(&base.join(&img), &shot.frames[0], self.colour)?;
+        let ann = annotation(&shot.truth.pixels[0], self.info, Some(&img));
+        let (w, h) = (shot.frames[0].width, shot.frames[0].height);
+        write_asf(&base.join(format!("{}.asf", item.name)), &ann, w, h)?;
+        let truth = self.truth("frame", item, vec![img], shot, None);
+        write_json(&base.join(format!("{}.gt.json", item.name)), &truth)
+    }
+
+    /// The ground truth file of a `kind` ("face" or "frame") of pictures `images`.
+    fn truth(
+        &self,
+        kind: &str,
+        item: &FaceItem,
+        images: Vec<String>,
+        shot: &scene::Shot,
+        points_rectified_left_mm: Option<Vec<[f64; 3]>>,
+    ) -> FaceTruthFile {
+        FaceTruthFile {
+            format: format!("facecap-synth {kind} ground truth 1"),
             conventions: CONVENTIONS.into(),
-            scheme: scheme.into(),
+            scheme: self.scheme.into(),
             item: item.clone(),
-            images: vec![img],
+            images,
             landmarks: shot.truth.clone(),
-            points_rectified_left_mm: None,
-        },
-    )
+            points_rectified_left_mm,
+        }
+    }
 }

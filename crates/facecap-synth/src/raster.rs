@@ -408,14 +408,21 @@ mod tests {
             Vector3::new(half, half, z),
             Vector3::new(-half, half, z),
         ];
+        let uv = [
+            [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]],
+            [[0.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
+        ];
+        two_triangles(positions, uv, mat)
+    }
+
+    /// The quadrilateral `positions` as the triangles 0-1-2 and 0-2-3 with texture
+    /// coordinates `uv`, of material `mat`.
+    fn two_triangles(positions: Vec<Vector3<f64>>, uv: [[[f32; 2]; 3]; 2], mat: u16) -> RenderMesh {
         let mut m = RenderMesh {
             positions,
             normals: vec![],
             triangles: vec![[0, 1, 2], [0, 2, 3]],
-            tri_uv: vec![
-                [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]],
-                [[0.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
-            ],
+            tri_uv: uv.to_vec(),
             tri_material: vec![mat, mat],
         };
         m.recompute_normals();
@@ -431,6 +438,20 @@ mod tests {
         }
     }
 
+    /// `m` under ambient light only (each texture's own colour) in [`view`].
+    fn render_unlit(m: &RenderMesh, tex: &[Texture], supersampling: u32, band_rows: u32) -> Frame {
+        let light = Light {
+            direction: [0.0, 0.0, -1.0],
+            intensity: 0.0,
+            ambient: 1.0,
+        };
+        let opts = RenderOptions {
+            supersampling,
+            band_rows,
+        };
+        render(m, tex, &light, &Background::default(), &view(), &opts)
+    }
+
     #[test]
     fn nearer_surface_wins_and_coverage_is_antialiased() {
         // A far white quad covering everything and a near black square of exactly known
@@ -438,16 +459,7 @@ mod tests {
         let mut m = quad(100.0, 1000.0, 0);
         m.append(&quad(10.0, 1.0, 1));
         let tex = vec![Texture::constant([1.0; 3]), Texture::constant([0.0; 3])];
-        let light = Light {
-            direction: [0.0, 0.0, -1.0],
-            intensity: 0.0,
-            ambient: 1.0,
-        };
-        let opts = RenderOptions {
-            supersampling: 4,
-            band_rows: 5,
-        };
-        let f = render(&m, &tex, &light, &Background::default(), &view(), &opts);
+        let f = render_unlit(&m, &tex, 4, 5);
         let at = |x: usize, y: usize| f.rgb[y * 64 + x][0];
         assert_eq!(at(31, 23), 0.0); // inside the near square
         assert_eq!(at(5, 5), 1.0); // far quad
@@ -458,17 +470,7 @@ mod tests {
         assert!((f.depth_at(31, 23).unwrap() - 10.0).abs() < 1e-4);
         assert!((f.depth_at(2, 2).unwrap() - 100.0).abs() < 1e-3);
         // Band size and thread count do not change the result.
-        let f2 = render(
-            &m,
-            &tex,
-            &light,
-            &Background::default(),
-            &view(),
-            &RenderOptions {
-                supersampling: 4,
-                band_rows: 48,
-            },
-        );
+        let f2 = render_unlit(&m, &tex, 4, 48);
         assert_eq!(f, f2);
     }
 
@@ -484,16 +486,7 @@ mod tests {
         }
         m.append(&near);
         let tex = vec![Texture::constant([1.0; 3]), Texture::constant([0.0; 3])];
-        let light = Light {
-            direction: [0.0, 0.0, -1.0],
-            intensity: 0.0,
-            ambient: 1.0,
-        };
-        let opts = RenderOptions {
-            supersampling: 4,
-            band_rows: 8,
-        };
-        let f = render(&m, &tex, &light, &Background::default(), &view(), &opts);
+        let f = render_unlit(&m, &tex, 4, 8);
         let v = f.rgb[23 * 64 + 34][0];
         assert!((v - 0.5).abs() < 1e-6, "{v}");
     }
@@ -508,39 +501,18 @@ mod tests {
             Vector3::new(10.0, 10.0, 150.0),
             Vector3::new(-10.0, 10.0, 50.0),
         ];
-        let mut m = RenderMesh {
-            positions,
-            normals: vec![],
-            triangles: vec![[0, 1, 2], [0, 2, 3]],
-            tri_uv: vec![
-                [[0.0, 0.5], [1.0, 0.5], [1.0, 0.5]],
-                [[0.0, 0.5], [1.0, 0.5], [0.0, 0.5]],
-            ],
-            tri_material: vec![0, 0],
-        };
-        m.recompute_normals();
+        let uv = [
+            [[0.0, 0.5], [1.0, 0.5], [1.0, 0.5]],
+            [[0.0, 0.5], [1.0, 0.5], [0.0, 0.5]],
+        ];
+        let m = two_triangles(positions, uv, 0);
         // Texture: u < 0.5 white, else black (2 texels).
         let tex = vec![Texture {
             width: 2,
             height: 1,
             data: vec![[1.0; 3], [0.0; 3]],
         }];
-        let light = Light {
-            direction: [0.0, 0.0, -1.0],
-            intensity: 0.0,
-            ambient: 1.0,
-        };
-        let f = render(
-            &m,
-            &tex,
-            &light,
-            &Background::default(),
-            &view(),
-            &RenderOptions {
-                supersampling: 1,
-                band_rows: 8,
-            },
-        );
+        let f = render_unlit(&m, &tex, 1, 8);
         // 3D midpoint (0, 0, 100) projects to x = 31.5. Bilinear texture: value 0.5 at u=0.5.
         let row = 23;
         let vals: Vec<f32> = (20..44).map(|x| f.rgb[row * 64 + x][0]).collect();
