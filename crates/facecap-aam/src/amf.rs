@@ -529,13 +529,7 @@ impl<'a> ByteReader<'a> {
     /// An array of finite f64 of a known length.
     pub fn f64s_len(&mut self, expected: usize, what: &str) -> Result<Vec<f64>, AmfError> {
         let v = self.f64s()?;
-        if v.len() != expected {
-            return Err(self.error(format!(
-                "{what} has {} values, expected {expected}",
-                v.len()
-            )));
-        }
-        Ok(v)
+        self.of_len(v, expected, what)
     }
     /// An array of finite f32.
     pub fn f32s(&mut self) -> Result<Vec<f32>, AmfError> {
@@ -553,6 +547,10 @@ impl<'a> ByteReader<'a> {
     /// An array of f32 of a known length.
     pub fn f32s_len(&mut self, expected: usize, what: &str) -> Result<Vec<f32>, AmfError> {
         let v = self.f32s()?;
+        self.of_len(v, expected, what)
+    }
+    /// `v` if it has `expected` values, else an error naming it `what`.
+    fn of_len<T>(&self, v: Vec<T>, expected: usize, what: &str) -> Result<Vec<T>, AmfError> {
         if v.len() != expected {
             return Err(self.error(format!(
                 "{what} has {} values, expected {expected}",
@@ -560,6 +558,19 @@ impl<'a> ByteReader<'a> {
             )));
         }
         Ok(v)
+    }
+    /// A count, then that many items read by `item` (the list grows as they are read, so a
+    /// corrupt count runs out of bytes instead of allocating).
+    pub fn list<T>(
+        &mut self,
+        mut item: impl FnMut(&mut Self) -> Result<T, AmfError>,
+    ) -> Result<Vec<T>, AmfError> {
+        let n = self.usize()?;
+        let mut out = Vec::new();
+        for _ in 0..n {
+            out.push(item(self)?);
+        }
+        Ok(out)
     }
     /// An array of u32.
     pub fn u32s(&mut self) -> Result<Vec<u32>, AmfError> {

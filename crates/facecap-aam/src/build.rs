@@ -138,6 +138,19 @@ fn pca_err(what: &'static str) -> impl Fn(facecap_core::pca::PcaError) -> AamErr
     move |source| AamError::Pca { what, source }
 }
 
+/// The PCA of the columns of `cols` keeping `fraction` of the variance; `what` the columns
+/// are names them in the error.
+fn pca_keeping(cols: DMatrix<f64>, fraction: f64, what: &'static str) -> Result<Pca> {
+    Pca::from_owned_columns(
+        cols,
+        &PcaOptions {
+            truncation: Truncation::Fraction(fraction),
+            ..PcaOptions::default()
+        },
+    )
+    .map_err(pca_err(what))
+}
+
 /// The mirrored copies of the examples, through the left-right correspondence given (the
 /// scheme's, by point names) or else that of their mean shape (scale and position
 /// normalised, faces as they stand in the images).
@@ -226,14 +239,7 @@ pub(crate) fn build_shape_model(
             inv.translation.y,
         ));
     }
-    let pca = Pca::from_owned_columns(
-        cols.clone(),
-        &PcaOptions {
-            truncation: Truncation::Fraction(settings.shape_variance),
-            ..PcaOptions::default()
-        },
-    )
-    .map_err(pca_err("shapes"))?;
+    let pca = pca_keeping(cols.clone(), settings.shape_variance, "shapes")?;
     let b_s: Vec<DVector<f64>> = (0..examples.len())
         .map(|i| pca.project(&cols.column(i).into_owned()))
         .collect::<std::result::Result<_, _>>()
@@ -326,14 +332,7 @@ fn build_level(
     }
     let mean_texture = align_training_textures(&mut textures, settings.normalisation, 30);
     let tex_cols = DMatrix::from_fn(ns, textures.len(), |i, j| textures[j][i] as f64);
-    let texture = Pca::from_owned_columns(
-        tex_cols.clone(),
-        &PcaOptions {
-            truncation: Truncation::Fraction(settings.texture_variance),
-            ..PcaOptions::default()
-        },
-    )
-    .map_err(pca_err("textures"))?;
+    let texture = pca_keeping(tex_cols.clone(), settings.texture_variance, "textures")?;
     let b_t = texture
         .project_columns(&tex_cols)
         .map_err(pca_err("textures"))?;
@@ -353,14 +352,7 @@ fn build_level(
             b_t[(i - n_s, j)]
         }
     });
-    let combined = Pca::from_owned_columns(
-        comb,
-        &PcaOptions {
-            truncation: Truncation::Fraction(settings.combined_variance),
-            ..PcaOptions::default()
-        },
-    )
-    .map_err(pca_err("combined parameters"))?;
+    let combined = pca_keeping(comb, settings.combined_variance, "combined parameters")?;
     let mut level = LevelModel {
         level: l,
         frame,

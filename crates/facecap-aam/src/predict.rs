@@ -268,6 +268,13 @@ pub(crate) fn learn_prediction(
     }
     let g = DMatrix::from_fn(ns, n_p, |i, j| num[j * ns + i] / den[j]);
     drop(num);
+    let experiments = Experiments {
+        examples,
+        settings,
+        fit,
+        disps: &disps,
+        images: &images,
+    };
     let r = match settings.prediction {
         PredictionMethod::Jacobian => {
             let gtg = g.tr_mul(&g);
@@ -279,28 +286,29 @@ pub(crate) fn learn_prediction(
             })?;
             inv * g.transpose()
         }
-        PredictionMethod::Regression => {
-            regression(examples, settings, fit, level, &disps, &images, &g)?
-        }
+        PredictionMethod::Regression => regression(&experiments, level, &g)?,
     };
     // nalgebra is column-major: r is n_p × ns; store row-major.
     level.predictor = (0..n_p)
         .flat_map(|p| (0..ns).map(move |s| (p, s)))
         .map(|(p, s)| r[(p, s)] as f32)
         .collect();
-    level.checks = check_prediction(examples, settings, fit, level, &disps, &images)?;
+    level.checks = check_prediction(&experiments, level)?;
     Ok(())
 }
 
-fn regression(
-    examples: &[&TrainingExample],
-    settings: &BuildSettings,
-    fit: &ShapeFit,
-    level: &LevelModel,
-    disps: &[Displacement],
-    images: &[usize],
-    g: &DMatrix<f64>,
-) -> Result<DMatrix<f64>> {
+/// The displacement experiments of a level: the training examples, the settings and shape
+/// fit they are built with, the displacements, and the examples they are run on.
+#[derive(Clone, Copy)]
+struct Experiments<'a> {
+    examples: &'a [&'a TrainingExample],
+    settings: &'a BuildSettings,
+    fit: &'a ShapeFit,
+    disps: &'a [Displacement],
+    images: &'a [usize],
+}
+
+fn regression(x: &Experiments, level: &LevelModel, g: &DMatrix<f64>) -> Result<DMatrix<f64>> {
     let n_c = level.n_c();
     let n_p = n_c + 4;
     let u = g.clone().qr().q(); // ns × n_p, orthonormal columns
@@ -308,16 +316,16 @@ fn regression(
         .flat_map(|j| u.column(j).iter().map(|&v| v as f32).collect::<Vec<_>>())
         .collect();
     let ns = level.n_samples();
-    let norm = settings.normalisation;
-    let partials: Vec<Result<(DMatrix<f64>, DMatrix<f64>)>> = par_chunks(images, |part| {
+    let norm = x.settings.normalisation;
+    let partials: Vec<Result<(DMatrix<f64>, DMatrix<f64>)>> = par_chunks(x.images, |part| {
         let mut ws = Workspace::default();
         let mut zz = DMatrix::zeros(n_p, n_p);
         let mut pz = DMatrix::zeros(n_p, n_p);
         for &i in part {
-            let e = examples[i];
-            let t = truth(e, i, level, fit, settings, &mut ws)?;
+            let e = x.examples[i];
+            let t = truth(e, i, level, x.fit, x.settings, &mut ws)?;
             let img = level_image(e, level.level)?;
-            for d in disps {
+            for d in x.disps {
                 let (c, pose) = displaced(&t, d);
                 level.evaluate(&mut ws, img, &c, &pose, norm)?;
                 let z = DVector::from_fn(n_p, |j, _| {
@@ -355,32 +363,25 @@ fn rms_px(model_shape: &[f64], a: &Pose, other: &[f64], b: &Pose) -> f64 {
     (s / n.max(1) as f64).sqrt()
 }
 
-fn check_prediction(
-    examples: &[&TrainingExample],
-    settings: &BuildSettings,
-    fit: &ShapeFit,
-    level: &LevelModel,
-    disps: &[Displacement],
-    images: &[usize],
-) -> Result<Vec<PredictionCheck>> {
+fn check_prediction(x: &Experiments, level: &LevelModel) -> Result<Vec<PredictionCheck>> {
     let n_c = level.n_c();
     let n_p = n_c + 4;
-    let some: Vec<usize> = experiment_images(images.len(), 10)
+    let some: Vec<usize> = experiment_images(x.images.len(), 10)
         .into_iter()
-        .map(|k| images[k])
+        .map(|k| x.images[k])
         .collect();
-    let norm = settings.normalisation;
+    let norm = x.settings.normalisation;
     let partials: Vec<Result<[(f64, f64, usize); 5]>> = par_map(&some, |&i| {
-        let e = examples[i];
+        let e = x.examples[i];
         let mut ws = Workspace::default();
-        let t = truth(e, i, level, fit, settings, &mut ws)?;
+        let t = truth(e, i, level, x.fit, x.settings, &mut ws)?;
         let img = level_image(e, level.level)?;
         let mut truth_shape = vec![0.0; 3 * fit_points(level)];
         level.shape_instance(&t.c, &mut truth_shape);
         let mut acc = [(0.0, 0.0, 0usize); 5];
         let mut delta = vec![0.0f32; n_p];
         let mut shp = vec![0.0; truth_shape.len()];
-        for d in disps {
+        for d in x.disps {
             let (mut c, mut pose) = displaced(&t, d);
             level.evaluate(&mut ws, img, &c, &pose, norm)?;
             let measure = |c: &[f64], pose: &Pose, shp: &mut Vec<f64>| -> f64 {
@@ -434,27 +435,10 @@ fn fit_points(level: &LevelModel) -> usize {
 
 /// Maps `f` over `items` on the available cores (scoped threads), keeping order.
 pub(crate) fn par_map<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> {
-    let threads = std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1)
-        .min(items.len().max(1));
-    if threads <= 1 {
-        return items.iter().map(&f).collect();
-    }
-    let chunk = items.len().div_ceil(threads);
-    std::thread::scope(|s| {
-        let handles: Vec<_> = items
-            .chunks(chunk)
-            .map(|part| {
-                let f = &f;
-                s.spawn(move || part.iter().map(f).collect::<Vec<R>>())
-            })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
-            .collect()
-    })
+    par_chunks(items, |part| part.iter().map(&f).collect::<Vec<R>>())
+        .into_iter()
+        .flatten()
+        .collect()
 }
 
 /// Runs `f` on up to one contiguous chunk of `items` per core, in order.

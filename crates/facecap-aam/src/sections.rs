@@ -138,15 +138,13 @@ impl AamModel {
 
         let sec = c.require("TRAINING", path)?;
         let mut r = ByteReader::new(sec, "TRAINING", path);
-        let n = r.usize()?;
-        let mut training = Vec::new();
-        for _ in 0..n {
-            training.push(TrainingRecord {
+        let training = r.list(|r| {
+            Ok(TrainingRecord {
                 name: r.str()?,
                 width: r.usize()?,
                 height: r.usize()?,
-            });
-        }
+            })
+        })?;
         r.finish()?;
 
         let sec = c.require("SHAPE", path)?;
@@ -265,15 +263,13 @@ impl AamModel {
             }
             let predictor = r.f32s_len((combined.n_modes() + 4) * ns, "prediction matrix")?;
             let training_error = r.f64()?;
-            let nck = r.usize()?;
-            let mut checks = Vec::new();
-            for _ in 0..nck {
-                checks.push(PredictionCheck {
+            let checks = r.list(|r| {
+                Ok(PredictionCheck {
                     kind: r.str()?,
                     before: r.f64()?,
                     after: r.f64()?,
-                });
-            }
+                })
+            })?;
             r.finish()?;
             let mut lm = LevelModel {
                 level,

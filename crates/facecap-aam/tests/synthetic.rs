@@ -44,6 +44,15 @@ fn calibrated(levels: usize) -> BuildSettings {
     }
 }
 
+/// The default synthetic set with `images` images, for `levels` levels.
+fn synthetic(images: usize, levels: usize) -> SyntheticSpec {
+    SyntheticSpec {
+        images,
+        levels,
+        ..SyntheticSpec::default()
+    }
+}
+
 fn build(spec: &SyntheticSpec, s: &BuildSettings) -> (TrainingSet, AamModel) {
     let (set, _) = make_training_set_with_truth(spec).unwrap();
     let model = AamModel::build(&set, s, &mut |_, _, _| {}).unwrap();
@@ -74,11 +83,7 @@ fn in_span(basis: &DMatrix<f64>, v: &DVector<f64>) -> f64 {
 
 #[test]
 fn model_recovers_known_shape_and_texture_modes() {
-    let spec = SyntheticSpec {
-        images: 20,
-        levels: 1,
-        ..SyntheticSpec::default()
-    };
+    let spec = synthetic(20, 1);
     let (_set, model) = build(&spec, &settings(1));
     let sh = &model.shape;
     assert!(sh.n_modes() >= 2, "{} shape modes", sh.n_modes());
@@ -151,11 +156,7 @@ fn model_recovers_known_shape_and_texture_modes() {
 
 #[test]
 fn fit_from_perturbed_truth_converges_to_it() {
-    let spec = SyntheticSpec {
-        images: 14,
-        levels: 2,
-        ..SyntheticSpec::default()
-    };
+    let spec = synthetic(14, 2);
     let (set, model) = build(&spec, &settings(2));
     let mut fitter = Fitter::new(&model, FitSettings::default());
     let mut worst: f64 = 0.0;
@@ -191,11 +192,7 @@ fn fit_from_perturbed_truth_converges_to_it() {
 
 #[test]
 fn prediction_reduces_the_error_for_every_displacement_kind() {
-    let spec = SyntheticSpec {
-        images: 12,
-        levels: 2,
-        ..SyntheticSpec::default()
-    };
+    let spec = synthetic(12, 2);
     for method in [PredictionMethod::Jacobian, PredictionMethod::Regression] {
         let s = BuildSettings {
             prediction: method,
@@ -228,11 +225,7 @@ fn prediction_reduces_the_error_for_every_displacement_kind() {
 
 #[test]
 fn amf_round_trip_and_damaged_files() {
-    let spec = SyntheticSpec {
-        images: 8,
-        levels: 2,
-        ..SyntheticSpec::default()
-    };
+    let spec = synthetic(8, 2);
     let (set, model) = build(&spec, &settings(2));
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("m.amf");
@@ -283,10 +276,8 @@ fn amf_round_trip_and_damaged_files() {
 #[test]
 fn three_d_output_recovers_depth() {
     let spec = SyntheticSpec {
-        images: 14,
-        levels: 2,
         depth: true,
-        ..SyntheticSpec::default()
+        ..synthetic(14, 2)
     };
     let (set, model) = build(&spec, &settings(2));
     assert!(model.shape.has_depth);
@@ -318,11 +309,7 @@ fn three_d_output_recovers_depth() {
 
 #[test]
 fn tracker_follows_a_moving_face_and_marks_a_blank_frame_lost() {
-    let spec = SyntheticSpec {
-        images: 14,
-        levels: 2,
-        ..SyntheticSpec::default()
-    };
+    let spec = synthetic(14, 2);
     let (_set, model) = build(&spec, &calibrated(2));
     assert!(model.loss.is_some(), "the loss test is calibrated");
     // A sequence: the face drifts 1.5 px a frame.
@@ -394,11 +381,7 @@ fn isoluminant(set: &TrainingSet, levels: usize) -> TrainingSet {
 
 #[test]
 fn rgb_model_fits_faces_that_only_colour_shows() {
-    let spec = SyntheticSpec {
-        images: 14,
-        levels: 2,
-        ..SyntheticSpec::default()
-    };
+    let spec = synthetic(14, 2);
     let (grey_set, _) = make_training_set_with_truth(&spec).unwrap();
     let set = isoluminant(&grey_set, 2);
     // The grey view of these images is flat: no grey model can find the face.
@@ -448,11 +431,7 @@ fn rgb_model_fits_faces_that_only_colour_shows() {
 
 #[test]
 fn robust_search_resists_an_occluder() {
-    let spec = SyntheticSpec {
-        images: 14,
-        levels: 2,
-        ..SyntheticSpec::default()
-    };
+    let spec = synthetic(14, 2);
     let (set, model) = build(&spec, &settings(2));
     // Occlude a block over one cheek and mouth corner of each test face with a flat
     // bright patch the model has never seen.
@@ -520,11 +499,7 @@ fn robust_search_resists_an_occluder() {
 
 #[test]
 fn tracker_finds_a_face_that_jumps_in_the_frame_where_it_jumps() {
-    let spec = SyntheticSpec {
-        images: 14,
-        levels: 2,
-        ..SyntheticSpec::default()
-    };
+    let spec = synthetic(14, 2);
     let (_set, model) = build(&spec, &calibrated(2));
     let frame = |tx: f64, ty: f64| {
         let truth = facecap_aam::synthetic::SyntheticTruth {
@@ -590,11 +565,7 @@ fn with_channels(
 
 #[test]
 fn edge_model_fits_perturbed_faces_and_survives_its_amf() {
-    let spec = SyntheticSpec {
-        images: 14,
-        levels: 2,
-        ..SyntheticSpec::default()
-    };
+    let spec = synthetic(14, 2);
     let (grey, _) = make_training_set_with_truth(&spec).unwrap();
     let set = with_channels(&grey, facecap_aam::TextureChannels::Edge, 2);
     let s = BuildSettings {
@@ -626,11 +597,7 @@ fn edge_model_fits_perturbed_faces_and_survives_its_amf() {
 fn mirrored_copies_sample_what_the_mirror_image_shows() {
     // Width 160 is divisible by 4: every level of the mirror image's pyramid is exactly
     // the mirrored level.
-    let spec = SyntheticSpec {
-        images: 6,
-        levels: 3,
-        ..SyntheticSpec::default()
-    };
+    let spec = synthetic(6, 3);
     let (grey, _) = make_training_set_with_truth(&spec).unwrap();
     let mean: Vec<Vector2<f64>> = (0..grey.examples[0].shape.len())
         .map(|i| {
