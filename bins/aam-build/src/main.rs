@@ -42,75 +42,57 @@ fn run() -> Result<()> {
     }
 }
 
+/// `From` a command-line choice to the library's setting: the variant of the same name.
+macro_rules! same_variants {
+    ($from:ident => $to:ident { $($name:ident),+ }) => {
+        impl From<$from> for $to {
+            fn from(v: $from) -> $to {
+                match v {
+                    $($from::$name => $to::$name,)+
+                }
+            }
+        }
+    };
+}
+
+same_variants!(Prediction => PredictionMethod { Jacobian, Regression });
+same_variants!(Region => TextureRegion { Shape, ConvexHull });
+same_variants!(Normalisation => TextureNormalisation { Standardise, AlignToMean });
+same_variants!(Channels => TextureChannels { Grey, Rgb, Edge });
+
+/// Sets `field` to the value given on the command line, if one was.
+fn set<T>(field: &mut T, value: Option<T>) {
+    if let Some(v) = value {
+        *field = v;
+    }
+}
+
 fn settings(o: &BuildOpts) -> Result<BuildSettings> {
     let mut s = match &o.config {
         Some(p) => BuildSettings::from_file(p)?,
         None => BuildSettings::default(),
     };
-    if let Some(v) = o.levels {
-        s.levels = v;
-    }
-    if let Some(v) = o.reference_width {
-        s.reference_width = v;
-    }
-    if let Some(v) = o.shape_variance {
-        s.shape_variance = v;
-    }
-    if let Some(v) = o.texture_variance {
-        s.texture_variance = v;
-    }
-    if let Some(v) = o.combined_variance {
-        s.combined_variance = v;
-    }
-    if let Some(v) = o.prediction {
-        s.prediction = match v {
-            Prediction::Jacobian => PredictionMethod::Jacobian,
-            Prediction::Regression => PredictionMethod::Regression,
-        };
-    }
-    if let Some(v) = o.region {
-        s.region = match v {
-            Region::Shape => TextureRegion::Shape,
-            Region::ConvexHull => TextureRegion::ConvexHull,
-        };
-    }
-    if let Some(v) = o.normalisation {
-        s.normalisation = match v {
-            Normalisation::Standardise => TextureNormalisation::Standardise,
-            Normalisation::AlignToMean => TextureNormalisation::AlignToMean,
-        };
-    }
-    if let Some(v) = o.channels {
-        s.channels = match v {
-            Channels::Grey => TextureChannels::Grey,
-            Channels::Rgb => TextureChannels::Rgb,
-            Channels::Edge => TextureChannels::Edge,
-        };
-    }
-    if let Some(v) = &o.triangulation {
-        s.triangulation = Some(v.clone());
-    }
-    if let Some(v) = &o.scheme {
-        s.scheme = Some(v.clone());
-    }
-    if let Some(v) = o.max_experiment_images {
-        s.max_experiment_images = v;
-    }
+    set(&mut s.levels, o.levels);
+    set(&mut s.reference_width, o.reference_width);
+    set(&mut s.shape_variance, o.shape_variance);
+    set(&mut s.texture_variance, o.texture_variance);
+    set(&mut s.combined_variance, o.combined_variance);
+    set(&mut s.prediction, o.prediction.map(Into::into));
+    set(&mut s.region, o.region.map(Into::into));
+    set(&mut s.normalisation, o.normalisation.map(Into::into));
+    set(&mut s.channels, o.channels.map(Into::into));
+    set(&mut s.triangulation, o.triangulation.clone().map(Some));
+    set(&mut s.scheme, o.scheme.clone().map(Some));
+    set(&mut s.max_experiment_images, o.max_experiment_images);
     if o.mirror {
         s.mirror = facecap_aam::settings::Mirror::Always;
     }
     if o.no_mirror {
         s.mirror = facecap_aam::settings::Mirror::Never;
     }
-    if let Some(v) = o.face_width {
-        s.face_width = v;
-    }
-    if let Some(v) = o.loss_folds {
-        s.loss_folds = v;
-    }
-    if let Some(v) = &o.person_separator {
-        s.person_separator = v.clone();
-    }
+    set(&mut s.face_width, o.face_width);
+    set(&mut s.loss_folds, o.loss_folds);
+    set(&mut s.person_separator, o.person_separator.clone());
     if o.no_detector_calibration {
         s.detector_calibration = false;
     }

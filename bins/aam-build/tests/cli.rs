@@ -90,14 +90,7 @@ fn build_describe_eval_and_errors() {
     assert!(!d.path().join("x.amf").exists());
     // A reader that goes away (`aam-build describe m.amf | head -c 0`): a quiet end,
     // exit 0, nothing on stderr. The pipe is closed before the model is even read.
-    let out = facecap_cli::testing::output_with_closed_stdout(bin().args(["describe", s(&model)]))
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        out.status.success() && err.is_empty(),
-        "{:?} {err}",
-        out.status
-    );
+    facecap_cli::testing::ran_with_closed_stdout(bin().args(["describe", s(&model)])).quiet();
 }
 
 #[test]

@@ -152,7 +152,7 @@ fn tracks_frames_and_streams() {
     // A stream reader that goes away (`| head`): exit 0, nothing on stderr, and
     // summary.csv for the frames tracked, each with its shape file.
     let cut_dir = d.path().join("cut");
-    let out = facecap_cli::testing::output_with_closed_stdout(bin().args([
+    facecap_cli::testing::ran_with_closed_stdout(bin().args([
         mp.to_str().unwrap(),
         frames.to_str().unwrap(),
         "--out",
@@ -160,13 +160,7 @@ fn tracks_frames_and_streams() {
         "--stdout",
         "-q",
     ]))
-    .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        out.status.success() && err.is_empty(),
-        "{:?} {err}",
-        out.status
-    );
+    .quiet();
     let summary = std::fs::read_to_string(cut_dir.join("summary.csv")).unwrap();
     let rows: Vec<&str> = summary.lines().skip(1).collect();
     assert!(rows.len() <= 4, "{summary}");

@@ -9,7 +9,6 @@
 use anyhow::{Context, Result};
 use facecap_core::scheme::Scheme;
 use facecap_core::shape::{Coordinates, Shape3};
-use facecap_mesh::TriMesh;
 use facecap_puppet::{Animator, DeformKind, IdwOptions, Puppet, RbfOptions, ict};
 use facecap_render::{Camera, Overlay, RenderOptions, Renderer};
 use nalgebra::Vector3;
@@ -26,8 +25,7 @@ fn main() -> Result<()> {
         .map(PathBuf::from)
         .unwrap_or_else(|| facecap_core::shared::data_dir().join("ict-facekit"));
     std::fs::create_dir_all(&out)?;
-    let mesh = TriMesh::load_obj(dir.join("generic_neutral_mesh.obj"))?;
-    let strings = ict::ibug68_strings(dir.join("vertex_indices.json"))?;
+    let (mesh, strings) = ict::read_neutral(&dir)?;
     let scheme = Scheme::builtin("ibug-68")?;
     let shapes = ict::read_blendshapes(dir.join("blendshapes.tar.gz"))?;
     let get = |n: &str| {
@@ -59,18 +57,9 @@ fn main() -> Result<()> {
             vec!["mouthFrown_L", "mouthFrown_R", "browDown_L", "browDown_R"],
         ),
     ];
-    let rbf = Puppet::bind(
-        mesh.clone(),
-        strings.clone(),
-        Some(&scheme),
-        DeformKind::Rbf(RbfOptions::default()),
-    )?;
-    let idw = Puppet::bind(
-        mesh.clone(),
-        strings.clone(),
-        Some(&scheme),
-        DeformKind::Idw(IdwOptions::default()),
-    )?;
+    let bind = |kind| Puppet::bind(mesh.clone(), strings.clone(), Some(&scheme), kind);
+    let rbf = bind(DeformKind::Rbf(RbfOptions::default()))?;
+    let idw = bind(DeformKind::Idw(IdwOptions::default()))?;
     let lm = |pos: &[Vector3<f64>]| -> Shape3 {
         Shape3::from_points(
             strings.vertices.iter().map(|&v| pos[v as usize]).collect(),

@@ -17,6 +17,19 @@ fn puppet(obj: &Path, strings: &Path, rest: &[&str]) -> Ran {
         .args(rest))
 }
 
+/// `--puppet OBJ --strings STRINGS --pc2 PC2`.
+fn pc2_args(obj: &Path, strings: &Path, pc2: &Path) -> Vec<String> {
+    let arg = |p: &Path| p.display().to_string();
+    vec![
+        "--puppet".into(),
+        arg(obj),
+        "--strings".into(),
+        arg(strings),
+        "--pc2".into(),
+        arg(pc2),
+    ]
+}
+
 /// A 6 x 6 curved grid puppet with 4 strings; returns (obj, strings, landmark positions).
 fn setup(dir: &Path) -> (PathBuf, PathBuf, Vec<Vector3<f64>>) {
     let mut obj = String::new();
@@ -112,17 +125,10 @@ fn a_take_gives_a_pc2_cache_and_pngs() {
     }
     let pc2 = d.path().join("take.pc2");
     let out_dir = d.path().join("png");
-    let mut args: Vec<String> = vec![
-        "--puppet".into(),
-        obj.display().to_string(),
-        "--strings".into(),
-        strings.display().to_string(),
-        "--pc2".into(),
-        pc2.display().to_string(),
+    let mut args = pc2_args(&obj, &strings, &pc2);
+    args.extend([
         "--deform".into(),
         "idw".into(),
-    ];
-    args.extend([
         "--out".into(),
         out_dir.display().to_string(),
         "--markers".into(),
@@ -186,16 +192,7 @@ fn a_stream_on_stdin_poses_the_puppet_as_the_files_do() {
             files.push(f.display().to_string());
         }
     }
-    let common = |pc2: &Path| -> Vec<String> {
-        vec![
-            "--puppet".into(),
-            obj.display().to_string(),
-            "--strings".into(),
-            strings.display().to_string(),
-            "--pc2".into(),
-            pc2.display().to_string(),
-        ]
-    };
+    let common = |pc2: &Path| pc2_args(&obj, &strings, pc2);
     let from_files = d.path().join("files.pc2");
     let out = bin()
         .args(common(&from_files))

@@ -4,46 +4,28 @@
 mod common;
 
 use common::*;
-use std::process::Stdio;
+use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 #[test]
 fn without_a_display_the_window_fails_clearly() {
     let d = tempfile::tempdir().unwrap();
-    let (obj, strings) = sample();
     let frames = write_take(d.path(), 2);
-    let out = bin()
-        .env_remove("DISPLAY")
+    let mut cmd = on_sample();
+    cmd.env_remove("DISPLAY")
         .env_remove("WAYLAND_DISPLAY")
         .env_remove("WAYLAND_SOCKET")
-        .args([
-            "--puppet",
-            obj.to_str().unwrap(),
-            "--strings",
-            strings.to_str().unwrap(),
-            "--window",
-            "--exit-after-frames",
-            "3",
-        ])
-        .args(&frames)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let out = wait_with_timeout(out, Duration::from_secs(60));
-    let err = String::from_utf8_lossy(&out.stderr);
+        .args(["--window", "--exit-after-frames", "3"])
+        .args(&frames);
+    let (out, err) = finish(spawn_quiet(&mut cmd), 60);
     assert!(!out.status.success(), "no display, yet it succeeded: {err}");
     assert!(
         err.contains("cannot open a window") && err.contains("DISPLAY"),
         "unclear error: {err}"
     );
     // --exit-after-frames without --window is refused.
-    let out = bin()
+    let out = on_sample()
         .args([
-            "--puppet",
-            obj.to_str().unwrap(),
-            "--strings",
-            strings.to_str().unwrap(),
             "--pc2",
             d.path().join("x.pc2").to_str().unwrap(),
             "--exit-after-frames",
@@ -54,6 +36,21 @@ fn without_a_display_the_window_fails_clearly() {
         .unwrap();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("only applies to --window"));
+}
+
+/// Starts `cmd` with its standard output dropped and its standard error captured.
+fn spawn_quiet(cmd: &mut Command) -> Child {
+    cmd.stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Waits at most `seconds` for `child` to end: its output and its standard error as text.
+fn finish(child: Child, seconds: u64) -> (Output, String) {
+    let out = wait_with_timeout(child, Duration::from_secs(seconds));
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    (out, err)
 }
 
 /// A private Xvfb display, or `None` (with a message) where Xvfb is missing or fails.
@@ -70,13 +67,19 @@ fn xvfb() -> Option<Xvfb> {
 }
 
 /// The tool on the sample puppet in display `x`, with a private runtime folder.
-fn on_display(x: &Xvfb, runtime: &std::path::Path) -> std::process::Command {
-    let (obj, strings) = sample();
-    let mut c = bin();
+fn on_display(x: &Xvfb, runtime: &std::path::Path) -> Command {
+    let mut c = on_sample();
     c.env("DISPLAY", &x.display)
         .env_remove("WAYLAND_DISPLAY")
-        .env("XDG_RUNTIME_DIR", runtime)
-        .args(["--puppet", obj.to_str().unwrap()])
+        .env("XDG_RUNTIME_DIR", runtime);
+    c
+}
+
+/// The tool on the sample puppet.
+fn on_sample() -> Command {
+    let (obj, strings) = sample();
+    let mut c = bin();
+    c.args(["--puppet", obj.to_str().unwrap()])
         .args(["--strings", strings.to_str().unwrap()]);
     c
 }
@@ -90,26 +93,21 @@ fn the_window_plays_under_xvfb_and_exits_after_n_frames() {
     let frames = write_take(d.path(), 4);
     let runtime = private_runtime(d.path());
     let n = 6; // more than the take: it must loop
-    let child = on_display(&x, &runtime)
-        .args([
-            "--window",
-            "--size",
-            "320x240",
-            "--samples",
-            "1",
-            "--fps",
-            "50",
-            "--markers",
-            "--exit-after-frames",
-            &n.to_string(),
-        ])
-        .args(&frames)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let out = wait_with_timeout(child, Duration::from_secs(120));
-    let err = String::from_utf8_lossy(&out.stderr);
+    let mut cmd = on_display(&x, &runtime);
+    cmd.args([
+        "--window",
+        "--size",
+        "320x240",
+        "--samples",
+        "1",
+        "--fps",
+        "50",
+        "--markers",
+        "--exit-after-frames",
+        &n.to_string(),
+    ])
+    .args(&frames);
+    let (out, err) = finish(spawn_quiet(&mut cmd), 120);
     if !out.status.success() && err.contains("no graphics adapter") {
         eprintln!("skipping: {err}");
         return;
@@ -127,13 +125,10 @@ fn the_window_plays_under_xvfb_and_exits_after_n_frames() {
 fn a_stream_is_rendered_frame_by_frame_as_it_arrives() {
     use std::io::Write;
     let d = tempfile::tempdir().unwrap();
-    let (obj, strings) = sample();
     let (header, lines) = stream_of(&write_take(d.path(), 3));
     let out_dir = d.path().join("png");
-    let mut child = bin()
-        .env("XDG_RUNTIME_DIR", private_runtime(d.path()))
-        .args(["--puppet", obj.to_str().unwrap()])
-        .args(["--strings", strings.to_str().unwrap()])
+    let mut cmd = on_sample();
+    cmd.env("XDG_RUNTIME_DIR", private_runtime(d.path()))
         .args([
             "--stdin",
             "--renderer",
@@ -141,11 +136,8 @@ fn a_stream_is_rendered_frame_by_frame_as_it_arrives() {
             "--out",
             out_dir.to_str().unwrap(),
         ])
-        .stdin(Stdio::piped())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+        .stdin(Stdio::piped());
+    let mut child = spawn_quiet(&mut cmd);
     let mut stdin = child.stdin.take().unwrap();
     stdin.write_all(&header).unwrap();
     for (k, line) in lines.iter().enumerate() {
@@ -166,8 +158,7 @@ fn a_stream_is_rendered_frame_by_frame_as_it_arrives() {
         assert!(!next.exists());
     }
     drop(stdin);
-    let out = wait_with_timeout(child, Duration::from_secs(60));
-    let err = String::from_utf8_lossy(&out.stderr);
+    let (out, err) = finish(child, 60);
     assert!(out.status.success(), "{err}");
     assert!(err.contains("3 frames"), "{err}");
 }
@@ -187,14 +178,11 @@ fn the_window_plays_a_stream_live() {
     let (header, lines) = stream_of(&write_take(d.path(), 40));
     let runtime = private_runtime(d.path());
     let run = |n: u32, close_after: Option<usize>| {
-        let mut child = on_display(&x, &runtime)
-            .args(["--stdin", "--window", "--size", "320x240", "--samples", "1"])
+        let mut cmd = on_display(&x, &runtime);
+        cmd.args(["--stdin", "--window", "--size", "320x240", "--samples", "1"])
             .args(["--exit-after-frames", &n.to_string()])
-            .stdin(Stdio::piped())
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
+            .stdin(Stdio::piped());
+        let mut child = spawn_quiet(&mut cmd);
         let mut stdin = child.stdin.take().unwrap();
         let (header, lines) = (header.clone(), lines.clone());
         // Frames every 30 ms; with `close_after`, the stream ends after that many, else

@@ -13,14 +13,7 @@ fn bin() -> Command {
 }
 
 fn opencv_dir() -> Option<PathBuf> {
-    let base = facecap_core::shared::data_dir();
-    let dir = base.join("opencv-stereo");
-    if dir.join("left01.jpg").is_file() {
-        Some(dir)
-    } else {
-        eprintln!("skipped: {} not found (set FACECAP_SHARED)", dir.display());
-        None
-    }
+    facecap_core::shared::shared_folder("opencv-stereo", &["left01.jpg"])
 }
 
 #[test]

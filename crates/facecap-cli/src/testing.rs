@@ -60,6 +60,17 @@ impl Ran {
         self.says(needle)
     }
 
+    /// Asserts that it exited with code 0 and wrote nothing on standard error.
+    #[track_caller]
+    pub fn quiet(self) -> Ran {
+        assert!(
+            self.success() && self.stderr.is_empty(),
+            "not a quiet success: {}",
+            self.report()
+        );
+        self
+    }
+
     /// Asserts that standard error contains `needle`.
     #[track_caller]
     pub fn says(self, needle: &str) -> Ran {
@@ -87,6 +98,15 @@ pub fn output_with_closed_stdout(cmd: &mut Command) -> io::Result<std::process::
     let mut child = cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn()?;
     drop(child.stdout.take());
     child.wait_with_output()
+}
+
+/// [`output_with_closed_stdout`] as a [`Ran`].
+#[track_caller]
+pub fn ran_with_closed_stdout(cmd: &mut Command) -> Ran {
+    match output_with_closed_stdout(cmd) {
+        Ok(out) => Ran::of(out),
+        Err(e) => panic!("cannot run {cmd:?}: {e}"),
+    }
 }
 
 /// Runs `cmd` with `input` on its standard input, and returns

@@ -505,21 +505,10 @@ impl GpuRenderer {
         let pos = mesh.positions_f32();
         let normals = mesh.normals_f32();
         let idx = mesh.indices_flat();
-        let positions = make(
-            "positions",
-            bytemuck::cast_slice(&pos),
-            wgpu::BufferUsages::VERTEX,
-        );
-        let normals = make(
-            "normals",
-            bytemuck::cast_slice(&normals),
-            wgpu::BufferUsages::VERTEX,
-        );
-        let colours = make(
-            "colours",
-            bytemuck::cast_slice(&colours),
-            wgpu::BufferUsages::VERTEX,
-        );
+        let vertices = |label, data: &[u8]| make(label, data, wgpu::BufferUsages::VERTEX);
+        let positions = vertices("positions", bytemuck::cast_slice(&pos));
+        let normals = vertices("normals", bytemuck::cast_slice(&normals));
+        let colours = vertices("colours", bytemuck::cast_slice(&colours));
         let indices = make(
             "indices",
             bytemuck::cast_slice(&idx),
