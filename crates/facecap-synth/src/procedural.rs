@@ -317,6 +317,30 @@ impl HeadShape {
     }
 }
 
+/// Appends a closed ring of `segments` vertices: vertex `j`, at angle
+/// `alpha = 2π j / segments`, lies at `at(cos alpha, sin alpha)` (x, y) and is of kind
+/// `kind(alpha)`, constrained to the next. Returns the index of the first.
+fn push_ring(
+    verts: &mut Vec<Vert>,
+    constraints: &mut Vec<[usize; 2]>,
+    shape: &HeadShape,
+    segments: usize,
+    at: impl Fn(f64, f64) -> (f64, f64),
+    kind: impl Fn(f64) -> Kind,
+) -> usize {
+    let start = verts.len();
+    for j in 0..segments {
+        let alpha = 2.0 * std::f64::consts::PI * j as f64 / segments as f64;
+        let (x, y) = at(libm::cos(alpha), libm::sin(alpha));
+        verts.push(Vert {
+            st: Vector2::new(shape.chart_s(x, y), y),
+            kind: kind(alpha),
+        });
+        constraints.push([start + j, start + (j + 1) % segments]);
+    }
+    start
+}
+
 impl ProceduralHead {
     /// Builds the head for the given proportions.
     pub fn new(shape: HeadShape) -> Self {
@@ -340,27 +364,20 @@ impl ProceduralHead {
             let mut ring0 = 0;
             for k in 0..EYE_RINGS {
                 let (hw, hu, hl) = eye_ring_scale(k);
-                let start = verts.len();
-                if k == 0 {
-                    ring0 = start;
-                }
-                for j in 0..EYE_SEG {
-                    let alpha = 2.0 * std::f64::consts::PI * j as f64 / EYE_SEG as f64;
-                    let (ca, sa) = (libm::cos(alpha), libm::sin(alpha));
+                let at = |ca: f64, sa: f64| {
                     let hh = if sa >= 0.0 { hu } else { hl };
                     // Almond: the upper lid peaks a little towards the nose.
                     let skew = if sa > 0.0 { -side * 1.5 * sa * ca } else { 0.0 };
-                    let x = c.x + side * hw * ca + skew;
-                    let y = c.y + hh * sa;
-                    verts.push(Vert {
-                        st: Vector2::new(shape.chart_s(x, y), y),
-                        kind: Kind::EyeRing {
-                            side,
-                            ring: k,
-                            alpha,
-                        },
-                    });
-                    constraints.push([start + j, start + (j + 1) % EYE_SEG]);
+                    (c.x + side * hw * ca + skew, c.y + hh * sa)
+                };
+                let kind = |alpha| Kind::EyeRing {
+                    side,
+                    ring: k,
+                    alpha,
+                };
+                let start = push_ring(&mut verts, &mut constraints, &shape, EYE_SEG, at, kind);
+                if k == 0 {
+                    ring0 = start;
                 }
             }
             let (hw, hu, hl) = eye_ring_scale(EYE_RINGS - 1);
@@ -395,16 +412,7 @@ impl ProceduralHead {
         let mut mouth_ring2 = 0;
         for k in 0..MOUTH_RINGS {
             let (hw, hu, hl) = mouth_ring(k);
-            let start = verts.len();
-            if k == 0 {
-                mouth_ring0 = start;
-            }
-            if k == 2 {
-                mouth_ring2 = start;
-            }
-            for j in 0..MOUTH_SEG {
-                let alpha = 2.0 * std::f64::consts::PI * j as f64 / MOUTH_SEG as f64;
-                let (ca, sa) = (libm::cos(alpha), libm::sin(alpha));
+            let at = |ca: f64, sa: f64| {
                 let hh = if sa >= 0.0 { hu } else { hl };
                 // Cupid's bow on the upper vermilion border.
                 let bow = if k == 2 && sa > 0.0 {
@@ -412,13 +420,15 @@ impl ProceduralHead {
                 } else {
                     0.0
                 };
-                let x = mc.x + hw * ca;
-                let y = mc.y + (hh + bow) * sa;
-                verts.push(Vert {
-                    st: Vector2::new(shape.chart_s(x, y), y),
-                    kind: Kind::MouthRing { ring: k, alpha },
-                });
-                constraints.push([start + j, start + (j + 1) % MOUTH_SEG]);
+                (mc.x + hw * ca, mc.y + (hh + bow) * sa)
+            };
+            let kind = |alpha| Kind::MouthRing { ring: k, alpha };
+            let start = push_ring(&mut verts, &mut constraints, &shape, MOUTH_SEG, at, kind);
+            if k == 0 {
+                mouth_ring0 = start;
+            }
+            if k == 2 {
+                mouth_ring2 = start;
             }
         }
         let at0 = |deg: usize| (mouth_ring0 + deg * MOUTH_SEG / 360) as u32;
