@@ -2,7 +2,7 @@
 
 use facecap_core::pca::{CovarianceNorm, Pca, PcaError, PcaMethod, PcaOptions, Truncation};
 use facecap_core::procrustes::{
-    FitKind, GpaOptions, ProcrustesError, Similarity, align, align_points, align_with,
+    Alignment, FitKind, GpaOptions, ProcrustesError, Similarity, align, align_points, align_with,
     centroid_size, generalized_procrustes, procrustes_distance,
 };
 use facecap_core::rng::Rng;
@@ -78,36 +78,40 @@ fn assert_same_transform<const D: usize>(a: &Similarity<D>, b: &Similarity<D>, t
 
 // ---------------------------------------------------------------- Procrustes: two shapes
 
-#[test]
-fn recovers_random_similarity_2d() {
-    let mut rng = Rng::new(1);
+/// Fifty random shapes, each aligned onto a random similarity of itself: the fit finds the
+/// similarity exactly; `more` checks each (source, target, truth, fit) further.
+fn recovers_random_similarities<const D: usize>(
+    seed: u64,
+    random_similarity: fn(&mut Rng) -> Similarity<D>,
+    more: impl Fn(&Shape<D>, &Shape<D>, &Similarity<D>, &Alignment<D>),
+) {
+    let mut rng = Rng::new(seed);
     for _ in 0..50 {
         let n = rng_count(&mut rng, 20, 73);
-        let source: Shape2 = random_shape(&mut rng, n, 10.0);
-        let truth = random_similarity2(&mut rng);
+        let source: Shape<D> = random_shape(&mut rng, n, 10.0);
+        let truth = random_similarity(&mut rng);
         let target = truth.apply(&source);
         let a = align_with(&source, &target, FitKind::Similarity).unwrap();
         assert_same_transform(&a.transform, &truth, 1e-9);
         assert!(a.rms < 1e-9, "rms {}", a.rms);
-        assert!(a.procrustes_distance < 1e-9);
-        assert!((a.transform.angle() - truth.angle()).abs() < 1e-9);
-        assert_same_transform(&align(&source, &target).unwrap(), &truth, 1e-9);
+        more(&source, &target, &truth, &a);
     }
 }
 
 #[test]
+fn recovers_random_similarity_2d() {
+    recovers_random_similarities(1, random_similarity2, |source, target, truth, a| {
+        assert!(a.procrustes_distance < 1e-9);
+        assert!((a.transform.angle() - truth.angle()).abs() < 1e-9);
+        assert_same_transform(&align(source, target).unwrap(), truth, 1e-9);
+    });
+}
+
+#[test]
 fn recovers_random_similarity_3d() {
-    let mut rng = Rng::new(2);
-    for _ in 0..50 {
-        let n = rng_count(&mut rng, 20, 73);
-        let source: Shape3 = random_shape(&mut rng, n, 10.0);
-        let truth = random_similarity3(&mut rng);
-        let target = truth.apply(&source);
-        let a = align_with(&source, &target, FitKind::Similarity).unwrap();
-        assert_same_transform(&a.transform, &truth, 1e-9);
-        assert!(a.rms < 1e-9, "rms {}", a.rms);
-        assert!(max_point_distance(&a.transform.apply(&source), &target) < 1e-9);
-    }
+    recovers_random_similarities(2, random_similarity3, |source, target, _, a| {
+        assert!(max_point_distance(&a.transform.apply(source), target) < 1e-9);
+    });
 }
 
 #[test]
@@ -169,43 +173,45 @@ fn translation_scale_and_translation_fits() {
     ));
 }
 
+/// Aligns `source` onto `target` with coordinate `axis` mirrored, by the similarity and the
+/// rigid fit: each is still a proper rotation and leaves a residual. Returns the mirrored
+/// target and the two fits.
+fn proper_fits_onto_mirror<const D: usize>(
+    source: &Shape<D>,
+    target: &Shape<D>,
+    axis: usize,
+) -> (Shape<D>, [Alignment<D>; 2]) {
+    let mut mirrored = target.clone();
+    for p in &mut mirrored.points {
+        p[axis] = -p[axis];
+    }
+    let fits = [FitKind::Similarity, FitKind::Rigid].map(|fit| {
+        let a = align_with(source, &mirrored, fit).unwrap();
+        let r = DMatrix::from_column_slice(D, D, a.transform.rotation.as_slice());
+        assert!(
+            (r.determinant() - 1.0).abs() < 1e-12,
+            "det {}",
+            r.determinant()
+        );
+        assert!((r.transpose() * &r - DMatrix::identity(D, D)).abs().max() < 1e-12);
+        assert!(a.sum_squared_error > 1e-3);
+        a
+    });
+    (mirrored, fits)
+}
+
 #[test]
 fn mirrored_target_gives_proper_rotation() {
     let mut rng = Rng::new(6);
     // 2D: mirror x.
     let source: Shape2 = random_shape(&mut rng, 30, 4.0);
-    let mut mirrored = source.clone();
-    for p in &mut mirrored.points {
-        p[0] = -p[0];
-    }
-    for fit in [FitKind::Similarity, FitKind::Rigid] {
-        let a = align_with(&source, &mirrored, fit).unwrap();
-        let r = a.transform.rotation;
-        assert!(
-            (r.determinant() - 1.0).abs() < 1e-12,
-            "det {}",
-            r.determinant()
-        );
-        assert!((r.transpose() * r - Matrix2::identity()).abs().max() < 1e-12);
-        assert!(a.sum_squared_error > 1e-3);
-    }
+    proper_fits_onto_mirror(&source, &source, 0);
     // 3D: mirror z; the best reflection would fit exactly, a rotation cannot.
     let source: Shape3 = random_shape(&mut rng, 30, 4.0);
     let truth = random_similarity3(&mut rng);
-    let mut mirrored = truth.apply(&source);
-    for p in &mut mirrored.points {
-        p[2] = -p[2];
-    }
-    for fit in [FitKind::Similarity, FitKind::Rigid] {
-        let a = align_with(&source, &mirrored, fit).unwrap();
+    let (mirrored, fits) = proper_fits_onto_mirror(&source, &truth.apply(&source), 2);
+    for a in fits {
         let r = a.transform.rotation;
-        assert!(
-            (r.determinant() - 1.0).abs() < 1e-12,
-            "det {}",
-            r.determinant()
-        );
-        assert!((r.transpose() * r - Matrix3::identity()).abs().max() < 1e-12);
-        assert!(a.sum_squared_error > 1e-3);
         // And it is the best rotation: no small perturbation does better.
         let sse = |rot: Matrix3<f64>| {
             let t = Similarity::new(a.transform.scale, rot, SVector::zeros());
@@ -430,35 +436,42 @@ fn gpa_of_copies<const D: usize>(
     }
 }
 
-#[test]
-fn gpa_of_transformed_copies_returns_the_shape_2d() {
-    let mut rng = Rng::new(10);
-    let base: Shape2 = random_shape(&mut rng, 73, 20.0);
-    let ts: Vec<_> = (0..30).map(|_| random_similarity2(&mut rng)).collect();
-    gpa_of_copies(&base, &ts, &GpaOptions::default());
+/// GPA of 30 random similarities of a random shape of `n` points, with each of `options`.
+fn gpa_of_random_copies<const D: usize>(
+    seed: u64,
+    n: usize,
+    random_similarity: fn(&mut Rng) -> Similarity<D>,
+    options: &[GpaOptions],
+) {
+    let mut rng = Rng::new(seed);
+    let base: Shape<D> = random_shape(&mut rng, n, 20.0);
+    let ts: Vec<_> = (0..30).map(|_| random_similarity(&mut rng)).collect();
+    for o in options {
+        gpa_of_copies(&base, &ts, o);
+    }
+}
+
+/// The default options, then with the tangent projection, then with a rigid fit.
+fn gpa_variants() -> [GpaOptions; 3] {
     let tangent = GpaOptions {
         tangent_projection: true,
         ..Default::default()
     };
-    gpa_of_copies(&base, &ts, &tangent);
     let rigid = GpaOptions {
         fit: FitKind::Rigid,
         ..Default::default()
     };
-    gpa_of_copies(&base, &ts, &rigid);
+    [GpaOptions::default(), tangent, rigid]
+}
+
+#[test]
+fn gpa_of_transformed_copies_returns_the_shape_2d() {
+    gpa_of_random_copies(10, 73, random_similarity2, &gpa_variants());
 }
 
 #[test]
 fn gpa_of_transformed_copies_returns_the_shape_3d() {
-    let mut rng = Rng::new(11);
-    let base: Shape3 = random_shape(&mut rng, 58, 20.0);
-    let ts: Vec<_> = (0..30).map(|_| random_similarity3(&mut rng)).collect();
-    gpa_of_copies(&base, &ts, &GpaOptions::default());
-    let tangent = GpaOptions {
-        tangent_projection: true,
-        ..Default::default()
-    };
-    gpa_of_copies(&base, &ts, &tangent);
+    gpa_of_random_copies(11, 58, random_similarity3, &gpa_variants()[..2]);
 }
 
 fn noisy_set<const D: usize>(
