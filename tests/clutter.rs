@@ -11,7 +11,7 @@
 //! the set BENCHMARKS.md reports (and prints the table).
 
 use facecap_core::scheme::Scheme;
-use facecap_e2e::{binary, read_shape, run_tool};
+use facecap_e2e::{binary, read_shape, run_tool, track_independent};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -94,17 +94,7 @@ fn faces_over_clutter_are_found_and_fitted_at_every_size() {
     let (db, model) = clutter_set_and_model(root, 5, &["--pose-spread", "2.5"], SIZES, frames);
     let clutter = db.join("clutter");
     let track = root.join("track");
-    run_tool(
-        &binary("aam-track"),
-        &[
-            s(&model),
-            "--out",
-            s(&track),
-            "--independent",
-            s(&clutter),
-            "-q",
-        ],
-    );
+    track_independent(&model, s(&clutter), &track);
     let summary = std::fs::read_to_string(track.join("summary.csv")).expect("summary.csv");
     let manifest: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(clutter.join("clutter.json")).expect("clutter.json"),
@@ -260,17 +250,7 @@ fn a_large_face_the_first_detection_pass_misses_is_found_by_the_second() {
     let clutter = db.join("clutter");
     std::fs::copy(clutter.join("w600_010.png"), one.join("w600_010.png")).expect("copy frame");
     let track = root.join("track");
-    run_tool(
-        &binary("aam-track"),
-        &[
-            s(&model),
-            "--out",
-            s(&track),
-            "--independent",
-            s(&one),
-            "-q",
-        ],
-    );
+    track_independent(&model, s(&one), &track);
     let summary = std::fs::read_to_string(track.join("summary.csv")).expect("summary.csv");
     let row: Vec<&str> = summary
         .lines()

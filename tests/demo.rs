@@ -5,7 +5,7 @@
 //! reported lost. The ICT-FaceKit head runs when `../shared/data/ict-facekit` is there
 //! (skipped with a message otherwise).
 
-use facecap_e2e::{EXPRESSIONS, binary, pixel_points, read_shape, run_tool};
+use facecap_e2e::{EXPRESSIONS, binary, pixel_points, read_shape, run_tool, track_independent};
 use std::path::Path;
 
 /// The demo's bound (measured: procedural head 1.7-3.0 px, ICT head 0.8-1.7 px).
@@ -68,17 +68,7 @@ fn held_out(
     run_tool(&binary("aam-build"), &build);
     let track = root.join("track");
     let frames = format!("{}/s03_*.left.png", s(&db.join("faces")));
-    run_tool(
-        &binary("aam-track"),
-        &[
-            s(&model),
-            "--out",
-            s(&track),
-            "--independent",
-            &frames,
-            "-q",
-        ],
-    );
+    track_independent(&model, &frames, &track);
     let summary = std::fs::read_to_string(track.join("summary.csv")).expect("summary.csv");
     EXPRESSIONS
         .iter()

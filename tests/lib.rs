@@ -70,6 +70,23 @@ pub fn binary(name: &str) -> PathBuf {
     );
 }
 
+/// Runs `aam-track MODEL --out OUT --independent FRAMES -q`: every frame of `frames` (a
+/// folder or a glob) searched on its own, as unrelated photos.
+pub fn track_independent(model: &Path, frames: &str, out: &Path) -> String {
+    let text = |p: &Path| p.to_str().expect("test paths are UTF-8").to_string();
+    run_tool(
+        &binary("aam-track"),
+        &[
+            &text(model),
+            "--out",
+            &text(out),
+            "--independent",
+            frames,
+            "-q",
+        ],
+    )
+}
+
 /// Runs `exe` with `args`; panics with the command line, the exit status and its output
 /// when it fails. Returns standard error (progress and warnings) and prints the time taken.
 pub fn run_tool(exe: &Path, args: &[&str]) -> String {

@@ -38,36 +38,25 @@ use crate::error::{AamError, Result};
 use crate::model::{AamModel, Pose, Workspace};
 use crate::predict::apply_update;
 
-/// Settings of the search.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FitSettings {
-    /// Maximum iterations per level. Default 30.
-    pub max_iterations: usize,
-    /// Damped step factors, tried in order. Default `[1, 0.5, 0.25]`.
-    pub steps: Vec<f64>,
-    /// Combined parameters are clamped to ± this many standard deviations. Default 3.
-    pub clamp_sd: f64,
-    /// Stop when an accepted step improves the error by less than this fraction.
-    /// Default 1e-3 (on IMM, 1e-4 gives the same accuracy with 15% more iterations).
-    pub tolerance: f64,
-    /// The coarsest level to fit (`None` = the model's coarsest). Tracking from the
-    /// previous frame can start finer.
-    pub start_level: Option<usize>,
-    /// Huber threshold `k` in units of the level's training residual RMS (`None`: the
-    /// plain mean squared residual, as in the thesis). See the module documentation.
-    pub robust: Option<f64>,
-}
-
-impl Default for FitSettings {
-    fn default() -> Self {
-        FitSettings {
-            max_iterations: 30,
-            steps: vec![1.0, 0.5, 0.25],
-            clamp_sd: 3.0,
-            tolerance: 1e-3,
-            start_level: None,
-            robust: None,
-        }
+facecap_core::with_defaults! {
+    /// Settings of the search.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct FitSettings {
+        /// Maximum iterations per level. Default 30.
+        pub max_iterations: usize = 30,
+        /// Damped step factors, tried in order. Default `[1, 0.5, 0.25]`.
+        pub steps: Vec<f64> = vec![1.0, 0.5, 0.25],
+        /// Combined parameters are clamped to ± this many standard deviations. Default 3.
+        pub clamp_sd: f64 = 3.0,
+        /// Stop when an accepted step improves the error by less than this fraction.
+        /// Default 1e-3 (on IMM, 1e-4 gives the same accuracy with 15% more iterations).
+        pub tolerance: f64 = 1e-3,
+        /// The coarsest level to fit (`None` = the model's coarsest). Tracking from the
+        /// previous frame can start finer.
+        pub start_level: Option<usize> = None,
+        /// Huber threshold `k` in units of the level's training residual RMS (`None`: the
+        /// plain mean squared residual, as in the thesis). See the module documentation.
+        pub robust: Option<f64> = None,
     }
 }
 

@@ -67,30 +67,21 @@ pub fn read_init(arg: &str, fitter: &Fitter, width: usize, height: usize) -> Res
     })
 }
 
-/// Settings of the automatic initialiser.
-#[derive(Debug, Clone, PartialEq)]
-pub struct AutoInitSettings {
-    /// Candidate scales, as multiples of the mean training scale. Default `[0.8, 1, 1.25]`.
-    pub scales: Vec<f64>,
-    /// Grid step as a fraction of the face width at that scale. Default 0.25.
-    pub step_fraction: f64,
-    /// Search iterations per candidate at the coarsest level. Default 6: on IMM (leave
-    /// one person out) 3 iterations left one face of 100 unfound (worst 14.2 px, mean
-    /// 4.38) and 6 none (worst 7.3 px, mean 4.30) for 5% more time; in the end-to-end test
-    /// 3 missed the unseen subject's first frame.
-    pub coarse_iterations: usize,
-    /// How many of the best candidates are refined. Default 4.
-    pub keep: usize,
-}
-
-impl Default for AutoInitSettings {
-    fn default() -> Self {
-        AutoInitSettings {
-            scales: vec![0.8, 1.0, 1.25],
-            step_fraction: 0.25,
-            coarse_iterations: 6,
-            keep: 4,
-        }
+facecap_core::with_defaults! {
+    /// Settings of the automatic initialiser.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct AutoInitSettings {
+        /// Candidate scales, as multiples of the mean training scale. Default `[0.8, 1, 1.25]`.
+        pub scales: Vec<f64> = vec![0.8, 1.0, 1.25],
+        /// Grid step as a fraction of the face width at that scale. Default 0.25.
+        pub step_fraction: f64 = 0.25,
+        /// Search iterations per candidate at the coarsest level. Default 6: on IMM (leave
+        /// one person out) 3 iterations left one face of 100 unfound (worst 14.2 px, mean
+        /// 4.38) and 6 none (worst 7.3 px, mean 4.30) for 5% more time; in the end-to-end test
+        /// 3 missed the unseen subject's first frame.
+        pub coarse_iterations: usize = 6,
+        /// How many of the best candidates are refined. Default 4.
+        pub keep: usize = 4,
     }
 }
 
@@ -148,31 +139,22 @@ pub fn auto_init(
     best.ok_or_else(|| AamError::Fit("automatic initialisation failed".into()))
 }
 
-/// Settings of the search around a face detection ([`box_search`]).
-#[derive(Debug, Clone, PartialEq)]
-pub struct BoxSearchSettings {
-    /// Scales tried, as multiples of the box's expected face size. Default
-    /// `[0.9, 1, 1.1]` (the box sizes of faces vary by about 5-10% between people).
-    pub scales: Vec<f64>,
-    /// Positions tried: offsets of the start in fractions of the box width, in x and in
-    /// y (a 5 × 5 grid for the default `[-0.2, -0.1, 0, 0.1, 0.2]`: the box of a face
-    /// turned by 15° or more can sit a fifth of its width off the face's centre; on
-    /// the clutter set the 3 × 3 grid of ±0.1 kept a fit one feature too low).
-    pub offsets: Vec<f64>,
-    /// Search iterations per candidate at the coarsest level. Default 6.
-    pub coarse_iterations: usize,
-    /// How many of the best candidates are refined. Default 3.
-    pub keep: usize,
-}
-
-impl Default for BoxSearchSettings {
-    fn default() -> Self {
-        BoxSearchSettings {
-            scales: vec![0.9, 1.0, 1.1],
-            offsets: vec![-0.2, -0.1, 0.0, 0.1, 0.2],
-            coarse_iterations: 6,
-            keep: 3,
-        }
+facecap_core::with_defaults! {
+    /// Settings of the search around a face detection ([`box_search`]).
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct BoxSearchSettings {
+        /// Scales tried, as multiples of the box's expected face size. Default
+        /// `[0.9, 1, 1.1]` (the box sizes of faces vary by about 5-10% between people).
+        pub scales: Vec<f64> = vec![0.9, 1.0, 1.1],
+        /// Positions tried: offsets of the start in fractions of the box width, in x and in
+        /// y (a 5 × 5 grid for the default `[-0.2, -0.1, 0, 0.1, 0.2]`: the box of a face
+        /// turned by 15° or more can sit a fifth of its width off the face's centre; on
+        /// the clutter set the 3 × 3 grid of ±0.1 kept a fit one feature too low).
+        pub offsets: Vec<f64> = vec![-0.2, -0.1, 0.0, 0.1, 0.2],
+        /// Search iterations per candidate at the coarsest level. Default 6.
+        pub coarse_iterations: usize = 6,
+        /// How many of the best candidates are refined. Default 3.
+        pub keep: usize = 3,
     }
 }
 

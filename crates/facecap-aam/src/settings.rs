@@ -63,39 +63,29 @@ pub enum PredictionMethod {
     Regression,
 }
 
-/// The displacement experiments of parameter prediction.
-///
-/// AAM-API's defaults were the starting point (combined ±0.25, ±0.5 sd; x, y ±5, 10, 15,
-/// 20%; scale 0.85-1.15; rotation ±5, ±10°). On IMM (leave one person out, perturbed
-/// starts) smaller pose displacements predict better, because the texture response
-/// saturates beyond about 10% of the face: x ±2.5, 5, 10%; y ±2.5, 5, 10, 15% (the
-/// larger y steps help starts below the face, where the brows can lock onto the eyes);
-/// scale 0.9-1.1; rotation ±2.5, ±5°. Mean point-to-point error 5.0 → 4.5 px with the
-/// other settings equal (see BENCHMARKS.md).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct Displacements {
-    /// Combined-parameter displacements, in standard deviations of the mode.
-    pub combined_sd: Vec<f64>,
-    /// x translations, as fractions of the reference frame width.
-    pub x_fraction: Vec<f64>,
-    /// y translations, as fractions of the reference frame height.
-    pub y_fraction: Vec<f64>,
-    /// Scale factors.
-    pub scale: Vec<f64>,
-    /// In-plane rotations, degrees.
-    pub rotation_deg: Vec<f64>,
-}
-
-impl Default for Displacements {
-    fn default() -> Self {
-        Displacements {
-            combined_sd: vec![-0.5, -0.25, 0.25, 0.5],
-            x_fraction: vec![-0.1, -0.05, -0.025, 0.025, 0.05, 0.1],
-            y_fraction: vec![-0.15, -0.1, -0.05, -0.025, 0.025, 0.05, 0.1, 0.15],
-            scale: vec![0.9, 0.95, 1.05, 1.1],
-            rotation_deg: vec![-5.0, -2.5, 2.5, 5.0],
-        }
+facecap_core::with_defaults! {
+    /// The displacement experiments of parameter prediction.
+    ///
+    /// AAM-API's defaults were the starting point (combined ±0.25, ±0.5 sd; x, y ±5, 10, 15,
+    /// 20%; scale 0.85-1.15; rotation ±5, ±10°). On IMM (leave one person out, perturbed
+    /// starts) smaller pose displacements predict better, because the texture response
+    /// saturates beyond about 10% of the face: x ±2.5, 5, 10%; y ±2.5, 5, 10, 15% (the
+    /// larger y steps help starts below the face, where the brows can lock onto the eyes);
+    /// scale 0.9-1.1; rotation ±2.5, ±5°. Mean point-to-point error 5.0 → 4.5 px with the
+    /// other settings equal (see BENCHMARKS.md).
+    #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+    #[serde(default, deny_unknown_fields)]
+    pub struct Displacements {
+        /// Combined-parameter displacements, in standard deviations of the mode.
+        pub combined_sd: Vec<f64> = vec![-0.5, -0.25, 0.25, 0.5],
+        /// x translations, as fractions of the reference frame width.
+        pub x_fraction: Vec<f64> = vec![-0.1, -0.05, -0.025, 0.025, 0.05, 0.1],
+        /// y translations, as fractions of the reference frame height.
+        pub y_fraction: Vec<f64> = vec![-0.15, -0.1, -0.05, -0.025, 0.025, 0.05, 0.1, 0.15],
+        /// Scale factors.
+        pub scale: Vec<f64> = vec![0.9, 0.95, 1.05, 1.1],
+        /// In-plane rotations, degrees.
+        pub rotation_deg: Vec<f64> = vec![-5.0, -2.5, 2.5, 5.0],
     }
 }
 
@@ -112,91 +102,67 @@ pub enum Mirror {
     Never,
 }
 
-/// Every setting of a model build (see the module documentation for the TOML form).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct BuildSettings {
-    /// Fraction of the shape variance the shape model keeps. Default 0.95.
-    pub shape_variance: f64,
-    /// Fraction of the texture variance the texture model keeps. Default 0.95.
-    pub texture_variance: f64,
-    /// Fraction of the combined variance the combined model keeps. Default 0.95.
-    pub combined_variance: f64,
-    /// Width of the level-0 reference frame in pixels (the mean shape is scaled to fit
-    /// it with a one-pixel margin). Default 90 (about 6,000 pixels for a face).
-    pub reference_width: usize,
-    /// Pyramid levels, one model each. Default 4.
-    pub levels: usize,
-    /// The texture region. Default [`TextureRegion::Shape`].
-    pub region: TextureRegion,
-    /// Grey, RGB or edge-feature textures. Default [`TextureChannels::Edge`] (see
-    /// [`crate::pyramid`]; BENCHMARKS.md compares them on IMM and a real video).
-    pub channels: TextureChannels,
-    /// A triangulation file (0-based triangles, one per line) instead of Delaunay.
-    pub triangulation: Option<PathBuf>,
-    /// Photometric normalisation. Default [`TextureNormalisation::Standardise`]
-    /// (see [`crate::texture`] for why).
-    pub normalisation: TextureNormalisation,
-    /// Parameter prediction. Default [`PredictionMethod::Jacobian`].
-    pub prediction: PredictionMethod,
-    /// The displacement experiments.
-    pub displacements: Displacements,
-    /// Use at most this many training images for the displacement experiments
-    /// (evenly spread; 0 = all). Default 0.
-    pub max_experiment_images: usize,
-    /// The landmark scheme (builtin name or file), stored for evaluation. Default none.
-    pub scheme: Option<String>,
-    /// Generalised Procrustes iterations. Default 100.
-    pub gpa_iterations: usize,
-    /// Train on every image and its mirror image too (left and right swapped through
-    /// the landmarks' symmetry: the scheme's left/right names
-    /// ([`facecap_core::scheme::Scheme::mirror`]), else the mean shape's geometry
-    /// ([`facecap_core::shape::mirror_correspondence`])): twice the faces for the texture
-    /// model, a symmetric shape model; the copies share the originals' pixels. Default
-    /// [`Mirror::Auto`].
-    pub mirror: Mirror,
-    /// Rescale every training image so that its face (the landmarks' bounding-box width)
-    /// is this many pixels wide, cropped to the face with a margin of its size on each
-    /// side (0: the images as they are). The tracker fits faces of other sizes on views
-    /// scaled to the training size ([`crate::track::TrackSettings::rescale_beyond`]).
-    /// Default 90 (see BENCHMARKS.md: on the IMM faces, 280 pixels wide in their images,
-    /// this beats the full resolution and is three times faster).
-    pub face_width: f64,
-    /// Measure how the face detector's boxes sit on the training faces
-    /// ([`crate::detection`]). Default true.
-    pub detector_calibration: bool,
-    /// Folds of the loss test's cross-validation ([`crate::quality`]); 0 = no
-    /// calibration (the test then uses values measured on IMM). Default 5.
-    pub loss_folds: usize,
-    /// The person of a training image is its file name up to this string (IMM's
-    /// `01_03.asf` and face-synth's `s02_anger.left.asf` say `_`); the loss test is
-    /// cross-validated by person. Empty: every image its own person. Default `_`.
-    pub person_separator: String,
-}
-
-impl Default for BuildSettings {
-    fn default() -> Self {
-        BuildSettings {
-            shape_variance: 0.95,
-            texture_variance: 0.95,
-            combined_variance: 0.95,
-            reference_width: 90,
-            levels: 4,
-            region: TextureRegion::Shape,
-            channels: TextureChannels::Edge,
-            triangulation: None,
-            normalisation: TextureNormalisation::Standardise,
-            prediction: PredictionMethod::Jacobian,
-            displacements: Displacements::default(),
-            max_experiment_images: 0,
-            scheme: None,
-            gpa_iterations: 100,
-            mirror: Mirror::Auto,
-            face_width: 90.0,
-            detector_calibration: true,
-            loss_folds: 5,
-            person_separator: "_".into(),
-        }
+facecap_core::with_defaults! {
+    /// Every setting of a model build (see the module documentation for the TOML form).
+    #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+    #[serde(default, deny_unknown_fields)]
+    pub struct BuildSettings {
+        /// Fraction of the shape variance the shape model keeps. Default 0.95.
+        pub shape_variance: f64 = 0.95,
+        /// Fraction of the texture variance the texture model keeps. Default 0.95.
+        pub texture_variance: f64 = 0.95,
+        /// Fraction of the combined variance the combined model keeps. Default 0.95.
+        pub combined_variance: f64 = 0.95,
+        /// Width of the level-0 reference frame in pixels (the mean shape is scaled to fit
+        /// it with a one-pixel margin). Default 90 (about 6,000 pixels for a face).
+        pub reference_width: usize = 90,
+        /// Pyramid levels, one model each. Default 4.
+        pub levels: usize = 4,
+        /// The texture region. Default [`TextureRegion::Shape`].
+        pub region: TextureRegion = TextureRegion::Shape,
+        /// Grey, RGB or edge-feature textures. Default [`TextureChannels::Edge`] (see
+        /// [`crate::pyramid`]; BENCHMARKS.md compares them on IMM and a real video).
+        pub channels: TextureChannels = TextureChannels::Edge,
+        /// A triangulation file (0-based triangles, one per line) instead of Delaunay.
+        pub triangulation: Option<PathBuf> = None,
+        /// Photometric normalisation. Default [`TextureNormalisation::Standardise`]
+        /// (see [`crate::texture`] for why).
+        pub normalisation: TextureNormalisation = TextureNormalisation::Standardise,
+        /// Parameter prediction. Default [`PredictionMethod::Jacobian`].
+        pub prediction: PredictionMethod = PredictionMethod::Jacobian,
+        /// The displacement experiments.
+        pub displacements: Displacements = Displacements::default(),
+        /// Use at most this many training images for the displacement experiments
+        /// (evenly spread; 0 = all). Default 0.
+        pub max_experiment_images: usize = 0,
+        /// The landmark scheme (builtin name or file), stored for evaluation. Default none.
+        pub scheme: Option<String> = None,
+        /// Generalised Procrustes iterations. Default 100.
+        pub gpa_iterations: usize = 100,
+        /// Train on every image and its mirror image too (left and right swapped through
+        /// the landmarks' symmetry: the scheme's left/right names
+        /// ([`facecap_core::scheme::Scheme::mirror`]), else the mean shape's geometry
+        /// ([`facecap_core::shape::mirror_correspondence`])): twice the faces for the texture
+        /// model, a symmetric shape model; the copies share the originals' pixels. Default
+        /// [`Mirror::Auto`].
+        pub mirror: Mirror = Mirror::Auto,
+        /// Rescale every training image so that its face (the landmarks' bounding-box width)
+        /// is this many pixels wide, cropped to the face with a margin of its size on each
+        /// side (0: the images as they are). The tracker fits faces of other sizes on views
+        /// scaled to the training size ([`crate::track::TrackSettings::rescale_beyond`]).
+        /// Default 90 (see BENCHMARKS.md: on the IMM faces, 280 pixels wide in their images,
+        /// this beats the full resolution and is three times faster).
+        pub face_width: f64 = 90.0,
+        /// Measure how the face detector's boxes sit on the training faces
+        /// ([`crate::detection`]). Default true.
+        pub detector_calibration: bool = true,
+        /// Folds of the loss test's cross-validation ([`crate::quality`]); 0 = no
+        /// calibration (the test then uses values measured on IMM). Default 5.
+        pub loss_folds: usize = 5,
+        /// The person of a training image is its file name up to this string (IMM's
+        /// `01_03.asf` and face-synth's `s02_anger.left.asf` say `_`); the loss test is
+        /// cross-validated by person. Empty: every image its own person. Default `_`.
+        pub person_separator: String = "_".into(),
     }
 }
 

@@ -20,49 +20,33 @@ use nalgebra::{Vector2, Vector3};
 use crate::error::{AamError, Result};
 use crate::training::{TrainingExample, TrainingSet};
 
-/// What to generate.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SyntheticSpec {
-    /// Number of images.
-    pub images: usize,
-    /// Image width.
-    pub width: usize,
-    /// Image height.
-    pub height: usize,
-    /// Width of the base face, pixels.
-    pub face_width: f64,
-    /// Standard deviations of the two shape modes (in units of the mode fields, about a
-    /// pixel per unit at face width 60).
-    pub shape_sd: [f64; 2],
-    /// Standard deviations of the two texture modes.
-    pub texture_sd: [f64; 2],
-    /// Random pose jitter (translation ±6 px, scale 0.9-1.1, rotation ±6°).
-    pub pose_jitter: bool,
-    /// Random gain (0.8-1.2) and offset (±15).
-    pub photometric_jitter: bool,
-    /// Give the shapes depth.
-    pub depth: bool,
-    /// Pyramid levels to build per image.
-    pub levels: usize,
-    /// Random seed.
-    pub seed: u64,
-}
-
-impl Default for SyntheticSpec {
-    fn default() -> Self {
-        SyntheticSpec {
-            images: 12,
-            width: 160,
-            height: 120,
-            face_width: 60.0,
-            shape_sd: [4.0, 2.5],
-            texture_sd: [1.0, 1.0],
-            pose_jitter: true,
-            photometric_jitter: true,
-            depth: false,
-            levels: 1,
-            seed: 7,
-        }
+facecap_core::with_defaults! {
+    /// What to generate.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct SyntheticSpec {
+        /// Number of images.
+        pub images: usize = 12,
+        /// Image width.
+        pub width: usize = 160,
+        /// Image height.
+        pub height: usize = 120,
+        /// Width of the base face, pixels.
+        pub face_width: f64 = 60.0,
+        /// Standard deviations of the two shape modes (in units of the mode fields, about a
+        /// pixel per unit at face width 60).
+        pub shape_sd: [f64; 2] = [4.0, 2.5],
+        /// Standard deviations of the two texture modes.
+        pub texture_sd: [f64; 2] = [1.0, 1.0],
+        /// Random pose jitter (translation ±6 px, scale 0.9-1.1, rotation ±6°).
+        pub pose_jitter: bool = true,
+        /// Random gain (0.8-1.2) and offset (±15).
+        pub photometric_jitter: bool = true,
+        /// Give the shapes depth.
+        pub depth: bool = false,
+        /// Pyramid levels to build per image.
+        pub levels: usize = 1,
+        /// Random seed.
+        pub seed: u64 = 7,
     }
 }
 

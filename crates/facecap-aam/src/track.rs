@@ -122,61 +122,45 @@ impl Source {
     }
 }
 
-/// Settings of the tracker.
-#[derive(Debug, Clone, PartialEq)]
-pub struct TrackSettings {
-    /// Search settings for every frame.
-    pub fit: FitSettings,
-    /// The coarsest level used when starting from the previous frame (`None` = the
-    /// model's coarsest). Default 1: on the franck video (IMM model) level 1 gives 0.0363
-    /// of the eye distance to MediaPipe and 0.59 px jitter, the coarsest (3) 0.0374 and
-    /// 0.74 px, level 0 0.0370 and 0.58 px. The pyramid is always built in full: the fit
-    /// score reads every level.
-    pub track_start_level: Option<usize>,
-    /// Grid-search settings (the fallback when the detector finds nothing).
-    pub auto: AutoInitSettings,
-    /// The search around each face detection.
-    pub box_search: BoxSearchSettings,
-    /// The face detector (`None`: none; starts come from [`Tracker::init`] or the grid
-    /// search alone).
-    pub detector: Option<DetectorSettings>,
-    /// While a face is tracked, look for it with the detector in a region around the fit
-    /// every this many frames (0: never), so that the track's residual level is anchored
-    /// to detections. Default 25.
-    pub check_every: usize,
-    /// Fit a face on a view scaled to the model's face size ([`crate::view`]) when its
-    /// size differs from the model's by more than this factor. Default 1.6.
-    pub rescale_beyond: f64,
-    /// While searching and the detector finds no face of its minimum size, look again,
-    /// with a finer pyramid, for faces of every size down to this one, pixels (the frame
-    /// is enlarged for it: about five times the time of a normal detection). Default 24.
-    pub search_min_face: f64,
-    /// While searching and the detector finds nothing, run the grid search on every
-    /// this many frames, the first included (0: never). Default 10.
-    pub grid_every: usize,
-    /// A score threshold instead of the model's calibrated one (the other limits move
-    /// with it).
-    pub threshold: Option<f64>,
-    /// When the fit from the previous frame is lost, search the same frame again at
-    /// once (rather than only the next frame). Default true.
-    pub reinit_on_loss: bool,
-}
-
-impl Default for TrackSettings {
-    fn default() -> Self {
-        TrackSettings {
-            fit: FitSettings::default(),
-            track_start_level: Some(1),
-            auto: AutoInitSettings::default(),
-            box_search: BoxSearchSettings::default(),
-            detector: Some(DetectorSettings::default()),
-            check_every: 25,
-            rescale_beyond: 1.6,
-            search_min_face: 24.0,
-            grid_every: 10,
-            threshold: None,
-            reinit_on_loss: true,
-        }
+facecap_core::with_defaults! {
+    /// Settings of the tracker.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct TrackSettings {
+        /// Search settings for every frame.
+        pub fit: FitSettings = FitSettings::default(),
+        /// The coarsest level used when starting from the previous frame (`None` = the
+        /// model's coarsest). Default 1: on the franck video (IMM model) level 1 gives 0.0363
+        /// of the eye distance to MediaPipe and 0.59 px jitter, the coarsest (3) 0.0374 and
+        /// 0.74 px, level 0 0.0370 and 0.58 px. The pyramid is always built in full: the fit
+        /// score reads every level.
+        pub track_start_level: Option<usize> = Some(1),
+        /// Grid-search settings (the fallback when the detector finds nothing).
+        pub auto: AutoInitSettings = AutoInitSettings::default(),
+        /// The search around each face detection.
+        pub box_search: BoxSearchSettings = BoxSearchSettings::default(),
+        /// The face detector (`None`: none; starts come from [`Tracker::init`] or the grid
+        /// search alone).
+        pub detector: Option<DetectorSettings> = Some(DetectorSettings::default()),
+        /// While a face is tracked, look for it with the detector in a region around the fit
+        /// every this many frames (0: never), so that the track's residual level is anchored
+        /// to detections. Default 25.
+        pub check_every: usize = 25,
+        /// Fit a face on a view scaled to the model's face size ([`crate::view`]) when its
+        /// size differs from the model's by more than this factor. Default 1.6.
+        pub rescale_beyond: f64 = 1.6,
+        /// While searching and the detector finds no face of its minimum size, look again,
+        /// with a finer pyramid, for faces of every size down to this one, pixels (the frame
+        /// is enlarged for it: about five times the time of a normal detection). Default 24.
+        pub search_min_face: f64 = 24.0,
+        /// While searching and the detector finds nothing, run the grid search on every
+        /// this many frames, the first included (0: never). Default 10.
+        pub grid_every: usize = 10,
+        /// A score threshold instead of the model's calibrated one (the other limits move
+        /// with it).
+        pub threshold: Option<f64> = None,
+        /// When the fit from the previous frame is lost, search the same frame again at
+        /// once (rather than only the next frame). Default true.
+        pub reinit_on_loss: bool = true,
     }
 }
 

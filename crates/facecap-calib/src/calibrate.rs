@@ -9,28 +9,19 @@ use crate::lm::{LmOptions, LmResult, Problem, levenberg_marquardt};
 use crate::model::*;
 use crate::zhang;
 
-/// What the single-camera calibration fits. The default is OpenCV's `calibrateCamera`
-/// with no flags: `fx fy cx cy k1 k2 p1 p2 k3`, no skew.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct CalibrationOptions {
-    /// Fit the skew `K[0][1]`.
-    pub fit_skew: bool,
-    /// Fit the tangential distortion `p1 p2`.
-    pub fit_tangential: bool,
-    /// Fit the sixth-order radial term `k3`.
-    pub fit_k3: bool,
-    /// Levenberg-Marquardt iterations at most.
-    pub max_iters: usize,
-}
-
-impl Default for CalibrationOptions {
-    fn default() -> Self {
-        CalibrationOptions {
-            fit_skew: false,
-            fit_tangential: true,
-            fit_k3: true,
-            max_iters: 100,
-        }
+facecap_core::with_defaults! {
+    /// What the single-camera calibration fits. The default is OpenCV's `calibrateCamera`
+    /// with no flags: `fx fy cx cy k1 k2 p1 p2 k3`, no skew.
+    #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+    pub struct CalibrationOptions {
+        /// Fit the skew `K[0][1]`.
+        pub fit_skew: bool = false,
+        /// Fit the tangential distortion `p1 p2`.
+        pub fit_tangential: bool = true,
+        /// Fit the sixth-order radial term `k3`.
+        pub fit_k3: bool = true,
+        /// Levenberg-Marquardt iterations at most.
+        pub max_iters: usize = 100,
     }
 }
 

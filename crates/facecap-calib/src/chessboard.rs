@@ -28,30 +28,20 @@ use crate::subpix::{SubPixOptions, corner_subpix};
 pub use facecap_camera::board::{BoardSize, BoardSizeError};
 use facecap_core::imageops::ImageF32;
 
-/// Options of [`find_chessboard`].
-#[derive(Debug, Clone, PartialEq)]
-pub struct DetectorOptions {
-    /// Gaussian scales (pixels) of the saddle response.
-    pub scales: Vec<f64>,
-    /// Candidates must reach this fraction of the strongest response.
-    pub min_response_ratio: f32,
-    /// At most this many candidates (strongest first) are used.
-    pub max_candidates: usize,
-    /// Subpixel refinement; its half window is reduced where squares are small.
-    pub subpix: SubPixOptions,
-    /// Skip the subpixel refinement (for tests of the coarse detector).
-    pub refine: bool,
-}
-
-impl Default for DetectorOptions {
-    fn default() -> Self {
-        DetectorOptions {
-            scales: vec![1.5, 3.0],
-            min_response_ratio: 0.02,
-            max_candidates: 2000,
-            subpix: SubPixOptions::default(),
-            refine: true,
-        }
+facecap_core::with_defaults! {
+    /// Options of [`find_chessboard`].
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct DetectorOptions {
+        /// Gaussian scales (pixels) of the saddle response.
+        pub scales: Vec<f64> = vec![1.5, 3.0],
+        /// Candidates must reach this fraction of the strongest response.
+        pub min_response_ratio: f32 = 0.02,
+        /// At most this many candidates (strongest first) are used.
+        pub max_candidates: usize = 2000,
+        /// Subpixel refinement; its half window is reduced where squares are small.
+        pub subpix: SubPixOptions = SubPixOptions::default(),
+        /// Skip the subpixel refinement (for tests of the coarse detector).
+        pub refine: bool = true,
     }
 }
 

@@ -39,23 +39,15 @@ pub fn numeric_jacobian<P: Problem + ?Sized>(problem: &P, p: &[f64], jac: &mut D
     }
 }
 
-/// Stopping rules.
-#[derive(Debug, Clone, PartialEq)]
-pub struct LmOptions {
-    pub max_iters: usize,
-    /// Stop when the relative decrease of the cost falls below this.
-    pub ftol: f64,
-    /// Stop when the relative step falls below this.
-    pub xtol: f64,
-}
-
-impl Default for LmOptions {
-    fn default() -> Self {
-        LmOptions {
-            max_iters: 100,
-            ftol: 1e-14,
-            xtol: 1e-12,
-        }
+facecap_core::with_defaults! {
+    /// Stopping rules.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct LmOptions {
+        pub max_iters: usize = 100,
+        /// Stop when the relative decrease of the cost falls below this.
+        pub ftol: f64 = 1e-14,
+        /// Stop when the relative step falls below this.
+        pub xtol: f64 = 1e-12,
     }
 }
 

@@ -13,26 +13,18 @@ use crate::calibrate::{
 use crate::lm::Problem;
 use crate::model::*;
 
-/// Options of [`stereo_calibrate`].
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct StereoOptions {
-    /// Keep both cameras' intrinsics and distortion as the single-camera calibrations
-    /// found them (OpenCV's `CALIB_FIX_INTRINSIC`); otherwise refine them too, with the
-    /// same free parameters as `mono`.
-    pub fix_intrinsics: bool,
-    /// What the single-camera calibrations fit (and the joint refinement, when the
-    /// intrinsics are not fixed).
-    pub mono: CalibrationOptions,
-    pub max_iters: usize,
-}
-
-impl Default for StereoOptions {
-    fn default() -> Self {
-        StereoOptions {
-            fix_intrinsics: true,
-            mono: CalibrationOptions::default(),
-            max_iters: 100,
-        }
+facecap_core::with_defaults! {
+    /// Options of [`stereo_calibrate`].
+    #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+    pub struct StereoOptions {
+        /// Keep both cameras' intrinsics and distortion as the single-camera calibrations
+        /// found them (OpenCV's `CALIB_FIX_INTRINSIC`); otherwise refine them too, with the
+        /// same free parameters as `mono`.
+        pub fix_intrinsics: bool = true,
+        /// What the single-camera calibrations fit (and the joint refinement, when the
+        /// intrinsics are not fixed).
+        pub mono: CalibrationOptions = CalibrationOptions::default(),
+        pub max_iters: usize = 100,
     }
 }
 

@@ -15,22 +15,24 @@ use nalgebra::Vector2;
 
 use facecap_core::imageops::ImageF32;
 
-/// Options of [`corner_subpix`]; the defaults are OpenCV's usual `winSize(11, 11)`,
-/// 30 iterations, epsilon 0.01.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SubPixOptions {
-    /// Half the window side: the window is `2 * half_window + 1` pixels square.
-    pub half_window: usize,
-    pub max_iters: usize,
-    /// Stop when the corner moves less than this (pixels).
-    pub epsilon: f64,
-    /// How the window is sampled.
-    pub method: SubPixMethod,
-    /// Half size of the dead zone in the middle of the window that is left out of the
-    /// sums (OpenCV's `zeroZone`; 0 for none, OpenCV's `(-1, -1)`). The few pixels at
-    /// the junction itself, where blur mixes the four squares, are what biases corners of
-    /// sharp, axis-aligned boards; a dead zone of 1-2 px removes most of that bias.
-    pub zero_zone: usize,
+facecap_core::with_defaults! {
+    /// Options of [`corner_subpix`]; the defaults are OpenCV's usual `winSize(11, 11)`,
+    /// 30 iterations, epsilon 0.01.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct SubPixOptions {
+        /// Half the window side: the window is `2 * half_window + 1` pixels square.
+        pub half_window: usize = 11,
+        pub max_iters: usize = 30,
+        /// Stop when the corner moves less than this (pixels).
+        pub epsilon: f64 = 0.01,
+        /// How the window is sampled.
+        pub method: SubPixMethod = SubPixMethod::OpenCv,
+        /// Half size of the dead zone in the middle of the window that is left out of the
+        /// sums (OpenCV's `zeroZone`; 0 for none, OpenCV's `(-1, -1)`). The few pixels at
+        /// the junction itself, where blur mixes the four squares, are what biases corners of
+        /// sharp, axis-aligned boards; a dead zone of 1-2 px removes most of that bias.
+        pub zero_zone: usize = 0,
+    }
 }
 
 /// How [`corner_subpix`] samples its window.
@@ -44,18 +46,6 @@ pub enum SubPixMethod {
     /// The window's pixels as they are, weighted by the mask centred on the current
     /// estimate: no resampling, so no phase-dependent bias.
     Direct,
-}
-
-impl Default for SubPixOptions {
-    fn default() -> Self {
-        SubPixOptions {
-            half_window: 11,
-            max_iters: 30,
-            epsilon: 0.01,
-            method: SubPixMethod::OpenCv,
-            zero_zone: 0,
-        }
-    }
 }
 
 /// Refines `corners` in place (see the module documentation). A corner that would move

@@ -17,19 +17,13 @@ use crate::camera::{Camera, Intrinsics, rodrigues, rodrigues_inverse};
 use crate::rig::{ImageSize, StereoRig};
 use facecap_core::imageops::ImageF32;
 
-/// Options of [`Rectification::compute`].
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RectifyOptions {
-    /// Give both rectified cameras the same principal point (OpenCV's
-    /// `CALIB_ZERO_DISPARITY`, its default): then points at infinity have zero disparity.
-    pub zero_disparity: bool,
-}
-
-impl Default for RectifyOptions {
-    fn default() -> Self {
-        RectifyOptions {
-            zero_disparity: true,
-        }
+facecap_core::with_defaults! {
+    /// Options of [`Rectification::compute`].
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub struct RectifyOptions {
+        /// Give both rectified cameras the same principal point (OpenCV's
+        /// `CALIB_ZERO_DISPARITY`, its default): then points at infinity have zero disparity.
+        pub zero_disparity: bool = true,
     }
 }
 

@@ -18,6 +18,7 @@
 
 pub mod aspect;
 pub mod cpu;
+pub mod defaults;
 pub mod formats;
 pub mod frame_image;
 pub mod fsutil;

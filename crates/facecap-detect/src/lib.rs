@@ -95,33 +95,23 @@ pub struct Region {
     pub height: f64,
 }
 
-/// Settings of the detector.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct DetectorSettings {
-    /// The smallest face side to find, pixels (at least 20). Default 40.
-    pub min_face: f64,
-    /// The largest face side to find, pixels (`None`: the image's shorter side).
-    pub max_face: Option<f64>,
-    /// Scale factor between pyramid levels, in (0.1, 0.99). Default 0.7: at 640x480
-    /// about two thirds of the time of rustface's 0.8 (see BENCHMARKS.md), and every face
-    /// of the test sets still found.
-    pub pyramid_factor: f64,
-    /// Window step in pixels of each pyramid level. Default 4.
-    pub step: u32,
-    /// Score threshold (rustface's typical values: 0.95, 2.8, 4.5). Default 2.
-    pub threshold: f64,
-}
-
-impl Default for DetectorSettings {
-    fn default() -> Self {
-        DetectorSettings {
-            min_face: 40.0,
-            max_face: None,
-            pyramid_factor: 0.7,
-            step: 4,
-            threshold: 2.0,
-        }
+facecap_core::with_defaults! {
+    /// Settings of the detector.
+    #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+    #[serde(default, deny_unknown_fields)]
+    pub struct DetectorSettings {
+        /// The smallest face side to find, pixels (at least 20). Default 40.
+        pub min_face: f64 = 40.0,
+        /// The largest face side to find, pixels (`None`: the image's shorter side).
+        pub max_face: Option<f64> = None,
+        /// Scale factor between pyramid levels, in (0.1, 0.99). Default 0.7: at 640x480
+        /// about two thirds of the time of rustface's 0.8 (see BENCHMARKS.md), and every face
+        /// of the test sets still found.
+        pub pyramid_factor: f64 = 0.7,
+        /// Window step in pixels of each pyramid level. Default 4.
+        pub step: u32 = 4,
+        /// Score threshold (rustface's typical values: 0.95, 2.8, 4.5). Default 2.
+        pub threshold: f64 = 2.0,
     }
 }
 

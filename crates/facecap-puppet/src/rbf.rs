@@ -91,44 +91,32 @@ pub enum RbfMetric {
     Euclidean,
 }
 
-/// Options of the RBF deformer.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RbfOptions {
-    /// The kernel.
-    pub kernel: RbfKernel,
-    /// The distance.
-    pub metric: RbfMetric,
-    /// Keep at most this many coefficients per vertex (affine-corrected), for speed.
-    /// `None` keeps all.
-    pub max_landmarks: Option<usize>,
-    /// Static region: vertices farther than this fraction of the landmarks' bounding-box
-    /// diagonal from every landmark vertex (back of the head, neck) are candidates for
-    /// zero-displacement centres. `None`: no static centres (pure landmark interpolation,
-    /// which then reproduces any affine motion exactly).
-    pub static_radius: Option<f64>,
-    /// How many static centres to place (farthest-point sampling over the static region).
-    pub static_centres: usize,
-    /// Drop coefficients whose magnitude is below this (they move a vertex by less than
-    /// this fraction of a landmark's translation), handing their sum to the others;
-    /// `0` keeps the dense rows. Pruned rows are stored sparsely, which makes a frame
-    /// several times cheaper.
-    pub prune: f32,
-    /// Apply the mouth split (when the puppet has one): separate splines for the two lips
-    /// (see the module docs).
-    pub lip_split: bool,
-}
-
-impl Default for RbfOptions {
-    fn default() -> Self {
-        RbfOptions {
-            kernel: RbfKernel::Linear,
-            metric: RbfMetric::Euclidean,
-            max_landmarks: None,
-            static_radius: Some(0.3),
-            static_centres: 64,
-            prune: 5e-2,
-            lip_split: true,
-        }
+facecap_core::with_defaults! {
+    /// Options of the RBF deformer.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub struct RbfOptions {
+        /// The kernel.
+        pub kernel: RbfKernel = RbfKernel::Linear,
+        /// The distance.
+        pub metric: RbfMetric = RbfMetric::Euclidean,
+        /// Keep at most this many coefficients per vertex (affine-corrected), for speed.
+        /// `None` keeps all.
+        pub max_landmarks: Option<usize> = None,
+        /// Static region: vertices farther than this fraction of the landmarks' bounding-box
+        /// diagonal from every landmark vertex (back of the head, neck) are candidates for
+        /// zero-displacement centres. `None`: no static centres (pure landmark interpolation,
+        /// which then reproduces any affine motion exactly).
+        pub static_radius: Option<f64> = Some(0.3),
+        /// How many static centres to place (farthest-point sampling over the static region).
+        pub static_centres: usize = 64,
+        /// Drop coefficients whose magnitude is below this (they move a vertex by less than
+        /// this fraction of a landmark's translation), handing their sum to the others;
+        /// `0` keeps the dense rows. Pruned rows are stored sparsely, which makes a frame
+        /// several times cheaper.
+        pub prune: f32 = 5e-2,
+        /// Apply the mouth split (when the puppet has one): separate splines for the two lips
+        /// (see the module docs).
+        pub lip_split: bool = true,
     }
 }
 

@@ -184,21 +184,14 @@ impl LipSplit {
     }
 }
 
-/// Options of the Shepard weights.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct IdwOptions {
-    /// Number of nearest landmarks each vertex follows (4 in the thesis).
-    pub neighbours: usize,
-    /// Power of the inverse distance (2 by default).
-    pub power: f64,
-}
-
-impl Default for IdwOptions {
-    fn default() -> Self {
-        IdwOptions {
-            neighbours: 4,
-            power: 2.0,
-        }
+facecap_core::with_defaults! {
+    /// Options of the Shepard weights.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub struct IdwOptions {
+        /// Number of nearest landmarks each vertex follows (4 in the thesis).
+        pub neighbours: usize = 4,
+        /// Power of the inverse distance (2 by default).
+        pub power: f64 = 2.0,
     }
 }
 

@@ -182,42 +182,30 @@ pub enum MatchCost {
     GradientZncc,
 }
 
-/// Matching parameters.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct MatchParams {
-    /// Window side in pixels (odd, at least 3; default 21).
-    pub window: usize,
-    /// Smallest disparity searched (`x_left - x_right`, pixels).
-    pub min_disparity: i32,
-    /// Largest disparity searched.
-    pub max_disparity: i32,
-    /// Points below this confidence are not accepted (default 0.1).
-    pub min_confidence: f64,
-    /// The window comparison.
-    pub cost: MatchCost,
-    /// Standard deviation (pixels) of a Gaussian weighting of the window, which favours
-    /// the landmark over the window's rim (where a slanted surface deforms the window
-    /// most); 0 weighs every pixel alike. Default 3 px (measured best on facecap-synth faces).
-    pub weight_sigma: f64,
-    /// Shiftable windows (Bobick and Intille): the cost at each disparity is the least
-    /// of the centred window's and four windows shifted by a quarter window left, right,
-    /// up and down, which helps next to occluding edges (the inner eye corners beside the
-    /// nose). Five times the work; off by default.
-    #[serde(default)]
-    pub shifted_windows: bool,
-}
-
-impl Default for MatchParams {
-    fn default() -> Self {
-        MatchParams {
-            window: 21,
-            min_disparity: 0,
-            max_disparity: 64,
-            min_confidence: 0.1,
-            cost: MatchCost::GradientSsd,
-            weight_sigma: 3.0,
-            shifted_windows: false,
-        }
+facecap_core::with_defaults! {
+    /// Matching parameters.
+    #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+    pub struct MatchParams {
+        /// Window side in pixels (odd, at least 3; default 21).
+        pub window: usize = 21,
+        /// Smallest disparity searched (`x_left - x_right`, pixels).
+        pub min_disparity: i32 = 0,
+        /// Largest disparity searched.
+        pub max_disparity: i32 = 64,
+        /// Points below this confidence are not accepted (default 0.1).
+        pub min_confidence: f64 = 0.1,
+        /// The window comparison.
+        pub cost: MatchCost = MatchCost::GradientSsd,
+        /// Standard deviation (pixels) of a Gaussian weighting of the window, which favours
+        /// the landmark over the window's rim (where a slanted surface deforms the window
+        /// most); 0 weighs every pixel alike. Default 3 px (measured best on facecap-synth faces).
+        pub weight_sigma: f64 = 3.0,
+        /// Shiftable windows (Bobick and Intille): the cost at each disparity is the least
+        /// of the centred window's and four windows shifted by a quarter window left, right,
+        /// up and down, which helps next to occluding edges (the inner eye corners beside the
+        /// nose). Five times the work; off by default.
+        #[serde(default)]
+        pub shifted_windows: bool = false,
     }
 }
 

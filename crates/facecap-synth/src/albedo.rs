@@ -12,36 +12,22 @@ use crate::raster::Texture;
 use crate::rng::{fbm2, value_noise2};
 use facecap_core::rng::Rng;
 
-/// The colours and marks of one subject's skin, eyes and mouth.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct SkinParams {
-    pub skin: [f32; 3],
-    pub lips: [f32; 3],
-    pub brows: [f32; 3],
-    pub hair: [f32; 3],
-    pub iris: [f32; 3],
-    /// Contrast of the fine skin noise (fraction of the skin value).
-    pub fine_contrast: f32,
-    /// Moles: chart position (mm) and radius (mm).
-    pub marks: Vec<[f64; 3]>,
-    /// Hairline height above the eye line (mm).
-    pub hairline: f64,
-    pub seed: u64,
-}
-
-impl Default for SkinParams {
-    fn default() -> Self {
-        SkinParams {
-            skin: [0.78, 0.58, 0.47],
-            lips: [0.62, 0.30, 0.30],
-            brows: [0.16, 0.11, 0.08],
-            hair: [0.12, 0.08, 0.06],
-            iris: [0.30, 0.20, 0.10],
-            fine_contrast: 0.07,
-            marks: vec![[22.0, -30.0, 1.2], [-40.0, 35.0, 0.9], [35.0, -75.0, 1.0]],
-            hairline: 78.0,
-            seed: 1,
-        }
+facecap_core::with_defaults! {
+    /// The colours and marks of one subject's skin, eyes and mouth.
+    #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+    pub struct SkinParams {
+        pub skin: [f32; 3] = [0.78, 0.58, 0.47],
+        pub lips: [f32; 3] = [0.62, 0.30, 0.30],
+        pub brows: [f32; 3] = [0.16, 0.11, 0.08],
+        pub hair: [f32; 3] = [0.12, 0.08, 0.06],
+        pub iris: [f32; 3] = [0.30, 0.20, 0.10],
+        /// Contrast of the fine skin noise (fraction of the skin value).
+        pub fine_contrast: f32 = 0.07,
+        /// Moles: chart position (mm) and radius (mm).
+        pub marks: Vec<[f64; 3]> = vec![[22.0, -30.0, 1.2], [-40.0, 35.0, 0.9], [35.0, -75.0, 1.0]],
+        /// Hairline height above the eye line (mm).
+        pub hairline: f64 = 78.0,
+        pub seed: u64 = 1,
     }
 }
 

@@ -42,40 +42,25 @@ use facecap_core::rng::Rng;
 /// Face width over the outer-eye-corner distance.
 pub const FACE_WIDTH_PER_EYE_DISTANCE: f64 = 2.25;
 
-/// What to generate.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct ClutterConfig {
-    pub seed: u64,
-    pub head: HeadChoice,
-    /// The subjects drawn from (subject indices of the seed; choose ones a model was not
-    /// built from).
-    pub first_subject: usize,
-    pub subjects: usize,
-    /// Face widths, pixels.
-    pub face_widths: Vec<f64>,
-    /// Frames per face width.
-    pub frames: usize,
-    /// A folder of background photographs (used in turn); `None`: procedural clutter.
-    pub backgrounds: Option<PathBuf>,
-    pub colour: bool,
-    pub supersampling: u32,
-    pub scheme: String,
-}
-
-impl Default for ClutterConfig {
-    fn default() -> Self {
-        ClutterConfig {
-            seed: 1,
-            head: HeadChoice::Procedural,
-            first_subject: 10,
-            subjects: 8,
-            face_widths: vec![40.0, 80.0, 160.0, 320.0, 600.0],
-            frames: 20,
-            backgrounds: None,
-            colour: false,
-            supersampling: 2,
-            scheme: "facecap-sparse".into(),
-        }
+facecap_core::with_defaults! {
+    /// What to generate.
+    #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+    pub struct ClutterConfig {
+        pub seed: u64 = 1,
+        pub head: HeadChoice = HeadChoice::Procedural,
+        /// The subjects drawn from (subject indices of the seed; choose ones a model was not
+        /// built from).
+        pub first_subject: usize = 10,
+        pub subjects: usize = 8,
+        /// Face widths, pixels.
+        pub face_widths: Vec<f64> = vec![40.0, 80.0, 160.0, 320.0, 600.0],
+        /// Frames per face width.
+        pub frames: usize = 20,
+        /// A folder of background photographs (used in turn); `None`: procedural clutter.
+        pub backgrounds: Option<PathBuf> = None,
+        pub colour: bool = false,
+        pub supersampling: u32 = 2,
+        pub scheme: String = "facecap-sparse".into(),
     }
 }
 

@@ -62,67 +62,45 @@ pub enum BackgroundChoice {
     Textured,
 }
 
-/// Every parameter of a database (written to the manifest).
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct DatabaseConfig {
-    pub seed: u64,
-    pub head: HeadChoice,
-    /// Number of subjects (subject 0 is the default head).
-    pub subjects: usize,
-    /// Expressions rendered for every subject.
-    pub expressions: Vec<Expression>,
-    /// Strength of the expressions (1 = the FACS prototype).
-    pub strength: f64,
-    /// Random expression mixtures per subject.
-    pub mixtures: usize,
-    pub rig: RigKind,
-    pub supersampling: u32,
-    /// RGB images instead of grey.
-    pub colour: bool,
-    pub background: BackgroundChoice,
-    /// Frames of the webcam sequence (0 = none).
-    pub sequence_frames: usize,
-    /// Planar chessboard pairs (0 = none).
-    pub chessboards: usize,
-    /// Render the right-angle corner target.
-    pub corner_target: bool,
-    /// Samples per pixel and axis of the chessboard ray tracer (edges get 4x more).
-    pub board_supersampling: u32,
-    /// Skip the face pairs (only sequence / chessboards).
-    pub no_faces: bool,
-    /// The landmark scheme (facecap-sparse).
-    pub scheme: String,
-    /// Scale of the face pairs' random head rotations (1: yaw ±6°, pitch ±5°, roll ±4°).
-    #[serde(default = "one")]
-    pub pose_spread: f64,
+facecap_core::with_defaults! {
+    /// Every parameter of a database (written to the manifest).
+    #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+    pub struct DatabaseConfig {
+        pub seed: u64 = 1,
+        pub head: HeadChoice = HeadChoice::Procedural,
+        /// Number of subjects (subject 0 is the default head).
+        pub subjects: usize = 3,
+        /// Expressions rendered for every subject.
+        pub expressions: Vec<Expression> = Expression::ALL.to_vec(),
+        /// Strength of the expressions (1 = the FACS prototype).
+        pub strength: f64 = 1.0,
+        /// Random expression mixtures per subject.
+        pub mixtures: usize = 0,
+        pub rig: RigKind = RigKind::Rectified,
+        pub supersampling: u32 = 3,
+        /// RGB images instead of grey.
+        pub colour: bool = false,
+        pub background: BackgroundChoice = BackgroundChoice::Textured,
+        /// Frames of the webcam sequence (0 = none).
+        pub sequence_frames: usize = 0,
+        /// Planar chessboard pairs (0 = none).
+        pub chessboards: usize = 0,
+        /// Render the right-angle corner target.
+        pub corner_target: bool = false,
+        /// Samples per pixel and axis of the chessboard ray tracer (edges get 4x more).
+        pub board_supersampling: u32 = 4,
+        /// Skip the face pairs (only sequence / chessboards).
+        pub no_faces: bool = false,
+        /// The landmark scheme (facecap-sparse).
+        pub scheme: String = "facecap-sparse".into(),
+        /// Scale of the face pairs' random head rotations (1: yaw ±6°, pitch ±5°, roll ±4°).
+        #[serde(default = "one")]
+        pub pose_spread: f64 = 1.0,
+    }
 }
 
 fn one() -> f64 {
     1.0
-}
-
-impl Default for DatabaseConfig {
-    fn default() -> Self {
-        DatabaseConfig {
-            seed: 1,
-            head: HeadChoice::Procedural,
-            subjects: 3,
-            expressions: Expression::ALL.to_vec(),
-            strength: 1.0,
-            mixtures: 0,
-            rig: RigKind::Rectified,
-            supersampling: 3,
-            colour: false,
-            background: BackgroundChoice::Textured,
-            sequence_frames: 0,
-            chessboards: 0,
-            corner_target: false,
-            board_supersampling: 4,
-            no_faces: false,
-            scheme: "facecap-sparse".into(),
-            pose_spread: 1.0,
-        }
-    }
 }
 
 /// One face pair of the manifest.

@@ -82,57 +82,37 @@ pub const CONTROLS: &[&str] = &[
     "noseSneer_R",
 ];
 
-/// Overall proportions of a procedural head (the identity; see [`crate::head::Subject`]).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct HeadShape {
-    /// Half-width of the skull (mm).
-    pub half_width: f64,
-    /// Front depth of the skull from the centre (mm).
-    pub depth: f64,
-    /// Half of the eye-centre distance (mm).
-    pub eye_half_distance: f64,
-    /// Height of the mouth centre below the eye line (mm).
-    pub mouth_drop: f64,
-    /// Height of the chin below the eye line (mm).
-    pub chin_drop: f64,
-    /// Half-width of the mouth (mm).
-    pub mouth_half_width: f64,
-    /// Nose length (eye line to tip, mm) and how far it stands out (mm).
-    pub nose_length: f64,
-    pub nose_height: f64,
-    /// Width of the jaw relative to the skull.
-    pub jaw_width: f64,
-    /// Height of the brows above the eye line (mm).
-    pub brow_height: f64,
-    /// Lip fullness (mm of protrusion).
-    pub lip_fullness: f64,
-    /// Eye opening half-width and heights (upper, lower), mm.
-    pub eye_half_width: f64,
-    pub eye_upper: f64,
-    pub eye_lower: f64,
-    /// Low-frequency relief: amplitudes of a few smooth bumps (mm), from the subject seed.
-    pub bumps: [f64; 6],
-}
-
-impl Default for HeadShape {
-    fn default() -> Self {
-        HeadShape {
-            half_width: 74.0,
-            depth: 96.0,
-            eye_half_distance: 32.0,
-            mouth_drop: 66.0,
-            chin_drop: 108.0,
-            mouth_half_width: 24.0,
-            nose_length: 40.0,
-            nose_height: 22.0,
-            jaw_width: 0.72,
-            brow_height: 17.0,
-            lip_fullness: 4.0,
-            eye_half_width: 14.5,
-            eye_upper: 5.5,
-            eye_lower: 4.0,
-            bumps: [0.0; 6],
-        }
+facecap_core::with_defaults! {
+    /// Overall proportions of a procedural head (the identity; see [`crate::head::Subject`]).
+    #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+    pub struct HeadShape {
+        /// Half-width of the skull (mm).
+        pub half_width: f64 = 74.0,
+        /// Front depth of the skull from the centre (mm).
+        pub depth: f64 = 96.0,
+        /// Half of the eye-centre distance (mm).
+        pub eye_half_distance: f64 = 32.0,
+        /// Height of the mouth centre below the eye line (mm).
+        pub mouth_drop: f64 = 66.0,
+        /// Height of the chin below the eye line (mm).
+        pub chin_drop: f64 = 108.0,
+        /// Half-width of the mouth (mm).
+        pub mouth_half_width: f64 = 24.0,
+        /// Nose length (eye line to tip, mm) and how far it stands out (mm).
+        pub nose_length: f64 = 40.0,
+        pub nose_height: f64 = 22.0,
+        /// Width of the jaw relative to the skull.
+        pub jaw_width: f64 = 0.72,
+        /// Height of the brows above the eye line (mm).
+        pub brow_height: f64 = 17.0,
+        /// Lip fullness (mm of protrusion).
+        pub lip_fullness: f64 = 4.0,
+        /// Eye opening half-width and heights (upper, lower), mm.
+        pub eye_half_width: f64 = 14.5,
+        pub eye_upper: f64 = 5.5,
+        pub eye_lower: f64 = 4.0,
+        /// Low-frequency relief: amplitudes of a few smooth bumps (mm), from the subject seed.
+        pub bumps: [f64; 6] = [0.0; 6],
     }
 }
 

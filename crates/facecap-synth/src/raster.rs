@@ -159,21 +159,14 @@ pub struct View {
     pub height: u32,
 }
 
-/// Rendering options.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RenderOptions {
-    /// Samples per pixel along each axis (1 = no anti-aliasing).
-    pub supersampling: u32,
-    /// Rows of pixels per parallel band.
-    pub band_rows: u32,
-}
-
-impl Default for RenderOptions {
-    fn default() -> Self {
-        RenderOptions {
-            supersampling: 2,
-            band_rows: 8,
-        }
+facecap_core::with_defaults! {
+    /// Rendering options.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub struct RenderOptions {
+        /// Samples per pixel along each axis (1 = no anti-aliasing).
+        pub supersampling: u32 = 2,
+        /// Rows of pixels per parallel band.
+        pub band_rows: u32 = 8,
     }
 }
 
