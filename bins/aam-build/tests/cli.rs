@@ -81,6 +81,12 @@ fn build_describe_eval_and_errors() {
     // Errors: a missing input, a damaged model.
     ran(bin().args(["nope/", "-o", "x.amf"]).current_dir(d.path()))
         .fails_with(2, "nope/: no such file or folder");
+    // A missing scheme file: named once, with its cause once.
+    let r = ran(bin()
+        .args([s(&data), "--scheme", "nosuch.toml", "-o", "x.amf"])
+        .current_dir(d.path()))
+    .fails_with(2, "cannot read scheme file nosuch.toml: ");
+    assert_eq!(r.stderr.matches("nosuch.toml").count(), 1, "{}", r.stderr);
     let bytes = std::fs::read(&model).unwrap();
     let cut = d.path().join("cut.amf");
     std::fs::write(&cut, &bytes[..bytes.len() - 10]).unwrap();

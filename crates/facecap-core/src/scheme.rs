@@ -153,9 +153,11 @@ const BUILTINS: &[(&str, &str)] = &[
 /// `origin` is where the scheme came from: a file path, or `builtin scheme 'name'`.
 #[derive(Debug, thiserror::Error)]
 pub enum SchemeError {
-    /// The scheme file could not be read.
+    /// The scheme file could not be read. (Its cause is the I/O error itself, not the
+    /// [`FileError`], whose text this message already holds: an error line that walks
+    /// the causes then names the file once.)
     #[error("cannot read scheme file {0}")]
-    Io(#[from] FileError),
+    Io(FileError),
     /// The text is not TOML, or not of the scheme's shape (missing key, wrong type,
     /// unknown key).
     #[error("{origin}: not a valid scheme file: {message}")]
@@ -215,6 +217,12 @@ pub enum SchemeError {
         /// Their distance in the shape.
         distance: f64,
     },
+}
+
+impl From<FileError> for SchemeError {
+    fn from(e: FileError) -> Self {
+        SchemeError::Io(e)
+    }
 }
 
 /// The file's text as TOML sees it, before validation.
