@@ -53,6 +53,21 @@ fn synthetic(images: usize, levels: usize) -> SyntheticSpec {
     }
 }
 
+/// The draws of the synthetic set that the fitting tests measure on: the spec's default
+/// seed and four more. A worst case depends on the draw (one face of a draw can be an
+/// outlier of the shape modes: over these draws the worst RGB fit is 0.11-1.68 px),
+/// so those tests bound the median over the draws, and the worst draw more loosely: no
+/// draw's worst fit 2 px or more off (a diverged fit is tens of pixels off).
+const DRAWS: [u64; 5] = [7, 1, 2, 3, 4];
+
+/// `statistic` on every draw of [`DRAWS`]: (median, largest), all printed.
+fn over_draws(what: &str, statistic: impl Fn(u64) -> f64) -> (f64, f64) {
+    let mut v: Vec<f64> = DRAWS.iter().map(|&seed| statistic(seed)).collect();
+    eprintln!("{what}, draws {DRAWS:?}: {v:.3?}");
+    v.sort_by(f64::total_cmp);
+    (v[v.len() / 2], v[v.len() - 1])
+}
+
 fn build(spec: &SyntheticSpec, s: &BuildSettings) -> (TrainingSet, AamModel) {
     let (set, _) = make_training_set_with_truth(spec).unwrap();
     let model = AamModel::build(&set, s, &mut |_, _, _| {}).unwrap();
@@ -156,8 +171,23 @@ fn model_recovers_known_shape_and_texture_modes() {
 
 #[test]
 fn fit_from_perturbed_truth_converges_to_it() {
-    let spec = synthetic(14, 2);
-    let (set, model) = build(&spec, &settings(2));
+    let (median, largest) = over_draws("worst perturbed fit (px)", |seed| {
+        let spec = SyntheticSpec {
+            seed,
+            ..synthetic(14, 2)
+        };
+        worst_perturbed_fit(&spec)
+    });
+    // Measured: 0.239, 0.132, 0.369, 0.126, 0.160 px (the sets drawn from core's `Rng`
+    // instead: 0.983, 0.203, 0.094, 0.405, 0.172).
+    assert!(median < 0.3, "median over draws {median:.3} px");
+    assert!(largest < 2.0, "worst draw {largest:.3} px");
+}
+
+/// The worst fit (px) of the first five faces of `spec`'s set from AAM-API's eight starts
+/// about their truth; checks that the starts are off the truth.
+fn worst_perturbed_fit(spec: &SyntheticSpec) -> f64 {
+    let (set, model) = build(spec, &settings(2));
     let mut fitter = Fitter::new(&model, FitSettings::default());
     let mut worst: f64 = 0.0;
     let mut start_sum = 0.0;
@@ -184,10 +214,7 @@ fn fit_from_perturbed_truth_converges_to_it() {
         start_mean > 2.0,
         "starts should be off the truth ({start_mean:.2} px)"
     );
-    assert!(
-        worst < 0.3,
-        "worst fit {worst:.3} px from a mean start error {start_mean:.2} px"
-    );
+    worst
 }
 
 #[test]
@@ -275,11 +302,23 @@ fn amf_round_trip_and_damaged_files() {
 
 #[test]
 fn three_d_output_recovers_depth() {
-    let spec = SyntheticSpec {
-        depth: true,
-        ..synthetic(14, 2)
-    };
-    let (set, model) = build(&spec, &settings(2));
+    let (median, largest) = over_draws("worst z error (px)", |seed| {
+        worst_depth_error(&SyntheticSpec {
+            depth: true,
+            seed,
+            ..synthetic(14, 2)
+        })
+    });
+    // Measured: 0.191, 0.146, 0.125, 0.059, 0.111 px (`Rng`: 1.220, 0.135, 0.054, 0.177,
+    // 0.128).
+    assert!(median < 0.5, "median over draws {median:.3} px");
+    assert!(largest < 2.0, "worst draw {largest:.3} px");
+}
+
+/// The worst depth error (px, both sides' mean depth removed) of fits of the first four
+/// faces of `spec`'s 3D set; checks that the faces have depth.
+fn worst_depth_error(spec: &SyntheticSpec) -> f64 {
+    let (set, model) = build(spec, &settings(2));
     assert!(model.shape.has_depth);
     let mut fitter = Fitter::new(&model, FitSettings::default());
     let mut worst_z: f64 = 0.0;
@@ -304,7 +343,7 @@ fn three_d_output_recovers_depth() {
         depth_range > 15.0,
         "the synthetic face has depth ({depth_range:.1} px)"
     );
-    assert!(worst_z < 0.5, "worst z error {worst_z:.3} px");
+    worst_z
 }
 
 #[test]
@@ -418,8 +457,20 @@ fn rgb_model_fits_faces_that_only_colour_shows() {
     assert!(model.describe().contains("rgb"), "{}", model.describe());
 
     let mut fitter = Fitter::new(&model, FitSettings::default());
-    let worst = worst_fit(&mut fitter, &set, 4);
-    assert!(worst < 0.5, "worst RGB fit {worst:.3} px");
+    let (median, largest) = over_draws("worst RGB fit (px)", |seed| {
+        let spec = SyntheticSpec {
+            seed,
+            ..synthetic(14, 2)
+        };
+        let (grey_set, _) = make_training_set_with_truth(&spec).unwrap();
+        let set = isoluminant(&grey_set, 2);
+        let model = AamModel::build(&set, &s, &mut |_, _, _| {}).unwrap();
+        worst_fit(&mut Fitter::new(&model, FitSettings::default()), &set, 4)
+    });
+    // Measured: 0.261, 0.112, 1.682, 0.116, 0.180 px (`Rng`: 0.948, 0.243, 0.194, 0.128,
+    // 0.156).
+    assert!(median < 0.5, "median over draws {median:.3} px");
+    assert!(largest < 2.0, "worst draw {largest:.3} px");
 
     // A pyramid must already have the model's channels (`Fitter::pyramid` and the
     // tracker convert frames): a grey pyramid is refused with a message.
@@ -431,8 +482,51 @@ fn rgb_model_fits_faces_that_only_colour_shows() {
 
 #[test]
 fn robust_search_resists_an_occluder() {
-    let spec = synthetic(14, 2);
-    let (set, model) = build(&spec, &settings(2));
+    let (median, largest) = over_draws("robust / plain mean error, occluded", |seed| {
+        let (plain, robust) = occluded_errors(&SyntheticSpec {
+            seed,
+            ..synthetic(14, 2)
+        });
+        robust / plain
+    });
+    // Measured: 0.602, 0.734, 0.763, 0.644, 0.796 (`Rng`: 0.748, 0.689, 0.733, 0.664,
+    // 0.672). The draw of seed 7 alone, on which the bound was once set at 0.7: plain
+    // 4.41 px, robust 2.65 px.
+    assert!(median < 0.75, "median over draws {median:.3}");
+    assert!(largest < 0.85, "worst draw {largest:.3}");
+    // On the clean images the robust search still lands on the truth.
+    let (median, largest) = over_draws("worst robust fit, clean (px)", |seed| {
+        let spec = SyntheticSpec {
+            seed,
+            ..synthetic(14, 2)
+        };
+        let (set, model) = build(&spec, &settings(2));
+        let mut fitter = Fitter::new(
+            &model,
+            FitSettings {
+                robust: Some(1.5),
+                ..FitSettings::default()
+            },
+        );
+        worst_fit(&mut fitter, &set, 5)
+    });
+    // Measured: 0.087, 0.094, 0.191, 0.104, 0.100 px (`Rng`: 0.215, 0.128, 0.043, 0.120,
+    // 1.520).
+    assert!(
+        median < 0.5,
+        "clean images, robust: median over draws {median:.3} px"
+    );
+    assert!(
+        largest < 2.0,
+        "clean images, robust: worst draw {largest:.3} px"
+    );
+}
+
+/// The mean errors (px) of plain and robust fits (Huber, 1.5) of the first five faces of
+/// `spec`'s set, each with a flat bright block over a cheek and mouth corner, from
+/// AAM-API's eight starts.
+fn occluded_errors(spec: &SyntheticSpec) -> (f64, f64) {
+    let (set, model) = build(spec, &settings(2));
     // Occlude a block over one cheek and mouth corner of each test face with a flat
     // bright patch the model has never seen.
     let occluded: Vec<(facecap_aam::ImagePyramid, facecap_core::shape::Shape2)> = set
@@ -480,21 +574,7 @@ fn robust_search_resists_an_occluder() {
     let plain = mean_error(None);
     let robust = mean_error(Some(1.5));
     eprintln!("occluded: plain {plain:.3} px, robust {robust:.3} px");
-    // Measured: plain 4.41 px, robust 2.65 px.
-    assert!(
-        robust < 0.7 * plain,
-        "robust {robust:.3} px, plain {plain:.3} px"
-    );
-    // On the clean images the robust search still lands on the truth.
-    let mut fitter = Fitter::new(
-        &model,
-        FitSettings {
-            robust: Some(1.5),
-            ..FitSettings::default()
-        },
-    );
-    let worst = worst_fit(&mut fitter, &set, 5);
-    assert!(worst < 0.5, "clean images, robust: worst {worst:.3} px");
+    (plain, robust)
 }
 
 #[test]
