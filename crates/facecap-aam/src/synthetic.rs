@@ -11,7 +11,7 @@
 use facecap_core::imageops::ImageF32;
 
 use crate::pyramid::ImagePyramid;
-use facecap_core::rng::SplitMix as Rng;
+use facecap_core::rng::Rng;
 use facecap_core::shape::{Coordinates, PointInfo, PointType, Shape2, Shape3};
 use facecap_core::triangulation::delaunay;
 use facecap_core::warp::{ReferenceFrame, paint_texture};

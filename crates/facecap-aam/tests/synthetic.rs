@@ -55,7 +55,7 @@ fn synthetic(images: usize, levels: usize) -> SyntheticSpec {
 
 /// The draws of the synthetic set that the fitting tests measure on: the spec's default
 /// seed and four more. A worst case depends on the draw (one face of a draw can be an
-/// outlier of the shape modes: over these draws the worst RGB fit is 0.11-1.68 px),
+/// outlier of the shape modes: over these draws the worst RGB fit is 0.13-0.95 px),
 /// so those tests bound the median over the draws, and the worst draw more loosely: no
 /// draw's worst fit 2 px or more off (a diverged fit is tens of pixels off).
 const DRAWS: [u64; 5] = [7, 1, 2, 3, 4];
@@ -178,8 +178,8 @@ fn fit_from_perturbed_truth_converges_to_it() {
         };
         worst_perturbed_fit(&spec)
     });
-    // Measured: 0.239, 0.132, 0.369, 0.126, 0.160 px (the sets drawn from core's `Rng`
-    // instead: 0.983, 0.203, 0.094, 0.405, 0.172).
+    // Measured: 0.983, 0.203, 0.094, 0.405, 0.172 px (on the sets once drawn from a bare
+    // SplitMix64 stream: 0.239, 0.132, 0.369, 0.126, 0.160).
     assert!(median < 0.3, "median over draws {median:.3} px");
     assert!(largest < 2.0, "worst draw {largest:.3} px");
 }
@@ -309,8 +309,8 @@ fn three_d_output_recovers_depth() {
             ..synthetic(14, 2)
         })
     });
-    // Measured: 0.191, 0.146, 0.125, 0.059, 0.111 px (`Rng`: 1.220, 0.135, 0.054, 0.177,
-    // 0.128).
+    // Measured: 1.220, 0.135, 0.054, 0.177, 0.128 px (SplitMix64 sets: 0.191, 0.146,
+    // 0.125, 0.059, 0.111).
     assert!(median < 0.5, "median over draws {median:.3} px");
     assert!(largest < 2.0, "worst draw {largest:.3} px");
 }
@@ -377,7 +377,7 @@ fn tracker_follows_a_moving_face_and_marks_a_blank_frame_lost() {
     }
     // A blank frame and a frame of noise are lost, and say why.
     let blank = facecap_core::imageops::ImageF32::filled(spec.width, spec.height, 128.0);
-    let mut rng = facecap_core::rng::SplitMix::new(3);
+    let mut rng = facecap_core::rng::Rng::new(3);
     let noise = facecap_core::imageops::ImageF32::from_fn(spec.width, spec.height, |_, _| {
         rng.range(0.0, 255.0) as f32
     });
@@ -467,8 +467,8 @@ fn rgb_model_fits_faces_that_only_colour_shows() {
         let model = AamModel::build(&set, &s, &mut |_, _, _| {}).unwrap();
         worst_fit(&mut Fitter::new(&model, FitSettings::default()), &set, 4)
     });
-    // Measured: 0.261, 0.112, 1.682, 0.116, 0.180 px (`Rng`: 0.948, 0.243, 0.194, 0.128,
-    // 0.156).
+    // Measured: 0.948, 0.243, 0.194, 0.128, 0.156 px (SplitMix64 sets: 0.261, 0.112,
+    // 1.682, 0.116, 0.180).
     assert!(median < 0.5, "median over draws {median:.3} px");
     assert!(largest < 2.0, "worst draw {largest:.3} px");
 
@@ -489,9 +489,9 @@ fn robust_search_resists_an_occluder() {
         });
         robust / plain
     });
-    // Measured: 0.602, 0.734, 0.763, 0.644, 0.796 (`Rng`: 0.748, 0.689, 0.733, 0.664,
-    // 0.672). The draw of seed 7 alone, on which the bound was once set at 0.7: plain
-    // 4.41 px, robust 2.65 px.
+    // Measured: 0.748, 0.689, 0.733, 0.664, 0.672 (SplitMix64 sets: 0.602, 0.734, 0.763,
+    // 0.644, 0.796; on their draw of seed 7 alone the bound was once set at 0.7: plain
+    // 4.41 px, robust 2.65 px).
     assert!(median < 0.75, "median over draws {median:.3}");
     assert!(largest < 0.85, "worst draw {largest:.3}");
     // On the clean images the robust search still lands on the truth.
@@ -510,8 +510,8 @@ fn robust_search_resists_an_occluder() {
         );
         worst_fit(&mut fitter, &set, 5)
     });
-    // Measured: 0.087, 0.094, 0.191, 0.104, 0.100 px (`Rng`: 0.215, 0.128, 0.043, 0.120,
-    // 1.520).
+    // Measured: 0.215, 0.128, 0.043, 0.120, 1.520 px (SplitMix64 sets: 0.087, 0.094,
+    // 0.191, 0.104, 0.100).
     assert!(
         median < 0.5,
         "clean images, robust: median over draws {median:.3} px"

@@ -6,11 +6,8 @@
 //! linear pseudorandom number generators", 2021), written here rather than taken from a
 //! crate so that a seed gives the same numbers whatever crate versions are built; the
 //! normal deviates use `libm` so that they are the same on every platform. Independent
-//! streams of one seed come from [`Rng::derive`].
-//!
-//! [`SplitMix`] is the bare SplitMix64 stream that seeds it. The AAM's synthetic training
-//! sets draw from it (their tests' bounds were measured on those sets); new code takes
-//! [`Rng`].
+//! streams of one seed come from [`Rng::derive`]. [`splitmix64`], the seeding step, is
+//! also a good 64-bit hash.
 
 /// A small deterministic pseudo-random generator (xoshiro256**).
 #[derive(Debug, Clone)]
@@ -91,35 +88,6 @@ impl Rng {
     }
 }
 
-/// The SplitMix64 stream ([`splitmix64`] step by step): uniform and normal deviates
-/// from a seed. See the module documentation for when to take it instead of [`Rng`].
-#[derive(Debug, Clone)]
-pub struct SplitMix(u64);
-
-impl SplitMix {
-    /// A stream from a seed.
-    pub fn new(seed: u64) -> Self {
-        SplitMix(seed)
-    }
-
-    /// Uniform in [0, 1).
-    pub fn uniform(&mut self) -> f64 {
-        (splitmix64(&mut self.0) >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    /// Uniform in [lo, hi).
-    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.uniform()
-    }
-
-    /// A standard normal deviate (Box-Muller).
-    pub fn normal(&mut self) -> f64 {
-        let u = self.uniform().max(1e-12);
-        let v = self.uniform();
-        (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -136,18 +104,6 @@ mod tests {
         let mut r = Rng::new(0);
         assert_eq!(r.next_u64(), 0x99ec_5f36_cb75_f2b4);
         assert_eq!(r.next_u64(), 0xbf6e_1f78_4956_452a);
-    }
-
-    #[test]
-    fn splitmix_is_the_seeding_stream() {
-        // SplitMix's uniform is the top 53 bits of the seeding step, pinned.
-        let (mut a, mut st) = (SplitMix::new(9), 9u64);
-        for _ in 0..3 {
-            let want = (splitmix64(&mut st) >> 11) as f64 / (1u64 << 53) as f64;
-            assert_eq!(a.uniform(), want);
-        }
-        let x = SplitMix::new(1).range(2.0, 4.0);
-        assert!((2.0..4.0).contains(&x));
     }
 
     #[test]
