@@ -83,6 +83,48 @@ fn clutter_set_and_model(
     (db, model)
 }
 
+/// Frames without a face (face-synth's `--clutter-empty` backgrounds, and a grey wall
+/// with noise and a flat dark rectangle, whose grid fit scores better than the right fits of
+/// unseen faces do) are all reported lost, `no-face`: the detector sees this model's
+/// faces (it found 34 of its 35 training faces), so a fit that only the grid search found
+/// where the detector saw nothing is not taken as a face.
+fn no_face_is_kept_in_empty_scenes(empty: &Path, model: &Path, root: &Path) {
+    let mut rng = facecap_core::rng::Rng::new(5);
+    let wall = image::GrayImage::from_fn(640, 480, |x, y| {
+        let v = if (160..=300).contains(&x) && (100..=260).contains(&y) {
+            50.0
+        } else {
+            90.0 + 60.0 * x as f64 / 640.0 + 8.0 * rng.normal()
+        };
+        image::Luma([v.clamp(0.0, 255.0) as u8])
+    });
+    wall.save(empty.join("rectangle.png")).expect("wall frame");
+    let track = root.join("track-empty");
+    track_independent(model, s(empty), &track);
+    let summary = std::fs::read_to_string(track.join("summary.csv")).expect("summary.csv");
+    let rows: Vec<Vec<&str>> = summary
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    eprintln!("{summary}");
+    assert_eq!(rows.len(), 7, "{summary}");
+    for r in &rows {
+        assert_eq!((r[3], r[8]), ("lost", "no-face"), "{summary}");
+    }
+    // The rectangle's grid fit passes the score limit such a fit is held to: the score
+    // alone would have kept it (measured 1.28 against 1.91 with the models before).
+    let rect = rows
+        .iter()
+        .find(|r| r[0] == "rectangle")
+        .expect("rectangle row");
+    let (score, limit): (f64, f64) = (
+        rect[5].parse().expect("score"),
+        rect[6].parse().expect("limit"),
+    );
+    assert!(score < limit, "{summary}");
+}
+
 #[test]
 fn faces_over_clutter_are_found_and_fitted_at_every_size() {
     let frames: usize = std::env::var("FACECAP_CLUTTER_FRAMES")
@@ -91,7 +133,14 @@ fn faces_over_clutter_are_found_and_fitted_at_every_size() {
         .unwrap_or(4);
     let tmp = tempfile::tempdir().expect("temporary folder");
     let root = tmp.path();
-    let (db, model) = clutter_set_and_model(root, 5, &["--pose-spread", "2.5"], SIZES, frames);
+    let (db, model) = clutter_set_and_model(
+        root,
+        5,
+        &["--pose-spread", "2.5", "--clutter-empty", "6"],
+        SIZES,
+        frames,
+    );
+    no_face_is_kept_in_empty_scenes(&db.join("clutter-empty"), &model, root);
     let clutter = db.join("clutter");
     let track = root.join("track");
     track_independent(&model, s(&clutter), &track);

@@ -108,6 +108,11 @@ pub struct Args {
     #[arg(long, value_name = "N", default_value_t = 20)]
     pub clutter_frames: usize,
 
+    /// Clutter set: also this many frames of its backgrounds with no face in them, in
+    /// OUT/clutter-empty (640x480; a tracker should find no face there).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub clutter_empty: usize,
+
     /// Clutter set: the subjects drawn from, FIRST:COUNT (subject indices of --seed; pick
     /// ones the models under test were not built from).
     #[arg(long, value_name = "FIRST:COUNT", default_value = "10:8")]

@@ -7,7 +7,7 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
-use facecap_synth::clutter::{ClutterConfig, generate_clutter};
+use facecap_synth::clutter::{ClutterConfig, generate_clutter, generate_empty};
 use facecap_synth::database::{BackgroundChoice, DatabaseConfig, HeadChoice, generate};
 use facecap_synth::expression::Expression;
 use facecap_synth::head::Subject;
@@ -152,6 +152,19 @@ fn run(a: Args) -> Result<()> {
                     dir.display()
                 )
             });
+        }
+        if a.clutter_empty > 0 {
+            let dir = a.out.join("clutter-empty");
+            let files = generate_empty(&cc, a.clutter_empty, &dir)?;
+            if !a.quiet {
+                bar.suspend(|| {
+                    eprintln!(
+                        "face-synth: {} frames without a face in {}",
+                        files.len(),
+                        dir.display()
+                    )
+                });
+            }
         }
     }
     bar.finish_and_clear();

@@ -45,6 +45,17 @@ impl BoxCalibration {
         self.found > 0
     }
 
+    /// Whether the detector sees this model's faces: it found the annotated face in at
+    /// least [`DETECTOR_SEES_FACES`] of at least 10 training images. For such a model a
+    /// fit that only the grid search found, in a frame where the detector looked and saw
+    /// no face at all, is not taken as a face (a frame without a face has grid fits that
+    /// pass every score limit a right fit of an unseen person can need; BENCHMARKS.md).
+    /// For a model of faces the detector does not see (drawings, synthetic patterns) the
+    /// grid stays the search and its fits are judged by their score.
+    pub fn detector_sees_faces(&self) -> bool {
+        self.images >= 10 && self.found as f64 >= DETECTOR_SEES_FACES * self.images as f64
+    }
+
     pub(crate) fn spread(&self) -> [f64; 3] {
         [
             self.log_scale[1].max(MIN_SPREAD[0]),
@@ -53,6 +64,10 @@ impl BoxCalibration {
         ]
     }
 }
+
+/// The share of the training images in which the detector must find the face for
+/// [`BoxCalibration::detector_sees_faces`].
+pub const DETECTOR_SEES_FACES: f64 = 0.95;
 
 /// The share of the margin added to a limit by a confirming detection or a track.
 pub const MARGIN_SHARE: f64 = 0.6;
@@ -170,5 +185,24 @@ impl LossCalibration {
         } else {
             None
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_detector_sees_a_models_faces_when_it_found_95_percent_of_ten_or_more() {
+        let with = |images, found| BoxCalibration {
+            images,
+            found,
+            ..BoxCalibration::uncalibrated(1.0)
+        };
+        assert!(with(100, 100).detector_sees_faces());
+        assert!(with(35, 34).detector_sees_faces()); // the clutter set's model
+        assert!(!with(20, 18).detector_sees_faces());
+        assert!(!with(9, 9).detector_sees_faces()); // too few to tell
+        assert!(!with(0, 0).detector_sees_faces()); // not measured
     }
 }

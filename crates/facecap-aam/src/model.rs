@@ -622,6 +622,15 @@ impl AamModel {
                     b.offset_x[1],
                     b.offset_y[1]
                 );
+                let _ = writeln!(
+                    s,
+                    "  {}",
+                    if b.detector_sees_faces() {
+                        "the detector sees this model's faces: a grid-search fit where it saw no face is not a face"
+                    } else {
+                        "the detector misses some of this model's faces: grid-search fits are judged by their score"
+                    }
+                );
             }
             Some(b) => {
                 let _ = writeln!(

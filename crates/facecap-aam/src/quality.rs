@@ -35,7 +35,11 @@
 //! * the right fits' 99.5th percentile, where that is below `T`, for a fit that only the
 //!   grid search found in a frame where the face detector looked and saw no face
 //!   ([`LossCalibration::unconfirmed_limit`]): the grid keeps the best of many fits, so
-//!   on a frame without a face its best lies lower than a single wrong start's.
+//!   on a frame without a face its best lies lower than a single wrong start's. Where
+//!   the detector sees this model's faces (it found at least 95% of the training faces,
+//!   [`crate::detection::BoxCalibration::detector_sees_faces`]) such a fit is not found
+//!   at all, whatever its score: a flat dark rectangle on a noisy wall scores 1.28
+//!   against a limit of 1.91 with a face-synth model, better than most right fits.
 //!
 //! Measured on IMM (BENCHMARKS.md): in leave-one-person-out, right and wrong fits
 //! separate completely; on a real video of a person outside the set the right fits

@@ -471,14 +471,19 @@ impl<'m> Tracker<'m> {
             if let Ok(fit) = auto_init(&mut self.fitter, &full, &self.settings.auto) {
                 let score = self.score(&full, &fit)?;
                 // Where the detector looked and saw no face at all, the grid's best fit is
-                // the weakest evidence there is: held to a stricter limit (a frame
-                // without a face has grid fits that pass `T`, see
+                // the weakest evidence there is: not a face where the detector sees this
+                // model's faces ([`BoxCalibration::detector_sees_faces`]), else held to a
+                // stricter limit (a frame without a face has grid fits that pass `T`, see
                 // [`LossCalibration::unconfirmed_limit`]).
                 let (evidence, limit) = if self.detector.is_some() && !saw_face {
-                    (
-                        self.loss.unconfirmed_verdict(score),
-                        self.loss.unconfirmed_limit(),
-                    )
+                    if self.boxes.detector_sees_faces() {
+                        (None, self.loss.unconfirmed_limit())
+                    } else {
+                        (
+                            self.loss.unconfirmed_verdict(score),
+                            self.loss.unconfirmed_limit(),
+                        )
+                    }
                 } else {
                     (self.loss.verdict(score, false, None), self.loss.threshold)
                 };

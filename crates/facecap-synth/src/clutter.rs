@@ -505,6 +505,59 @@ pub fn generate_clutter(
     Ok(manifest)
 }
 
+/// Renders `count` frames of the clutter set's backgrounds with no face in them
+/// (`empty_NNN.png`, 640x480, into `out`, created if needed): procedural clutter of
+/// `config.seed`, or `config.backgrounds`' photographs in turn. They test that a tracker
+/// finds no face where there is none (`aam-track` should report every one lost). Returns
+/// the files written.
+pub fn generate_empty(
+    config: &ClutterConfig,
+    count: usize,
+    out: &Path,
+) -> Result<Vec<PathBuf>, SynthError> {
+    std::fs::create_dir_all(out).map_err(|source| SynthError::Io {
+        path: out.to_path_buf(),
+        source,
+    })?;
+    let pictures = match &config.backgrounds {
+        Some(d) => Some(picture_files(d)?),
+        None => None,
+    };
+    let (width, height) = (640u32, 480u32);
+    (0..count)
+        .into_par_iter()
+        .map(|k| {
+            let texture = match &pictures {
+                Some(p) => load_picture(&p[k % p.len()], width, height)?,
+                None => {
+                    let mut rng = Rng::derive(config.seed, "clutter/empty", k as u64);
+                    clutter_picture(rng.next_u64() % 1_000_000, width as usize, height as usize)
+                }
+            };
+            let view = mono_view(camera_for(width), width, height);
+            let background = Background::Picture {
+                name: String::new(),
+                texture: Some(Arc::new(texture)),
+            };
+            let rgb = (0..height as usize * width as usize)
+                .map(|i| {
+                    let (x, y) = ((i % width as usize) as f64, (i / width as usize) as f64);
+                    crate::raster::background_colour(&background, &view, x, y)
+                })
+                .collect();
+            let frame = crate::raster::Frame {
+                width,
+                height,
+                rgb,
+                depth: Vec::new(),
+            };
+            let path = out.join(format!("empty_{k:03}.png"));
+            write_png(&path, &frame, config.colour)?;
+            Ok(path)
+        })
+        .collect()
+}
+
 /// The yaw and pitch (degrees, [`HeadPose`]'s conventions: positive yaw turns the face to
 /// the image's right, positive pitch tilts it down) that turn a head at `position_mm` (its
 /// frame's origin, camera coordinates) to face the camera: its face axis then points
@@ -594,5 +647,25 @@ mod tests {
                 .iter()
                 .all(|p| p.iter().all(|v| (0.0..=1.0).contains(v)))
         );
+    }
+
+    #[test]
+    fn empty_scenes_are_the_backgrounds_alone_and_deterministic() {
+        let d = tempfile::tempdir().unwrap();
+        let config = ClutterConfig::default();
+        let files = generate_empty(&config, 2, &d.path().join("a")).unwrap();
+        let again = generate_empty(&config, 2, &d.path().join("b")).unwrap();
+        assert_eq!(files.len(), 2);
+        let read = |p: &Path| image::open(p).unwrap().to_luma8();
+        let (a0, a1) = (read(&files[0]), read(&files[1]));
+        assert_eq!(a0.dimensions(), (640, 480));
+        assert_eq!(a0, read(&again[0]));
+        assert_ne!(a0, a1);
+        // The first scene is its seed's clutter picture, pixel for pixel (grey, 8 bits).
+        let mut rng = Rng::derive(config.seed, "clutter/empty", 0);
+        let t = clutter_picture(rng.next_u64() % 1_000_000, 640, 480);
+        let px = t.data[240 * 640 + 320];
+        let want = crate::raster::quantize(0.299 * px[0] + 0.587 * px[1] + 0.114 * px[2]);
+        assert_eq!(a0.get_pixel(320, 240)[0], want);
     }
 }
