@@ -26,9 +26,10 @@ pub struct Args {
     pub head: HeadArg,
 
     /// Folder of the ICT-FaceKit (generic_neutral_mesh.obj, blendshapes.tar.gz,
-    /// vertex_indices.json), for --head ict.
-    #[arg(long, value_name = "DIR", default_value = "../shared/data/ict-facekit")]
-    pub ict_dir: PathBuf,
+    /// vertex_indices.json), for --head ict [default: ict-facekit in the shared data
+    /// folder: $FACECAP_SHARED, else ../shared/data beside the source tree].
+    #[arg(long, value_name = "DIR")]
+    pub ict_dir: Option<PathBuf>,
 
     /// Number of subjects (synthetic identities; subject 0 is the default head).
     #[arg(long, default_value_t = 3)]

@@ -40,16 +40,19 @@ fn config(a: &Args) -> Result<DatabaseConfig> {
     let head = match a.head {
         HeadArg::Procedural => HeadChoice::Procedural,
         HeadArg::Ict => {
-            let obj = a.ict_dir.join("generic_neutral_mesh.obj");
+            let dir = a
+                .ict_dir
+                .clone()
+                .unwrap_or_else(|| facecap_core::shared::data_dir().join("ict-facekit"));
+            let obj = dir.join("generic_neutral_mesh.obj");
             if !obj.is_file() {
                 bail!(
-                    "--head ict: {} not found; point --ict-dir at the ICT-FaceKit folder (default ../shared/data/ict-facekit)",
-                    obj.display()
+                    "--head ict: {} not found; point --ict-dir at the ICT-FaceKit folder, or {} at the shared data folder that holds ict-facekit/",
+                    obj.display(),
+                    facecap_core::shared::SHARED_ENV
                 );
             }
-            HeadChoice::Ict {
-                dir: a.ict_dir.clone(),
-            }
+            HeadChoice::Ict { dir }
         }
     };
     Ok(DatabaseConfig {

@@ -30,6 +30,8 @@ fn help_documents_every_option() {
         "--board-supersampling",
         "--no-faces",
         "--export-obj",
+        "--clutter-sizes",
+        "--clutter-empty",
         "--quiet",
         "--threads",
     ] {
@@ -45,6 +47,16 @@ fn bad_options_and_missing_ict_kit_fail_clearly() {
     synth(&["--supersampling", "0"]).fails_with(2, "--supersampling");
     synth(&["--head", "ict", "--ict-dir", "/nonexistent/kit"])
         .fails_with(2, "/nonexistent/kit/generic_neutral_mesh.obj not found");
+    // Without --ict-dir the kit is looked for in the shared data folder the variable names.
+    ran(bin()
+        .env(facecap_core::shared::SHARED_ENV, "/nonexistent/shared")
+        .arg("--out")
+        .arg(dir.path())
+        .args(["--head", "ict"]))
+    .fails_with(
+        2,
+        "/nonexistent/shared/ict-facekit/generic_neutral_mesh.obj not found",
+    );
 }
 
 #[test]

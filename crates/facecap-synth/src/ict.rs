@@ -31,9 +31,6 @@ use crate::raster::{RenderMesh, Texture};
 /// The landmark map of the ICT head (committed in the repository).
 pub const ICT_LANDMARKS_JSON: &str = include_str!("../data/ict-landmarks.json");
 
-/// The default kit folder, relative to the repository root.
-pub const DEFAULT_ICT_DIR: &str = "../shared/data/ict-facekit";
-
 /// Materials drawn, in texture-slot order.
 const KEEP: [&str; 8] = [
     "M_Face",
