@@ -30,14 +30,13 @@ fn main() -> ExitCode {
 }
 
 fn run() -> Result<()> {
-    let argv: Vec<String> = std::env::args().collect();
-    match argv.get(1).map(String::as_str) {
-        Some("describe") => describe(&DescribeCli::parse_from(
-            std::iter::once("aam-build describe".to_string()).chain(argv[2..].iter().cloned()),
-        )),
-        Some("eval") => eval(&EvalCli::parse_from(
-            std::iter::once("aam-build eval".to_string()).chain(argv[2..].iter().cloned()),
-        )),
+    // Arguments as the system gives them (a file name need not be UTF-8: clap says so
+    // in one line where an argument must be text).
+    let argv: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    let sub = |name: &str| std::iter::once(name.into()).chain(argv[2..].iter().cloned());
+    match argv.get(1).and_then(|a| a.to_str()) {
+        Some("describe") => describe(&DescribeCli::parse_from(sub("aam-build describe"))),
+        Some("eval") => eval(&EvalCli::parse_from(sub("aam-build eval"))),
         _ => build(&BuildCli::parse()),
     }
 }

@@ -133,3 +133,13 @@ fn rgb_textures_from_the_command_line() {
     assert_eq!(nums[3], 3 * nums[4], "{line}");
     assert!(line.ends_with("rgb)"), "{line}");
 }
+
+/// A file name that is not UTF-8 is an error in one line with exit code 2 (it panicked,
+/// 101, reading the arguments), in the build and in `describe`.
+#[test]
+fn a_file_name_that_is_not_utf8_is_a_clean_error() {
+    use std::os::unix::ffi::OsStrExt;
+    let name = std::ffi::OsStr::from_bytes(b"/nonexistent/\xff\xfe.amf");
+    ran(bin().arg(name).args(["-o", "/nonexistent/m.amf"])).fails_with(2, "invalid UTF-8");
+    ran(bin().arg("describe").arg(name)).fails_with(2, "No such file");
+}
