@@ -277,6 +277,18 @@ impl Strings {
                     if n == 0 {
                         return Err(err(ln, "landmarks: must be at least 1".into()));
                     }
+                    // Every landmark needs a line of its own: a count the file cannot
+                    // hold is refused before anything is allocated for it.
+                    let lines = text.lines().count();
+                    if n > lines {
+                        return Err(err(
+                            ln,
+                            format!(
+                                "landmarks: {n} declared, but the file has only {lines} lines \
+                                 (one string a line)"
+                            ),
+                        ));
+                    }
                     count = Some(n);
                     entries = vec![None; n];
                 }

@@ -278,6 +278,11 @@ fn strings_file_round_trip_and_errors() {
         "facecap-strings 1\nscheme x\nlandmarks 2\n0 5 1 2\n",
         "fields",
     );
+    // A count the file cannot hold is refused, not allocated (it aborted asking for 48 TB).
+    bad(
+        "facecap-strings 1\nscheme x\nlandmarks 1000000000000\n0 5\n",
+        "landmarks: 1000000000000 declared, but the file has only 4 lines",
+    );
     // Strings naming vertices the mesh lacks.
     let s = Strings::from_vertices("grid", vec![0, 5, 500]);
     let e = Puppet::bind(grid(12), s, None, DeformKind::default())
