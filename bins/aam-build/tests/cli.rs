@@ -55,6 +55,19 @@ fn build_describe_eval_and_errors() {
     ]
     .concat())
     .ok();
+    // A symbolic link as the output is written through: the link stays, its target is
+    // the model (the link used to be replaced by a file).
+    let real = d.path().join("real.amf");
+    let link = d.path().join("link.amf");
+    std::os::unix::fs::symlink(&real, &link).unwrap();
+    run(&[&[glob.as_str(), "-o", s(&link)], &small[..]].concat()).ok();
+    assert!(
+        std::fs::symlink_metadata(&link)
+            .unwrap()
+            .file_type()
+            .is_symlink()
+    );
+    run(&["describe", s(&real)]).ok();
     let r = run(&["--print-config", "--levels", "2"]).ok();
     assert!(
         r.stdout.contains("levels = 2") && r.stdout.contains("[displacements]"),

@@ -2,6 +2,10 @@
 //!
 //! Outputs are written atomically: to a temporary file in the destination folder, then
 //! renamed over the destination, so a crash or an error never leaves a half-written file.
+//! A destination that is a symbolic link is written through (its target is replaced, the
+//! link stays); a device, FIFO or socket is written to directly, never replaced. The
+//! temporary files a killed run leaves (`.<name>.tmp<pid>`) are removed by the next write
+//! into the same folder once their process is gone.
 //!
 //! The errors of reading a file name it: [`FileError`] (the file could not be read or
 //! written) and [`LineError`] (a line of it is malformed), shared by every crate that reads
@@ -92,7 +96,19 @@ fn write_atomic_inner<F>(path: &Path, sync: bool, write: F) -> std::io::Result<(
 where
     F: FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
 {
-    let tmp = temp_path_for(path);
+    let path = match destination(path)? {
+        Destination::Special(p) => {
+            // A device, FIFO or socket: written through, never replaced (renaming over
+            // `/dev/null` as root would destroy it).
+            let file = std::fs::OpenOptions::new().write(true).open(&p)?;
+            let mut w = std::io::BufWriter::new(file);
+            write(&mut w)?;
+            return w.flush();
+        }
+        Destination::File(p) => p,
+    };
+    clean_stale_temp_files(path.parent());
+    let tmp = temp_path_for(&path);
     let result = (|| {
         let file = std::fs::File::create(&tmp)?;
         let mut w = std::io::BufWriter::new(file);
@@ -101,7 +117,7 @@ where
         if sync {
             file.sync_all()?;
         }
-        std::fs::rename(&tmp, path)
+        std::fs::rename(&tmp, &path)
     })();
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
@@ -109,16 +125,129 @@ where
     result
 }
 
+/// Where an output really goes.
+enum Destination {
+    /// A regular file, existing or not: written atomically.
+    File(PathBuf),
+    /// A device, FIFO or socket: written through.
+    Special(PathBuf),
+}
+
+/// Follows `path` through symbolic links (a link is written through: its target is
+/// replaced, the link stays) to a regular file, a file yet to be made, or a special file.
+/// A folder is an error.
+fn destination(path: &Path) -> std::io::Result<Destination> {
+    let mut p = path.to_path_buf();
+    for _ in 0..40 {
+        let meta = match std::fs::symlink_metadata(&p) {
+            Ok(m) => m,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                return Ok(Destination::File(p));
+            }
+            Err(e) => return Err(e),
+        };
+        let kind = meta.file_type();
+        if kind.is_symlink() {
+            let target = std::fs::read_link(&p)?;
+            p = match p.parent() {
+                Some(dir) if target.is_relative() => dir.join(target),
+                _ => target,
+            };
+        } else if kind.is_dir() {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::IsADirectory,
+                "is a folder, not a file",
+            ));
+        } else if kind.is_file() {
+            return Ok(Destination::File(p));
+        } else {
+            return Ok(Destination::Special(p));
+        }
+    }
+    Err(std::io::Error::other("too many levels of symbolic links"))
+}
+
+/// The longest file name most file systems take, in bytes.
+const NAME_MAX: usize = 255;
+
 /// The temporary path used while writing `path`: `.<name>.tmp<pid>` in the same folder.
+/// A name too long for that (over 240 bytes) is cut, with a hash of the whole name, so that
+/// every legal output name has a legal temporary name.
 fn temp_path_for(path: &Path) -> PathBuf {
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| "output".to_string());
-    let tmp_name = format!(".{name}.tmp{}", std::process::id());
+    let suffix = format!(".tmp{}", std::process::id());
+    let name = if 1 + name.len() + suffix.len() <= NAME_MAX {
+        name
+    } else {
+        let mut h = 0xcbf2_9ce4_8422_2325u64; // FNV-1a
+        for b in name.bytes() {
+            h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+        }
+        let mut cut = 200;
+        while !name.is_char_boundary(cut) {
+            cut -= 1;
+        }
+        format!("{}~{h:016x}", &name[..cut])
+    };
+    let tmp_name = format!(".{name}{suffix}");
     match path.parent() {
         Some(dir) if !dir.as_os_str().is_empty() => dir.join(tmp_name),
         _ => PathBuf::from(tmp_name),
+    }
+}
+
+/// The process id in a temporary file name of this module's making (`.<name>.tmp<pid>`).
+fn temp_file_pid(name: &str) -> Option<u32> {
+    let rest = name.strip_prefix('.')?;
+    let (_, pid) = rest.rsplit_once(".tmp")?;
+    if pid.is_empty() || !pid.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    pid.parse().ok()
+}
+
+/// Removes the temporary files a killed run left in `dir` (once per folder and process):
+/// only names of this module's making whose process is gone, so that runs sharing a
+/// folder (`make -j`) keep theirs. Where process ids cannot be checked (no `/proc`),
+/// nothing is removed.
+fn clean_stale_temp_files(dir: Option<&Path>) {
+    use std::collections::HashSet;
+    use std::sync::{Mutex, OnceLock};
+    static DONE: OnceLock<Mutex<HashSet<PathBuf>>> = OnceLock::new();
+    let proc = Path::new("/proc");
+    if !proc.join("self").exists() {
+        return;
+    }
+    let dir = match dir {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    {
+        let Ok(mut done) = DONE.get_or_init(Default::default).lock() else {
+            return;
+        };
+        if !done.insert(dir.clone()) {
+            return;
+        }
+    }
+    let Ok(entries) = std::fs::read_dir(&dir) else {
+        return;
+    };
+    let me = std::process::id();
+    for e in entries.flatten() {
+        let name = e.file_name();
+        let Some(pid) = name.to_str().and_then(temp_file_pid) else {
+            continue;
+        };
+        if pid != me
+            && !proc.join(pid.to_string()).exists()
+            && e.file_type().is_ok_and(|t| t.is_file())
+        {
+            let _ = std::fs::remove_file(e.path());
+        }
     }
 }
 
@@ -140,5 +269,105 @@ mod tests {
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
         write_atomic(&p, b"new").unwrap();
         assert_eq!(std::fs::read(&p).unwrap(), b"new");
+    }
+
+    #[test]
+    fn a_symlink_is_written_through_and_stays_a_link() {
+        let dir = tempfile::tempdir().unwrap();
+        let target = dir.path().join("real.txt");
+        std::fs::write(&target, b"old").unwrap();
+        let link = dir.path().join("link.txt");
+        std::os::unix::fs::symlink("real.txt", &link).unwrap();
+        write_atomic(&link, b"new").unwrap();
+        assert!(
+            std::fs::symlink_metadata(&link)
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
+        assert_eq!(std::fs::read(&target).unwrap(), b"new");
+        // A dangling link makes its target.
+        let dangling = dir.path().join("dangling.txt");
+        std::os::unix::fs::symlink("made.txt", &dangling).unwrap();
+        write_atomic(&dangling, b"made").unwrap();
+        assert_eq!(std::fs::read(dir.path().join("made.txt")).unwrap(), b"made");
+        assert!(
+            std::fs::symlink_metadata(&dangling)
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
+        // A folder is refused, and left as it is.
+        let e = write_atomic(dir.path(), b"x").unwrap_err();
+        assert_eq!(e.kind(), std::io::ErrorKind::IsADirectory);
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 4);
+    }
+
+    #[test]
+    fn a_fifo_is_written_to_not_replaced() {
+        let dir = tempfile::tempdir().unwrap();
+        let fifo = dir.path().join("pipe");
+        let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+        if !made.is_ok_and(|s| s.success()) {
+            eprintln!("skipped: mkfifo is not available");
+            return;
+        }
+        let reader = {
+            let fifo = fifo.clone();
+            std::thread::spawn(move || std::fs::read(&fifo).unwrap())
+        };
+        write_atomic(&fifo, b"through the pipe").unwrap();
+        // Checked before waiting for the reader: were the FIFO replaced, the reader would
+        // wait for a writer for ever.
+        use std::os::unix::fs::FileTypeExt;
+        assert!(
+            std::fs::symlink_metadata(&fifo)
+                .unwrap()
+                .file_type()
+                .is_fifo()
+        );
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+        assert_eq!(reader.join().unwrap(), b"through the pipe");
+    }
+
+    #[test]
+    fn the_longest_legal_names_can_be_written() {
+        let dir = tempfile::tempdir().unwrap();
+        for len in [200, 240, 250, 255] {
+            let name = format!("{}.png", "é".repeat((len - 4) / 2)); // 2 bytes a char
+            let name = format!("{}{name}", "x".repeat(len - name.len()));
+            assert_eq!(name.len(), len);
+            let p = dir.path().join(&name);
+            write_atomic(&p, name.as_bytes()).unwrap();
+            assert_eq!(std::fs::read(&p).unwrap(), name.as_bytes());
+        }
+        // Two long names that share their first 200 bytes get different temporary names.
+        let long = |end: &str| dir.path().join(format!("{}{end}", "y".repeat(250)));
+        assert_ne!(temp_path_for(&long("a")), temp_path_for(&long("b")));
+    }
+
+    #[test]
+    fn stale_temporary_files_of_dead_processes_are_removed() {
+        if !Path::new("/proc/self").exists() {
+            eprintln!("skipped: no /proc to tell live processes");
+            return;
+        }
+        let dir = tempfile::tempdir().unwrap();
+        // Process ids on Linux stay under 2^22: this one cannot be alive.
+        let dead = dir.path().join(".frame.png.tmp99999999");
+        let mine = dir
+            .path()
+            .join(format!(".other.png.tmp{}", std::process::id()));
+        let alive = dir.path().join(".x.tmp1"); // init is always alive
+        let unrelated = dir.path().join(".notes.tmp99999999x");
+        for p in [&dead, &mine, &alive, &unrelated] {
+            std::fs::write(p, b"partial").unwrap();
+        }
+        write_atomic(&dir.path().join("frame.png"), b"done").unwrap();
+        assert!(!dead.exists());
+        assert!(mine.exists() && alive.exists() && unrelated.exists());
+        assert_eq!(temp_file_pid(".a.b.tmp123"), Some(123));
+        assert_eq!(temp_file_pid("a.tmp123"), None);
+        assert_eq!(temp_file_pid(".a.tmp"), None);
     }
 }
