@@ -8,8 +8,10 @@
 //! `DIR/summary.csv` (frame, iterations, error, status, milliseconds, score, limit,
 //! source, why), optional overlay PNGs, and with `--stdout` the landmark stream
 //! (`facecap_core::formats::stream`). When the reader of the stream goes away
-//! (`aam-track --stdout ... | head`), tracking stops there, `summary.csv` is written for
-//! the frames done, and the exit code is 0.
+//! (`aam-track --stdout ... | head`), tracking stops there, `summary.csv` lists the
+//! frames done, and the exit code is 0. `summary.csv` grows a row as each frame is done:
+//! a run that stops early (killed, or on a frame it cannot read) leaves the rows of the
+//! frames it did, and a previous run's summary is replaced when the run starts.
 
 use facecap_cli::{finite, positive};
 use std::path::PathBuf;
@@ -159,8 +161,19 @@ fn run(cli: &Cli) -> Result<()> {
     };
     let mut tracker = Tracker::new(&model, settings)?;
     let bar = facecap_cli::progress(source.len_hint().unwrap_or(0) as u64, cli.quiet);
-    let mut csv =
-        String::from("frame,iterations,error,status,milliseconds,score,limit,source,why\n");
+    // summary.csv grows a row per frame as the frame is done (a row is one write), so
+    // that a run that stops early, killed or on a bad frame, leaves a summary of exactly
+    // the frames it did, never the previous run's.
+    let summary_path = cli.out.join("summary.csv");
+    write_atomic(
+        &summary_path,
+        b"frame,iterations,error,status,milliseconds,score,limit,source,why\n",
+    )
+    .with_context(|| format!("{}", summary_path.display()))?;
+    let mut summary = std::fs::OpenOptions::new()
+        .append(true)
+        .open(&summary_path)
+        .with_context(|| format!("{}", summary_path.display()))?;
     // The stream, if asked for; `gone` once its reader has gone (`| head`): tracking
     // stops there, with summary.csv for the frames done.
     let mut gone = false;
@@ -221,7 +234,7 @@ fn run(cli: &Cli) -> Result<()> {
             let p = o.join(format!("{}.png", frame.name));
             facecap_core::imageops::save_dynamic(&img.into(), &p)?;
         }
-        csv.push_str(&format!(
+        let row = format!(
             "{},{},{},{},{:.3},{:.4},{:.4},{},{}\n",
             facecap_core::formats::csv_field(&frame.name),
             result.iterations,
@@ -232,7 +245,9 @@ fn run(cli: &Cli) -> Result<()> {
             tracked.limit,
             tracked.source.as_str(),
             tracked.reason.map_or("-", |r| r.as_str())
-        ));
+        );
+        std::io::Write::write_all(&mut summary, row.as_bytes())
+            .with_context(|| format!("{}", summary_path.display()))?;
         if let Some(st) = stream.as_mut() {
             let line = StreamFrame {
                 name: frame.name.clone(),
@@ -256,7 +271,5 @@ fn run(cli: &Cli) -> Result<()> {
         bar.set_message(format!("{} {}", frame.name, status.as_str()));
     }
     bar.finish_and_clear();
-    let p = cli.out.join("summary.csv");
-    write_atomic(&p, csv.as_bytes()).with_context(|| format!("{}", p.display()))?;
     Ok(())
 }

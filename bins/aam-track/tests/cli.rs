@@ -173,5 +173,15 @@ fn tracks_frames_and_streams() {
     for r in rows {
         let name = r.split(',').next().unwrap();
         assert!(cut_dir.join(format!("{name}.asf3d")).is_file(), "{name}");
-    }
+    } // A run that stops on a frame it cannot read leaves the summary of the frames it did,
+    // not the previous run's (it was written at the end, so the old one stayed).
+    std::fs::write(frames.join("002.png"), b"not a png").unwrap();
+    track(&mp, &frames, &out_dir, &["-q"]).fails_with(2, "002.png");
+    let summary = std::fs::read_to_string(out_dir.join("summary.csv")).unwrap();
+    let names: Vec<&str> = summary
+        .lines()
+        .skip(1)
+        .map(|r| r.split(',').next().unwrap())
+        .collect();
+    assert_eq!(names, ["000", "001"], "{summary}");
 }
