@@ -48,9 +48,7 @@ fn run(args: Args) -> Result<()> {
     let (cell_width, cell_height) = facecap_cli::parse_size(&args.cell, "--cell")?;
     let mut sheet = Montage::new(args.title.clone());
     for (i, path) in args.images.iter().enumerate() {
-        let img = image::open(path)
-            .with_context(|| format!("cannot read image {}", path.display()))?
-            .to_rgb8();
+        let img = facecap_core::imageops::load_rgb(path)?;
         let col = i % args.columns as usize;
         let mut caption = args.captions.get(col).cloned().unwrap_or_default();
         if args.name_captions {

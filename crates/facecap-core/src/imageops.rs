@@ -92,6 +92,31 @@ pub enum ImageOpsError {
         #[source]
         source: image::ImageError,
     },
+    /// An image file decodes to more pixels than the decoding limit.
+    #[error(
+        "image {} is {width}x{height} ({:.1} megapixels), over the limit of {limit} megapixels (raise it with {MAX_MEGAPIXELS_ENV}=N)",
+        path.display(),
+        *width as f64 * *height as f64 / 1e6
+    )]
+    TooLarge {
+        /// The file.
+        path: PathBuf,
+        /// Width in pixels.
+        width: u32,
+        /// Height in pixels.
+        height: u32,
+        /// The limit, megapixels.
+        limit: f64,
+    },
+    /// An image file is damaged (e.g. a JPEG cut short), though a decoder might make a
+    /// picture of it.
+    #[error("image {} is damaged: {what}", path.display())]
+    Damaged {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        what: String,
+    },
     /// An image file could not be encoded or written.
     #[error("cannot save image {}: {message}", path.display())]
     Save {
@@ -814,9 +839,93 @@ pub fn scale_point(p: Vector2<f64>, origin: Vector2<f64>, factor: f64) -> Vector
     (p - origin) * factor + Vector2::repeat(0.5 * (factor - 1.0))
 }
 
-/// Loads and decodes an image file.
+/// The environment variable that sets the decoding limit in megapixels.
+pub const MAX_MEGAPIXELS_ENV: &str = "FACECAP_MAX_IMAGE_MEGAPIXELS";
+/// The default decoding limit: 64 megapixels (an 8000x8000 picture; a 389 KB PNG can
+/// claim 20000x20000 and would take gigabytes as floats).
+pub const DEFAULT_MAX_MEGAPIXELS: f64 = 64.0;
+
+/// The decoding limit in megapixels: `$FACECAP_MAX_IMAGE_MEGAPIXELS` if it is a positive
+/// number, else [`DEFAULT_MAX_MEGAPIXELS`]. The decoder may also allocate at most 16
+/// bytes a pixel of it (1 GiB at the default).
+pub fn max_megapixels() -> f64 {
+    std::env::var(MAX_MEGAPIXELS_ENV)
+        .ok()
+        .and_then(|v| v.trim().parse::<f64>().ok())
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .unwrap_or(DEFAULT_MAX_MEGAPIXELS)
+}
+
+/// Reads an image file's bytes and checks them before decoding: its size against the
+/// decoding limit ([`max_megapixels`]) from the header alone, and that a JPEG is whole.
+fn read_checked(path: &Path) -> Result<(Vec<u8>, image::ImageFormat), ImageOpsError> {
+    let load = |source| ImageOpsError::Load {
+        path: path.to_path_buf(),
+        source,
+    };
+    let bytes = std::fs::read(path).map_err(|e| load(image::ImageError::IoError(e)))?;
+    let format = image::guess_format(&bytes)
+        .or_else(|e| image::ImageFormat::from_path(path).map_err(|_| e))
+        .map_err(load)?;
+    let (width, height) = image::ImageReader::with_format(std::io::Cursor::new(&bytes), format)
+        .into_dimensions()
+        .map_err(load)?;
+    let limit = max_megapixels();
+    if width as f64 * height as f64 > limit * 1e6 {
+        return Err(ImageOpsError::TooLarge {
+            path: path.to_path_buf(),
+            width,
+            height,
+            limit,
+        });
+    }
+    if format == image::ImageFormat::Jpeg
+        && let Some(what) = jpeg_damage(&bytes)
+    {
+        return Err(ImageOpsError::Damaged {
+            path: path.to_path_buf(),
+            what,
+        });
+    }
+    Ok((bytes, format))
+}
+
+/// Why a JPEG is not whole, if it is not: its last scan must be followed by the
+/// end-of-image marker (`FF D9`). Inside a scan's coded data every `FF` byte is followed
+/// by `00` or a restart marker, so neither marker can occur there by chance; a file cut
+/// short (the decoders fill the missing part with grey without a word) has no end marker
+/// after its last scan.
+fn jpeg_damage(bytes: &[u8]) -> Option<String> {
+    let last = |m: u8| bytes.windows(2).rposition(|w| w == [0xFF, m]);
+    let Some(sos) = last(0xDA) else {
+        return Some("no image data (no start-of-scan marker)".into());
+    };
+    match last(0xD9) {
+        Some(eoi) if eoi > sos => None,
+        _ => Some(format!(
+            "the file ends inside its image data ({} bytes; a JPEG cut short)",
+            bytes.len()
+        )),
+    }
+}
+
+/// Loads and decodes an image file, within the decoding limit ([`max_megapixels`]); a
+/// JPEG cut short is an error ([`ImageOpsError::Damaged`]).
 pub fn load_dynamic(path: &Path) -> Result<DynamicImage, ImageOpsError> {
-    image::open(path).map_err(|source| ImageOpsError::Load {
+    let (bytes, format) = read_checked(path)?;
+    decode(path, &bytes, format)
+}
+
+fn decode(
+    path: &Path,
+    bytes: &[u8],
+    format: image::ImageFormat,
+) -> Result<DynamicImage, ImageOpsError> {
+    let mut reader = image::ImageReader::with_format(std::io::Cursor::new(bytes), format);
+    let mut limits = image::Limits::default();
+    limits.max_alloc = Some((16.0 * max_megapixels() * 1e6) as u64);
+    reader.limits(limits);
+    reader.decode().map_err(|source| ImageOpsError::Load {
         path: path.to_path_buf(),
         source,
     })
@@ -828,17 +937,13 @@ pub fn load_dynamic(path: &Path) -> Result<DynamicImage, ImageOpsError> {
 /// fast, and within rounding of the luma of the decoded colours. Other files, and JPEGs
 /// that are not YCbCr or grey, go through the colour image.
 pub fn load_gray(path: &Path) -> Result<ImageF32, ImageOpsError> {
-    let is_jpeg = path
-        .extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase())
-        .is_some_and(|e| e == "jpg" || e == "jpeg");
-    if is_jpeg
-        && let Ok(bytes) = std::fs::read(path)
+    let (bytes, format) = read_checked(path)?;
+    if format == image::ImageFormat::Jpeg
         && let Some(img) = jpeg_luma(&bytes)
     {
         return Ok(img);
     }
-    Ok(ImageF32::from_dynamic(&load_dynamic(path)?))
+    Ok(ImageF32::from_dynamic(&decode(path, &bytes, format)?))
 }
 
 /// The luma of a YCbCr or grey JPEG, `None` for anything else (or a broken file: the
@@ -1193,5 +1298,106 @@ mod tests {
         assert!(e.to_string().contains("missing.png"), "{e}");
         let e = save_gray(&img, &dir.path().join("x.unknownext")).unwrap_err();
         assert!(e.to_string().contains("x.unknownext"));
+    }
+
+    /// A PNG whose header says `width` x `height` (grey, 8 bits), with a token of data.
+    fn png_claiming(width: u32, height: u32) -> Vec<u8> {
+        fn crc32(bytes: &[u8]) -> u32 {
+            let mut c = !0u32;
+            for &b in bytes {
+                c ^= b as u32;
+                for _ in 0..8 {
+                    c = if c & 1 != 0 {
+                        0xEDB8_8320 ^ (c >> 1)
+                    } else {
+                        c >> 1
+                    };
+                }
+            }
+            !c
+        }
+        let chunk = |out: &mut Vec<u8>, kind: &[u8], data: &[u8]| {
+            out.extend_from_slice(&(data.len() as u32).to_be_bytes());
+            let body = [kind, data].concat();
+            out.extend_from_slice(&body);
+            out.extend_from_slice(&crc32(&body).to_be_bytes());
+        };
+        let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
+        let ihdr = [
+            &width.to_be_bytes()[..],
+            &height.to_be_bytes()[..],
+            &[8, 0, 0, 0, 0],
+        ]
+        .concat();
+        chunk(&mut png, b"IHDR", &ihdr);
+        chunk(
+            &mut png,
+            b"IDAT",
+            &[0x78, 0x9c, 0x03, 0x00, 0x00, 0x00, 0x00, 0x01],
+        );
+        chunk(&mut png, b"IEND", &[]);
+        png
+    }
+
+    #[test]
+    fn an_image_over_the_decoding_limit_is_refused_from_its_header() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("bomb.png");
+        std::fs::write(&p, png_claiming(20000, 20000)).unwrap();
+        let t0 = std::time::Instant::now();
+        for e in [
+            load_gray(&p).unwrap_err(),
+            load_dynamic(&p).unwrap_err(),
+            load_rgb(&p).unwrap_err(),
+        ] {
+            assert!(matches!(e, ImageOpsError::TooLarge { .. }), "{e}");
+            let m = e.to_string();
+            assert!(
+                m.contains("bomb.png")
+                    && m.contains("20000x20000 (400.0 megapixels)")
+                    && m.contains(MAX_MEGAPIXELS_ENV),
+                "{m}"
+            );
+        }
+        // Refused from the header, before any decoding (the real decode took over 30 s).
+        assert!(t0.elapsed().as_secs_f64() < 5.0);
+        // At the limit's edge: 8000x8000 is 64 megapixels, allowed (then the token data
+        // fails to decode, a load error, not the limit).
+        std::fs::write(&p, png_claiming(8000, 8000)).unwrap();
+        let e = load_gray(&p).unwrap_err();
+        assert!(matches!(e, ImageOpsError::Load { .. }), "{e}");
+    }
+
+    #[test]
+    fn a_jpeg_cut_short_is_damaged_and_a_whole_one_loads() {
+        let dir = tempfile::tempdir().unwrap();
+        let img = image::RgbImage::from_fn(64, 48, |x, y| {
+            image::Rgb([(x * 4) as u8, (y * 5) as u8, 90])
+        });
+        let mut bytes = Vec::new();
+        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut bytes, 90)
+            .encode_image(&img)
+            .unwrap();
+        let whole = dir.path().join("whole.jpg");
+        std::fs::write(&whole, &bytes).unwrap();
+        assert_eq!(load_gray(&whole).unwrap().width(), 64);
+        assert_eq!(load_rgb(&whole).unwrap().dimensions(), (64, 48));
+        for keep in [0.3, 0.6, 0.9, 0.99] {
+            let cut = dir.path().join(format!("cut{keep}.jpg"));
+            std::fs::write(&cut, &bytes[..(bytes.len() as f64 * keep) as usize]).unwrap();
+            for e in [load_gray(&cut).unwrap_err(), load_rgb(&cut).unwrap_err()] {
+                // Cut inside its headers (this small file's first 30%), the decoder
+                // refuses it itself; cut in its image data, the decoders would fill the
+                // rest with grey: refused as damaged.
+                if keep > 0.5 {
+                    assert!(matches!(e, ImageOpsError::Damaged { .. }), "{keep}: {e}");
+                    assert!(e.to_string().contains("cut short"), "{e}");
+                }
+            }
+        }
+        // Bytes after the end marker (some cameras pad their files) are no damage.
+        let padded = dir.path().join("padded.jpg");
+        std::fs::write(&padded, [&bytes[..], &[0u8; 100]].concat()).unwrap();
+        assert!(load_gray(&padded).is_ok());
     }
 }

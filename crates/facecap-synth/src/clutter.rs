@@ -130,12 +130,8 @@ fn picture_files(dir: &Path) -> Result<Vec<PathBuf>, SynthError> {
 /// A photograph as a background texture of `width × height`: the largest centred crop
 /// of the frame's aspect, resized (values on the 8-bit scale over 255, as written back).
 pub fn load_picture(path: &Path, width: u32, height: u32) -> Result<Texture, SynthError> {
-    let img = image::open(path)
-        .map_err(|e| SynthError::Image {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?
-        .to_rgb8();
+    let img =
+        facecap_core::imageops::load_rgb(path).map_err(|e| SynthError::Format(e.to_string()))?;
     let (iw, ih) = img.dimensions();
     if iw == 0 || ih == 0 {
         return Err(SynthError::Invalid(format!(
