@@ -176,7 +176,7 @@ pub struct EvalCli {
     #[arg(long, default_value_t = 30)]
     pub max_iterations: usize,
     /// Stop a level when an accepted step improves the error by less than this fraction.
-    #[arg(long, default_value_t = 1e-3)]
+    #[arg(long, default_value_t = 1e-3, value_parser = facecap_cli::non_negative)]
     pub tolerance: f64,
     /// Robust search: Huber error with threshold K times the model's training residual
     /// RMS, residuals clipped for the prediction (1.5 is a good value; default off).

@@ -62,7 +62,7 @@ struct Cli {
     #[arg(long, default_value_t = 30)]
     max_iterations: usize,
     /// Stop a level when an accepted step improves the error by less than this fraction.
-    #[arg(long, default_value_t = 1e-3)]
+    #[arg(long, default_value_t = 1e-3, value_parser = facecap_cli::non_negative)]
     tolerance: f64,
     /// Robust search: Huber error with threshold K times the model's training residual
     /// RMS, residuals clipped for the prediction (1.5 is a good value; default off).
@@ -77,7 +77,7 @@ struct Cli {
     #[arg(long, value_name = "SCORE", value_parser = finite)]
     threshold: Option<f64>,
     /// Replaced by the calibrated loss test (see --threshold).
-    #[arg(long, hide = true)]
+    #[arg(long, hide = true, value_parser = positive)]
     lost_factor: Option<f64>,
     /// No face detector: frames without a previous fit start from --init or the grid
     /// search alone.

@@ -153,6 +153,16 @@ fn tracks_frames_and_streams() {
     }
     track(&mp, &frames, &robust_dir, &["--robust", "0"])
         .fails_with(2, "must be a finite positive number");
+    // Numbers that made no sense were taken as given.
+    for (opt, value, says) in [
+        ("--tolerance", "nan", "not a finite number"),
+        ("--tolerance=-1", "", "at least 0"),
+        ("--lost-factor", "0", "positive"),
+        ("--lost-factor", "inf", "not a finite number"),
+    ] {
+        let args: Vec<&str> = [opt, value].into_iter().filter(|a| !a.is_empty()).collect();
+        track(&mp, &frames, &robust_dir, &args).fails_with(2, says);
+    }
     // A missing model is a clear error.
     track(&d.path().join("missing.amf"), &frames, &out_dir, &[]).fails_with(2, "missing.amf");
     // A stream reader that goes away (`| head`): exit 0, nothing on stderr, and

@@ -96,7 +96,7 @@ pub struct Args {
 
     /// Scale of the face pairs' random head rotations (1: yaw ±6°, pitch ±5°, roll ±4°;
     /// 2.5 covers the clutter sets' ±15°, ±10°, ±10°).
-    #[arg(long, default_value_t = 1.0, value_name = "K")]
+    #[arg(long, default_value_t = 1.0, value_name = "K", value_parser = facecap_cli::non_negative)]
     pub pose_spread: f64,
 
     /// Also render a clutter set into OUT/clutter: faces of unseen subjects at these face

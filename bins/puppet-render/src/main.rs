@@ -93,8 +93,9 @@ struct Cli {
     /// Deformer.
     #[arg(long, value_enum, default_value_t = Deform::Rbf)]
     deform: Deform,
-    /// Power of the inverse distance for --deform idw.
-    #[arg(long, default_value_t = 2.0)]
+    /// Power of the inverse distance for --deform idw (over 0, at most 16: beyond about 8
+    /// it is the nearest string alone).
+    #[arg(long, default_value_t = 2.0, value_parser = idw_power)]
     idw_power: f64,
     /// Neutral base control shape (default: the first frame).
     #[arg(long)]
@@ -122,7 +123,7 @@ struct Cli {
     /// Frame rate of the input for window playback [default: 25; after a live stream
     /// ends, its `#% fps` (`aam-track --fps`) when it has one, else the rate of its
     /// frame times].
-    #[arg(long)]
+    #[arg(long, value_parser = facecap_cli::positive)]
     fps: Option<f64>,
     /// Write the animated vertices as a Blender PC2 point cache.
     #[arg(long)]
@@ -138,10 +139,10 @@ struct Cli {
     #[arg(long, value_enum, default_value_t = View::Frontal)]
     camera: View,
     /// Orbit yaw in degrees (--camera orbit).
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, value_parser = facecap_cli::finite)]
     yaw: f64,
     /// Orbit pitch in degrees (--camera orbit).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = facecap_cli::finite)]
     pitch: f64,
     /// Multisampling of the rendered frames (1 or 4; 1 is several times faster on lavapipe).
     #[arg(long, default_value_t = 4)]
@@ -163,6 +164,16 @@ struct Cli {
 fn read_frame(path: &Path) -> Result<Shape3> {
     facecap_core::formats::read_shape(path)
         .with_context(|| format!("cannot read control shape {}", path.display()))
+}
+
+/// `--idw-power`: in (0, 16].
+fn idw_power(s: &str) -> Result<f64, String> {
+    match facecap_cli::positive(s)? {
+        v if v <= 16.0 => Ok(v),
+        v => Err(format!(
+            "{v} is over 16 (beyond about 8 only the nearest string counts)"
+        )),
+    }
 }
 
 fn main() -> std::process::ExitCode {
@@ -198,8 +209,27 @@ fn run(cli: Cli) -> Result<()> {
             cli.puppet.display()
         )
     })?;
+    // The scheme: --scheme's, which must load; else the one the strings name, which must
+    // load where it is built in or a file, and is done without (no --open-mouth, no brow
+    // markers) where it is only a name.
     let scheme_name = cli.scheme.clone().unwrap_or_else(|| strings.scheme.clone());
-    let scheme = Scheme::builtin_or_file(&scheme_name).ok();
+    let scheme = if cli.scheme.is_some()
+        || Scheme::builtin_text(&scheme_name).is_some()
+        || std::path::Path::new(&scheme_name).exists()
+    {
+        Some(
+            Scheme::builtin_or_file(&scheme_name).with_context(|| match &cli.scheme {
+                Some(_) => format!("--scheme {scheme_name}"),
+                None => format!("{}: its scheme '{scheme_name}'", cli.strings.display()),
+            })?,
+        )
+    } else {
+        eprintln!(
+            "puppet-render: {} names the scheme '{scheme_name}', which is neither built in nor a file: going on without one (no --open-mouth, no brow markers)",
+            cli.strings.display()
+        );
+        None
+    };
     if let Some(s) = &scheme
         && s.points() != strings.len()
     {
@@ -344,6 +374,7 @@ fn run(cli: Cli) -> Result<()> {
     let mut take = Take {
         puppet: &puppet,
         base,
+        align_on: cli.align_on.clone(),
         animator: None,
         renderer,
         out: cli.out.clone(),
@@ -481,6 +512,8 @@ struct Take<'a> {
     puppet: &'a Puppet,
     /// `--base`: shape, image size, what to call it.
     base: Option<(Shape3, (f64, f64), String)>,
+    /// `--align-on`: the landmarks the alignments are computed on.
+    align_on: Option<Vec<usize>>,
     animator: Option<Animator>,
     renderer: Option<Renderer>,
     out: Option<PathBuf>,
@@ -513,8 +546,13 @@ impl Take<'_> {
                         Some((s, size, what)) => (s, *size, what.clone()),
                         None => (&shape, (w, h), format!("the first frame ({name})")),
                     };
-                    let a = Animator::new(&self.puppet.l_base, &to_puppet_axes(base, bw, bh))
-                        .with_context(|| format!("base control shape {what}"))?;
+                    let a = Animator::with_alignment(
+                        &self.puppet.l_base,
+                        &to_puppet_axes(base, bw, bh),
+                        facecap_core::procrustes::FitKind::Similarity,
+                        self.align_on.clone(),
+                    )
+                    .with_context(|| format!("base control shape {what}"))?;
                     slot.insert(a)
                 }
             };
@@ -522,6 +560,15 @@ impl Take<'_> {
                 .translations(&to_puppet_axes(&shape, w, h))
                 .with_context(|| format!("frame {i} ({name})"))?;
             self.puppet.pose_into(&t, &mut self.posed)?;
+            if let Some(v) = self
+                .posed
+                .iter()
+                .position(|p| !p.iter().all(|c| c.is_finite()))
+            {
+                anyhow::bail!(
+                    "frame {i} ({name}): the deformer moved vertex {v} to a non-finite position"
+                );
+            }
             let p32: Vec<[f32; 3]> = self.posed.iter().map(|p| [p.x, p.y, p.z]).collect();
             if let (Some(r), Some(dir)) = (self.renderer.as_mut(), &self.out) {
                 r.set_positions(&p32)?;

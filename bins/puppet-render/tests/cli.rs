@@ -111,6 +111,69 @@ fn bad_input_is_reported_clearly() {
     .says("have 4");
 }
 
+/// Options and schemes that were accepted without a word: a scheme file that is
+/// missing, empty, a folder or garbage; a strings file naming a garbage file as its
+/// scheme; alignment landmarks out of range, repeated or too few (`--align-on` was not
+/// used at all); an inverse-distance power that made every vertex NaN; a zero frame rate.
+#[test]
+fn bad_schemes_and_options_are_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let (obj, strings, lm) = setup(d.path());
+    let f0 = d.path().join("f0.asf3d");
+    write_frame(&f0, &lm);
+    let f0s = f0.to_str().unwrap();
+    let pc2 = d.path().join("x.pc2");
+    let run = |strings: &Path, extra: &[&str]| {
+        let mut a: Vec<&str> = vec!["--pc2", pc2.to_str().unwrap(), f0s];
+        a.extend_from_slice(extra);
+        puppet(&obj, strings, &a)
+    };
+    let empty = d.path().join("empty.toml");
+    std::fs::write(&empty, "").unwrap();
+    let garbage = d.path().join("garbage.toml");
+    std::fs::write(&garbage, "root:x:0:0:root:/root:/bin/bash\n").unwrap();
+    let folder = d.path().to_str().unwrap();
+    for (scheme, says) in [
+        ("/nonexistent/s.toml", "/nonexistent/s.toml"),
+        (empty.to_str().unwrap(), "empty.toml"),
+        (garbage.to_str().unwrap(), "garbage.toml"),
+        (folder, folder),
+    ] {
+        run(&strings, &["--scheme", scheme]).fails_with(2, says);
+    }
+    // A strings file whose scheme is a file that is not a scheme.
+    let named = d.path().join("named.strings");
+    let text = std::fs::read_to_string(&strings).unwrap();
+    std::fs::write(
+        &named,
+        text.replace("scheme grid-4", &format!("scheme {}", garbage.display())),
+    )
+    .unwrap();
+    run(&named, &[])
+        .fails_with(2, "named.strings")
+        .says("garbage.toml");
+    // A scheme that is only a name (the fixture's grid-4): done without, and said.
+    run(&strings, &[])
+        .ok()
+        .says("names the scheme 'grid-4', which is neither built in nor a file");
+    run(&strings, &["--align-on", "999"]).fails_with(2, "landmark 999 is out of range");
+    run(&strings, &["--align-on", "0,0,1"]).fails_with(2, "landmark 0 is given twice");
+    run(&strings, &["--align-on", "0,1"]).fails_with(2, "at least 3 landmarks");
+    run(&strings, &["--align-on", "0,1,2"]).ok();
+    run(&strings, &["--deform", "idw", "--idw-power", "1e308"]).fails_with(2, "over 16");
+    run(&strings, &["--deform", "idw", "--idw-power", "16"]).ok();
+    let cache = facecap_puppet::pc2::read_pc2(&pc2).unwrap();
+    assert!(
+        cache
+            .frames
+            .iter()
+            .flatten()
+            .flatten()
+            .all(|c| c.is_finite())
+    );
+    run(&strings, &["--fps", "0"]).fails_with(2, "positive");
+}
+
 #[test]
 fn a_take_gives_a_pc2_cache_and_pngs() {
     let d = tempfile::tempdir().unwrap();

@@ -37,7 +37,7 @@ pub struct PairsArgs {
     #[arg(long = "naming")]
     pub naming: Vec<String>,
 
-    /// Matching window side in pixels (odd).
+    /// Matching window side in pixels (odd, 3 to 101).
     #[arg(long, default_value_t = 21)]
     pub window: usize,
 
@@ -56,7 +56,7 @@ pub struct PairsArgs {
     pub max_disparity: Option<i32>,
 
     /// Points below this confidence (0..1) are rejected and fail their pair.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, value_parser = facecap_cli::fraction)]
     pub min_confidence: f64,
 
     /// Use landmarks below --min-confidence anyway (each is reported as a warning)
@@ -102,7 +102,8 @@ pub struct BatchArgs {
         long,
         value_name = "MM",
         default_value_t = 25.0,
-        requires = "fill_from_prior"
+        requires = "fill_from_prior",
+        value_parser = facecap_cli::positive
     )]
     pub prior_outlier_mm: f64,
 }

@@ -39,8 +39,9 @@ fn expand_inputs(inputs: &[String]) -> Result<Vec<PathBuf>> {
 
 fn annotator(a: &PairsArgs) -> Result<StereoAnnotator> {
     let calib = read_calibration(&a.calib).with_context(|| format!("{}", a.calib.display()))?;
-    if a.window < 3 || a.window.is_multiple_of(2) {
-        bail!("--window must be odd and at least 3, got {}", a.window);
+    // A window over 101 pixels is no longer a local match (and 999999 took 7.9 GB).
+    if !(3..=101).contains(&a.window) || a.window.is_multiple_of(2) {
+        bail!("--window must be odd, from 3 to 101, got {}", a.window);
     }
     if !(0.0..=1.0).contains(&a.min_confidence) {
         bail!("--min-confidence must be in 0..1");

@@ -211,6 +211,10 @@ fn fill_from_prior_completes_a_pair_with_an_unmatched_landmark() {
     )
     .fails_with(2, "at least 3");
     assert!(!d.join("few/a-L.asf3d").exists(), "nothing written");
+    // A window too large to be a local match (999999 took 7.9 GB) is refused.
+    batch(d, &["a-L.asf", "--out", "big", "--window", "999999"]).fails_with(2, "from 3 to 101");
+    batch(d, &["a-L.asf", "--out", "big", "--min-confidence", "nan"])
+        .fails_with(2, "not a finite number");
     // It does not combine with --use-low-confidence.
     let r = batch(
         d,

@@ -63,6 +63,9 @@ pub enum PredictionMethod {
     Regression,
 }
 
+/// The largest reference frame width [`BuildSettings::validate`] takes.
+pub const MAX_REFERENCE_WIDTH: usize = 512;
+
 facecap_core::with_defaults! {
     /// The displacement experiments of parameter prediction.
     ///
@@ -221,9 +224,11 @@ impl BuildSettings {
         frac("shape_variance", self.shape_variance)?;
         frac("texture_variance", self.texture_variance)?;
         frac("combined_variance", self.combined_variance)?;
-        if !(8..=4096).contains(&self.reference_width) {
+        // Beyond 512 pixels (32 times the default's samples) a model's texture matrices
+        // outgrow a workstation's memory (4096 with 6 levels took 3.5 GB on 10 images).
+        if !(8..=MAX_REFERENCE_WIDTH).contains(&self.reference_width) {
             return Err(AamError::Settings(format!(
-                "reference_width = {} must be in 8..=4096",
+                "reference_width = {} must be in 8..={MAX_REFERENCE_WIDTH}",
                 self.reference_width
             )));
         }
@@ -334,5 +339,9 @@ mod tests {
         );
         let e = BuildSettings::from_toml_str("shape_variance = 1.5\n", "c").unwrap_err();
         assert!(e.to_string().contains("shape_variance"), "{e}");
+        // A reference frame too large for memory (4096 took 3.5 GB) is refused.
+        let e = BuildSettings::from_toml_str("reference_width = 4096\n", "c").unwrap_err();
+        assert!(e.to_string().contains("must be in 8..=512"), "{e}");
+        assert!(BuildSettings::from_toml_str("reference_width = 512\n", "c").is_ok());
     }
 }

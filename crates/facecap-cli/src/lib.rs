@@ -175,6 +175,22 @@ pub fn positive(s: &str) -> Result<f64, String> {
     }
 }
 
+/// A finite number of at least 0 (a clap `value_parser`).
+pub fn non_negative(s: &str) -> Result<f64, String> {
+    match finite(s)? {
+        v if v >= 0.0 => Ok(v),
+        v => Err(format!("{v} must be a finite number of at least 0")),
+    }
+}
+
+/// A number from 0 to 1 (a clap `value_parser`).
+pub fn fraction(s: &str) -> Result<f64, String> {
+    match finite(s)? {
+        v if (0.0..=1.0).contains(&v) => Ok(v),
+        v => Err(format!("{v} must be between 0 and 1")),
+    }
+}
+
 /// The progress bar every tool shows on standard error: elapsed time, bar, position of
 /// `len` and a message; hidden when `quiet`. A length of 0 can be set later.
 pub fn progress(len: u64, quiet: bool) -> ProgressBar {

@@ -61,13 +61,27 @@ impl Animator {
         align_on: Option<Vec<usize>>,
     ) -> Result<Animator, PuppetError> {
         check_count(base, l_base.len(), "the base control shape")?;
-        if let Some(sub) = &align_on
-            && let Some(&bad) = sub.iter().find(|&&i| i >= l_base.len())
-        {
-            return Err(PuppetError::Invalid(format!(
-                "alignment landmark {bad} is out of range ({} landmarks)",
-                l_base.len()
-            )));
+        if let Some(sub) = &align_on {
+            if let Some(&bad) = sub.iter().find(|&&i| i >= l_base.len()) {
+                return Err(PuppetError::Invalid(format!(
+                    "alignment landmark {bad} is out of range ({} landmarks)",
+                    l_base.len()
+                )));
+            }
+            let mut seen = sub.clone();
+            seen.sort_unstable();
+            if let Some(w) = seen.windows(2).find(|w| w[0] == w[1]) {
+                return Err(PuppetError::Invalid(format!(
+                    "alignment landmark {} is given twice",
+                    w[0]
+                )));
+            }
+            if sub.len() < 3 {
+                return Err(PuppetError::Invalid(format!(
+                    "an alignment in 3D needs at least 3 landmarks, {} given",
+                    sub.len()
+                )));
+            }
         }
         let a = align_subset(&base.points, l_base, fit, align_on.as_deref())
             .map_err(|e| PuppetError::Align(format!("the base control shape: {e}")))?;

@@ -47,6 +47,15 @@ pub fn write_pc2(
             f.len()
         )));
     }
+    // No output may hold a non-finite number (Blender would show a vertex at infinity).
+    for (i, f) in frames.iter().enumerate() {
+        if let Some(v) = f.iter().position(|p| p.iter().any(|c| !c.is_finite())) {
+            return Err(PuppetError::Invalid(format!(
+                "{}: frame {i} vertex {v} is not a finite position",
+                path.display()
+            )));
+        }
+    }
     let nv = i32::try_from(vertex_count)
         .map_err(|_| PuppetError::Invalid("too many vertices for PC2".into()))?;
     let nf = i32::try_from(frames.len())
