@@ -28,9 +28,18 @@ use crate::model::{
 use crate::settings::BuildSettings;
 
 impl AamModel {
-    /// Writes the model as an `.amf` file (atomically).
+    /// Writes the model as an `.amf` file (atomically), after checking that what is written
+    /// reads back: a model whose numbers a reader refuses (non-finite values from absurd
+    /// training data) is an error here, and nothing is written.
     pub fn save(&self, path: &Path) -> Result<()> {
-        Ok(self.to_container().write(path)?)
+        let c = self.to_container();
+        Self::from_container(&c, path).map_err(|e| {
+            crate::error::AamError::Training(format!(
+                "the model for {} would not read back, not written: {e}",
+                path.display()
+            ))
+        })?;
+        Ok(c.write(path)?)
     }
 
     /// Reads a model from an `.amf` file.

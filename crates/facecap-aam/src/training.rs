@@ -328,6 +328,29 @@ impl TrainingSet {
                 image_path.display()
             )));
         }
+        // Depth in the pixel scale of x and y: a face is about as deep as it is wide, so a
+        // point far out in z is a wrong file, not a face (z = 1e308 made a model that could
+        // not be read back).
+        let extent = (hi.x - lo.x).max(hi.y - lo.y).max(1.0);
+        let mut zs: Vec<f64> = shape.points.iter().map(|p| p.z).collect();
+        zs.sort_by(f64::total_cmp);
+        let mid_z = zs[zs.len() / 2];
+        if let Some((k, p)) = shape
+            .points
+            .iter()
+            .enumerate()
+            .find(|(_, p)| !((p.z - mid_z).abs() <= 10.0 * extent))
+        {
+            return Err(AamError::Training(format!(
+                "{}: point {k} has z {}, more than 10 face widths ({extent:.1} px) from the points' median {mid_z:.1} (z must be in the pixel scale of x and y)",
+                shape_path.display(),
+                if p.z.abs() < 1e9 {
+                    format!("{:.1}", p.z)
+                } else {
+                    format!("{:e}", p.z)
+                }
+            )));
+        }
         let (image, shape, scale, origin) = match face_width {
             None => (image, shape, 1.0, nalgebra::Vector2::zeros()),
             Some(fw) => {
@@ -392,6 +415,38 @@ impl TrainingSet {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_shape_with_a_point_far_out_in_depth_is_refused() {
+        let image = || {
+            FrameImage::Grey(facecap_core::imageops::ImageF32::from_fn(64, 48, |x, y| {
+                (x + y) as f32
+            }))
+        };
+        let shape = |z: f64| {
+            let pts = [(20.0, 20.0, 1.0), (40.0, 20.0, -2.0), (30.0, 35.0, z)]
+                .iter()
+                .map(|&(x, y, z)| nalgebra::Vector3::new(x, y, z))
+                .collect();
+            Shape3::from_points(pts, Coordinates::Pixels)
+        };
+        let make = |z| {
+            TrainingSet::example(
+                Path::new("s.asf3d"),
+                Path::new("s.png"),
+                shape(z),
+                image(),
+                TextureChannels::Grey,
+                1,
+            )
+        };
+        assert!(make(8.0).is_ok());
+        let e = make(1e308).unwrap_err().to_string();
+        assert!(
+            e.contains("s.asf3d") && e.contains("point 2 has z 1e308"),
+            "{e}"
+        );
+    }
 
     #[test]
     fn glob_patterns_with_classes_and_folders() {

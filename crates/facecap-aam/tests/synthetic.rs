@@ -821,3 +821,21 @@ fn named(image: facecap_aam::FrameImage, name: impl Into<String>) -> Frame {
         ..Frame::new(image, 0)
     }
 }
+
+/// A model holding a number a reader would refuse is not written (absurd training data
+/// made a model that `aam-build describe` then could not read).
+#[test]
+fn a_model_that_would_not_read_back_is_not_written() {
+    let (_, mut model) = build(&synthetic(8, 1), &settings(1));
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path().join("m.amf");
+    model.save(&p).unwrap();
+    let before = std::fs::read(&p).unwrap();
+    model.levels[0].training_error = f64::NAN;
+    let e = model.save(&p).unwrap_err().to_string();
+    assert!(
+        e.contains("m.amf") && e.contains("would not read back"),
+        "{e}"
+    );
+    assert_eq!(std::fs::read(&p).unwrap(), before, "the old model stays");
+}
