@@ -339,7 +339,7 @@ impl TrainingSet {
             .points
             .iter()
             .enumerate()
-            .find(|(_, p)| !((p.z - mid_z).abs() <= 10.0 * extent))
+            .find(|(_, p)| (p.z - mid_z).abs() > 10.0 * extent)
         {
             return Err(AamError::Training(format!(
                 "{}: point {k} has z {}, more than 10 face widths ({extent:.1} px) from the points' median {mid_z:.1} (z must be in the pixel scale of x and y)",
