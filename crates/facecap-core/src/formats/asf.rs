@@ -246,7 +246,19 @@ fn format_generic<const D: usize>(shape: &Shape<D>) -> Result<String, FormatErro
         s.push('\n');
     }
     if let Some(h) = &shape.host_image {
-        let _ = write!(s, "\n#\n# host image\n#\n{}\n", h.display());
+        // The reader takes the last content line, trimmed, as the host image when it is
+        // not a point line: only a name that comes back the same can be written.
+        let name = h.display().to_string();
+        if name.is_empty()
+            || name.contains(['\n', '\r'])
+            || name.trim() != name
+            || name.starts_with('#')
+            || looks_like_point_line(&name)
+            || h.to_str().is_none()
+        {
+            return Err(FormatError::new(FormatErrorKind::HostImageName(name)));
+        }
+        let _ = write!(s, "\n#\n# host image\n#\n{name}\n");
     }
     Ok(s)
 }
@@ -254,6 +266,32 @@ fn format_generic<const D: usize>(shape: &Shape<D>) -> Result<String, FormatErro
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn host_image_names_that_would_not_read_back_are_refused() {
+        let shape = |host: &str| {
+            let mut s = parse_asf(SMALL).unwrap();
+            s.host_image = Some(host.into());
+            s
+        };
+        for ok in ["face.png", "a b.png", "dir/x#1.png", "0.png"] {
+            let text = format_asf(&shape(ok)).unwrap();
+            assert_eq!(
+                parse_asf(&text).unwrap().host_image.as_deref(),
+                Some(Path::new(ok))
+            );
+        }
+        for bad in [
+            "a\nb.png",
+            "a\rb.png",
+            " lead.png",
+            "#x.png",
+            "0 4 0.5 0.6 2 1 0",
+        ] {
+            let e = format_asf(&shape(bad)).unwrap_err().to_string();
+            assert!(e.contains("host image name"), "{bad:?}: {e}");
+        }
+    }
 
     const SMALL: &str = "# test\n#\n# number of model points\n#\n3\n\n# points\n\
         0 0 0.1 0.2 0 2 1\n0 0 0.3 0.4 1 0 2\n0 4 0.5 0.6 2 1 0\n\n# host image\nface.png\n";

@@ -75,6 +75,10 @@ pub enum FormatErrorKind {
     #[error("point {index} has a non-finite coordinate; refusing to write it")]
     NonFiniteOnWrite { index: usize },
     #[error(
+        "host image name {0:?} cannot be written in an .asf/.asf3d line and read back (a line break, a leading '#' or space, or the look of a point line)"
+    )]
+    HostImageName(String),
+    #[error(
         "shape is in pixels; .asf/.asf3d need relative coordinates (convert with Shape::to_relative)"
     )]
     NeedsRelative,
