@@ -162,6 +162,16 @@ impl Rectification {
         p2: Matrix3x4<f64>,
         image_size: ImageSize,
     ) -> Result<Self, RectifyError> {
+        for (name, r) in [("R1", &r1), ("R2", &r2)] {
+            if !r.iter().all(|v| v.is_finite())
+                || (r.transpose() * r - Matrix3::identity()).norm() > 1e-6
+                || (r.determinant() - 1.0).abs() > 1e-6
+            {
+                return Err(RectifyError::Invalid(format!(
+                    "{name} is not a rotation (rows of unit length, at right angles):\n{name} = {r}"
+                )));
+            }
+        }
         let f = p1[(0, 0)];
         let tol = 1e-9 * f.abs().max(1.0);
         if f.is_nan()

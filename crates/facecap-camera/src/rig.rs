@@ -94,11 +94,40 @@ impl StereoRig {
     /// Checks that the rig's numbers are usable: valid intrinsics, finite distortion, an
     /// orthonormal R with determinant 1, a non-zero finite T and a non-empty image size.
     pub fn validate(&self) -> Result<(), RigInvalid> {
+        if self.image_size.width == 0 || self.image_size.height == 0 {
+            return Err(RigInvalid::ImageSize {
+                width: self.image_size.width,
+                height: self.image_size.height,
+            });
+        }
+        let (w, h) = (self.image_size.width as f64, self.image_size.height as f64);
         for (name, c) in [("left", &self.left), ("right", &self.right)] {
             if !c.intrinsics.is_valid() {
                 return Err(RigInvalid::Intrinsics {
                     camera: name,
                     intrinsics: format!("{:?}", c.intrinsics),
+                });
+            }
+            // A camera's numbers that no lens gives: checked here once, rather than every
+            // landmark failing on its own later.
+            let k = &c.intrinsics;
+            let longest = w.max(h);
+            if k.fx > 1000.0 * longest || k.fy > 1000.0 * longest {
+                return Err(RigInvalid::Implausible {
+                    camera: name,
+                    what: format!(
+                        "focal length {} x {} pixels is over 1000 times the image's {longest} pixels",
+                        k.fx, k.fy
+                    ),
+                });
+            }
+            if !(-w..=2.0 * w).contains(&k.cx) || !(-h..=2.0 * h).contains(&k.cy) {
+                return Err(RigInvalid::Implausible {
+                    camera: name,
+                    what: format!(
+                        "principal point ({}, {}) is more than an image size outside the {w}x{h} image",
+                        k.cx, k.cy
+                    ),
                 });
             }
             if !c.distortion.to_array().iter().all(|v| v.is_finite()) {
@@ -115,12 +144,6 @@ impl StereoRig {
         if !self.translation.iter().all(|v| v.is_finite()) || self.translation.norm() == 0.0 {
             return Err(RigInvalid::Translation(format!("{}", self.translation)));
         }
-        if self.image_size.width == 0 || self.image_size.height == 0 {
-            return Err(RigInvalid::ImageSize {
-                width: self.image_size.width,
-                height: self.image_size.height,
-            });
-        }
         Ok(())
     }
 }
@@ -133,6 +156,8 @@ pub enum RigInvalid {
         camera: &'static str,
         intrinsics: String,
     },
+    #[error("{camera} camera: {what}")]
+    Implausible { camera: &'static str, what: String },
     #[error("{camera} camera: non-finite distortion")]
     Distortion { camera: &'static str },
     #[error("R is not a rotation: {0}")]

@@ -152,6 +152,12 @@ impl YamlDoc {
             } else {
                 YamlValue::Scalar(rest.trim_matches('"').to_string())
             };
+            if let Some((_, _, first)) = doc.entries.iter().find(|(k, _, _)| *k == key) {
+                return Err(CalibFileError::Syntax {
+                    line: line_no,
+                    message: format!("key '{key}' appears twice (first on line {first})"),
+                });
+            }
             doc.entries.push((key, value, line_no));
             i = j;
         }
@@ -167,6 +173,7 @@ impl YamlDoc {
         let mut cols = None;
         let mut dt = None;
         let mut data: Option<Vec<f64>> = None;
+        let mut seen: Vec<&str> = Vec::new();
         let mut k = 0;
         while k < block.len() {
             let (ln, l) = block[k];
@@ -184,7 +191,15 @@ impl YamlDoc {
                 });
             };
             let v = v.trim();
-            match field.trim() {
+            let field_name = field.trim();
+            if seen.contains(&field_name) {
+                return Err(CalibFileError::Syntax {
+                    line: ln,
+                    message: format!("key '{key}': field '{field_name}' appears twice"),
+                });
+            }
+            seen.push(field_name);
+            match field_name {
                 "rows" | "cols" => {
                     let n = v.parse::<usize>().map_err(|_| CalibFileError::NotANumber {
                         key: format!("{key}.{}", field.trim()),
@@ -198,7 +213,19 @@ impl YamlDoc {
                         cols = Some(n)
                     }
                 }
-                "dt" => dt = Some(v.trim_matches('"').to_string()),
+                "dt" => {
+                    // OpenCV's element type codes: u8, i8, u16, i16, i32, f32, f64.
+                    let d = v.trim_matches('"');
+                    if !matches!(d, "u" | "c" | "w" | "s" | "i" | "f" | "d") {
+                        return Err(CalibFileError::Syntax {
+                            line: ln,
+                            message: format!(
+                                "key '{key}': dt '{d}' is not an OpenCV element type (u, c, w, s, i, f or d)"
+                            ),
+                        });
+                    }
+                    dt = Some(d.to_string())
+                }
                 "data" => {
                     let mut s = v.to_string();
                     while !s.contains(']') && k < block.len() {
@@ -225,7 +252,14 @@ impl YamlDoc {
                     }
                     data = Some(vals);
                 }
-                _ => {}
+                other => {
+                    return Err(CalibFileError::Syntax {
+                        line: ln,
+                        message: format!(
+                            "key '{key}': unknown matrix field '{other}' (an !!opencv-matrix has rows, cols, dt and data)"
+                        ),
+                    });
+                }
             }
         }
         let missing = |f: &str| CalibFileError::MissingKey {
@@ -675,6 +709,40 @@ mod tests {
     }
 
     const SMALL: &str = "%YAML:1.0\n---\nM1: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [ 500., 0., 320., 0., 500., 240., 0., 0., 1. ]\nD1: !!opencv-matrix\n   rows: 1\n   cols: 5\n   dt: d\n   data: [ 0., 0., 0., 0., 0. ]\nM2: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [ 500., 0., 320., 0., 500., 240., 0., 0., 1. ]\nD2: !!opencv-matrix\n   rows: 1\n   cols: 4\n   dt: d\n   data: [ 0.1, 0., 0., 0. ]\n";
+
+    /// What was accepted silently: an unknown element type, a field of a matrix twice or
+    /// unknown, a key twice.
+    #[test]
+    fn layout_errors_name_what_is_wrong() {
+        let cases = [
+            (
+                SMALL.replacen("dt: d", "dt: zz", 1),
+                "dt 'zz' is not an OpenCV element type",
+            ),
+            (
+                SMALL.replacen("dt: d", "dt: d\n   rows: 3", 1),
+                "field 'rows' appears twice",
+            ),
+            (
+                SMALL.replacen("dt: d", "dt: d\n   dtype: d", 1),
+                "unknown matrix field 'dtype'",
+            ),
+            (format!("{SMALL}M1: 3\n"), "key 'M1' appears twice"),
+        ];
+        for (text, want) in &cases {
+            let e = YamlDoc::parse(text).unwrap_err().to_string();
+            assert!(e.contains(want), "{want}: {e}");
+        }
+        // Data of the wrong type where a matrix is needed.
+        let doc = YamlDoc::parse(
+            &SMALL
+                .replacen("M2: !!opencv-matrix", "M3: !!opencv-matrix", 1)
+                .replace("%YAML:1.0\n---\n", "%YAML:1.0\n---\nM2: 5\n"),
+        )
+        .unwrap();
+        let e = doc.matrix("M2", 3, 3).unwrap_err().to_string();
+        assert!(e.contains("expected an !!opencv-matrix"), "{e}");
+    }
 
     #[test]
     fn errors_name_the_key() {

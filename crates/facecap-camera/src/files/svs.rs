@@ -73,6 +73,80 @@ struct Section {
     entries: Vec<Entry>,
 }
 
+/// The sections of an SVS file and the keys facecap reads or writes in each; anything
+/// else (a misspelt key, a second `[left camera]`) is an error rather than a silent
+/// default. `[stereo]` and `[global]` are written with neutral values and ignored, so any
+/// key goes there.
+const CAMERA_SECTION_KEYS: [&str; 17] = [
+    "pwidth", "pheight", "dpx", "dpy", "sx", "Cx", "Cy", "f", "fy", "alpha", "kappa1", "kappa2",
+    "kappa3", "tau1", "tau2", "proj", "rect",
+];
+
+fn known_keys(section: &str) -> Option<&'static [&'static str]> {
+    match section {
+        "image" => Some(&["have_rect"]),
+        "external" => Some(&["Tx", "Ty", "Tz", "Rx", "Ry", "Rz"]),
+        "left camera" | "right camera" => Some(&CAMERA_SECTION_KEYS),
+        _ => None,
+    }
+}
+
+/// Checks the sections and keys: each section once, each key once, and only the keys
+/// of [`known_keys`] in the sections facecap reads.
+fn check_layout(sections: &[(Section, usize)]) -> Result<(), CalibFileError> {
+    for (i, (sec, line)) in sections.iter().enumerate() {
+        if let Some((_, first)) = sections[..i].iter().find(|(s, _)| s.name == sec.name) {
+            return Err(CalibFileError::Syntax {
+                line: *line,
+                message: format!(
+                    "section [{}] appears twice (first on line {first})",
+                    sec.name
+                ),
+            });
+        }
+        if !matches!(
+            sec.name.as_str(),
+            "image" | "stereo" | "external" | "left camera" | "right camera" | "global"
+        ) {
+            return Err(CalibFileError::Syntax {
+                line: *line,
+                message: format!(
+                    "unknown section [{}] (an SVS file has [image], [stereo], [external], [left camera], [right camera], [global])",
+                    sec.name
+                ),
+            });
+        }
+        for (k, e) in sec.entries.iter().enumerate() {
+            if let Some(first) = sec.entries[..k]
+                .iter()
+                .find(|o| o.key.eq_ignore_ascii_case(&e.key))
+            {
+                return Err(CalibFileError::Syntax {
+                    line: e.line,
+                    message: format!(
+                        "key '{}' appears twice in [{}] (first on line {})",
+                        e.key, sec.name, first.line
+                    ),
+                });
+            }
+            if let Some(known) = known_keys(&sec.name)
+                && !known.iter().any(|k| k.eq_ignore_ascii_case(&e.key))
+            {
+                return Err(CalibFileError::Syntax {
+                    line: e.line,
+                    message: format!(
+                        "unknown key '{}' in [{}] (known: {})",
+                        e.key,
+                        sec.name,
+                        known.join(", ")
+                    ),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
 fn normalise_name(s: &str) -> String {
     s.split_whitespace()
         .collect::<Vec<_>>()
@@ -90,6 +164,7 @@ fn tokenize(text: &str) -> Result<Vec<Section>, CalibFileError> {
         return Err(CalibFileError::NotSvs);
     }
     let mut sections: Vec<Section> = Vec::new();
+    let mut header_lines: Vec<usize> = Vec::new();
     for (i, raw) in text.lines().enumerate() {
         let line_no = i + 1;
         let line = raw.split('#').next().unwrap_or("").trim();
@@ -107,6 +182,7 @@ fn tokenize(text: &str) -> Result<Vec<Section>, CalibFileError> {
                 name: normalise_name(name),
                 entries: Vec::new(),
             });
+            header_lines.push(line_no);
             continue;
         }
         let Some(section) = sections.last_mut() else {
@@ -137,7 +213,9 @@ fn tokenize(text: &str) -> Result<Vec<Section>, CalibFileError> {
             });
         }
     }
-    Ok(sections)
+    let with_lines: Vec<(Section, usize)> = sections.into_iter().zip(header_lines).collect();
+    check_layout(&with_lines)?;
+    Ok(with_lines.into_iter().map(|(s, _)| s).collect())
 }
 
 struct Doc {
@@ -319,7 +397,16 @@ pub fn parse(text: &str) -> Result<CalibrationFile, CalibFileError> {
         image_size: size_l,
     };
     rig.validate()?;
-    let have_rect = doc.num_or("image", "have_rect", Some(0.0))? != 0.0;
+    let have_rect = match doc.num_or("image", "have_rect", Some(0.0))? {
+        v if v == 0.0 => false,
+        v if v == 1.0 => true,
+        v => {
+            return Err(CalibFileError::BadValue {
+                key: "[image] have_rect".into(),
+                message: format!("{v} must be 0 or 1"),
+            });
+        }
+    };
     let rectification = if have_rect {
         let (p1, r1) = doc.proj_rect("left camera")?;
         let (p2, r2) = doc.proj_rect("right camera")?;
@@ -539,7 +626,53 @@ GRz 0.000000
         let e = parse(&EXAMPLE.replace("[right camera]", "[rightcam]"))
             .unwrap_err()
             .to_string();
-        assert!(e.contains("right camera"), "{e}");
+        assert!(e.contains("right camera") || e.contains("rightcam"), "{e}");
+    }
+
+    /// What was accepted silently: misspelt keys, a section or key twice, `have_rect 7`,
+    /// a focal length of 1e308, a rectification with a zero row.
+    #[test]
+    fn layout_and_sanity_errors_name_what_is_wrong() {
+        let cases: [(String, &str); 7] = [
+            (
+                EXAMPLE.replacen("Cy ", "Cyy ", 1),
+                "unknown key 'Cyy' in [left camera]",
+            ),
+            (
+                EXAMPLE.replacen("Tx ", "Tz 0.0\nTx ", 1),
+                "key 'Tz' appears twice in [external]",
+            ),
+            (
+                format!("{EXAMPLE}\n[external]\nTx 1\n"),
+                "section [external] appears twice",
+            ),
+            (
+                EXAMPLE.replacen("[global]", "[globl]", 1),
+                "unknown section [globl]",
+            ),
+            (
+                EXAMPLE.replacen("have_rect 1", "have_rect 7", 1),
+                "must be 0 or 1",
+            ),
+            (
+                EXAMPLE.replacen("\nf ", "\nf 1e308\nfx_unused ", 1),
+                "unknown key",
+            ),
+            (
+                EXAMPLE.replacen("\nf ", "\nf 1e308\n#", 1),
+                "over 1000 times the image",
+            ),
+        ];
+        for (text, want) in &cases {
+            let e = parse(text).unwrap_err().to_string();
+            assert!(e.contains(want), "{want}: {e}");
+        }
+        // A rectifying rotation with a zero row.
+        let i = EXAMPLE.find("rect\n").expect("a rect key");
+        let row_end = i + 5 + EXAMPLE[i + 5..].find('\n').expect("a row");
+        let zero = format!("{}rect\n 0 0 0{}", &EXAMPLE[..i], &EXAMPLE[row_end..]);
+        let e = parse(&zero).unwrap_err().to_string();
+        assert!(e.contains("not a rotation"), "{e}");
     }
 
     #[test]
