@@ -398,8 +398,8 @@ pub fn parse(text: &str) -> Result<CalibrationFile, CalibFileError> {
     };
     rig.validate()?;
     let have_rect = match doc.num_or("image", "have_rect", Some(0.0))? {
-        v if v == 0.0 => false,
-        v if v == 1.0 => true,
+        0.0 => false,
+        1.0 => true,
         v => {
             return Err(CalibFileError::BadValue {
                 key: "[image] have_rect".into(),
