@@ -402,14 +402,16 @@ pub fn delaunay_shape(shape: &Shape2) -> Result<Triangulation, TriangulationErro
 /// Parses a triangulation from text: one triangle per line, three whitespace-separated
 /// 0-based point indices. Blank lines and lines starting with `#` are skipped.
 ///
-/// `file` is only used to name the source in errors. With `point_count`, every index is
-/// checked against it (an error names the line).
+/// `file` is only used to name the source in errors. A triangle given twice is an error.
+/// With `point_count`, every index is checked against it (an error names the line) and
+/// every point must be in some triangle.
 pub fn parse_triangulation(
     text: &str,
     file: &Path,
     point_count: Option<usize>,
 ) -> Result<Triangulation, TriangulationError> {
     let mut triangles = Vec::new();
+    let mut seen = std::collections::HashMap::new();
     for (n, raw) in text.lines().enumerate() {
         let line = raw.trim();
         if line.is_empty() || line.starts_with('#') {
@@ -444,7 +446,46 @@ pub fn parse_triangulation(
                 return Err(err(format!("point index {} used twice", t[k])));
             }
         }
+        let mut key = t;
+        key.sort_unstable();
+        if let Some(first) = seen.insert(key, n + 1) {
+            return Err(err(format!(
+                "triangle {} {} {} is given twice (first on line {first})",
+                t[0], t[1], t[2]
+            )));
+        }
         triangles.push(t);
+    }
+    // Every point in some triangle: a point outside all of them has no texture and no
+    // place in the warp (a 58-point triangulation for 73-point shapes left 15 so).
+    if let Some(count) = point_count {
+        let mut used = vec![false; count];
+        for t in &triangles {
+            for &i in t {
+                used[i] = true;
+            }
+        }
+        let unused: Vec<String> = (0..count)
+            .filter(|&i| !used[i])
+            .map(|i| i.to_string())
+            .collect();
+        if !unused.is_empty() {
+            return Err(TriangulationError::Parse(LineError {
+                path: file.to_path_buf(),
+                line: text.lines().count().max(1),
+                message: format!(
+                    "{} of the {count} points are in no triangle: {}{} (a triangulation of other shapes, or a file cut short?)",
+                    unused.len(),
+                    unused
+                        .iter()
+                        .take(10)
+                        .cloned()
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                    if unused.len() > 10 { ", ..." } else { "" }
+                ),
+            }));
+        }
     }
     Ok(Triangulation { triangles })
 }
@@ -552,6 +593,19 @@ mod tests {
         let e = parse_triangulation("0 1 x\n", f, None).unwrap_err();
         assert!(e.to_string().contains("`x`"));
         assert!(parse_triangulation("1 1 2\n", f, None).is_err());
+        // A triangle twice (in any order), and points in no triangle (a triangulation of
+        // fewer points, or a file cut short), were taken.
+        let e = parse_triangulation("0 1 2\n2 3 1\n1 0 2\n", f, None).unwrap_err();
+        assert!(
+            e.to_string().contains("tri.txt:3") && e.to_string().contains("first on line 1"),
+            "{e}"
+        );
+        let e = parse_triangulation("0 1 2\n2 3 1\n", f, Some(7)).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("3 of the 7 points are in no triangle: 4, 5, 6"),
+            "{e}"
+        );
         let e = read_triangulation(Path::new("/nonexistent/tri.txt"), None).unwrap_err();
         assert!(e.to_string().contains("/nonexistent/tri.txt"));
     }
