@@ -20,7 +20,7 @@
 //! | 28 | 4 | reserved, 0 |
 //! | 32 | 32·n | section table: per section an 8-byte ASCII tag (NUL-padded), the u64 offset of its data from the start of the file, its u64 length in bytes, its CRC-32, and 4 reserved bytes |
 //! | 32+32n | 4 | CRC-32 of bytes `0 .. 32+32n` (the header and table) |
-//! | … | | section data, each starting on an 8-byte boundary, in table order |
+//! | … | | section data, each starting on the first 8-byte boundary after the one before (zero bytes between), in table order; the file ends with the last section |
 //!
 //! The checksum is CRC-32 (IEEE 802.3, reflected polynomial `0xEDB88320`, initial value
 //! and final XOR `0xFFFFFFFF`, as in zlib and PNG): [`crc32`].
@@ -200,6 +200,11 @@ impl Container {
         self.sections.push((tag.to_string(), bytes));
     }
 
+    /// The section tags, in file order.
+    pub fn tags(&self) -> impl Iterator<Item = &str> {
+        self.sections.iter().map(|(t, _)| t.as_str())
+    }
+
     /// The bytes of the first section with this tag.
     pub fn section(&self, tag: &str) -> Option<&[u8]> {
         self.sections
@@ -352,10 +357,20 @@ impl Container {
                 found: kind,
             });
         }
-        let mut sections = Vec::with_capacity(n);
+        let mut sections: Vec<(String, Vec<u8>)> = Vec::with_capacity(n);
+        // Where the writer puts each section: every byte of the file is in the header, the
+        // table, a section or zero padding before a section, so that no byte escapes the
+        // checksums (appended bytes, a changed padding byte).
+        let mut expected = table_end + 4;
         for i in 0..n {
             let e = HEADER_SIZE + ENTRY_SIZE * i;
             let tag = tag_string(&bytes[e..e + 8]);
+            if sections.iter().any(|(t, _)| *t == tag) {
+                return Err(AmfError::Malformed {
+                    path: p(),
+                    what: format!("section '{tag}' appears twice"),
+                });
+            }
             let off = u64_at(e + 8);
             let len = u64_at(e + 16);
             let crc = u32_at(e + 24);
@@ -372,6 +387,16 @@ impl Container {
                     ),
                 });
             };
+            let start = align8(expected);
+            if off != start as u64 || bytes[expected..start].iter().any(|&b| b != 0) {
+                return Err(AmfError::Malformed {
+                    path: p(),
+                    what: format!(
+                        "section '{tag}' starts at byte {off}, not at {start} where the layout puts it (or its padding is not zero)"
+                    ),
+                });
+            }
+            expected = end as usize;
             let data = &bytes[off as usize..end as usize];
             if crc32(data) != crc {
                 return Err(AmfError::Corrupted {
@@ -380,6 +405,15 @@ impl Container {
                 });
             }
             sections.push((tag, data.to_vec()));
+        }
+        if bytes.len() != expected {
+            return Err(AmfError::Malformed {
+                path: p(),
+                what: format!(
+                    "{} bytes after the last section (appended to the file?)",
+                    bytes.len().saturating_sub(expected)
+                ),
+            });
         }
         Ok(Container { kind, sections })
     }
@@ -684,6 +718,37 @@ mod tests {
             Container::from_bytes(b"P6\n12 12\n255\n..............................", "AAM", p),
             Err(AmfError::NotAmf { .. })
         ));
+    }
+
+    /// Bytes no checksum covered: appended bytes and padding; and a tag given twice
+    /// (with the checksums made to match, as an editing tool would).
+    #[test]
+    fn every_byte_is_covered_and_tags_are_unique() {
+        let p = Path::new("m.amf");
+        let bytes = sample().to_bytes().unwrap();
+        let mut long = bytes.clone();
+        long.extend_from_slice(b"extra");
+        let e = Container::from_bytes(&long, "AAM", p).unwrap_err();
+        assert!(
+            e.to_string().contains("5 bytes after the last section"),
+            "{e}"
+        );
+        // "hello" (5 bytes) is padded to 8 before TWO: a changed padding byte.
+        let table_end = HEADER_SIZE + 2 * ENTRY_SIZE;
+        let one = align8(table_end + 4);
+        let mut pad = bytes.clone();
+        pad[one + 6] = 7;
+        let e = Container::from_bytes(&pad, "AAM", p).unwrap_err();
+        assert!(e.to_string().contains("padding is not zero"), "{e}");
+        let mut twice = Container::new("AAM");
+        twice.push("ONE", b"a".to_vec());
+        twice.push("TWO", b"b".to_vec());
+        let mut b = twice.to_bytes().unwrap();
+        b[HEADER_SIZE + ENTRY_SIZE..HEADER_SIZE + ENTRY_SIZE + 8].copy_from_slice(b"ONE\0\0\0\0\0");
+        let crc = crc32(&b[..table_end]);
+        b[table_end..table_end + 4].copy_from_slice(&crc.to_le_bytes());
+        let e = Container::from_bytes(&b, "AAM", p).unwrap_err();
+        assert!(e.to_string().contains("section 'ONE' appears twice"), "{e}");
     }
 
     #[test]

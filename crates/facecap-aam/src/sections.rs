@@ -362,6 +362,7 @@ impl AamModel {
                 n
             }
         };
+        check_consistency(c, path, &settings, &shape)?;
         Ok(AamModel {
             settings,
             training,
@@ -372,6 +373,53 @@ impl AamModel {
             mirrored,
         })
     }
+}
+
+/// What the sections say of each other must agree (an edited file whose checksums were
+/// recomputed loaded with contradictions): the sections are the ones this version
+/// writes, the settings' level count is the number of level sections, and a built-in
+/// scheme named in the settings has the model's point count.
+fn check_consistency(
+    c: &Container,
+    path: &Path,
+    settings: &BuildSettings,
+    shape: &ShapeModel,
+) -> Result<()> {
+    let bad = |what: String| crate::amf::AmfError::Malformed {
+        path: path.to_path_buf(),
+        what,
+    };
+    for tag in c.tags() {
+        let known = matches!(
+            tag,
+            "SETTINGS" | "TRAINING" | "SHAPE" | "BUILD" | "BOXES" | "LOSS"
+        ) || tag
+            .strip_prefix("LEVEL")
+            .and_then(|l| l.parse::<usize>().ok())
+            .is_some_and(|l| l < settings.levels);
+        if !known {
+            return Err(bad(match tag.strip_prefix("LEVEL") {
+                Some(_) => format!(
+                    "section '{tag}', but its settings say {} levels",
+                    settings.levels
+                ),
+                None => format!("unknown section '{tag}' (a newer facecap's model?)"),
+            })
+            .into());
+        }
+    }
+    if let Some(name) = settings.scheme.as_deref()
+        && let Ok(scheme) = facecap_core::scheme::Scheme::builtin(name)
+        && scheme.points() != shape.n_points
+    {
+        return Err(bad(format!(
+            "its settings name the scheme '{name}' ({} points), but the model has {} points",
+            scheme.points(),
+            shape.n_points
+        ))
+        .into());
+    }
+    Ok(())
 }
 
 fn write_pca(w: &mut ByteWriter, p: &Pca) {

@@ -839,3 +839,53 @@ fn a_model_that_would_not_read_back_is_not_written() {
     );
     assert_eq!(std::fs::read(&p).unwrap(), before, "the old model stays");
 }
+
+/// A model file whose sections contradict each other (edited, checksums recomputed) is
+/// refused on load: a level section its settings do not count, a scheme of another
+/// point count, a section this version does not write.
+#[test]
+fn a_model_whose_sections_disagree_is_refused() {
+    use facecap_aam::amf::Container;
+    let (_, model) = build(&synthetic(8, 2), &settings(2));
+    let p = std::path::Path::new("m.amf");
+    let c = model.to_container();
+    let edited = |f: &dyn Fn(&str, &[u8]) -> Option<Vec<u8>>, extra: Option<(&str, Vec<u8>)>| {
+        let mut out = Container::new("AAM");
+        for tag in c.tags() {
+            let bytes = c.section(tag).unwrap();
+            if let Some(b) = f(tag, bytes) {
+                out.push(tag, b);
+            }
+        }
+        if let Some((t, b)) = extra {
+            out.push(t, b);
+        }
+        AamModel::from_container(&out, p)
+            .map(|_| ())
+            .unwrap_err()
+            .to_string()
+    };
+    let same = |_: &str, b: &[u8]| Some(b.to_vec());
+    let level1 = c.section("LEVEL1").unwrap().to_vec();
+    let e = edited(&same, Some(("LEVEL2", level1)));
+    assert!(
+        e.contains("section 'LEVEL2', but its settings say 2 levels"),
+        "{e}"
+    );
+    let e = edited(&same, Some(("NOTES", b"x".to_vec())));
+    assert!(e.contains("unknown section 'NOTES'"), "{e}");
+    let with_scheme = |tag: &str, b: &[u8]| {
+        if tag != "SETTINGS" {
+            return Some(b.to_vec());
+        }
+        let mut s = model.settings.clone();
+        s.scheme = Some("imm-73".into());
+        let mut w = facecap_aam::amf::ByteWriter::new();
+        w.str(&s.to_toml());
+        Some(w.into_bytes())
+    };
+    let e = edited(&with_scheme, None);
+    assert!(e.contains("scheme 'imm-73' (73 points)"), "{e}");
+    // The file as written loads.
+    AamModel::from_container(&c, p).unwrap();
+}
