@@ -849,7 +849,8 @@ fn a_model_whose_sections_disagree_is_refused() {
     let (_, model) = build(&synthetic(8, 2), &settings(2));
     let p = std::path::Path::new("m.amf");
     let c = model.to_container();
-    let edited = |f: &dyn Fn(&str, &[u8]) -> Option<Vec<u8>>, extra: Option<(&str, Vec<u8>)>| {
+    type Edit<'a> = &'a dyn Fn(&str, &[u8]) -> Option<Vec<u8>>;
+    let edited = |f: Edit, extra: Option<(&str, Vec<u8>)>| {
         let mut out = Container::new("AAM");
         for tag in c.tags() {
             let bytes = c.section(tag).unwrap();
