@@ -227,3 +227,18 @@ proptest! {
         let _ = facecap_core::triangulation::parse_triangulation(&joined, Path::new("near.txt"), Some(3));
     }
 }
+
+/// A failed write says it could not write (it said "cannot read file").
+#[test]
+fn a_failed_write_says_write() {
+    let shape = Shape3::from_points(
+        vec![Vector3::new(0.1, 0.2, 0.0), Vector3::new(0.3, 0.4, 1.0)],
+        Coordinates::Relative,
+    );
+    let p = Path::new("/nonexistent/folder/x.asf3d");
+    let e = formats::write_shape(p, &shape).unwrap_err().to_string();
+    assert!(
+        e.contains("cannot write file") && e.contains("x.asf3d"),
+        "{e}"
+    );
+}

@@ -42,6 +42,8 @@ use crate::shape::{Shape2, Shape3};
 pub enum FormatErrorKind {
     #[error("cannot read file: {0}")]
     Io(String),
+    #[error("cannot write file: {0}")]
+    Write(String),
     #[error("file is not valid UTF-8 text")]
     NotText,
     #[error("unknown shape file extension '{0}' (expected .asf, .asf3d or .pts)")]
@@ -178,7 +180,7 @@ pub(crate) fn read_text(path: &Path) -> Result<String, FormatError> {
 
 pub(crate) fn write_text(path: &Path, text: &str) -> Result<(), FormatError> {
     crate::fsutil::write_atomic(path, text.as_bytes())
-        .map_err(|e| FormatError::new(FormatErrorKind::Io(e.to_string())).in_file(path))
+        .map_err(|e| FormatError::new(FormatErrorKind::Write(e.to_string())).in_file(path))
 }
 
 /// Reads any supported shape file as a 3D shape (z = 0 for the flat formats).
