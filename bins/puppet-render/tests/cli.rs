@@ -172,6 +172,19 @@ fn bad_schemes_and_options_are_refused() {
             .all(|c| c.is_finite())
     );
     run(&strings, &["--fps", "0"]).fails_with(2, "positive");
+    // A control shape with a coordinate of 1e308 is named as such (it was reported as
+    // "zero spread" or a singular RBF system).
+    let mut far = lm.clone();
+    far[2].z = 1e306;
+    let f1 = d.path().join("f1.asf3d");
+    write_frame(&f1, &far);
+    puppet(
+        &obj,
+        &strings,
+        &["--pc2", pc2.to_str().unwrap(), f0s, f1.to_str().unwrap()],
+    )
+    .fails_with(2, "frame 1 (f1)")
+    .says("point 2 has the coordinate");
 }
 
 #[test]

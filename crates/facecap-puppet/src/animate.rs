@@ -149,7 +149,22 @@ fn align_subset(
     }
 }
 
+/// The largest coordinate a control shape may have: squares of larger ones overflow the
+/// alignment and the deformers, which then said "zero spread" or "singular" of 1e308.
+pub const MAX_COORDINATE: f64 = 1e9;
+
 fn check_count(s: &Shape3, n: usize, what: &str) -> Result<(), PuppetError> {
+    if let Some((k, v)) = s
+        .points
+        .iter()
+        .enumerate()
+        .flat_map(|(k, p)| p.iter().map(move |v| (k, *v)))
+        .find(|(_, v)| v.is_nan() || v.abs() > MAX_COORDINATE)
+    {
+        return Err(PuppetError::Invalid(format!(
+            "{what}: point {k} has the coordinate {v:e}, beyond ±{MAX_COORDINATE:e}"
+        )));
+    }
     if s.points.len() != n {
         return Err(PuppetError::LandmarkCount {
             what: what.to_string(),
