@@ -162,8 +162,7 @@ struct Cli {
 }
 
 fn read_frame(path: &Path) -> Result<Shape3> {
-    facecap_core::formats::read_shape(path)
-        .with_context(|| format!("cannot read control shape {}", path.display()))
+    facecap_core::formats::read_shape(path).context("control shape")
 }
 
 /// `--idw-power`: in (0, 16].
@@ -198,10 +197,8 @@ fn run(cli: Cli) -> Result<()> {
     }
     let (iw, ih) = facecap_cli::parse_size(&cli.image_size, "--image-size")?;
     let (rw, rh) = facecap_cli::parse_size(&cli.size, "--size")?;
-    let mut mesh = TriMesh::load_obj(&cli.puppet)
-        .with_context(|| format!("cannot load puppet {}", cli.puppet.display()))?;
-    let strings = Strings::read(&cli.strings)
-        .with_context(|| format!("cannot read strings {}", cli.strings.display()))?;
+    let mut mesh = TriMesh::load_obj(&cli.puppet).context("--puppet")?;
+    let strings = Strings::read(&cli.strings).context("--strings")?;
     strings.check_mesh(&mesh).with_context(|| {
         format!(
             "{} does not fit {}",
