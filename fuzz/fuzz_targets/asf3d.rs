@@ -1,0 +1,15 @@
+//! The .asf3d reader: never panics; what it reads writes and reads back.
+#![no_main]
+use libfuzzer_sys::fuzz_target;
+
+fuzz_target!(|data: &[u8]| {
+    if let Ok(text) = std::str::from_utf8(data) {
+        if let Ok(s) = facecap_core::formats::asf::parse_asf3d(text)
+            && let Ok(t) = facecap_core::formats::asf::format_asf3d(&s)
+        {
+            let back =
+                facecap_core::formats::asf::parse_asf3d(&t).expect("a written .asf3d reads back");
+            assert_eq!(back.points.len(), s.points.len());
+        }
+    }
+});

@@ -1,0 +1,9 @@
+//! The Wavefront .obj reader (no material files): never panics.
+#![no_main]
+use libfuzzer_sys::fuzz_target;
+
+fuzz_target!(|data: &[u8]| {
+    if let Ok(text) = std::str::from_utf8(data) {
+        let _ = facecap_mesh::TriMesh::parse_obj(text, "fuzz.obj", None);
+    }
+});
