@@ -20,8 +20,10 @@ seed() { # seed TARGET FILE...: copy (up to 200) files into the target's corpus
     for f in "$@"; do
         [ -f "$f" ] || continue
         cp "$f" "corpus/$t/$(basename "$f")" 2>/dev/null || true
-        n=$((n + 1)); [ $n -ge 200 ] && break
+        n=$((n + 1))
+        if [ $n -ge 200 ]; then break; fi
     done
+    return 0
 }
 shopt -s nullglob globstar
 seed asf "$shared"/imm-frontal/*.asf "$shared"/icaam-cootes/*.asf
@@ -40,8 +42,6 @@ seed camera_decode
 # A small face-synth database gives calibration files and shapes of every kind.
 if [ -x ../target/release/face-synth ]; then
     ../target/release/face-synth --out seeds-db --subjects 1 --expressions neutral,surprise \
-        --supersampling 1 --no-faces -q 2>/dev/null || true
-    ../target/release/face-synth --out seeds-db --subjects 1 --expressions neutral,surprise \
         --supersampling 1 -q 2>/dev/null || true
     seed svs seeds-db/rig.ini
     seed opencv_yaml seeds-db/rig.yml
@@ -52,7 +52,7 @@ fi
 printf 'levels = 3\nchannels = "edge"\nreference_width = 90\n' > corpus/settings/seed.toml
 printf '# facecap stream v5\n#%% points 3\n#%% size 640 480\nf0\tconverged\t-\t0.1\t0.1\t0.2\t0\t0.3\t0.2\t0\t0.2\t0.3\t0\n' > corpus/stream/seed.txt
 printf '\x00\x04\x04%s' "$(head -c 64 /dev/zero | tr '\0' 'x')" > corpus/camera_decode/yuyv
-cargo +nightly fuzz build "${targets[@]}" 2>&1 | tail -1
+cargo +nightly fuzz build 2>&1 | tail -1
 run() {
     local t=$1
     local out
