@@ -90,8 +90,12 @@ fn bad_input_is_reported_clearly() {
         .says("no faces");
     // A missing file is named once (the tool's context named it again before the
     // library's own message).
-    let r = puppet(&d.path().join("gone.obj"), &strings, &["--pc2", "x.pc2", f0s])
-        .fails_with(2, "gone.obj");
+    let r = puppet(
+        &d.path().join("gone.obj"),
+        &strings,
+        &["--pc2", "x.pc2", f0s],
+    )
+    .fails_with(2, "gone.obj");
     assert_eq!(r.stderr.matches("gone.obj").count(), 1, "{}", r.stderr);
     // Strings naming vertices the mesh lacks.
     let bad = d.path().join("bad.strings");
