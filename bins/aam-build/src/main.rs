@@ -110,6 +110,13 @@ fn load_set(
         .map(Scheme::builtin_or_file)
         .transpose()?;
     let files = expand_inputs(inputs)?;
+    if files.len() < 2 && inputs.len() > files.len() {
+        anyhow::bail!(
+            "the {} inputs name {} distinct training file(s) (a file given more than once counts once); a model needs at least 2",
+            inputs.len(),
+            files.len()
+        );
+    }
     let b = bar(files.len() as u64, quiet);
     b.set_message("loading training images");
     let set = TrainingSet::load_for(&files, s, scheme.as_ref(), &mut |done, _| {

@@ -147,6 +147,22 @@ fn rgb_textures_from_the_command_line() {
     assert!(line.ends_with("rgb)"), "{line}");
 }
 
+/// The same training file given three times says so (it ended in "samples have
+/// dimension 0").
+#[test]
+fn the_same_file_three_times_says_it_counts_once() {
+    let d = tempfile::tempdir().unwrap();
+    let data = training(d.path(), 2);
+    let one = std::fs::read_dir(&data)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|e| e == "asf3d"))
+        .unwrap();
+    let o = d.path().join("m.amf");
+    run(&[s(&one), s(&one), s(&one), "-o", s(&o)])
+        .fails_with(2, "the 3 inputs name 1 distinct training file(s)");
+}
+
 /// A file name that is not UTF-8 is an error in one line with exit code 2 (it panicked,
 /// 101, reading the arguments), in the build and in `describe`.
 #[test]
