@@ -149,6 +149,28 @@ runs=$((runs + 1))
 check "FIFO destination: still a FIFO" test -p p/pipe.pc2
 check "FIFO destination: the reader got the whole PC2" cmp -s got.pc2 old.pc2
 
+# A folder the tool may not write (read-only to it: run as nobody where this runs as
+# root, which ignores permissions): a clean error, the old model intact, nothing left.
+mkdir -p ro
+cp old.amf ro/model.amf
+chmod 555 ro
+chmod 444 ro/model.amf
+as_user=()
+if [ "$(id -u)" = 0 ] && command -v setpriv > /dev/null; then
+    as_user=(setpriv --reuid=nobody --regid=nogroup --clear-groups)
+    chmod 755 "$work"
+fi
+if [ "$(id -u)" != 0 ] || [ ${#as_user[@]} -gt 0 ]; then
+    "${as_user[@]}" "$bin/aam-build" 'db/faces/*.asf3d' --scheme facecap-sparse -o ro/model.amf -q 2> err.txt
+    st=$?
+    runs=$((runs + 1))
+    check "read-only folder: exit code 2" test "$st" -eq 2
+    check "read-only folder: the error names the model" grep -q "ro/model.amf" err.txt
+    check "read-only folder: old model intact" cmp -s ro/model.amf old.amf
+    check "read-only folder: nothing left" no_temp_files ro
+fi
+chmod 755 ro
+
 # A device destination (root only): written through, still a device.
 if [ "$(id -u)" = 0 ]; then
     mknod p/null c 1 3
