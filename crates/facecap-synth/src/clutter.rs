@@ -374,6 +374,15 @@ fn plan_frames(
     jobs
 }
 
+/// Creates the output folder and lists the background photographs, if any.
+fn prepare(config: &ClutterConfig, out: &Path) -> Result<Option<Vec<PathBuf>>, SynthError> {
+    std::fs::create_dir_all(out).map_err(|source| SynthError::Io {
+        path: out.to_path_buf(),
+        source,
+    })?;
+    config.backgrounds.as_deref().map(picture_files).transpose()
+}
+
 /// Generates a clutter set into `out` (created if needed).
 pub fn generate_clutter(
     config: &ClutterConfig,
@@ -410,14 +419,7 @@ pub fn generate_clutter(
         .to_vec();
     let [ni, nj] = scheme.normalisation();
     let info = scheme_point_info(&scheme);
-    std::fs::create_dir_all(out).map_err(|source| SynthError::Io {
-        path: out.to_path_buf(),
-        source,
-    })?;
-    let pictures = match &config.backgrounds {
-        Some(d) => Some(picture_files(d)?),
-        None => None,
-    };
+    let pictures = prepare(config, out)?;
     let subjects: Vec<Subject> = (0..config.subjects)
         .map(|i| Subject::generate(config.seed, config.first_subject + i))
         .collect();
@@ -511,14 +513,7 @@ pub fn generate_empty(
     count: usize,
     out: &Path,
 ) -> Result<Vec<PathBuf>, SynthError> {
-    std::fs::create_dir_all(out).map_err(|source| SynthError::Io {
-        path: out.to_path_buf(),
-        source,
-    })?;
-    let pictures = match &config.backgrounds {
-        Some(d) => Some(picture_files(d)?),
-        None => None,
-    };
+    let pictures = prepare(config, out)?;
     let (width, height) = (640u32, 480u32);
     (0..count)
         .into_par_iter()
