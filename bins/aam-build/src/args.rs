@@ -182,6 +182,16 @@ pub struct EvalCli {
     /// RMS, residuals clipped for the prediction (1.5 is a good value; default off).
     #[arg(long, value_name = "K", value_parser = positive)]
     pub robust: Option<f64>,
+    /// The search algorithm: combined (the learnt predictor, default), project-out
+    /// (Gauss-Newton over shape and pose with the texture modes projected out, the
+    /// Jacobian measured at every iteration) or combined+project-out (the first, then the
+    /// second from its result at every level). BENCHMARKS.md compares them.
+    #[arg(long, value_name = "NAME", default_value = "combined", value_parser = facecap_aam::FitterKind::parse)]
+    pub fitter: facecap_aam::FitterKind,
+    /// Weight of the project-out search's shape prior (1 = the MAP weight with the
+    /// training residual as independent pixel noise).
+    #[arg(long, value_name = "W", default_value_t = 100.0, value_parser = facecap_cli::non_negative)]
+    pub shape_prior: f64,
     /// Table title.
     #[arg(long, default_value = "evaluation")]
     pub title: String,

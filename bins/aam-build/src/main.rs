@@ -187,6 +187,8 @@ fn eval(cli: &EvalCli) -> Result<()> {
             max_iterations: cli.max_iterations,
             tolerance: cli.tolerance,
             robust: cli.robust,
+            fitter: cli.fitter,
+            shape_prior: cli.shape_prior,
             ..FitSettings::default()
         },
         auto: Default::default(),

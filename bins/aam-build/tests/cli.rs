@@ -91,6 +91,33 @@ fn build_describe_eval_and_errors() {
     }
     let csv = std::fs::read_to_string(ev.join("fits.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 8 * 8);
+    // Another fitter, named in the table's title; an unknown one lists the names.
+    let po = d.path().join("eval-po");
+    let args = ["eval", s(&data), "--out", s(&po), "--fitter", "project-out"];
+    run(&[&args[..], &["--title", "project-out fits"], &small[..]].concat()).ok();
+    let table = std::fs::read_to_string(po.join("table.md")).unwrap();
+    assert!(table.contains("project-out fits"), "{table}");
+    let po_csv = std::fs::read_to_string(po.join("fits.csv")).unwrap();
+    assert_eq!(po_csv.lines().count(), 1 + 8 * 8);
+    // Same starts (initial error, column 4), other fits (pt-pt, column 5).
+    let column = |text: &str, k: usize| -> Vec<String> {
+        text.lines()
+            .skip(1)
+            .map(|l| l.split(',').nth(k).unwrap().to_string())
+            .collect()
+    };
+    assert_eq!(column(&po_csv, 4), column(&csv, 4));
+    assert_ne!(
+        column(&po_csv, 5),
+        column(&csv, 5),
+        "the fitter made no difference"
+    );
+    run(&[
+        &["eval", s(&data), "--out", s(&po), "--fitter", "aic"],
+        &small[..],
+    ]
+    .concat())
+    .fails_with(2, "unknown fitter `aic`: one of combined, project-out");
     // Errors: a missing input, a damaged model.
     ran(bin().args(["nope/", "-o", "x.amf"]).current_dir(d.path()))
         .fails_with(2, "nope/: no such file or folder");

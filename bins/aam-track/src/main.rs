@@ -68,6 +68,16 @@ struct Cli {
     /// RMS, residuals clipped for the prediction (1.5 is a good value; default off).
     #[arg(long, value_name = "K", value_parser = positive)]
     robust: Option<f64>,
+    /// The search algorithm: combined (the learnt predictor, default), project-out
+    /// (Gauss-Newton over shape and pose with the texture modes projected out, the
+    /// Jacobian measured at every iteration) or combined+project-out (the first, then the
+    /// second from its result at every level). BENCHMARKS.md compares them.
+    #[arg(long, value_name = "NAME", default_value = "combined", value_parser = facecap_aam::FitterKind::parse)]
+    fitter: facecap_aam::FitterKind,
+    /// Weight of the project-out search's shape prior (1 = the MAP weight with the
+    /// training residual as independent pixel noise).
+    #[arg(long, value_name = "W", default_value_t = 100.0, value_parser = facecap_cli::non_negative)]
+    shape_prior: f64,
     /// Coarsest pyramid level when starting from the previous frame (the model's
     /// coarsest if it has fewer).
     #[arg(long, value_name = "L", default_value_t = 1)]
@@ -144,6 +154,8 @@ fn run(cli: &Cli) -> Result<()> {
             max_iterations: cli.max_iterations,
             tolerance: cli.tolerance,
             robust: cli.robust,
+            fitter: cli.fitter,
+            shape_prior: cli.shape_prior,
             ..FitSettings::default()
         },
         track_start_level: Some(cli.track_start_level),

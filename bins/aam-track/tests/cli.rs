@@ -153,6 +153,26 @@ fn tracks_frames_and_streams() {
     }
     track(&mp, &frames, &robust_dir, &["--robust", "0"])
         .fails_with(2, "must be a finite positive number");
+    // The project-out fitters track them too; an unknown fitter lists the names.
+    for fitter in ["project-out", "combined+project-out"] {
+        let dir = d.path().join(fitter);
+        track(&mp, &frames, &dir, &["--fitter", fitter, "-q"]).ok();
+        let e: Vec<f64> = truth_files
+            .iter()
+            .enumerate()
+            .map(|(k, t)| frame_error(&dir.join(format!("{k:03}.asf3d")), t))
+            .collect();
+        // Measured: project-out 0.47, 0.51, 0.14, 0.32 px; combined+project-out 0.45,
+        // 0.52, 0.30, 0.25 (the combined search above: 0.59-3.56).
+        let mean = e.iter().sum::<f64>() / e.len() as f64;
+        assert!(
+            mean < 1.75,
+            "{fitter}: mean {mean:.2} px from the truth: {e:.2?}"
+        );
+    }
+    track(&mp, &frames, &robust_dir, &["--fitter", "wiberg"])
+        .fails_with(2, "one of combined, project-out, combined+project-out");
+    track(&mp, &frames, &robust_dir, &["--shape-prior=-1"]).fails_with(2, "at least 0");
     // Numbers that made no sense were taken as given.
     for (opt, value, says) in [
         ("--tolerance", "nan", "not a finite number"),

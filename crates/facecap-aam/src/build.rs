@@ -372,6 +372,8 @@ fn build_level(
         c_sd: Vec::new(),
         c_from_bs: Vec::new(),
         c_offset: Vec::new(),
+        po_basis: Vec::new(),
+        po_mean: Vec::new(),
     };
     level.derive(shape)?;
     Ok(level)

@@ -25,7 +25,14 @@
 //! texture under the current shape ([`crate::model::LevelModel::c_from`]); on leaving, `b_s`
 //! is read back from `c`.
 //!
-//! The inner loop allocates nothing: a [`Fitter`] keeps its buffers between fits.
+//! The inner loop allocates nothing: a [`Fitter`] keeps its buffers between fits (the
+//! project-out search, [`FitterKind::ProjectOut`], allocates its small normal equations
+//! each iteration).
+//!
+//! Beside this search, [`FitSettings::fitter`] can run the project-out search of
+//! [`crate::project_out`] instead or after it at every level; BENCHMARKS.md compares
+//! them (the combined search is the default: best on IMM's and franck's unseen people
+//! among the fast ones).
 
 use std::time::Instant;
 
@@ -57,6 +64,64 @@ facecap_core::with_defaults! {
         /// Huber threshold `k` in units of the level's training residual RMS (`None`: the
         /// plain mean squared residual, as in the thesis). See the module documentation.
         pub robust: Option<f64> = None,
+        /// The search algorithm. Default [`FitterKind::Combined`].
+        pub fitter: FitterKind = FitterKind::Combined,
+        /// Weight of the project-out search's shape prior ([`crate::project_out`]; 1 =
+        /// the MAP weight with the training residual as independent pixel noise, 0 =
+        /// none). Default 100 (the best of 1 to 10⁵ on IMM: neighbouring pixels' residuals
+        /// are far from independent).
+        pub shape_prior: f64 = 100.0,
+    }
+}
+
+/// Which search algorithm a fit runs (`aam-track --fitter NAME`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FitterKind {
+    /// The combined-model search with the learnt predictor (thesis section 10.4).
+    #[default]
+    Combined,
+    /// The project-out Gauss-Newton search over shape and pose ([`crate::project_out`]).
+    ProjectOut,
+    /// The combined search at every level, then the project-out search from its result
+    /// at the same level.
+    CombinedProjectOut,
+}
+
+impl FitterKind {
+    /// Every kind, in the order they are listed.
+    pub const ALL: [FitterKind; 3] = [
+        FitterKind::Combined,
+        FitterKind::ProjectOut,
+        FitterKind::CombinedProjectOut,
+    ];
+
+    /// The command-line name.
+    pub fn name(self) -> &'static str {
+        match self {
+            FitterKind::Combined => "combined",
+            FitterKind::ProjectOut => "project-out",
+            FitterKind::CombinedProjectOut => "combined+project-out",
+        }
+    }
+
+    /// The kind of a command-line name.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.name() == name)
+    }
+
+    /// The kind of a command-line name, or an error listing the names (for argument
+    /// parsers).
+    pub fn parse(name: &str) -> std::result::Result<Self, String> {
+        Self::from_name(name).ok_or_else(|| {
+            let names: Vec<&str> = Self::ALL.iter().map(|k| k.name()).collect();
+            format!("unknown fitter `{name}`: one of {}", names.join(", "))
+        })
+    }
+
+    /// Whether the final shape comes from the shape parameters (the project-out search)
+    /// rather than from the combined parameters.
+    fn shape_from_b_s(self) -> bool {
+        !matches!(self, FitterKind::Combined)
     }
 }
 
@@ -107,6 +172,7 @@ pub struct Fitter<'m> {
     texture: Vec<f32>,
     /// The searched error of the last level fitted.
     search_error: f64,
+    po: crate::project_out::ProjectOut,
 }
 
 impl<'m> Fitter<'m> {
@@ -121,6 +187,7 @@ impl<'m> Fitter<'m> {
             c_try: Vec::new(),
             texture: Vec::new(),
             search_error: f64::NAN,
+            po: crate::project_out::ProjectOut::default(),
         }
     }
 
@@ -178,18 +245,35 @@ impl<'m> Fitter<'m> {
         let mut iterations = 0;
         let mut error = f64::INFINITY;
         let mut converged = false;
+        let kind = self.settings.fitter;
         for l in (0..=from).rev() {
-            let (s, e, it, conv) =
-                self.fit_level(pyramid, l, &state, self.settings.max_iterations)?;
-            state = s;
-            error = e;
-            iterations += it;
-            converged = conv;
+            if kind != FitterKind::ProjectOut {
+                let (s, e, it, conv) =
+                    self.fit_level(pyramid, l, &state, self.settings.max_iterations)?;
+                state = s;
+                error = e;
+                iterations += it;
+                converged = conv;
+            }
+            if kind.shape_from_b_s() {
+                let (s, it, conv) = self.project_out_level(pyramid, l, &state)?;
+                state = s;
+                iterations += it;
+                converged = conv;
+            }
         }
         let model = self.model;
-        let l0 = &model.levels[0];
-        let mut x = vec![0.0; 3 * model.shape.n_points];
-        l0.shape_instance(&self.c, &mut x);
+        let x: Vec<f64> = if kind.shape_from_b_s() {
+            // The combined parameters and the error the loss test judges, at the
+            // project-out state.
+            error = self.error_at(pyramid, 0, &state)?;
+            self.search_error = error;
+            model.shape.instance(&state.b_s)?.iter().copied().collect()
+        } else {
+            let mut x = vec![0.0; 3 * model.shape.n_points];
+            model.levels[0].shape_instance(&self.c, &mut x);
+            x
+        };
         let shape = model.output_shape(model.output_points(&x, &state.pose));
         Ok(FitResult {
             shape,
@@ -272,6 +356,37 @@ impl<'m> Fitter<'m> {
         r?;
         self.c = lm.c_from(&state.b_s, &self.texture, self.settings.clamp_sd);
         Ok(())
+    }
+
+    /// The project-out search at one level from `state`: the new state, the iterations
+    /// and whether it converged.
+    fn project_out_level(
+        &mut self,
+        pyramid: &ImagePyramid,
+        l: usize,
+        state: &FitState,
+    ) -> Result<(FitState, usize, bool)> {
+        let img = pyramid
+            .level(l)
+            .ok_or_else(|| AamError::Fit(format!("no image level {l}")))?;
+        let settings = crate::project_out::Settings {
+            max_iterations: self.settings.max_iterations,
+            steps: self.settings.steps.clone(),
+            clamp_sd: self.settings.clamp_sd,
+            tolerance: self.settings.tolerance,
+            shape_prior: self.settings.shape_prior,
+        };
+        let o = self
+            .po
+            .fit_level(self.model, l, img, &state.b_s, &state.pose, &settings)?;
+        Ok((
+            FitState {
+                b_s: o.b_s,
+                pose: o.pose,
+            },
+            o.iterations,
+            o.converged,
+        ))
     }
 
     /// Searches at one level from `state` for at most `max_iterations`; returns the new

@@ -18,7 +18,8 @@
 //! | [`sections`] | the model's `.amf` sections: writing and reading them |
 //! | [`calibration`] | the stored detector-box and loss-test calibrations (plain data) |
 //! | [`predict`] | displacement experiments, regression / Jacobian prediction matrices |
-//! | [`fit`] | the search (section 10.4), coarse to fine |
+//! | [`fit`] | the search (section 10.4), coarse to fine; which fitter runs ([`FitterKind`]) |
+//! | [`project_out`] | the project-out Gauss-Newton search over shape and pose |
 //! | [`init`] | initialisation: from a shape or box, a face detection, or the grid search |
 //! | [`detection`] | face detector boxes against the model's pose: calibration, starts, agreement |
 //! | [`quality`] | the fit score and the lost/found test, cross-validated at build time |
@@ -74,6 +75,7 @@ mod linalg;
 pub mod measures;
 pub mod model;
 pub mod predict;
+pub mod project_out;
 pub mod pyramid;
 pub mod quality;
 pub mod sections;
@@ -87,7 +89,7 @@ pub mod view;
 
 pub use error::{AamError, Result};
 pub use facecap_core::frame_image::FrameImage;
-pub use fit::{FitResult, FitSettings, FitState, Fitter};
+pub use fit::{FitResult, FitSettings, FitState, Fitter, FitterKind};
 pub use model::{AamModel, Pose};
 pub use pyramid::{ImagePyramid, TextureChannels};
 pub use settings::BuildSettings;

@@ -310,6 +310,11 @@ pub struct LevelModel {
     pub(crate) c_from_bs: Vec<f64>,
     /// `Aᵀ ḡ_t + Qᵀ μ` (with `A = Φ_t Q_t` = `texture_from_c`), subtracted in [`LevelModel::c_from`].
     pub(crate) c_offset: Vec<f64>,
+    /// The texture modes `Φ_t` as f32, one column of `n_samples` per mode (the
+    /// project-out search, [`crate::project_out`]).
+    pub(crate) po_basis: Vec<f32>,
+    /// The texture model's mean `ḡ_t` as f32.
+    pub(crate) po_mean: Vec<f32>,
 }
 
 impl LevelModel {
@@ -368,6 +373,8 @@ impl LevelModel {
         let qmu = q.tr_mul(mu);
         let at_mean = a_g.tr_mul(&self.texture.mean);
         self.c_offset = (0..n_c).map(|j| at_mean[j] + qmu[j]).collect();
+        self.po_basis = self.texture.components.iter().map(|&v| v as f32).collect();
+        self.po_mean = self.texture.mean.iter().map(|&v| v as f32).collect();
         Ok(())
     }
 

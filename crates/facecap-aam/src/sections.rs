@@ -299,6 +299,8 @@ impl AamModel {
                 c_sd: Vec::new(),
                 c_from_bs: Vec::new(),
                 c_offset: Vec::new(),
+                po_basis: Vec::new(),
+                po_mean: Vec::new(),
             };
             lm.derive(&shape)?;
             levels.push(lm);

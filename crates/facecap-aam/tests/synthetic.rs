@@ -9,7 +9,7 @@ use facecap_aam::synthetic::{
     SyntheticSpec, base_and_modes, make_training_set_with_truth, texture_mode,
 };
 use facecap_aam::track::{FrameStatus, Source, TrackSettings, Tracker};
-use facecap_aam::{FitSettings, Fitter, TrainingSet};
+use facecap_aam::{FitSettings, Fitter, FitterKind, TrainingSet};
 use facecap_capture::Frame;
 use facecap_core::procrustes::{FitKind, align_points};
 use nalgebra::{DMatrix, DVector, Vector2};
@@ -176,7 +176,7 @@ fn fit_from_perturbed_truth_converges_to_it() {
             seed,
             ..synthetic(14, 2)
         };
-        worst_perturbed_fit(&spec)
+        worst_perturbed_fit(&spec, FitSettings::default())
     });
     // Measured: 0.983, 0.203, 0.094, 0.405, 0.172 px (on the sets once drawn from a bare
     // SplitMix64 stream: 0.239, 0.132, 0.369, 0.126, 0.160).
@@ -184,11 +184,45 @@ fn fit_from_perturbed_truth_converges_to_it() {
     assert!(largest < 2.0, "worst draw {largest:.3} px");
 }
 
+#[test]
+fn project_out_fitters_converge_to_the_truth() {
+    // On the synthetic faces every texture lies in the texture model's span, so the
+    // project-out cost is zero at the truth and the Gauss-Newton search must find it.
+    for kind in [FitterKind::ProjectOut, FitterKind::CombinedProjectOut] {
+        let (median, largest) = over_draws(&format!("{} worst fit (px)", kind.name()), |seed| {
+            let spec = SyntheticSpec {
+                seed,
+                ..synthetic(14, 2)
+            };
+            worst_perturbed_fit(
+                &spec,
+                FitSettings {
+                    fitter: kind,
+                    shape_prior: std::env::var("SP")
+                        .ok()
+                        .and_then(|v| v.parse().ok())
+                        .unwrap_or(100.0),
+                    ..FitSettings::default()
+                },
+            )
+        });
+        // Measured: project-out 0.164, 0.263, 0.102, 0.116, 0.191 px; combined then
+        // project-out 0.167, 0.249, 0.096, 0.120, 0.138 (without the pose-only phase,
+        // two draws ended 5-25 px off, the shape at its limits).
+        assert!(
+            median < 0.3,
+            "{}: median over draws {median:.3} px",
+            kind.name()
+        );
+        assert!(largest < 2.0, "{}: worst draw {largest:.3} px", kind.name());
+    }
+}
+
 /// The worst fit (px) of the first five faces of `spec`'s set from AAM-API's eight starts
 /// about their truth; checks that the starts are off the truth.
-fn worst_perturbed_fit(spec: &SyntheticSpec) -> f64 {
+fn worst_perturbed_fit(spec: &SyntheticSpec, fit: FitSettings) -> f64 {
     let (set, model) = build(spec, &settings(2));
-    let mut fitter = Fitter::new(&model, FitSettings::default());
+    let mut fitter = Fitter::new(&model, fit);
     let mut worst: f64 = 0.0;
     let mut start_sum = 0.0;
     let mut n = 0;
