@@ -25,12 +25,15 @@ pub fn dot(a: &[f32], b: &[f32]) -> f32 {
 /// has it, [`facecap_core::cpu::fast`]).
 #[inline]
 pub fn matvec(m: &[f32], v: &[f32], out: &mut [f32]) {
-    facecap_core::cpu::fast(|| {
-        let n = v.len();
-        for (i, o) in out.iter_mut().enumerate() {
-            *o = dot(&m[i * n..(i + 1) * n], v);
-        }
-    })
+    facecap_core::cpu::fast(
+        #[inline(always)]
+        || {
+            let n = v.len();
+            for (i, o) in out.iter_mut().enumerate() {
+                *o = dot(&m[i * n..(i + 1) * n], v);
+            }
+        },
+    )
 }
 
 #[cfg(test)]

@@ -390,17 +390,20 @@ impl LevelModel {
     /// The model texture for combined parameters `c`: the offset plus the sum of the
     /// mode columns scaled by `c`.
     pub fn texture_instance(&self, c: &[f64], out: &mut [f32]) {
-        facecap_core::cpu::fast(|| {
-            let ns = out.len();
-            out.copy_from_slice(&self.texture_offset[..ns]);
-            for (j, &cj) in c.iter().enumerate() {
-                let col = &self.texture_from_c[j * ns..(j + 1) * ns];
-                let k = cj as f32;
-                for (o, &a) in out.iter_mut().zip(col) {
-                    *o += k * a;
+        facecap_core::cpu::fast(
+            #[inline(always)]
+            || {
+                let ns = out.len();
+                out.copy_from_slice(&self.texture_offset[..ns]);
+                for (j, &cj) in c.iter().enumerate() {
+                    let col = &self.texture_from_c[j * ns..(j + 1) * ns];
+                    let k = cj as f32;
+                    for (o, &a) in out.iter_mut().zip(col) {
+                        *o += k * a;
+                    }
                 }
-            }
-        })
+            },
+        )
     }
 
     /// Level image positions of a reference-unit shape under `pose`.

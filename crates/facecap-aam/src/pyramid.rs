@@ -207,31 +207,27 @@ impl ImagePyramid {
                     }
                     return Ok(ImagePyramid::Rgb(Arc::new(vec![c])));
                 }
-                let planes: Vec<Pyramid> = (0..3)
-                    .map(|k| {
-                        let data: Vec<f32> =
-                            c.as_raw().iter().skip(k).step_by(3).copied().collect();
-                        let plane = ImageF32::from_vec(w, h, data)?;
-                        Pyramid::new(plane, levels)
-                    })
-                    .collect::<std::result::Result<_, _>>()?;
-                let mut out = Vec::with_capacity(levels);
+                // Each level blurred and halved in its interleaved form, each channel as
+                // a grey pyramid's level would be.
+                let mut out: Vec<RgbF32> = Vec::with_capacity(levels);
                 out.push(c);
-                for l in 1..planes[0].len() {
-                    let (Some(r), Some(g), Some(b)) =
-                        (planes[0].level(l), planes[1].level(l), planes[2].level(l))
-                    else {
-                        return Err(AamError::Fit(format!("RGB pyramid: level {l} missing")));
-                    };
-                    let raw: Vec<f32> = r
-                        .data()
-                        .iter()
-                        .zip(g.data())
-                        .zip(b.data())
-                        .flat_map(|((&r, &g), &b)| [r, g, b])
-                        .collect();
-                    let img = RgbF32::from_raw(r.width() as u32, r.height() as u32, raw)
-                        .ok_or_else(|| AamError::Fit(format!("RGB pyramid: level {l} size")))?;
+                while out.len() < levels {
+                    let prev = &out[out.len() - 1];
+                    let (pw, ph) = (prev.width() as usize, prev.height() as usize);
+                    if pw < 2 || ph < 2 {
+                        return Err(AamError::Fit(format!(
+                            "a {w}x{h} image is too small for {levels} pyramid levels"
+                        )));
+                    }
+                    let raw = facecap_core::imageops::blur_downsample2_interleaved(
+                        prev.as_raw(),
+                        pw,
+                        ph,
+                        3,
+                        Pyramid::DEFAULT_SIGMA,
+                    )?;
+                    let img = RgbF32::from_raw((pw / 2) as u32, (ph / 2) as u32, raw)
+                        .ok_or_else(|| AamError::Fit("RGB pyramid: level size".into()))?;
                     out.push(img);
                 }
                 Ok(ImagePyramid::Rgb(Arc::new(out)))
@@ -334,7 +330,10 @@ pub const EDGE_SOFTNESS: f32 = 2.0;
 ///
 /// Two values per pixel, `(x, y)` interleaved.
 pub fn edge_features(img: &ImageF32) -> EdgeF32 {
-    facecap_core::cpu::fast(|| edge_features_impl(img))
+    facecap_core::cpu::fast(
+        #[inline(always)]
+        || edge_features_impl(img),
+    )
 }
 
 #[inline(always)]
@@ -367,14 +366,26 @@ fn edge_features_impl(img: &ImageF32) -> EdgeF32 {
         }
     }
     let gradient_row = |y: usize, gx: &mut [f32], gy: &mut [f32]| row_of(d, w, h, y, gx, gy);
-    let (mut gx, mut gy) = (vec![0.0f32; w], vec![0.0f32; w]);
+    // Two passes over the image, each computing the gradient a row at a time (the rows
+    // stay in the first-level cache; a 640x480 image's features do not): the mean
+    // magnitude, then the normalised gradient. Every row loop is branch-free so that it
+    // compiles to vector instructions.
+    let (mut gx, mut gy, mut scale) = (vec![0.0f32; w], vec![0.0f32; w], vec![0.0f32; w]);
     // Pass 1: the mean magnitude.
     let mut sum = 0.0f64;
     for y in 0..h {
         gradient_row(y, &mut gx, &mut gy);
+        // Eight partial sums, pixel x into sum x mod 8.
         let mut acc = [0.0f32; 8];
-        for (k, (a, b)) in gx.iter().zip(&gy).enumerate() {
-            acc[k % 8] += (a * a + b * b).sqrt();
+        let (cx, cy) = (gx.chunks_exact(8), gy.chunks_exact(8));
+        let (rx, ry) = (cx.remainder(), cy.remainder());
+        for (a, b) in cx.zip(cy) {
+            for k in 0..8 {
+                acc[k] += (a[k] * a[k] + b[k] * b[k]).sqrt();
+            }
+        }
+        for (k, (a, b)) in rx.iter().zip(ry).enumerate() {
+            acc[k] += (a * a + b * b).sqrt();
         }
         sum += acc.iter().map(|&v| f64::from(v)).sum::<f64>();
     }
@@ -385,21 +396,26 @@ fn edge_features_impl(img: &ImageF32) -> EdgeF32 {
         } else {
             1e-3
         };
-    // Pass 2: the normalised gradient, interleaved.
+    // Pass 2: the normalised gradient, interleaved. A pixel whose magnitude is not
+    // finite (NaN in the image, or overflow) gets no edge.
     let mut raw = vec![0.0f32; 2 * w * h];
     for y in 0..h {
         gradient_row(y, &mut gx, &mut gy);
-        for ((p, &a), &b) in raw[2 * y * w..2 * (y + 1) * w]
+        for ((k, a), b) in scale.iter_mut().zip(gx.iter_mut()).zip(gy.iter_mut()) {
+            let m = (*a * *a + *b * *b).sqrt();
+            // All bits where the magnitude is finite, none elsewhere (a mask, not a
+            // branch or a conditional store, so the loop stays vectorised).
+            let keep = 0u32.wrapping_sub(m.is_finite() as u32);
+            *k = f32::from_bits((1.0 / (m + soft)).to_bits() & keep);
+            *a = f32::from_bits(a.to_bits() & keep);
+            *b = f32::from_bits(b.to_bits() & keep);
+        }
+        for (p, ((&a, &b), &k)) in raw[2 * y * w..2 * (y + 1) * w]
             .chunks_exact_mut(2)
-            .zip(&gx)
-            .zip(&gy)
+            .zip(gx.iter().zip(&gy).zip(&scale))
         {
-            let m = (a * a + b * b).sqrt();
-            let inv = 1.0 / (m + soft);
-            // Non-finite pixels (NaN in the image) give no edge.
-            let ok = inv.is_finite() && m.is_finite();
-            p[0] = if ok { a * inv } else { 0.0 };
-            p[1] = if ok { b * inv } else { 0.0 };
+            p[0] = a * k;
+            p[1] = b * k;
         }
     }
     EdgeF32::from_raw(w as u32, h as u32, raw).unwrap_or_else(|| EdgeF32::new(w as u32, h as u32))
@@ -437,11 +453,10 @@ mod tests {
                     (c.width() as usize, c.height() as usize),
                     (g.width(), g.height())
                 );
+                // Exactly: the interleaved pass does each channel's arithmetic in the
+                // grey pass's order.
                 for (i, &v) in g.data().iter().enumerate() {
-                    assert!(
-                        (c.as_raw()[3 * i + k] - v).abs() < 1e-3,
-                        "level {l} channel {k}"
-                    );
+                    assert_eq!(c.as_raw()[3 * i + k], v, "level {l} channel {k} value {i}");
                 }
             }
         }

@@ -5,7 +5,11 @@
 //! facecap's results are meant to be the same on every x86-64 machine; AVX2 alone only
 //! widens the same IEEE operations (the hot loops keep their explicit partial sums, so
 //! even reductions add in the same order). The closure's loops must inline into it
-//! (small `#[inline]` helpers do) to be compiled wide.
+//! to be compiled wide, and so must the closure itself: mark it `#[inline(always)]`
+//! (`fast(#[inline(always)] || work())`, with `work` `#[inline(always)]` too). Without
+//! the mark the compiler kept larger closures as functions of their own, compiled for
+//! plain x86-64: until 2026-12-22 the pyramid's blur and edge features ran without
+//! AVX2 for that reason (perf showed no `ymm` register in them), at half the speed.
 
 /// Runs `f`, compiled for AVX2 when the processor has it.
 #[inline(always)]

@@ -179,6 +179,132 @@ fn reflect(i: isize, n: usize) -> usize {
     }
 }
 
+/// [`ImageF32::blur_downsample2`] of an image of `channels` interleaved values a pixel
+/// (`width × height × channels` values, row by row): each channel is blurred and halved
+/// as a grey image would be, in one pass over the interleaved data. Returns the
+/// `width / 2 × height / 2` result, interleaved the same way.
+pub fn blur_downsample2_interleaved(
+    data: &[f32],
+    width: usize,
+    height: usize,
+    channels: usize,
+    sigma: f64,
+) -> Result<Vec<f32>, ImageOpsError> {
+    crate::cpu::fast(
+        #[inline(always)]
+        || {
+            if !(sigma.is_finite() && sigma >= 0.0) {
+                return Err(ImageOpsError::InvalidParameter(format!(
+                    "blur sigma must be finite and non-negative, got {sigma}"
+                )));
+            }
+            halvable(width, height)?;
+            if channels == 0 || data.len() != width * height * channels {
+                return Err(ImageOpsError::InvalidParameter(format!(
+                    "{} values for a {width}x{height} image of {channels} channel(s)",
+                    data.len()
+                )));
+            }
+            let (c, r) = halving_kernel(sigma);
+            Ok(blur_halve(data, width, height, channels, &c, r))
+        },
+    )
+}
+
+/// The kernel of [`ImageF32::blur_downsample2`]: `c_k = (g_k + g_{k-1}) / 2` for
+/// `k = 0 ..= 2r + 1` (the Gaussian `g` of radius `r` convolved with the 2-pixel
+/// average), and `r`.
+fn halving_kernel(sigma: f64) -> (Vec<f32>, usize) {
+    let g = if sigma == 0.0 {
+        vec![1.0f32]
+    } else {
+        gaussian_kernel(sigma)
+    };
+    let c = (0..g.len() + 1)
+        .map(|k| {
+            let a = g.get(k).copied().unwrap_or(0.0);
+            let b = if k > 0 { g[k - 1] } else { 0.0 };
+            0.5 * (a + b)
+        })
+        .collect();
+    (c, g.len() / 2)
+}
+
+/// Blurs with the halving kernel `c` (radius `r`) and keeps every other row and column:
+/// `w × h` pixels of `ch` interleaved values to `w/2 × h/2`. Mirrored borders.
+#[inline(always)]
+fn blur_halve(data: &[f32], w: usize, h: usize, ch: usize, c: &[f32], r: usize) -> Vec<f32> {
+    let (ow, oh) = (w / 2, h / 2);
+    let (rw, orw) = (w * ch, ow * ch);
+    let ri = r as isize;
+    // Vertical pass first, at every other row (half the rows for the horizontal pass
+    // to decimate): each output row is a sum of whole source rows. The kernel is
+    // symmetric (c_k = c_{n-1-k}, n = c.len() even): each weight multiplies the sum of
+    // its two rows, one pass over the output row per pair.
+    // The first pair writes the row (no zeroed buffer to add to: 0 + x is x).
+    let n = c.len();
+    let mut tmp: Vec<f32> = Vec::with_capacity(rw * oh);
+    for y in 0..oh {
+        let row = |k: usize| {
+            let sy = reflect(2 * y as isize + k as isize - ri, h);
+            &data[sy * rw..(sy + 1) * rw]
+        };
+        tmp.extend(row(0).iter().zip(row(n - 1)).map(|(a, b)| c[0] * (a + b)));
+        let dst = &mut tmp[y * rw..(y + 1) * rw];
+        for (k, &ck) in c.iter().enumerate().take(n / 2).skip(1) {
+            for ((d, a), b) in dst.iter_mut().zip(row(k)).zip(row(n - 1 - k)) {
+                *d += ck * (a + b);
+            }
+        }
+    }
+    // Horizontal pass at every other pixel, through a mirrored, padded row split into
+    // its even and odd pixels, so each kernel tap is one contiguous slice.
+    let np = (w + 2 * r + 2).next_multiple_of(2);
+    let mut padded = vec![0.0f32; np * ch];
+    let (mut even, mut odd) = (vec![0.0f32; np / 2 * ch], vec![0.0f32; np / 2 * ch]);
+    let mut out: Vec<f32> = Vec::with_capacity(orw * oh);
+    for y in 0..oh {
+        let row = &tmp[y * rw..(y + 1) * rw];
+        for i in (0..r).chain(r + w..np) {
+            let j = reflect(i as isize - ri, w);
+            padded[i * ch..(i + 1) * ch].copy_from_slice(&row[j * ch..(j + 1) * ch]);
+        }
+        padded[r * ch..(r + w) * ch].copy_from_slice(row);
+        if ch == 1 {
+            for ((e, o), pair) in even
+                .iter_mut()
+                .zip(odd.iter_mut())
+                .zip(padded.chunks_exact(2))
+            {
+                *e = pair[0];
+                *o = pair[1];
+            }
+        } else {
+            for ((e, o), pair) in even
+                .chunks_exact_mut(ch)
+                .zip(odd.chunks_exact_mut(ch))
+                .zip(padded.chunks_exact(2 * ch))
+            {
+                e.copy_from_slice(&pair[..ch]);
+                o.copy_from_slice(&pair[ch..]);
+            }
+        }
+        // padded[2x + k]: even[x + k/2] for even k, odd[x + k/2] for odd k.
+        let tap = |k: usize| {
+            let src = if k.is_multiple_of(2) { &even } else { &odd };
+            &src[k / 2 * ch..k / 2 * ch + orw]
+        };
+        out.extend(tap(0).iter().zip(tap(n - 1)).map(|(a, b)| c[0] * (a + b)));
+        let dst = &mut out[y * orw..(y + 1) * orw];
+        for (k, &ck) in c.iter().enumerate().take(n / 2).skip(1) {
+            for ((d, a), b) in dst.iter_mut().zip(tap(k)).zip(tap(n - 1 - k)) {
+                *d += ck * (a + b);
+            }
+        }
+    }
+    out
+}
+
 /// Clamp index for `i` in `0..n`. `n` must be > 0.
 #[inline]
 fn clamp_index(i: isize, n: usize) -> usize {
@@ -562,7 +688,10 @@ impl ImageF32 {
     /// convolved with the 2-pixel average) evaluated at every other pixel, with the
     /// same mirrored borders, so the result equals the two steps up to rounding.
     pub fn blur_downsample2(&self, sigma: f64) -> Result<ImageF32, ImageOpsError> {
-        crate::cpu::fast(|| self.blur_downsample2_impl(sigma))
+        crate::cpu::fast(
+            #[inline(always)]
+            || self.blur_downsample2_impl(sigma),
+        )
     }
 
     #[inline(always)]
@@ -574,60 +703,9 @@ impl ImageF32 {
         }
         let (w, h) = (self.width, self.height);
         halvable(w, h)?;
-        let g = if sigma == 0.0 {
-            vec![1.0f32]
-        } else {
-            gaussian_kernel(sigma)
-        };
-        let r = (g.len() / 2) as isize;
-        // c_k = (g_k + g_{k-1}) / 2, k = 0 ..= 2r + 1.
-        let c: Vec<f32> = (0..g.len() + 1)
-            .map(|k| {
-                let a = g.get(k).copied().unwrap_or(0.0);
-                let b = if k > 0 { g[k - 1] } else { 0.0 };
-                0.5 * (a + b)
-            })
-            .collect();
-        let (ow, oh) = (w / 2, h / 2);
-        // Horizontal pass at every other column, through a mirrored, padded row split
-        // into its even and odd samples, so each kernel tap is one contiguous slice.
-        let mut tmp = vec![0.0f32; ow * h];
-        let np = w + 2 * r as usize + 2;
-        let (mut even, mut odd) = (vec![0.0f32; np / 2 + 1], vec![0.0f32; np / 2 + 1]);
-        // Source index of each padded position (mirrored only near the borders).
-        let index: Vec<usize> = (0..np).map(|i| reflect(i as isize - r, w)).collect();
-        for y in 0..h {
-            let row = &self.data[y * w..(y + 1) * w];
-            for (i, &j) in index.iter().enumerate() {
-                let v = row[j];
-                if i % 2 == 0 {
-                    even[i / 2] = v;
-                } else {
-                    odd[i / 2] = v;
-                }
-            }
-            let dst = &mut tmp[y * ow..(y + 1) * ow];
-            for (k, &ck) in c.iter().enumerate() {
-                // padded[2x + k]: even[x + k/2] for even k, odd[x + k/2] for odd k.
-                let src = if k % 2 == 0 { &even } else { &odd };
-                for (d, s) in dst.iter_mut().zip(&src[k / 2..k / 2 + ow]) {
-                    *d += ck * s;
-                }
-            }
-        }
-        // Vertical pass at every other row, row by row.
-        let mut out = ImageF32::new(ow, oh);
-        for y in 0..oh {
-            let dst = &mut out.data[y * ow..(y + 1) * ow];
-            for (k, &ck) in c.iter().enumerate() {
-                let sy = reflect(2 * y as isize + k as isize - r, h);
-                let src = &tmp[sy * ow..(sy + 1) * ow];
-                for (d, s) in dst.iter_mut().zip(src) {
-                    *d += ck * s;
-                }
-            }
-        }
-        Ok(out)
+        let (c, r) = halving_kernel(sigma);
+        let data = blur_halve(&self.data, w, h, 1, &c, r);
+        ImageF32::from_vec(w / 2, h / 2, data)
     }
 
     /// The rectangle `[x, y, w, h]` (pixels; beyond the image its edge repeats) scaled by `factor`:
@@ -1207,6 +1285,24 @@ mod tests {
         }
         assert!(ImageF32::new(1, 5).blur_downsample2(1.0).is_err());
         assert!(ImageF32::new(4, 4).blur_downsample2(f64::NAN).is_err());
+        // Interleaved channels: each channel exactly as its own grey image.
+        for (w, h) in [(37, 22), (2, 2), (9, 5)] {
+            let planes: Vec<ImageF32> = (0..3)
+                .map(|k| ImageF32::from_fn(w, h, |x, y| ((x * 13 + y * 7 + k * 29) % 89) as f32))
+                .collect();
+            let raw: Vec<f32> = (0..w * h)
+                .flat_map(|i| planes.iter().map(move |p| p.data()[i]))
+                .collect();
+            let out = blur_downsample2_interleaved(&raw, w, h, 3, 1.0).unwrap();
+            for (k, p) in planes.iter().enumerate() {
+                let grey = p.blur_downsample2(1.0).unwrap();
+                let mine: Vec<f32> = out.iter().skip(k).step_by(3).copied().collect();
+                assert_eq!(mine, grey.data(), "{w}x{h} channel {k}");
+            }
+        }
+        assert!(blur_downsample2_interleaved(&[0.0; 11], 2, 2, 3, 1.0).is_err());
+        assert!(blur_downsample2_interleaved(&[], 2, 2, 0, 1.0).is_err());
+        assert!(blur_downsample2_interleaved(&[0.0; 3], 1, 1, 3, 1.0).is_err());
     }
 
     #[test]
