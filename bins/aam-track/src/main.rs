@@ -179,7 +179,7 @@ fn run(cli: &Cli) -> Result<()> {
     let summary_path = cli.out.join("summary.csv");
     write_atomic(
         &summary_path,
-        b"frame,iterations,error,status,milliseconds,score,limit,source,why\n",
+        format!("{}\n", facecap_core::formats::summary::HEADER).as_bytes(),
     )
     .with_context(|| format!("{}", summary_path.display()))?;
     let mut summary = std::fs::OpenOptions::new()

@@ -57,6 +57,17 @@ enum Deform {
     Idw,
 }
 
+/// What a frame the tracker reported lost does to the puppet.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Lost {
+    /// Keep the pose of the last found frame (the rest pose before the first one).
+    Hold,
+    /// Show the rest pose.
+    Rest,
+    /// Pose it from the lost frame's shape anyway.
+    Pose,
+}
+
 #[derive(Debug, Clone, Copy, ValueEnum)]
 enum View {
     /// From the front (thesis Figure 12.5).
@@ -93,6 +104,11 @@ struct Cli {
     /// Deformer.
     #[arg(long, value_enum, default_value_t = Deform::Rbf)]
     deform: Deform,
+    /// Frames the tracker reported lost (the stream's status, or `summary.csv` beside
+    /// tracked shape files): keep the last found pose, show the rest pose, or pose them
+    /// anyway. Without a `--base`, the first found frame is the neutral.
+    #[arg(long, value_enum, default_value_t = Lost::Hold)]
+    lost: Lost,
     /// Power of the inverse distance for --deform idw (over 0, at most 16: beyond about 8
     /// it is the nearest string alone).
     #[arg(long, default_value_t = 2.0, value_parser = idw_power)]
@@ -264,6 +280,8 @@ fn run(cli: Cli) -> Result<()> {
     // to). A stream is read line by line, so each frame is posed and drawn as it arrives.
     let files = cli.frames.clone();
     let stdin = cli.stdin;
+    // `--lost pose` poses every frame: no summary is read.
+    let read_statuses = cli.lost != Lost::Pose;
     // The stream's frame rate, once its header is read.
     let stream_fps = std::sync::Arc::new(std::sync::OnceLock::<f64>::new());
     let seen_fps = stream_fps.clone();
@@ -286,16 +304,19 @@ fn run(cli: Cli) -> Result<()> {
                 })?;
                 Some(f.context("standard input").map(|f| {
                     let size = f.size.map_or(default_size, |(w, h)| (w as f64, h as f64));
-                    (f.name, f.shape, size)
+                    let lost = f.status == facecap_core::formats::summary::LOST;
+                    (f.name, f.shape, size, lost)
                 }))
             }))
         } else {
+            let mut statuses = Statuses::new(read_statuses);
             Box::new(files.into_iter().enumerate().map(move |(i, p)| {
                 let name = p
                     .file_stem()
                     .map(|s| s.to_string_lossy().into_owned())
                     .unwrap_or_else(|| format!("frame{i}"));
-                Ok((name, read_frame(&p)?, default_size))
+                let lost = statuses.is_lost(&p, &name)?;
+                Ok((name, read_frame(&p)?, default_size, lost))
             }))
         }
     };
@@ -382,6 +403,9 @@ fn run(cli: Cli) -> Result<()> {
         posed: Vec::new(),
         frames: Vec::new(),
         names: Vec::new(),
+        lost: cli.lost,
+        last_found: None,
+        held: 0,
     };
     let preset = match cli.camera {
         View::Frontal => CameraPreset::Frontal,
@@ -498,8 +522,9 @@ fn finish(cli: &Cli, frames: &[Vec<[f32; 3]>], n: usize) -> Result<()> {
 /// Playback rate when neither `--fps` nor the stream gives one.
 const DEFAULT_FPS: f64 = 25.0;
 
-/// A frame of input: name, control shape, the image size its coordinates refer to.
-type Input = (String, Shape3, (f64, f64));
+/// A frame of input: name, control shape, the image size its coordinates refer to, and
+/// whether the tracker reported it lost.
+type Input = (String, Shape3, (f64, f64), bool);
 
 /// The input frames in order.
 type Source<'a> = Box<dyn Iterator<Item = Result<Input>> + 'a>;
@@ -522,6 +547,12 @@ struct Take<'a> {
     posed: Vec<Vector3<f32>>,
     frames: Vec<Vec<[f32; 3]>>,
     names: Vec<String>,
+    /// What a lost frame shows.
+    lost: Lost,
+    /// The last found frame's positions (what `--lost hold` shows).
+    last_found: Option<Vec<[f32; 3]>>,
+    /// Frames shown held or at rest because the tracker lost them.
+    held: usize,
 }
 
 impl Take<'_> {
@@ -534,39 +565,24 @@ impl Take<'_> {
     ) -> Result<usize> {
         let mut n = 0;
         for (i, input) in source.enumerate() {
-            let (name, shape, (w, h)) = input?;
-            // The base is the first frame unless --base gave one.
-            let animator = match &mut self.animator {
-                Some(a) => &*a,
-                slot @ None => {
-                    let (base, (bw, bh), what) = match &self.base {
-                        Some((s, size, what)) => (s, *size, what.clone()),
-                        None => (&shape, (w, h), format!("the first frame ({name})")),
-                    };
-                    let a = Animator::with_alignment(
-                        &self.puppet.l_base,
-                        &to_puppet_axes(base, bw, bh),
-                        facecap_core::procrustes::FitKind::Similarity,
-                        self.align_on.clone(),
-                    )
-                    .with_context(|| format!("base control shape {what}"))?;
-                    slot.insert(a)
+            let (name, shape, (w, h), lost) = input?;
+            let p32 = if lost && self.lost != Lost::Pose {
+                self.held += 1;
+                match (&self.last_found, self.lost) {
+                    (Some(p), Lost::Hold) => p.clone(),
+                    _ => self
+                        .puppet
+                        .mesh
+                        .positions
+                        .iter()
+                        .map(|p| [p.x as f32, p.y as f32, p.z as f32])
+                        .collect(),
                 }
+            } else {
+                let p = self.pose(i, &name, &shape, (w, h))?;
+                self.last_found = Some(p.clone());
+                p
             };
-            let t = animator
-                .translations(&to_puppet_axes(&shape, w, h))
-                .with_context(|| format!("frame {i} ({name})"))?;
-            self.puppet.pose_into(&t, &mut self.posed)?;
-            if let Some(v) = self
-                .posed
-                .iter()
-                .position(|p| !p.iter().all(|c| c.is_finite()))
-            {
-                anyhow::bail!(
-                    "frame {i} ({name}): the deformer moved vertex {v} to a non-finite position"
-                );
-            }
-            let p32: Vec<[f32; 3]> = self.posed.iter().map(|p| [p.x, p.y, p.z]).collect();
             if let (Some(r), Some(dir)) = (self.renderer.as_mut(), &self.out) {
                 r.set_positions(&p32)?;
                 let img = r.render(&self.camera, &self.opts, &(self.overlay_of)(&p32))?;
@@ -592,6 +608,102 @@ impl Take<'_> {
         if n == 0 {
             bail!("no frames");
         }
+        if self.held > 0 {
+            eprintln!(
+                "puppet-render: {} of {n} frames were lost by the tracker: {}",
+                self.held,
+                match (self.lost, self.last_found.is_some()) {
+                    (Lost::Hold, true) => "each shows the last found pose",
+                    (Lost::Hold, false) | (Lost::Rest, _) => "shown at the rest pose",
+                    (Lost::Pose, _) => "posed anyway",
+                }
+            );
+        }
         Ok(n)
+    }
+
+    /// The puppet's positions for frame `i`'s control shape.
+    fn pose(
+        &mut self,
+        i: usize,
+        name: &str,
+        shape: &Shape3,
+        (w, h): (f64, f64),
+    ) -> Result<Vec<[f32; 3]>> {
+        {
+            // The base is the first found frame unless --base gave one.
+            let animator = match &mut self.animator {
+                Some(a) => &*a,
+                slot @ None => {
+                    let (base, (bw, bh), what) = match &self.base {
+                        Some((s, size, what)) => (s, *size, what.clone()),
+                        None => (shape, (w, h), format!("the first frame ({name})")),
+                    };
+                    let a = Animator::with_alignment(
+                        &self.puppet.l_base,
+                        &to_puppet_axes(base, bw, bh),
+                        facecap_core::procrustes::FitKind::Similarity,
+                        self.align_on.clone(),
+                    )
+                    .with_context(|| format!("base control shape {what}"))?;
+                    slot.insert(a)
+                }
+            };
+            let t = animator
+                .translations(&to_puppet_axes(shape, w, h))
+                .with_context(|| format!("frame {i} ({name})"))?;
+            self.puppet.pose_into(&t, &mut self.posed)?;
+        }
+        if let Some(v) = self
+            .posed
+            .iter()
+            .position(|p| !p.iter().all(|c| c.is_finite()))
+        {
+            anyhow::bail!(
+                "frame {i} ({name}): the deformer moved vertex {v} to a non-finite position"
+            );
+        }
+        Ok(self.posed.iter().map(|p| [p.x, p.y, p.z]).collect())
+    }
+}
+
+/// The tracker's verdicts on shape files: `summary.csv` beside them (written by
+/// `aam-track`), read once per folder.
+struct Statuses {
+    read: bool,
+    folders: std::collections::HashMap<PathBuf, std::collections::BTreeMap<String, bool>>,
+}
+
+impl Statuses {
+    fn new(read: bool) -> Self {
+        Statuses {
+            read,
+            folders: Default::default(),
+        }
+    }
+
+    /// Whether the frame `name` of shape file `path` was lost (false without a summary).
+    fn is_lost(&mut self, path: &Path, name: &str) -> Result<bool> {
+        if !self.read {
+            return Ok(false);
+        }
+        let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        if !self.folders.contains_key(&dir) {
+            let summary = dir.join("summary.csv");
+            let map = match std::fs::read_to_string(&summary) {
+                Ok(text) => facecap_core::formats::summary::read(&text)
+                    .map_err(|e| e.in_file(&summary))
+                    .with_context(|| {
+                        "puppet-render reads the tracker's summary.csv beside the shapes for the frames it lost (--lost pose ignores it)"
+                    })?
+                    .into_iter()
+                    .map(|(k, v)| (k, v.is_lost()))
+                    .collect(),
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => Default::default(),
+                Err(e) => return Err(e).with_context(|| format!("cannot read {}", summary.display())),
+            };
+            self.folders.insert(dir.clone(), map);
+        }
+        Ok(self.folders[&dir].get(name).copied().unwrap_or(false))
     }
 }

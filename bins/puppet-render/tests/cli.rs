@@ -320,6 +320,126 @@ fn a_stream_on_stdin_poses_the_puppet_as_the_files_do() {
     );
 }
 
+/// Frames the tracker lost (aam-track's `summary.csv` beside the shapes, or the stream's
+/// status) do not drive the puppet: by default each shows the last found pose (the rest
+/// pose before the first found frame, which is then the neutral); `--lost rest` shows the
+/// rest pose, `--lost pose` poses them anyway.
+#[test]
+fn lost_frames_hold_the_last_found_pose() {
+    use facecap_core::formats::stream::{StreamFrame, StreamWriter};
+    let d = tempfile::tempdir().unwrap();
+    let (obj, strings, lm) = setup(d.path());
+    let take = d.path().join("take");
+    std::fs::create_dir(&take).unwrap();
+    // lost, found (the neutral), lost (a shape far off), found (vertex 21 moved), lost.
+    let lost = [true, false, true, false, true];
+    let mut files = Vec::new();
+    let mut summary = format!("{}\n", facecap_core::formats::summary::HEADER);
+    let mut stream = Vec::new();
+    let mut w = StreamWriter::new(&mut stream, 4, Some("grid-4")).unwrap();
+    for (k, &is_lost) in lost.iter().enumerate() {
+        let mut l = lm.clone();
+        if is_lost {
+            for p in &mut l {
+                p.x += 3.0 * k as f64;
+                p.z -= 2.0;
+            }
+            l[0].y += 4.0;
+        }
+        if k == 3 {
+            l[3].z += 1.0;
+        }
+        let f = take.join(format!("f{k}.asf3d"));
+        write_frame(&f, &l);
+        let status = if is_lost { "lost" } else { "converged" };
+        let why = if is_lost { "no-face" } else { "-" };
+        summary.push_str(&format!("f{k},9,0.1,{status},2.0,0.1,1.9,tracked,{why}\n"));
+        let frame = StreamFrame {
+            name: format!("f{k}"),
+            status: status.into(),
+            reason: is_lost.then(|| why.to_string()),
+            error: 0.01,
+            shape: facecap_core::formats::read_shape(&f).unwrap(),
+            size: None,
+            time: None,
+        };
+        w.frame(&frame, 640, 480).unwrap();
+        files.push(f.display().to_string());
+    }
+    std::fs::write(take.join("summary.csv"), &summary).unwrap();
+    let cache = |policy: &str, name: &str| {
+        let pc2 = d.path().join(format!("{name}.pc2"));
+        let r = ran(bin()
+            .args(pc2_args(&obj, &strings, &pc2))
+            .args(["--lost", policy])
+            .args(&files))
+        .ok();
+        (
+            facecap_puppet::pc2::read_pc2(&pc2).unwrap().frames,
+            r.stderr,
+        )
+    };
+    let rest: Vec<[f32; 3]> = std::fs::read_to_string(&obj)
+        .unwrap()
+        .lines()
+        .filter_map(|l| l.strip_prefix("v "))
+        .map(|l| {
+            let v: Vec<f32> = l.split(' ').map(|x| x.parse().unwrap()).collect();
+            [v[0], v[1], v[2]]
+        })
+        .collect();
+    let (hold, said) = cache("hold", "hold");
+    assert_eq!(hold.len(), 5);
+    assert_eq!(hold[0], rest, "before the first found frame: the rest pose");
+    assert_eq!(hold[2], hold[1]);
+    assert_eq!(hold[4], hold[3]);
+    assert_ne!(hold[3], hold[1], "the found frame 3 moved the puppet");
+    // The neutral is frame 1 (frame 0 was lost): the puppet at frame 1 is at rest.
+    let off = |a: &[[f32; 3]], b: &[[f32; 3]]| {
+        a.iter()
+            .zip(b)
+            .map(|(p, q)| (0..3).map(|i| (p[i] - q[i]).abs()).fold(0.0f32, f32::max))
+            .fold(0.0f32, f32::max)
+    };
+    assert!(off(&hold[1], &rest) < 1e-4, "{}", off(&hold[1], &rest));
+    assert!(
+        said.contains("3 of 5 frames were lost by the tracker"),
+        "{said}"
+    );
+    let (at_rest, _) = cache("rest", "rest");
+    assert_eq!(at_rest[2], rest);
+    assert_eq!(at_rest[3], hold[3]);
+    let (posed, _) = cache("pose", "pose");
+    assert!(
+        off(&posed[2], &posed[1]) > 0.5,
+        "--lost pose poses the lost frame"
+    );
+    // The stream's statuses give the same take as the summary.
+    let from_stream = d.path().join("stream.pc2");
+    let out = facecap_cli::testing::output_with_stdin(
+        bin()
+            .args(pc2_args(&obj, &strings, &from_stream))
+            .arg("--stdin"),
+        &stream,
+    )
+    .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        facecap_puppet::pc2::read_pc2(&from_stream).unwrap().frames,
+        hold
+    );
+    // A damaged summary is named, with the way around it.
+    std::fs::write(take.join("summary.csv"), "frame,status\nf0,lost\n").unwrap();
+    let pc2 = d.path().join("x.pc2");
+    ran(bin().args(pc2_args(&obj, &strings, &pc2)).args(&files))
+        .fails_with(2, "summary.csv: line 1")
+        .says("--lost pose ignores it");
+}
+
 /// The project's own sample puppet (data/puppet: face-synth's procedural head with
 /// facecap-sparse strings) renders a small take: neutral, then the jaw dropped.
 #[test]

@@ -20,6 +20,7 @@
 pub mod asf;
 pub mod pts;
 pub mod stream;
+pub mod summary;
 
 /// A text field for a CSV file (RFC 4180): as it is, or quoted (inner quotes doubled)
 /// when it holds a comma, a quote or a line break, so a file or frame name with a comma
