@@ -25,7 +25,7 @@ use facecap_aam::detection::DetectorSettings;
 use facecap_aam::init::read_init;
 use facecap_aam::track::{TrackSettings, Tracker, draw_overlay};
 use facecap_aam::{AamModel, FitSettings};
-use facecap_capture::{FrameSource, ImageFiles};
+use facecap_capture::{FrameSource, ImageFiles, VideoFile};
 use facecap_core::formats::format_shape;
 use facecap_core::fsutil::{write_atomic, write_atomic_unsynced};
 
@@ -36,9 +36,16 @@ struct Cli {
     /// The model (.amf from aam-build).
     model: PathBuf,
     /// Frames: image folders, files or globs, fitted in the order given (each folder or
-    /// glob in sorted order).
-    #[arg(required = true)]
+    /// glob in sorted order); or one video file (.mp4, .mov, .avi, .mkv, .webm, ...).
+    #[arg(required_unless_present = "video")]
     frames: Vec<String>,
+    /// A video file to track, decoded by the `ffmpeg` program (which must be
+    /// installed); frames are named by their index and timed by the file's frame rate.
+    #[arg(long, value_name = "FILE", conflicts_with = "frames")]
+    video: Option<PathBuf>,
+    /// Track at most the first N frames.
+    #[arg(long, value_name = "N")]
+    max_frames: Option<usize>,
     /// Output folder for one .asf3d per frame and summary.csv.
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
@@ -140,11 +147,29 @@ fn run(cli: &Cli) -> Result<()> {
         );
     }
     let model = AamModel::load(&cli.model)?;
-    let mut source =
-        ImageFiles::new(&cli.frames)?.with_channels(model.settings.channels.frame_channels());
-    if let Some(f) = cli.fps {
-        source = source.with_fps(f).context("--fps")?;
-    }
+    let channels = model.settings.channels.frame_channels();
+    let video = cli.video.clone().or_else(|| match cli.frames.as_slice() {
+        [one] if facecap_capture::is_video(std::path::Path::new(one)) => Some(PathBuf::from(one)),
+        _ => None,
+    });
+    let mut source: Box<dyn FrameSource> = match &video {
+        Some(v) => {
+            if cli.fps.is_some() {
+                anyhow::bail!("--fps is for image files: a video is timed by its own frame rate");
+            }
+            Box::new(VideoFile::open(v, channels, cli.max_frames)?)
+        }
+        None => {
+            let mut s = ImageFiles::new(&cli.frames)?.with_channels(channels);
+            if let Some(f) = cli.fps {
+                s = s.with_fps(f).context("--fps")?;
+            }
+            Box::new(s)
+        }
+    };
+    // The stream's rate: --fps for image files, the file's own for a video.
+    let fps = cli.fps.or_else(|| source.fps());
+    let limit = cli.max_frames.unwrap_or(usize::MAX);
     std::fs::create_dir_all(&cli.out).with_context(|| format!("{}", cli.out.display()))?;
     if let Some(o) = &cli.overlay {
         std::fs::create_dir_all(o).with_context(|| format!("{}", o.display()))?;
@@ -172,7 +197,7 @@ fn run(cli: &Cli) -> Result<()> {
         ..TrackSettings::default()
     };
     let mut tracker = Tracker::new(&model, settings)?;
-    let bar = facecap_cli::progress(source.len_hint().unwrap_or(0) as u64, cli.quiet);
+    let bar = facecap_cli::progress(source.len_hint().unwrap_or(0).min(limit) as u64, cli.quiet);
     // summary.csv grows a row per frame as the frame is done (a row is one write), so
     // that a run that stops early, killed or on a bad frame, leaves a summary of exactly
     // the frames it did, never the previous run's.
@@ -196,7 +221,7 @@ fn run(cli: &Cli) -> Result<()> {
             model.settings.scheme.as_deref(),
         )
         .and_then(|mut w| {
-            if let Some(f) = cli.fps {
+            if let Some(f) = fps {
                 w.fps(f)?;
             }
             Ok(w)
@@ -212,7 +237,7 @@ fn run(cli: &Cli) -> Result<()> {
         None
     };
     let mut first = true;
-    for frame in source.by_ref() {
+    for frame in source.by_ref().take(limit) {
         if gone {
             break;
         }

@@ -170,6 +170,84 @@ fn tracks_frames_and_streams() {
             "{fitter}: mean {mean:.2} px from the truth: {e:.2?}"
         );
     }
+    // The same frames as a lossless video (their grey values, FFV1): tracked through
+    // ffmpeg with --video, the same shapes to a hair; --max-frames stops early.
+    if std::process::Command::new("ffmpeg")
+        .arg("-version")
+        .output()
+        .is_ok()
+    {
+        let raw: Vec<u8> = (0..4)
+            .flat_map(|k| {
+                let p = frames.join(format!("{k:03}.png"));
+                facecap_core::imageops::load_gray8(&p).unwrap().into_raw()
+            })
+            .collect();
+        let raw_path = d.path().join("frames.raw");
+        std::fs::write(&raw_path, raw).unwrap();
+        let video = d.path().join("take.mkv");
+        let out = std::process::Command::new("ffmpeg")
+            .args(["-v", "error", "-y", "-f", "rawvideo", "-pix_fmt", "gray"])
+            .args(["-s", "160x120", "-r", "12.5", "-i"])
+            .arg(&raw_path)
+            .args(["-c:v", "ffv1"])
+            .arg(&video)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let vdir = d.path().join("video");
+        let vs = video.to_str().unwrap();
+        ran(bin().args([
+            mp.to_str().unwrap(),
+            "--video",
+            vs,
+            "--out",
+            vdir.to_str().unwrap(),
+            "-q",
+        ]))
+        .ok();
+        for k in 0..4 {
+            let a = vdir.join(format!("{k:05}.asf3d"));
+            let b = out_dir.join(format!("{k:03}.asf3d"));
+            let e = frame_error(&a, &b);
+            assert!(e < 0.05, "frame {k}: video and PNG fits {e:.3} px apart");
+        }
+        // A video is timed by its own rate; the first N frames.
+        track(&mp, &video, &vdir, &["--fps", "5"]).fails_with(2, "own frame rate");
+        let cut = d.path().join("cut");
+        track(&mp, &video, &cut, &["--max-frames", "2", "-q"]).ok();
+        let rows = std::fs::read_to_string(cut.join("summary.csv")).unwrap();
+        assert_eq!(rows.lines().count(), 3, "{rows}");
+    }
+    // Without ffmpeg on the PATH: one line saying what to install; a missing video is
+    // named.
+    std::fs::write(d.path().join("x.mp4"), b"a video").unwrap();
+    let v2 = d.path().join("v2");
+    let args = [
+        mp.to_str().unwrap(),
+        "--video",
+        "x.mp4",
+        "--out",
+        v2.to_str().unwrap(),
+    ];
+    ran(bin()
+        .env("PATH", "/nonexistent")
+        .args(args)
+        .current_dir(d.path()))
+    .fails_with(2, "ffprobe is not installed")
+    .says("install ffmpeg");
+    let args = [
+        mp.to_str().unwrap(),
+        "--video",
+        "y.mp4",
+        "--out",
+        v2.to_str().unwrap(),
+    ];
+    ran(bin().args(args).current_dir(d.path())).fails_with(2, "y.mp4: no such file");
     track(&mp, &frames, &robust_dir, &["--fitter", "wiberg"])
         .fails_with(2, "one of combined, project-out, combined+project-out");
     track(&mp, &frames, &robust_dir, &["--shape-prior=-1"]).fails_with(2, "at least 0");

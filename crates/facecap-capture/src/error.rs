@@ -50,6 +50,22 @@ pub enum CaptureError {
         /// The tokens looked for.
         tokens: Vec<String>,
     },
+    /// A tool a source runs is not installed.
+    #[error("{tool} is not installed: {hint}")]
+    MissingTool {
+        /// The program.
+        tool: &'static str,
+        /// What it is for and how to install it.
+        hint: &'static str,
+    },
+    /// A video file that cannot be read (the message says why).
+    #[error("{}: {message}", path.display())]
+    Video {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
     /// No right file exists under any rule.
     #[error("no right image: tried {}", tried.join(", "))]
     NoRightImage {

@@ -27,6 +27,8 @@ pub enum FrameOrigin {
     File(PathBuf),
     /// A camera (its device name, e.g. `/dev/video0`).
     Camera(String),
+    /// A video file ([`crate::video`]).
+    Video(PathBuf),
     /// Made in memory (tests, synthetic sources).
     Memory,
 }

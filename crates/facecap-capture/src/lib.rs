@@ -17,9 +17,11 @@ pub mod error;
 pub mod frame;
 pub mod inputs;
 pub mod stereo;
+pub mod video;
 
 pub use decode::{DecodeError, PixelFormat, decode};
 pub use error::CaptureError;
 pub use frame::{Frame, FrameOrigin, FrameSource, ImageFiles};
 pub use inputs::{FileKind, InputError, expand, expand_one};
 pub use stereo::{NamingRule, Paired, StereoFiles, StereoFrame, StereoSource, find_right_file};
+pub use video::{VideoFile, VideoInfo, is_video};
