@@ -23,7 +23,7 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use facecap_aam::detection::DetectorSettings;
 use facecap_aam::init::read_init;
-use facecap_aam::track::{TrackSettings, Tracker, draw_overlay};
+use facecap_aam::track::{FrameStatus, TrackSettings, Tracker, draw_overlay};
 use facecap_aam::{AamModel, FitSettings};
 use facecap_capture::{FrameSource, ImageFiles, VideoFile};
 use facecap_core::formats::format_shape;
@@ -46,6 +46,21 @@ struct Cli {
     /// Track at most the first N frames.
     #[arg(long, value_name = "N")]
     max_frames: Option<usize>,
+    /// Smooth the landmarks over time with the One Euro filter (Casiez et al. 2012), on
+    /// coordinates in units of the face's size, as MediaPipe does; off by default (each
+    /// frame's fit as it is). Frame times come from the source (a video's rate, --fps),
+    /// else 30 a second.
+    #[arg(long)]
+    smooth: bool,
+    /// --smooth: the cutoff at rest, Hz (lower: smoother when still).
+    #[arg(long, value_name = "HZ", default_value_t = 0.05, value_parser = positive)]
+    smooth_min_cutoff: f64,
+    /// --smooth: how fast the cutoff rises with the speed (higher: less lag when moving).
+    #[arg(long, value_name = "BETA", default_value_t = 80.0, value_parser = facecap_cli::non_negative)]
+    smooth_beta: f64,
+    /// --smooth: the cutoff of the speed estimate, Hz.
+    #[arg(long, value_name = "HZ", default_value_t = 1.0, value_parser = positive)]
+    smooth_d_cutoff: f64,
     /// Output folder for one .asf3d per frame and summary.csv.
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
@@ -135,6 +150,9 @@ struct Cli {
     #[arg(long, short)]
     quiet: bool,
 }
+
+/// The frame rate `--smooth` assumes where the frames have no times.
+const DEFAULT_SMOOTHING_FPS: f64 = 30.0;
 
 fn main() -> ExitCode {
     facecap_cli::main("aam-track", || run(&Cli::parse()))
@@ -236,6 +254,14 @@ fn run(cli: &Cli) -> Result<()> {
     } else {
         None
     };
+    let mut smoother = cli.smooth.then(|| {
+        facecap_core::smooth::LandmarkSmoother::new(facecap_core::smooth::OneEuroSettings {
+            min_cutoff: cli.smooth_min_cutoff,
+            beta: cli.smooth_beta,
+            d_cutoff: cli.smooth_d_cutoff,
+        })
+    });
+    let mut last_time: Option<f64> = None;
     let mut first = true;
     for frame in source.by_ref().take(limit) {
         if gone {
@@ -256,8 +282,23 @@ fn run(cli: &Cli) -> Result<()> {
             .track(&frame)
             .with_context(|| format!("frame {}", frame.name))?;
         let (result, status) = (&tracked.fit, tracked.status);
-        let mut rel = result
-            .shape
+        // The shape written: smoothed over time with --smooth (a lost frame is written as
+        // fitted and restarts the filter).
+        let mut shape = result.shape.clone();
+        if let Some(sm) = smoother.as_mut() {
+            if status == FrameStatus::Lost {
+                sm.reset();
+            } else {
+                let t = frame.seconds();
+                let dt = match (t, last_time) {
+                    (Some(t), Some(l)) if t > l => t - l,
+                    _ => 1.0 / fps.unwrap_or(DEFAULT_SMOOTHING_FPS),
+                };
+                last_time = t;
+                sm.smooth(&mut shape.points, dt);
+            }
+        }
+        let mut rel = shape
             .to_relative(w as u32, h as u32)
             .map_err(|e| anyhow::anyhow!("frame {}: {e}", frame.name))?;
         rel.host_image = frame.path().map(std::path::Path::to_path_buf);
@@ -267,7 +308,7 @@ fn run(cli: &Cli) -> Result<()> {
         write_atomic_unsynced(&p, format_shape(&p, &rel)?.as_bytes())
             .with_context(|| format!("{}", p.display()))?;
         if let Some(o) = &cli.overlay {
-            let img = draw_overlay(&frame.image, &result.shape, &model.shape.triangulation);
+            let img = draw_overlay(&frame.image, &shape, &model.shape.triangulation);
             let p = o.join(format!("{}.png", frame.name));
             facecap_core::imageops::save_dynamic(&img.into(), &p)?;
         }

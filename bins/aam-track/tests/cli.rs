@@ -248,6 +248,37 @@ fn tracks_frames_and_streams() {
         v2.to_str().unwrap(),
     ];
     ran(bin().args(args).current_dir(d.path())).fails_with(2, "y.mp4: no such file");
+    // --smooth: with beta 0 the One Euro filter is a plain exponential filter, so frame
+    // 1 is frame 0 moved by alpha of the way to its own fit (frame 0 passes unchanged).
+    let sm = d.path().join("smooth");
+    let args = [
+        "--smooth",
+        "--smooth-beta",
+        "0",
+        "--smooth-min-cutoff",
+        "2",
+        "--fps",
+        "12.5",
+    ];
+    track(&mp, &frames, &sm, &[&args[..], &["-q"]].concat()).ok();
+    let read = |p: std::path::PathBuf| read_shape(&p).unwrap().points;
+    let (p0, p1) = (
+        read(out_dir.join("000.asf3d")),
+        read(out_dir.join("001.asf3d")),
+    );
+    let (s0, s1) = (read(sm.join("000.asf3d")), read(sm.join("001.asf3d")));
+    let a = facecap_core::smooth::alpha(2.0, 0.08);
+    for i in 0..p0.len() {
+        assert!((s0[i] - p0[i]).norm() < 1e-9, "point {i}");
+        let want = p0[i] + a * (p1[i] - p0[i]);
+        assert!(
+            (s1[i] - want).norm() < 1e-6,
+            "point {i}: {:?} {:?}",
+            s1[i],
+            want
+        );
+    }
+    track(&mp, &frames, &sm, &["--smooth-min-cutoff", "0"]).fails_with(2, "--smooth-min-cutoff");
     track(&mp, &frames, &robust_dir, &["--fitter", "wiberg"])
         .fails_with(2, "one of combined, project-out, combined+project-out");
     track(&mp, &frames, &robust_dir, &["--shape-prior=-1"]).fails_with(2, "at least 0");

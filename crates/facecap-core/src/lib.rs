@@ -30,6 +30,7 @@ pub mod rng;
 pub mod scheme;
 pub mod shape;
 pub mod shared;
+pub mod smooth;
 pub mod triangulation;
 pub mod warp;
 
