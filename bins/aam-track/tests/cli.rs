@@ -183,22 +183,8 @@ fn tracks_frames_and_streams() {
                 facecap_core::imageops::load_gray8(&p).unwrap().into_raw()
             })
             .collect();
-        let raw_path = d.path().join("frames.raw");
-        std::fs::write(&raw_path, raw).unwrap();
         let video = d.path().join("take.mkv");
-        let out = std::process::Command::new("ffmpeg")
-            .args(["-v", "error", "-y", "-f", "rawvideo", "-pix_fmt", "gray"])
-            .args(["-s", "160x120", "-r", "12.5", "-i"])
-            .arg(&raw_path)
-            .args(["-c:v", "ffv1"])
-            .arg(&video)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        facecap_capture::write_grey_video(&video, 160, 120, 12.5, &raw).unwrap();
         let vdir = d.path().join("video");
         let vs = video.to_str().unwrap();
         ran(bin().args([
@@ -227,27 +213,22 @@ fn tracks_frames_and_streams() {
     // named.
     std::fs::write(d.path().join("x.mp4"), b"a video").unwrap();
     let v2 = d.path().join("v2");
-    let args = [
-        mp.to_str().unwrap(),
-        "--video",
-        "x.mp4",
-        "--out",
-        v2.to_str().unwrap(),
-    ];
+    let video_args = |name: &'static str| {
+        [
+            mp.to_str().unwrap(),
+            "--video",
+            name,
+            "--out",
+            v2.to_str().unwrap(),
+        ]
+    };
     ran(bin()
         .env("PATH", "/nonexistent")
-        .args(args)
+        .args(video_args("x.mp4"))
         .current_dir(d.path()))
     .fails_with(2, "ffprobe is not installed")
     .says("install ffmpeg");
-    let args = [
-        mp.to_str().unwrap(),
-        "--video",
-        "y.mp4",
-        "--out",
-        v2.to_str().unwrap(),
-    ];
-    ran(bin().args(args).current_dir(d.path())).fails_with(2, "y.mp4: no such file");
+    ran(bin().args(video_args("y.mp4")).current_dir(d.path())).fails_with(2, "y.mp4: no such file");
     // --smooth: with beta 0 the One Euro filter is a plain exponential filter, so frame
     // 1 is frame 0 moved by alpha of the way to its own fit (frame 0 passes unchanged).
     let sm = d.path().join("smooth");

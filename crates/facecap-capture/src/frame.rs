@@ -90,7 +90,7 @@ pub trait FrameSource: Iterator<Item = Result<Frame, CaptureError>> {
 }
 
 /// The checked frame rate: finite and positive.
-fn check_fps(fps: f64) -> Result<f64, CaptureError> {
+pub(crate) fn check_fps(fps: f64) -> Result<f64, CaptureError> {
     if fps.is_finite() && fps > 0.0 {
         Ok(fps)
     } else {

@@ -24,4 +24,4 @@ pub use error::CaptureError;
 pub use frame::{Frame, FrameOrigin, FrameSource, ImageFiles};
 pub use inputs::{FileKind, InputError, expand, expand_one};
 pub use stereo::{NamingRule, Paired, StereoFiles, StereoFrame, StereoSource, find_right_file};
-pub use video::{VideoFile, VideoInfo, is_video};
+pub use video::{VideoFile, VideoInfo, is_video, write_grey_video};

@@ -134,6 +134,60 @@ fn video_error(path: &Path, message: &str) -> CaptureError {
     }
 }
 
+/// Writes `frames` (grey, `width × height` bytes each, one after the other) as a
+/// lossless video (FFV1) at `fps` frames a second through `ffmpeg`: recorded takes and
+/// test fixtures that [`VideoFile`] reads back exactly. The raw pictures are handed over
+/// through a temporary file beside `path`, removed afterwards.
+pub fn write_grey_video(
+    path: &Path,
+    width: usize,
+    height: usize,
+    fps: f64,
+    frames: &[u8],
+) -> Result<(), CaptureError> {
+    if width == 0
+        || height == 0
+        || frames.is_empty()
+        || !frames.len().is_multiple_of(width * height)
+    {
+        return Err(video_error(
+            path,
+            &format!(
+                "{} bytes are not whole {width}x{height} grey frames",
+                frames.len()
+            ),
+        ));
+    }
+    let fps = crate::frame::check_fps(fps)?;
+    let raw = path.with_extension("raw.tmp");
+    std::fs::write(&raw, frames).map_err(|e| video_error(&raw, &format!("cannot write: {e}")))?;
+    let out = Command::new("ffmpeg")
+        .args([
+            "-nostdin", "-v", "error", "-y", "-f", "rawvideo", "-pix_fmt", "gray",
+        ])
+        .args([
+            "-s",
+            &format!("{width}x{height}"),
+            "-r",
+            &fps.to_string(),
+            "-i",
+        ])
+        .arg(&raw)
+        .args(["-c:v", "ffv1"])
+        .arg(path)
+        .stdin(Stdio::null())
+        .output();
+    let _ = std::fs::remove_file(&raw);
+    let out = out.map_err(|e| match e.kind() {
+        std::io::ErrorKind::NotFound => missing("ffmpeg"),
+        _ => video_error(path, &format!("cannot run ffmpeg: {e}")),
+    })?;
+    if !out.status.success() {
+        return Err(video_error(path, &first_line(&out.stderr, "ffmpeg failed")));
+    }
+    Ok(())
+}
+
 /// The frames of a video file, in order (see the module documentation).
 #[derive(Debug)]
 pub struct VideoFile {

@@ -7,7 +7,7 @@
 use std::path::Path;
 use std::process::Command;
 
-use facecap_capture::{CaptureError, FrameSource, VideoFile};
+use facecap_capture::{CaptureError, FrameSource, VideoFile, write_grey_video};
 use facecap_core::frame_image::{Channels, FrameImage};
 
 fn have_ffmpeg() -> bool {
@@ -30,21 +30,7 @@ fn lossless_video(path: &Path, n: usize) {
     let raw: Vec<u8> = (0..n)
         .flat_map(|k| (0..h).flat_map(move |y| (0..w).map(move |x| pixel(k, x, y))))
         .collect();
-    let raw_path = path.with_extension("raw");
-    std::fs::write(&raw_path, raw).unwrap();
-    let out = Command::new("ffmpeg")
-        .args(["-v", "error", "-y", "-f", "rawvideo", "-pix_fmt", "gray"])
-        .args(["-s", "64x48", "-r", "12.5", "-i"])
-        .arg(&raw_path)
-        .args(["-c:v", "ffv1"])
-        .arg(path)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    write_grey_video(path, w, h, 12.5, &raw).unwrap();
 }
 
 #[test]
@@ -109,6 +95,9 @@ fn a_lossless_video_reads_back_exactly() {
     );
     let e = VideoFile::open(&d.path().join("gone.mp4"), Channels::Grey, None).unwrap_err();
     assert!(e.to_string().contains("gone.mp4: no such file"), "{e}");
+    // Frames that are not whole pictures are refused before ffmpeg runs.
+    let e = write_grey_video(&d.path().join("odd.mkv"), 64, 48, 12.5, &[0; 100]).unwrap_err();
+    assert!(e.to_string().contains("not whole 64x48 grey frames"), "{e}");
 }
 
 #[test]
