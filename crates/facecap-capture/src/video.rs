@@ -137,7 +137,8 @@ fn video_error(path: &Path, message: &str) -> CaptureError {
 /// Writes `frames` (grey, `width × height` bytes each, one after the other) as a
 /// lossless video (FFV1) at `fps` frames a second through `ffmpeg`: recorded takes and
 /// test fixtures that [`VideoFile`] reads back exactly. The raw pictures are handed over
-/// through a temporary file beside `path`, removed afterwards.
+/// through a temporary file beside `path`, and ffmpeg writes a temporary video there
+/// that replaces `path` only once it is complete (both removed on failure).
 pub fn write_grey_video(
     path: &Path,
     width: usize,
@@ -161,6 +162,12 @@ pub fn write_grey_video(
     let fps = crate::frame::check_fps(fps)?;
     let raw = path.with_extension("raw.tmp");
     std::fs::write(&raw, frames).map_err(|e| video_error(&raw, &format!("cannot write: {e}")))?;
+    // The temporary video keeps the extension: ffmpeg picks the container by it.
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let partial = path.with_file_name(format!(".part{}.{name}", std::process::id()));
     let out = Command::new("ffmpeg")
         .args([
             "-nostdin", "-v", "error", "-y", "-f", "rawvideo", "-pix_fmt", "gray",
@@ -174,18 +181,25 @@ pub fn write_grey_video(
         ])
         .arg(&raw)
         .args(["-c:v", "ffv1"])
-        .arg(path)
+        .arg(&partial)
         .stdin(Stdio::null())
         .output();
     let _ = std::fs::remove_file(&raw);
+    let ok = out.as_ref().is_ok_and(|o| o.status.success());
+    if !ok {
+        let _ = std::fs::remove_file(&partial);
+    }
     let out = out.map_err(|e| match e.kind() {
         std::io::ErrorKind::NotFound => missing("ffmpeg"),
         _ => video_error(path, &format!("cannot run ffmpeg: {e}")),
     })?;
-    if !out.status.success() {
+    if !ok {
         return Err(video_error(path, &first_line(&out.stderr, "ffmpeg failed")));
     }
-    Ok(())
+    std::fs::rename(&partial, path).map_err(|e| {
+        let _ = std::fs::remove_file(&partial);
+        video_error(path, &format!("cannot write: {e}"))
+    })
 }
 
 /// The frames of a video file, in order (see the module documentation).

@@ -46,6 +46,12 @@ fn a_lossless_video_reads_back_exactly() {
         return;
     }
     lossless_video(&path, 6);
+    // Written whole, then renamed: nothing but the video is left in the folder.
+    let left: Vec<_> = std::fs::read_dir(d.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(left, [std::ffi::OsString::from("take.mkv")]);
     let mut v = VideoFile::open(&path, Channels::Grey, None).unwrap();
     assert_eq!((v.info().width, v.info().height), (64, 48));
     assert_eq!(v.fps(), Some(12.5));
