@@ -5,11 +5,39 @@
 //! reported lost. The ICT-FaceKit head runs when `../shared/data/ict-facekit` is there
 //! (skipped with a message otherwise).
 
-use facecap_e2e::{EXPRESSIONS, binary, pixel_points, read_shape, run_tool, track_independent};
-use std::path::Path;
+use facecap_e2e::{
+    EXPRESSIONS, WeightRecovery, binary, pixel_points, read_shape, run_tool, track_independent,
+    weight_recovery,
+};
+use std::path::{Path, PathBuf};
 
 /// The demo's bound (measured: procedural head 1.7-3.0 px, ICT head 0.8-1.7 px).
 const FITTED_PX: f64 = 5.0;
+
+/// Bounds on the held-out subject's ARKit weights ([`weights`]): mean absolute error
+/// from the true shapes, from the tracked shapes, and the share of the recipes' strong
+/// weights (over 0.3) solved above 0.15 in both.
+struct WeightBounds {
+    truth_mae: f64,
+    tracked_mae: f64,
+    recovered: f64,
+}
+
+/// Measured: true shapes MAE 0.101, 26 of 35 recovered; tracked 0.108, 22 of 35. The
+/// procedural head's expressions are not made from the ICT basis: the honest case.
+const PROCEDURAL_WEIGHTS: WeightBounds = WeightBounds {
+    truth_mae: 0.12,
+    tracked_mae: 0.13,
+    recovered: 0.6,
+};
+/// Measured: true shapes MAE 0.061, 28 of 35 recovered; tracked 0.098, 30 of 35 (from
+/// face-synth's true 3D points instead of the `.asf3d` training shapes: 0.032; see
+/// BENCHMARKS.md "ARKit weights").
+const ICT_WEIGHTS: WeightBounds = WeightBounds {
+    truth_mae: 0.075,
+    tracked_mae: 0.115,
+    recovered: 0.75,
+};
 
 fn s(p: &Path) -> &str {
     p.to_str().expect("temporary paths are UTF-8")
@@ -22,6 +50,8 @@ fn held_out(
     synth_args: &[&str],
     depth_range: &str,
     aam_args: &[&str],
+    head: &str,
+    bounds: &WeightBounds,
 ) -> Vec<(String, f64, String)> {
     let db = root.join("db");
     let mut args = vec!["--out", s(&db), "--seed", "1", "--subjects", "4", "-q"];
@@ -69,6 +99,9 @@ fn held_out(
     let track = root.join("track");
     let frames = format!("{}/s03_*.left.png", s(&db.join("faces")));
     track_independent(&model, &frames, &track);
+    // ARKit weights of the held-out subject against the recipes (needs the ICT head as
+    // the basis).
+    weights(&db, &track, head, bounds);
     let summary = std::fs::read_to_string(track.join("summary.csv")).expect("summary.csv");
     EXPRESSIONS
         .iter()
@@ -93,6 +126,48 @@ fn held_out(
         .collect()
 }
 
+/// The held-out subject's ARKit weights from face-synth's true training shapes and from
+/// the tracked shapes (each against its own neutral), printed and held to bounds a little
+/// above what was measured; skipped without the ICT-FaceKit head.
+fn weights(db: &Path, track: &Path, head: &str, bounds: &WeightBounds) {
+    let ict = facecap_core::shared::data_dir().join("ict-facekit");
+    if !ict.join("blendshapes.tar.gz").is_file() {
+        eprintln!("weights skipped: {} is missing", ict.display());
+        return;
+    }
+    let files = |dir: &Path, suffix: &str| -> Vec<PathBuf> {
+        EXPRESSIONS
+            .iter()
+            .map(|e| dir.join(format!("s03_{e}{suffix}")))
+            .collect()
+    };
+    let faces = db.join("faces");
+    let truth = weight_recovery(
+        db,
+        &faces.join("s03_neutral.asf3d"),
+        &files(&faces, ".asf3d"),
+        &[],
+    );
+    let tracked = weight_recovery(
+        db,
+        &track.join("s03_neutral.left.asf3d"),
+        &files(track, ".left.asf3d"),
+        &[],
+    );
+    eprintln!(
+        "{head}, ARKit weights of held-out s03: from the true shapes {truth}; tracked {tracked}"
+    );
+    let bound = |r: &WeightRecovery, mae: f64, what: &str| {
+        assert!(r.mae < mae, "{head}, {what}: {r}");
+        assert!(
+            r.recovered as f64 >= bounds.recovered * r.strong as f64,
+            "{head}, {what}: {r}"
+        );
+    };
+    bound(&truth, bounds.truth_mae, "from the true shapes");
+    bound(&tracked, bounds.tracked_mae, "from the tracked shapes");
+}
+
 fn check(head: &str, results: &[(String, f64, String)]) {
     let line: Vec<String> = results
         .iter()
@@ -115,7 +190,14 @@ fn check(head: &str, results: &[(String, f64, String)]) {
 fn demo_held_out_expressions_are_all_fitted_procedural_head() {
     let tmp = tempfile::tempdir().expect("temporary folder");
     // data/demo.mk: AAM_ARGS ?= --channels grey for the procedural head.
-    let r = held_out(tmp.path(), &[], "320:700", &["--channels", "grey"]);
+    let r = held_out(
+        tmp.path(),
+        &[],
+        "320:700",
+        &["--channels", "grey"],
+        "procedural head",
+        &PROCEDURAL_WEIGHTS,
+    );
     check("procedural head", &r);
 }
 
@@ -135,6 +217,8 @@ fn demo_held_out_expressions_are_all_fitted_ict_head() {
         &["--head", "ict", "--ict-dir", s(&ict)],
         "300:900",
         &[],
+        "ICT head",
+        &ICT_WEIGHTS,
     );
     check("ICT head", &r);
 }

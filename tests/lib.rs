@@ -313,3 +313,109 @@ mod tests {
         binary("no-such-facecap-tool");
     }
 }
+
+/// How well solved ARKit weights match face-synth's recipes: the mean absolute error over
+/// the observed shapes, and of the weights a recipe sets above 0.3, how many were solved
+/// above 0.15 (the recovery measure).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WeightRecovery {
+    /// Mean absolute weight error over frames × observed shapes.
+    pub mae: f64,
+    /// Recipe weights above 0.3 solved above 0.15.
+    pub recovered: usize,
+    /// Recipe weights above 0.3.
+    pub strong: usize,
+}
+
+impl std::fmt::Display for WeightRecovery {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "MAE {:.3}, {} of {} strong weights recovered",
+            self.mae, self.recovered, self.strong
+        )
+    }
+}
+
+/// Runs `blendshape-solve --json` on `frames` with `base` as the neutral (no temporal
+/// prior: the frames are separate photos) and compares each frame's weights with the
+/// recipe in face-synth's `faces/<item>.gt.json` (`item` the frame name up to its first
+/// `.`). `extra` goes on the command line.
+pub fn weight_recovery(
+    db: &Path,
+    base: &Path,
+    frames: &[PathBuf],
+    extra: &[&str],
+) -> WeightRecovery {
+    static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let json = std::env::temp_dir().join(format!(
+        "facecap-weights-{}-{}.json",
+        std::process::id(),
+        CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+    ));
+    let text = |p: &Path| p.to_str().expect("test paths are UTF-8").to_string();
+    let mut args = vec![
+        "--base".to_string(),
+        text(base),
+        "--json".into(),
+        text(&json),
+        "--temporal".into(),
+        "0".into(),
+        "-q".into(),
+    ];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    args.extend(frames.iter().map(|p| text(p)));
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    run_tool(&binary("blendshape-solve"), &args);
+    let out: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect("weights JSON"))
+            .expect("weights JSON parses");
+    let _ = std::fs::remove_file(&json);
+    let names: Vec<&str> = out["shapes"]
+        .as_array()
+        .expect("shapes")
+        .iter()
+        .map(|v| v.as_str().expect("name"))
+        .collect();
+    let unobserved: Vec<&str> = out["unobserved"]
+        .as_array()
+        .expect("unobserved")
+        .iter()
+        .map(|v| v.as_str().expect("name"))
+        .collect();
+    let (mut err, mut n, mut recovered, mut strong) = (0.0, 0usize, 0, 0);
+    for f in out["frames"].as_array().expect("frames") {
+        let frame = f["frame"].as_str().expect("frame name");
+        let item = frame.split('.').next().unwrap_or(frame);
+        let gt: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(db.join("faces").join(format!("{item}.gt.json")))
+                .expect("gt.json"),
+        )
+        .expect("gt.json parses");
+        let recipe: std::collections::BTreeMap<String, f64> = gt["item"]["weights"]
+            .as_object()
+            .expect("recipe weights")
+            .iter()
+            .map(|(k, v)| (k.clone(), v.as_f64().expect("weight")))
+            .collect();
+        let truth = facecap_puppet::arkit::arkit_from_ict_weights(&recipe);
+        let got = f["weights"].as_array().expect("weights");
+        for (k, name) in names.iter().enumerate() {
+            if unobserved.contains(name) {
+                continue;
+            }
+            let w = got[k].as_f64().expect("weight");
+            err += (w - truth[k]).abs();
+            n += 1;
+            if truth[k] > 0.3 {
+                strong += 1;
+                recovered += usize::from(w > 0.15);
+            }
+        }
+    }
+    WeightRecovery {
+        mae: err / n.max(1) as f64,
+        recovered,
+        strong,
+    }
+}

@@ -667,18 +667,18 @@ impl Take<'_> {
     }
 }
 
-/// The tracker's verdicts on shape files: `summary.csv` beside them (written by
-/// `aam-track`), read once per folder.
+/// The tracker's verdicts on shape files (`summary.csv` beside them, written by
+/// `aam-track`), unless `--lost pose` needs none.
 struct Statuses {
     read: bool,
-    folders: std::collections::HashMap<PathBuf, std::collections::BTreeMap<String, bool>>,
+    verdicts: facecap_core::formats::summary::Verdicts,
 }
 
 impl Statuses {
     fn new(read: bool) -> Self {
         Statuses {
             read,
-            folders: Default::default(),
+            verdicts: Default::default(),
         }
     }
 
@@ -687,23 +687,8 @@ impl Statuses {
         if !self.read {
             return Ok(false);
         }
-        let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-        if !self.folders.contains_key(&dir) {
-            let summary = dir.join("summary.csv");
-            let map = match std::fs::read_to_string(&summary) {
-                Ok(text) => facecap_core::formats::summary::read(&text)
-                    .map_err(|e| e.in_file(&summary))
-                    .with_context(|| {
-                        "puppet-render reads the tracker's summary.csv beside the shapes for the frames it lost (--lost pose ignores it)"
-                    })?
-                    .into_iter()
-                    .map(|(k, v)| (k, v.is_lost()))
-                    .collect(),
-                Err(e) if e.kind() == std::io::ErrorKind::NotFound => Default::default(),
-                Err(e) => return Err(e).with_context(|| format!("cannot read {}", summary.display())),
-            };
-            self.folders.insert(dir.clone(), map);
-        }
-        Ok(self.folders[&dir].get(name).copied().unwrap_or(false))
+        self.verdicts.is_lost(path, name).with_context(|| {
+            "puppet-render reads the tracker's summary.csv beside the shapes for the frames it lost (--lost pose ignores it)"
+        })
     }
 }

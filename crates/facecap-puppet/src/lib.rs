@@ -49,6 +49,7 @@
 //! ```
 
 pub mod animate;
+pub mod arkit;
 pub mod ict;
 pub mod pc2;
 pub mod rbf;

@@ -134,6 +134,68 @@ pub fn read(text: &str) -> Result<BTreeMap<String, FrameStatus>, FormatError> {
     Ok(out)
 }
 
+/// Why [`Verdicts::is_lost`] failed.
+#[derive(Debug, thiserror::Error)]
+pub enum VerdictError {
+    /// The summary exists but cannot be read.
+    #[error("cannot read {}: {source}", path.display())]
+    Read {
+        /// The summary.
+        path: std::path::PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The summary is malformed (the error names it and the line).
+    #[error(transparent)]
+    Format(#[from] FormatError),
+}
+
+/// The tracker's verdicts on shape files: the `summary.csv` beside them, read once per
+/// folder. A folder without one has no lost frames.
+#[derive(Debug, Default)]
+pub struct Verdicts {
+    folders: std::collections::HashMap<std::path::PathBuf, BTreeMap<String, bool>>,
+}
+
+impl Verdicts {
+    /// No folder read yet.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Whether the frame `name` of the shape file `path` was reported lost.
+    pub fn is_lost(&mut self, path: &std::path::Path, name: &str) -> Result<bool, VerdictError> {
+        let dir = path
+            .parent()
+            .map(std::path::Path::to_path_buf)
+            .unwrap_or_default();
+        if !self.folders.contains_key(&dir) {
+            let summary = dir.join("summary.csv");
+            let map = match std::fs::read_to_string(&summary) {
+                Ok(text) => read(&text)
+                    .map_err(|e| e.in_file(&summary))?
+                    .into_iter()
+                    .map(|(k, v)| (k, v.is_lost()))
+                    .collect(),
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => BTreeMap::new(),
+                Err(source) => {
+                    return Err(VerdictError::Read {
+                        path: summary,
+                        source,
+                    });
+                }
+            };
+            self.folders.insert(dir.clone(), map);
+        }
+        Ok(self
+            .folders
+            .get(&dir)
+            .and_then(|m| m.get(name))
+            .copied()
+            .unwrap_or(false))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,0 +1,267 @@
+//! `blendshape-solve`: ARKit blendshape weights from tracked 3D landmarks.
+//!
+//! ```text
+//! blendshape-solve --csv take.csv TRACK/*.asf3d
+//! aam-track MODEL --stdout FRAMES | blendshape-solve --stdin --json take.json
+//! ```
+//!
+//! Reads control shapes (`.asf3d` files, with the tracker's `summary.csv` beside them,
+//! or with `--stdin` the `aam-track --stdout` stream), takes `--base FILE` or the first
+//! frame the tracker found as the actor's neutral, and solves every frame's 52 ARKit
+//! weights and head rotation against the ICT-FaceKit head's expression shapes
+//! (`facecap_puppet::arkit`; the kit is read from `--ict-dir`, by default
+//! `../shared/data/ict-facekit`). Shapes the scheme's landmarks cannot see are 0 and
+//! listed on standard error and in the JSON. `--csv` writes one row a frame (the
+//! shapes in ARKit's order, then head yaw, pitch, roll in degrees and the fit's residual),
+//! `--json` the same with the metadata. A frame the tracker lost keeps the last found
+//! frame's weights (`--lost hold`, the default), goes to rest (`rest`) or is solved
+//! anyway (`pose`).
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, ValueEnum};
+use facecap_core::formats::stream::StreamReader;
+use facecap_core::shape::Shape3;
+use facecap_puppet::arkit::{
+    ExpressionBasis, Solver, SolverSettings, TakeRow, ict_strings, take_csv, take_json,
+};
+use facecap_puppet::{Strings, to_puppet_axes};
+use nalgebra::Vector3;
+use std::path::{Path, PathBuf};
+
+/// What a frame the tracker reported lost gets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Lost {
+    /// The weights and head pose of the last found frame (rest before the first one).
+    Hold,
+    /// Every weight 0 and the neutral head pose.
+    Rest,
+    /// Solved from the lost frame's shape anyway.
+    Pose,
+}
+
+/// ARKit blendshape weights and head pose from tracked 3D landmarks.
+#[derive(Debug, Parser)]
+#[command(version, about)]
+struct Cli {
+    /// Control shapes (.asf3d), in take order.
+    frames: Vec<PathBuf>,
+    /// Read the aam-track stream from standard input instead of FRAMES.
+    #[arg(long)]
+    stdin: bool,
+    /// The actor's neutral control shape (default: the first frame the tracker found).
+    #[arg(long)]
+    base: Option<PathBuf>,
+    /// Image size the control shapes' relative coordinates refer to, WxH (`.asf3d`
+    /// files, `--base`, streams older than v3).
+    #[arg(long, default_value = "640x480")]
+    image_size: String,
+    /// Frames the tracker reported lost (the stream's status, or `summary.csv` beside
+    /// the shape files).
+    #[arg(long, value_enum, default_value_t = Lost::Hold)]
+    lost: Lost,
+    /// The ICT-FaceKit folder (generic_neutral_mesh.obj, blendshapes.tar.gz) [default:
+    /// ict-facekit in the shared data folder, ../shared/data or $FACECAP_SHARED].
+    #[arg(long)]
+    ict_dir: Option<PathBuf>,
+    /// Landmark scheme of the control shapes [default: facecap-sparse for 36 points,
+    /// ibug-68 for 68].
+    #[arg(long)]
+    scheme: Option<String>,
+    /// Strings tying the scheme's landmarks to ICT head vertices [default: built in for
+    /// facecap-sparse and ibug-68].
+    #[arg(long)]
+    strings: Option<PathBuf>,
+    /// Write the weights as CSV.
+    #[arg(long)]
+    csv: Option<PathBuf>,
+    /// Write the weights and the metadata as JSON.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// A shape's gain, NAME=FACTOR (repeatable; weights are clamped to 1 after it).
+    #[arg(long, value_name = "NAME=FACTOR")]
+    gain: Vec<String>,
+    /// L1 prior on the weights (fraction of the basis's mean squared norm).
+    #[arg(long, default_value_t = SolverSettings::default().sparsity, value_parser = facecap_cli::non_negative)]
+    sparsity: f64,
+    /// Prior towards the previous frame's weights (same units).
+    #[arg(long, default_value_t = SolverSettings::default().temporal, value_parser = facecap_cli::non_negative)]
+    temporal: f64,
+    /// Ridge on the weights (same units).
+    #[arg(long, default_value_t = SolverSettings::default().ridge, value_parser = facecap_cli::non_negative)]
+    ridge: f64,
+    /// No notes on standard error.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+fn main() -> std::process::ExitCode {
+    facecap_cli::main("blendshape-solve", || run(Cli::parse()))
+}
+
+/// A frame as it comes: name, shape, the image size its relative coordinates refer to,
+/// whether the tracker lost it.
+type Frame = (String, Shape3, (f64, f64), bool);
+
+fn run(cli: Cli) -> Result<()> {
+    if cli.csv.is_none() && cli.json.is_none() {
+        bail!("nothing to do: give --csv FILE and/or --json FILE");
+    }
+    if cli.stdin != cli.frames.is_empty() {
+        bail!("give either control shapes (FRAMES...) or --stdin");
+    }
+    let (iw, ih) = facecap_cli::parse_size(&cli.image_size, "--image-size")?;
+    let default_size = (iw as f64, ih as f64);
+    let frames = read_frames(&cli, default_size)?;
+    let Some(n_points) = frames.first().map(|f| f.1.points.len()) else {
+        bail!("the stream holds no frames");
+    };
+    let dir = cli
+        .ict_dir
+        .clone()
+        .unwrap_or_else(|| facecap_core::shared::data_dir().join("ict-facekit"));
+    for f in ["generic_neutral_mesh.obj", "blendshapes.tar.gz"] {
+        if !dir.join(f).is_file() {
+            bail!(
+                "{} not found: the weights are solved against the ICT-FaceKit head (github.com/ICT-VGL/ICT-FaceKit, MIT); point --ict-dir at its folder or {} at a shared data folder that holds ict-facekit/",
+                dir.join(f).display(),
+                facecap_core::shared::SHARED_ENV
+            );
+        }
+    }
+    let strings = match &cli.strings {
+        Some(p) => Strings::read(p).context("--strings")?,
+        None => {
+            let scheme = match (&cli.scheme, n_points) {
+                (Some(s), _) => s.clone(),
+                (None, 36) => "facecap-sparse".into(),
+                (None, 68) => "ibug-68".into(),
+                (None, n) => bail!(
+                    "control shapes of {n} points: give --scheme, or --strings for the ICT head"
+                ),
+            };
+            ict_strings(&dir, &scheme).with_context(|| format!("--scheme {scheme}"))?
+        }
+    };
+    if strings.len() != n_points {
+        bail!(
+            "the control shapes have {n_points} points, the strings for the ICT head {}",
+            strings.len()
+        );
+    }
+    let basis = ExpressionBasis::from_ict(&dir, &strings).context("the ICT-FaceKit head")?;
+    let unobserved: Vec<String> = basis.unobserved().iter().map(|s| s.to_string()).collect();
+    if !cli.quiet && !unobserved.is_empty() {
+        eprintln!(
+            "blendshape-solve: the landmarks cannot see {} (reported as 0)",
+            unobserved.join(", ")
+        );
+    }
+    let settings = SolverSettings {
+        sparsity: cli.sparsity,
+        temporal: cli.temporal,
+        ridge: cli.ridge,
+        ..Default::default()
+    };
+    let neutral: Vec<Vector3<f64>> = match &cli.base {
+        Some(p) => puppet_points(&read_frame(p)?, default_size),
+        None => match frames.iter().find(|f| !f.3) {
+            Some(f) => puppet_points(&f.1, f.2),
+            None => bail!("every frame is lost: give the neutral as --base FILE"),
+        },
+    };
+    let mut solver = Solver::new(basis, &neutral, settings).context("the neutral shape")?;
+    for g in &cli.gain {
+        let (name, v) = g
+            .split_once('=')
+            .with_context(|| format!("--gain {g}: expected NAME=FACTOR"))?;
+        let v = facecap_cli::non_negative(v).map_err(|e| anyhow::anyhow!("--gain {g}: {e}"))?;
+        let k = solver
+            .basis()
+            .names
+            .iter()
+            .position(|n| n == name)
+            .with_context(|| format!("--gain {g}: no shape named '{name}' (ARKit's names)"))?;
+        solver.gains[k] = v;
+    }
+    let shapes = solver.basis().len();
+    let mut rows: Vec<TakeRow> = Vec::with_capacity(frames.len());
+    for (name, shape, size, lost) in frames {
+        if shape.points.len() != n_points {
+            bail!(
+                "frame {name}: {} points, the take's first frame {n_points}",
+                shape.points.len()
+            );
+        }
+        let row = if lost && cli.lost != Lost::Pose {
+            solver.reset();
+            match (cli.lost, rows.iter().rev().find(|r| !r.lost)) {
+                (Lost::Hold, Some(last)) => TakeRow {
+                    name,
+                    lost: true,
+                    ..last.clone()
+                },
+                _ => TakeRow::rest(name, true, shapes),
+            }
+        } else {
+            let s = solver
+                .solve(&puppet_points(&shape, size))
+                .with_context(|| format!("frame {name}"))?;
+            TakeRow::solved(name, lost, &s)
+        };
+        rows.push(row);
+    }
+    if let Some(p) = &cli.csv {
+        facecap_core::fsutil::write_atomic(p, take_csv(&solver.basis().names, &rows).as_bytes())
+            .with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    if let Some(p) = &cli.json {
+        let text = serde_json::to_string_pretty(&take_json(solver.basis(), &rows))?;
+        facecap_core::fsutil::write_atomic(p, text.as_bytes())
+            .with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    if !cli.quiet {
+        let lost = rows.iter().filter(|r| r.lost).count();
+        eprintln!(
+            "blendshape-solve: {} frames ({lost} lost), {} shapes solved",
+            rows.len(),
+            shapes - unobserved.len()
+        );
+    }
+    Ok(())
+}
+
+fn read_frame(path: &Path) -> Result<Shape3> {
+    facecap_core::formats::read_shape(path)
+        .with_context(|| format!("control shape {}", path.display()))
+}
+
+fn puppet_points(shape: &Shape3, (w, h): (f64, f64)) -> Vec<Vector3<f64>> {
+    to_puppet_axes(shape, w, h).points
+}
+
+/// Every frame of the take, with the tracker's verdicts.
+fn read_frames(cli: &Cli, default_size: (f64, f64)) -> Result<Vec<Frame>> {
+    let mut out = Vec::new();
+    if cli.stdin {
+        for f in StreamReader::new(std::io::stdin().lock()) {
+            let f = f.context("standard input")?;
+            let size = f.size.map_or(default_size, |(w, h)| (w as f64, h as f64));
+            let lost = f.status == facecap_core::formats::summary::LOST;
+            out.push((f.name, f.shape, size, lost));
+        }
+    } else {
+        let mut verdicts = facecap_core::formats::summary::Verdicts::new();
+        for (i, p) in cli.frames.iter().enumerate() {
+            let name = p
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| format!("frame{i}"));
+            let lost = cli.lost != Lost::Pose
+                && verdicts
+                    .is_lost(p, &name)
+                    .context("the tracker's summary.csv beside the shapes")?;
+            out.push((name, read_frame(p)?, default_size, lost));
+        }
+    }
+    Ok(out)
+}

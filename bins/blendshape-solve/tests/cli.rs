@@ -1,0 +1,305 @@
+//! `blendshape-solve` end to end: control shapes made from the ICT-FaceKit head's own
+//! landmarks at known ARKit weights come back as those weights, in CSV and JSON, from
+//! files (with the tracker's `summary.csv`) and from a stream; lost frames are held or
+//! rested; bad input fails with one line. Everything but the missing-kit message needs
+//! `../shared/data/ict-facekit` (skipped with a message otherwise).
+
+use facecap_cli::testing::{Ran, ran, ran_with_stdin};
+use facecap_core::formats::stream::{StreamFrame, StreamWriter};
+use facecap_core::shape::{Coordinates, Shape3};
+use facecap_puppet::arkit::{ARKIT_NAMES, CSV_TAIL, ExpressionBasis, ict_strings};
+use nalgebra::Vector3;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn exe() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_blendshape-solve"))
+}
+
+fn ict() -> Option<PathBuf> {
+    facecap_core::shared::shared_folder(
+        "ict-facekit",
+        &["generic_neutral_mesh.obj", "blendshapes.tar.gz"],
+    )
+}
+
+fn weight_index(name: &str) -> usize {
+    ARKIT_NAMES
+        .iter()
+        .position(|n| *n == name)
+        .expect("ARKit name")
+}
+
+/// The ICT head's landmarks at `weights` (name, value) as an `.asf3d`-style control shape
+/// of a 640x480 image: centimetres to 10 px, y down, z away from the camera, the head
+/// turned by `yaw` radians.
+fn control_shape(basis: &ExpressionBasis, weights: &[(&str, f64)], yaw: f64) -> Shape3 {
+    let mut w = vec![0.0; basis.len()];
+    for (n, v) in weights {
+        w[weight_index(n)] = *v;
+    }
+    let r = nalgebra::Rotation3::from_axis_angle(&Vector3::y_axis(), yaw);
+    let pts = basis
+        .landmarks(&w)
+        .iter()
+        .map(|p| {
+            let q = r * p * 10.0;
+            Vector3::new((320.0 + q.x) / 640.0, (240.0 - q.y) / 480.0, -q.z)
+        })
+        .collect();
+    Shape3::from_points(pts, Coordinates::Relative)
+}
+
+fn basis(dir: &Path) -> ExpressionBasis {
+    let strings = ict_strings(dir, "facecap-sparse").expect("strings");
+    ExpressionBasis::from_ict(dir, &strings).expect("basis")
+}
+
+/// A frame of a test take: name, ARKit weights, head yaw (radians).
+type TakeFrame = (&'static str, &'static [(&'static str, f64)], f64);
+
+/// The take the tests solve: neutral, a smile, a lost frame, a jaw drop.
+const TAKE: [TakeFrame; 4] = [
+    ("f0", &[], 0.0),
+    (
+        "f1",
+        &[("mouthSmileLeft", 0.8), ("mouthSmileRight", 0.8)],
+        0.1,
+    ),
+    ("f2", &[("jawOpen", 0.9)], 0.0),
+    ("f3", &[("jawOpen", 0.6)], -0.1),
+];
+
+fn write_take(dir: &Path, basis: &ExpressionBasis) -> Vec<PathBuf> {
+    let mut files = Vec::new();
+    let mut summary = String::from(facecap_core::formats::summary::HEADER);
+    summary.push('\n');
+    for (name, w, yaw) in TAKE {
+        let p = dir.join(format!("{name}.asf3d"));
+        facecap_core::formats::write_shape(&p, &control_shape(basis, w, yaw)).expect("shape");
+        let status = if name == "f2" { "lost" } else { "converged" };
+        summary.push_str(&format!("{name},5,0.1,{status},1.0,1.0,2.0,track,-\n"));
+        files.push(p);
+    }
+    std::fs::write(dir.join("summary.csv"), summary).expect("summary");
+    files
+}
+
+fn rows(csv: &str) -> Vec<Vec<String>> {
+    csv.lines()
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect()
+}
+
+fn weight(row: &[String], name: &str) -> f64 {
+    row[2 + weight_index(name)].parse().expect("weight")
+}
+
+fn solve_files(dir: &Path, files: &[PathBuf], extra: &[&str]) -> (Ran, String) {
+    let csv = dir.join("take.csv");
+    let r = ran(exe()
+        .arg("--ict-dir")
+        .arg(ict().expect("kit"))
+        .arg("--csv")
+        .arg(&csv)
+        .args(extra)
+        .args(files));
+    let text = std::fs::read_to_string(&csv).unwrap_or_default();
+    (r, text)
+}
+
+#[test]
+fn known_weights_come_back_and_a_lost_frame_holds_the_last_found_one() {
+    let Some(kit) = ict() else { return };
+    let tmp = tempfile::tempdir().expect("tmp");
+    let b = basis(&kit);
+    let files = write_take(tmp.path(), &b);
+    let (r, csv) = solve_files(tmp.path(), &files, &["--temporal", "0"]);
+    assert!(r.success(), "{}", r.stderr);
+    assert!(
+        r.stderr
+            .contains("cannot see cheekSquintLeft, cheekSquintRight, tongueOut"),
+        "{}",
+        r.stderr
+    );
+    let t = rows(&csv);
+    let mut header = vec!["frame".to_string(), "status".into()];
+    header.extend(ARKIT_NAMES.iter().map(|s| s.to_string()));
+    header.extend(CSV_TAIL.iter().map(|s| s.to_string()));
+    assert_eq!(t[0], header);
+    assert_eq!(t.len(), 5);
+    // The neutral: nothing.
+    assert!(
+        t[1][2..54].iter().all(|v| v.parse::<f64>().unwrap() < 0.05),
+        "{:?}",
+        t[1]
+    );
+    // The smile, turned 0.1 rad (5.7°) towards +x.
+    for n in ["mouthSmileLeft", "mouthSmileRight"] {
+        assert!((weight(&t[2], n) - 0.8).abs() < 0.1, "{n}: {:?}", t[2]);
+    }
+    let yaw: f64 = t[2][54].parse().unwrap();
+    assert!((yaw - 5.73).abs() < 0.3, "yaw {yaw}");
+    // The lost frame holds the smile, not the jaw drop it shows.
+    assert_eq!(t[3][1], "lost");
+    assert_eq!(t[3][2..], t[2][2..]);
+    assert!((weight(&t[4], "jawOpen") - 0.6).abs() < 0.1, "{:?}", t[4]);
+
+    // --lost rest: every weight 0; --lost pose: the jaw drop.
+    let (_, csv) = solve_files(tmp.path(), &files, &["--temporal", "0", "--lost", "rest"]);
+    let t = rows(&csv);
+    assert!(t[3][2..54].iter().all(|v| v == "0.0000"), "{:?}", t[3]);
+    let (_, csv) = solve_files(tmp.path(), &files, &["--temporal", "0", "--lost", "pose"]);
+    assert!((weight(&rows(&csv)[3], "jawOpen") - 0.9).abs() < 0.1);
+    // A gain doubles the smile (and clamps at 1).
+    let (_, csv) = solve_files(
+        tmp.path(),
+        &files,
+        &["--temporal", "0", "--gain", "mouthSmileLeft=2"],
+    );
+    assert_eq!(weight(&rows(&csv)[2], "mouthSmileLeft"), 1.0);
+}
+
+#[test]
+fn a_stream_gives_the_same_weights_as_files_and_json_lists_what_is_unobserved() {
+    let Some(kit) = ict() else { return };
+    let tmp = tempfile::tempdir().expect("tmp");
+    let b = basis(&kit);
+    let files = write_take(tmp.path(), &b);
+    let (_, from_files) = solve_files(tmp.path(), &files, &[]);
+    let mut stream = Vec::new();
+    {
+        let mut w = StreamWriter::new(&mut stream, 36, Some("facecap-sparse")).expect("header");
+        for (name, weights, yaw) in TAKE {
+            let lost = name == "f2";
+            w.frame(
+                &StreamFrame {
+                    name: name.into(),
+                    status: if lost { "lost" } else { "converged" }.into(),
+                    reason: lost.then(|| "no-face".into()),
+                    error: 0.1,
+                    shape: control_shape(&b, weights, yaw),
+                    size: Some((640, 480)),
+                    time: None,
+                },
+                640,
+                480,
+            )
+            .expect("frame");
+        }
+    }
+    let json = tmp.path().join("take.json");
+    let csv = tmp.path().join("stream.csv");
+    let r = ran_with_stdin(
+        exe()
+            .arg("--ict-dir")
+            .arg(&kit)
+            .arg("--stdin")
+            .arg("--csv")
+            .arg(&csv)
+            .arg("--json")
+            .arg(&json)
+            .arg("-q"),
+        &stream,
+    );
+    assert!(r.success(), "{}", r.stderr);
+    assert!(r.stderr.is_empty(), "-q: {}", r.stderr);
+    assert_eq!(std::fs::read_to_string(&csv).expect("csv"), from_files);
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("parses");
+    assert_eq!(v["shapes"].as_array().map(Vec::len), Some(52));
+    assert_eq!(
+        v["unobserved"],
+        serde_json::json!(["cheekSquintLeft", "cheekSquintRight", "tongueOut"])
+    );
+    assert_eq!(v["frames"][2]["lost"], true);
+}
+
+#[test]
+fn bad_input_fails_in_one_line_naming_what_is_wrong() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let missing = tmp.path().join("no-kit");
+    let shape = tmp.path().join("a.asf3d");
+    let pts = (0..36)
+        .map(|i| Vector3::new(0.3 + 0.01 * i as f64, 0.5, 0.0))
+        .collect();
+    facecap_core::formats::write_shape(&shape, &Shape3::from_points(pts, Coordinates::Relative))
+        .expect("shape");
+    let csv = tmp.path().join("out.csv");
+    // No ICT kit: says what to get and where to point.
+    let r = ran(exe()
+        .arg("--ict-dir")
+        .arg(&missing)
+        .arg("--csv")
+        .arg(&csv)
+        .arg(&shape));
+    assert_eq!(r.code, Some(facecap_cli::EXIT_ERROR as i32));
+    assert_eq!(r.stderr.trim().lines().count(), 1, "{}", r.stderr);
+    assert!(
+        r.stderr.contains("ICT-FaceKit") && r.stderr.contains("--ict-dir"),
+        "{}",
+        r.stderr
+    );
+    // Nothing to do; no input.
+    let r = ran(exe().arg(&shape));
+    assert!(r.stderr.contains("nothing to do"), "{}", r.stderr);
+    let r = ran(exe().arg("--csv").arg(&csv));
+    assert!(r.stderr.contains("FRAMES"), "{}", r.stderr);
+    assert!(!csv.exists());
+
+    let Some(kit) = ict() else { return };
+    // A missing frame, a frame of the wrong size, a NaN, a bad gain, a bad summary.
+    let b = basis(&kit);
+    let files = write_take(tmp.path(), &b);
+    let run = |args: &[&std::ffi::OsStr]| {
+        ran(exe()
+            .arg("--ict-dir")
+            .arg(&kit)
+            .arg("--csv")
+            .arg(&csv)
+            .arg("-q")
+            .args(args))
+    };
+    let one_line = |r: &Ran, what: &str| {
+        assert!(r.stderr.contains(what), "{}", r.stderr);
+        assert_eq!(r.code, Some(facecap_cli::EXIT_ERROR as i32), "{}", r.stderr);
+        assert_eq!(r.stderr.trim().lines().count(), 1, "{}", r.stderr);
+    };
+    let gone = tmp.path().join("gone.asf3d");
+    one_line(
+        &run(&[files[0].as_os_str(), gone.as_os_str()]),
+        "gone.asf3d",
+    );
+    let short = tmp.path().join("short.asf3d");
+    let pts: Vec<Vector3<f64>> = (0..30)
+        .map(|i| Vector3::new(0.01 * i as f64, 0.5, 0.0))
+        .collect();
+    facecap_core::formats::write_shape(&short, &Shape3::from_points(pts, Coordinates::Relative))
+        .expect("shape");
+    let r = run(&[files[0].as_os_str(), short.as_os_str()]);
+    one_line(&r, "frame short");
+    assert!(r.stderr.contains("30"), "{}", r.stderr);
+    let nan = tmp.path().join("nan.asf3d");
+    let text = std::fs::read_to_string(&files[1]).expect("shape text");
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let at = lines
+        .iter()
+        .position(|l| l.starts_with("0\t"))
+        .expect("a point line");
+    let mut f: Vec<String> = lines[at + 3].split('\t').map(str::to_string).collect();
+    f[4] = "NaN".into();
+    lines[at + 3] = f.join("\t");
+    std::fs::write(&nan, lines.join("\n")).expect("NaN shape");
+    one_line(&run(&[files[0].as_os_str(), nan.as_os_str()]), "nan");
+    one_line(
+        &run(&[
+            std::ffi::OsStr::new("--gain"),
+            std::ffi::OsStr::new("smile=2"),
+            files[0].as_os_str(),
+        ]),
+        "no shape named 'smile'",
+    );
+    std::fs::write(tmp.path().join("summary.csv"), "frame,x\n").expect("summary");
+    one_line(&run(&[files[0].as_os_str()]), "summary.csv");
+    assert!(!csv.exists(), "no output after a failure");
+}

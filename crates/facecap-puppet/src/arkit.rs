@@ -1,0 +1,752 @@
+//! ARKit blendshape weights from tracked 3D landmarks.
+//!
+//! Face-capture tools downstream of facecap (Blender shape keys, Unity and Unreal morph
+//! targets, VTuber apps over VMC, Unreal's Live Link Face) speak one language: the 52
+//! blendshape coefficients of Apple's ARKit ([`ARKIT_NAMES`], in the order of Apple's
+//! `ARFaceAnchor.BlendShapeLocation` documentation). This module turns a take's 3D
+//! landmarks into those weights, using a head with morph targets as the basis: by default
+//! the ICT-FaceKit head, whose 57 expression shapes are ARKit-style (see [`ict_sources`]
+//! for how its names map).
+//!
+//! # The model
+//! With `U` the actor's neutral landmarks and `D_k` the landmark displacements of shape
+//! `k` at full weight (the head's morph targets at the strings' vertices), a frame `x` is
+//! explained as a similarity transform of an expression:
+//!
+//! `x ≈ T(U + Σ_k w_k D_k)`,  `0 ≤ w_k ≤ 1`.
+//!
+//! [`Solver::new`] aligns the actor's neutral to the head's neutral landmarks (a
+//! similarity: the actor's size, position and orientation), so displacements are measured
+//! in the head's units and frame whatever the tracker's units. For each frame,
+//! [`Solver::solve`] finds the pose and the weights together (so a jaw drop is not taken
+//! for a nod): Gauss-Newton steps on a small pose change of the aligned frame and the
+//! weights, each step a bounded least-squares problem with a small ridge, a temporal
+//! prior towards the previous frame's weights and an L1 (sparsity) prior on the weights;
+//! a convex quadratic with the weights in `[0, 1]`, solved exactly by an active-set
+//! method.
+//!
+//! # What the landmarks cannot see
+//! A shape whose motion happens away from the landmarks cannot be measured: the 36-point
+//! facecap-sparse scheme has no point on the nose, cheeks or jaw corners.
+//! [`ExpressionBasis::observed`] marks a shape as unobserved when its largest landmark
+//! displacement is under [`OBSERVED_SHARE`] of its largest displacement anywhere on the
+//! face, or under [`UNOBSERVED_FRACTION`] of the face's radius; such shapes are reported
+//! as 0 and listed (never guessed). With the ICT head and facecap-sparse these are
+//! `cheekSquintLeft/Right` (the landmarks see 36% of the motion) and `tongueOut` (no ICT
+//! shape). Observed is not the same as separable: many mouth shapes move the 14 lip
+//! points in nearly the same way, and the priors decide between them (measured in
+//! BENCHMARKS.md, "ARKit weights").
+
+use std::path::Path;
+
+use facecap_core::procrustes::{FitKind, align_points};
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+
+use crate::PuppetError;
+use crate::strings::Strings;
+
+/// ARKit's 52 blendshape names, in the order of Apple's `ARFaceAnchor.BlendShapeLocation`
+/// documentation (eyes, jaw, mouth, brows, cheeks, nose, tongue). `Left` and `Right` are
+/// the subject's own sides.
+pub const ARKIT_NAMES: [&str; 52] = [
+    "eyeBlinkLeft",
+    "eyeLookDownLeft",
+    "eyeLookInLeft",
+    "eyeLookOutLeft",
+    "eyeLookUpLeft",
+    "eyeSquintLeft",
+    "eyeWideLeft",
+    "eyeBlinkRight",
+    "eyeLookDownRight",
+    "eyeLookInRight",
+    "eyeLookOutRight",
+    "eyeLookUpRight",
+    "eyeSquintRight",
+    "eyeWideRight",
+    "jawForward",
+    "jawLeft",
+    "jawRight",
+    "jawOpen",
+    "mouthClose",
+    "mouthFunnel",
+    "mouthPucker",
+    "mouthLeft",
+    "mouthRight",
+    "mouthSmileLeft",
+    "mouthSmileRight",
+    "mouthFrownLeft",
+    "mouthFrownRight",
+    "mouthDimpleLeft",
+    "mouthDimpleRight",
+    "mouthStretchLeft",
+    "mouthStretchRight",
+    "mouthRollLower",
+    "mouthRollUpper",
+    "mouthShrugLower",
+    "mouthShrugUpper",
+    "mouthPressLeft",
+    "mouthPressRight",
+    "mouthLowerDownLeft",
+    "mouthLowerDownRight",
+    "mouthUpperUpLeft",
+    "mouthUpperUpRight",
+    "browDownLeft",
+    "browDownRight",
+    "browInnerUp",
+    "browOuterUpLeft",
+    "browOuterUpRight",
+    "cheekPuff",
+    "cheekSquintLeft",
+    "cheekSquintRight",
+    "noseSneerLeft",
+    "noseSneerRight",
+    "tongueOut",
+];
+
+/// The ICT-FaceKit shapes whose sum is ARKit shape `arkit`: `eyeBlinkLeft` is
+/// `eyeBlink_L` (the kit's `_L` is the subject's left, as ARKit's `Left`: checked against
+/// the mesh in the tests), ARKit's single `browInnerUp` and `cheekPuff` are the kit's two
+/// halves together, `jawLeft`, `jawRight`, `mouthLeft` and `mouthRight` keep their names,
+/// and `tongueOut` has no shape in the kit (empty). The kit's
+/// `cheekRaiser_L/R` and `PupilDilate_L/R` have no ARKit name and are not used.
+pub fn ict_sources(arkit: &str) -> Vec<String> {
+    match arkit {
+        "browInnerUp" => vec!["browInnerUp_L".into(), "browInnerUp_R".into()],
+        "cheekPuff" => vec!["cheekPuff_L".into(), "cheekPuff_R".into()],
+        "tongueOut" => Vec::new(),
+        // Movements towards a side: one shape each, named as in ARKit.
+        "jawLeft" | "jawRight" | "mouthLeft" | "mouthRight" => vec![arkit.to_string()],
+        n => match (n.strip_suffix("Left"), n.strip_suffix("Right")) {
+            (Some(stem), _) => vec![format!("{stem}_L")],
+            (_, Some(stem)) => vec![format!("{stem}_R")],
+            _ => vec![n.to_string()],
+        },
+    }
+}
+
+/// ICT-FaceKit weights by the kit's names (face-synth's recipes, `*.gt.json`) as the 52
+/// ARKit weights in [`ARKIT_NAMES`] order: a shape made of two halves gets their mean
+/// (equal halves give the whole shape that weight), names the kit lacks 0.
+pub fn arkit_from_ict_weights(ict: &std::collections::BTreeMap<String, f64>) -> Vec<f64> {
+    ARKIT_NAMES
+        .iter()
+        .map(|n| {
+            let sources = ict_sources(n);
+            if sources.is_empty() {
+                return 0.0;
+            }
+            sources
+                .iter()
+                .map(|s| ict.get(s).copied().unwrap_or(0.0))
+                .sum::<f64>()
+                / sources.len() as f64
+        })
+        .collect()
+}
+
+/// A shape counts as unobserved when its largest landmark displacement is under this
+/// share of its largest displacement over the face (the landmarks miss its main motion).
+pub const OBSERVED_SHARE: f64 = 0.5;
+
+/// A shape counts as unobserved when no landmark moves by more than this fraction of the
+/// face's radius (the neutral landmarks' root-mean-square distance from their centroid)
+/// at full weight. On the ICT head the radius is about 45 mm, so the limit is about
+/// 0.9 mm; the observed shapes move a landmark by 2 mm or more.
+pub const UNOBSERVED_FRACTION: f64 = 0.02;
+
+/// A shape for [`ExpressionBasis::new`]: its name and, if the head has it, its landmark
+/// positions at full weight and its largest vertex displacement over the face.
+pub type NamedLandmarks = (String, Option<(Vec<Vector3<f64>>, f64)>);
+
+/// The landmarks of a head's neutral and of its shapes at full weight.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExpressionBasis {
+    /// The shapes' names (ARKit's for [`ExpressionBasis::from_ict`]).
+    pub names: Vec<String>,
+    /// The neutral landmarks (the head's units and axes).
+    pub neutral: Vec<Vector3<f64>>,
+    /// Per shape, the displacement of every landmark at full weight.
+    pub displacements: Vec<Vec<Vector3<f64>>>,
+    /// Per shape: whether the landmarks see it ([`UNOBSERVED_FRACTION`]).
+    pub observed: Vec<bool>,
+}
+
+impl ExpressionBasis {
+    /// A basis from named shapes: each `(name, Some((landmark positions at full weight,
+    /// the shape's largest displacement over the face)))`, or `None` for a shape the head
+    /// does not have (unobserved).
+    pub fn new(
+        neutral: Vec<Vector3<f64>>,
+        shapes: Vec<NamedLandmarks>,
+    ) -> Result<ExpressionBasis, PuppetError> {
+        if neutral.len() < 3 {
+            return Err(PuppetError::Invalid(format!(
+                "an expression basis needs at least 3 landmarks, {} given",
+                neutral.len()
+            )));
+        }
+        if let Some(i) = neutral
+            .iter()
+            .position(|p| !p.iter().all(|v| v.is_finite()))
+        {
+            return Err(PuppetError::Invalid(format!(
+                "neutral landmark {i} is not finite"
+            )));
+        }
+        let c = neutral.iter().sum::<Vector3<f64>>() / neutral.len() as f64;
+        let radius = (neutral.iter().map(|p| (p - c).norm_squared()).sum::<f64>()
+            / neutral.len() as f64)
+            .sqrt();
+        let limit = UNOBSERVED_FRACTION * radius;
+        let mut names = Vec::new();
+        let mut displacements = Vec::new();
+        let mut observed = Vec::new();
+        for (name, positions) in shapes {
+            let (d, peak): (Vec<Vector3<f64>>, f64) = match positions {
+                None => (vec![Vector3::zeros(); neutral.len()], 0.0),
+                Some((p, peak)) => {
+                    if p.len() != neutral.len() {
+                        return Err(PuppetError::Invalid(format!(
+                            "shape {name} has {} landmarks, the neutral {}",
+                            p.len(),
+                            neutral.len()
+                        )));
+                    }
+                    (p.iter().zip(&neutral).map(|(p, n)| p - n).collect(), peak)
+                }
+            };
+            if let Some(i) = d.iter().position(|p| !p.iter().all(|v| v.is_finite())) {
+                return Err(PuppetError::Invalid(format!(
+                    "shape {name}: landmark {i} is not finite"
+                )));
+            }
+            let seen = d.iter().map(|v| v.norm()).fold(0.0, f64::max);
+            observed.push(seen > limit && seen >= OBSERVED_SHARE * peak);
+            names.push(name);
+            displacements.push(d);
+        }
+        Ok(ExpressionBasis {
+            names,
+            neutral,
+            displacements,
+            observed,
+        })
+    }
+
+    /// The ICT-FaceKit head in `dir` (`generic_neutral_mesh.obj` and
+    /// `blendshapes.tar.gz`) at the vertices of `strings`, as the 52 ARKit shapes
+    /// ([`ict_sources`]; a shape made of two halves is observed by the larger peak of
+    /// the two). Units: the kit's centimetres.
+    pub fn from_ict(dir: &Path, strings: &Strings) -> Result<ExpressionBasis, PuppetError> {
+        let mesh = facecap_mesh::TriMesh::load_obj(dir.join("generic_neutral_mesh.obj"))?;
+        strings.check_mesh(&mesh)?;
+        let shapes = crate::ict::read_blendshapes(dir.join("blendshapes.tar.gz"))?;
+        let at = |p: &[Vector3<f64>]| -> Vec<Vector3<f64>> {
+            strings.vertices.iter().map(|&v| p[v as usize]).collect()
+        };
+        let neutral = at(&mesh.positions);
+        let mut out = Vec::new();
+        for name in ARKIT_NAMES {
+            let sources = ict_sources(name);
+            let mut sum: Option<Vec<Vector3<f64>>> = None;
+            let mut peak = 0.0f64;
+            for s in &sources {
+                let (_, p) = shapes.iter().find(|(n, _)| n == s).ok_or_else(|| {
+                    PuppetError::Invalid(format!(
+                        "{}: has no shape {s} (for ARKit's {name})",
+                        dir.join("blendshapes.tar.gz").display()
+                    ))
+                })?;
+                if p.len() != mesh.positions.len() {
+                    return Err(PuppetError::Invalid(format!(
+                        "{}: {s} has {} vertices, the neutral mesh {}",
+                        dir.join("blendshapes.tar.gz").display(),
+                        p.len(),
+                        mesh.positions.len()
+                    )));
+                }
+                let lm = at(p);
+                // The face's skin only (the kit's eyelashes and eye shells move further).
+                let face = 0..crate::ict::FULL_FACE_VERTICES.end.min(p.len());
+                peak = peak.max(
+                    p[face.clone()]
+                        .iter()
+                        .zip(&mesh.positions[face])
+                        .map(|(a, b)| (a - b).norm())
+                        .fold(0.0, f64::max),
+                );
+                sum = Some(match sum {
+                    None => lm,
+                    Some(acc) => acc
+                        .iter()
+                        .zip(&lm)
+                        .zip(&neutral)
+                        .map(|((a, b), n)| a + b - n)
+                        .collect(),
+                });
+            }
+            out.push((name.to_string(), sum.map(|s| (s, peak))));
+        }
+        ExpressionBasis::new(neutral, out)
+    }
+
+    /// Number of shapes.
+    pub fn len(&self) -> usize {
+        self.names.len()
+    }
+
+    /// Whether there are no shapes.
+    pub fn is_empty(&self) -> bool {
+        self.names.is_empty()
+    }
+
+    /// The names of the unobserved shapes.
+    pub fn unobserved(&self) -> Vec<&str> {
+        self.names
+            .iter()
+            .zip(&self.observed)
+            .filter(|(_, o)| !**o)
+            .map(|(n, _)| n.as_str())
+            .collect()
+    }
+
+    /// The landmarks of an expression: `neutral + Σ w_k D_k`.
+    pub fn landmarks(&self, weights: &[f64]) -> Vec<Vector3<f64>> {
+        let mut p = self.neutral.clone();
+        for (d, &w) in self.displacements.iter().zip(weights) {
+            if w != 0.0 {
+                for (q, d) in p.iter_mut().zip(d) {
+                    *q += d * w;
+                }
+            }
+        }
+        p
+    }
+}
+
+/// The priors and iteration limits of [`Solver`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct SolverSettings {
+    /// Ridge weight, as a fraction of the mean diagonal of `DᵀD`. Default 0.001.
+    pub ridge: f64,
+    /// Temporal prior towards the previous frame's weights, same units. Default 0.01.
+    pub temporal: f64,
+    /// L1 (sparsity) prior, same units. Default 0.005.
+    pub sparsity: f64,
+    /// Gauss-Newton steps (pose and weights together) per frame. Default 3.
+    pub alternations: usize,
+    /// Active-set steps at most per weights solve. Default 100.
+    pub sweeps: usize,
+}
+
+impl Default for SolverSettings {
+    fn default() -> Self {
+        SolverSettings {
+            ridge: 0.001,
+            temporal: 0.01,
+            sparsity: 0.005,
+            alternations: 3,
+            sweeps: 100,
+        }
+    }
+}
+
+/// One frame's solution.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Solution {
+    /// One weight per basis shape, in `[0, 1]` (0 for unobserved shapes), after the
+    /// per-shape gains.
+    pub weights: Vec<f64>,
+    /// The head's rotation from the neutral frame's pose, in the control shapes' axes
+    /// (puppet axes: x right, y up, z towards the viewer).
+    pub head_rotation: Matrix3<f64>,
+    /// Root-mean-square landmark residual after the fit, in the basis's units.
+    pub rms: f64,
+}
+
+impl Solution {
+    /// The head rotation as (yaw, pitch, roll) in degrees ([`yaw_pitch_roll`]).
+    pub fn yaw_pitch_roll(&self) -> [f64; 3] {
+        yaw_pitch_roll(&self.head_rotation)
+    }
+}
+
+/// (yaw, pitch, roll) in degrees of `R = R_y(yaw) R_x(pitch) R_z(roll)` in puppet axes
+/// (x right, y up, z towards the viewer): positive yaw turns the face towards +x, positive
+/// pitch tips it down (+z towards -y: the chin goes back), positive roll tilts it
+/// counter-clockwise as the viewer sees it.
+pub fn yaw_pitch_roll(r: &Matrix3<f64>) -> [f64; 3] {
+    // R_y(a) R_x(b) R_z(c): r[(1,2)] = -sin b, r[(0,2)] = sin a cos b, r[(2,2)] = cos a
+    // cos b, r[(1,0)] = cos b sin c, r[(1,1)] = cos b cos c.
+    let pitch = (-r[(1, 2)]).clamp(-1.0, 1.0).asin();
+    let yaw = r[(0, 2)].atan2(r[(2, 2)]);
+    let roll = r[(1, 0)].atan2(r[(1, 1)]);
+    [yaw.to_degrees(), pitch.to_degrees(), roll.to_degrees()]
+}
+
+/// Solves ARKit weights frame by frame for one actor (see the module documentation).
+#[derive(Debug, Clone)]
+pub struct Solver {
+    basis: ExpressionBasis,
+    settings: SolverSettings,
+    /// The actor's neutral, aligned to the basis's neutral.
+    neutral: Vec<Vector3<f64>>,
+    /// Its rotation into the basis frame (for the head rotation relative to it).
+    neutral_rotation: Matrix3<f64>,
+    /// Observed shapes (indices into the basis).
+    active: Vec<usize>,
+    /// `DᵀD` over the active shapes, with the ridge and temporal terms on its diagonal.
+    gram: DMatrix<f64>,
+    /// The active shapes' displacements as a `3L × K` matrix.
+    d: DMatrix<f64>,
+    /// Priors in the basis's units.
+    temporal: f64,
+    sparsity: f64,
+    previous: DVector<f64>,
+    /// Per-shape gains (basis order).
+    pub gains: Vec<f64>,
+}
+
+impl Solver {
+    /// A solver for the actor whose neutral face is `neutral` (landmarks in any units,
+    /// puppet axes).
+    pub fn new(
+        basis: ExpressionBasis,
+        neutral: &[Vector3<f64>],
+        settings: SolverSettings,
+    ) -> Result<Solver, PuppetError> {
+        check_frame(neutral, basis.neutral.len(), "the neutral shape")?;
+        let a = align_points(neutral, &basis.neutral, FitKind::Similarity)
+            .map_err(|e| PuppetError::Align(format!("the neutral shape: {e}")))?;
+        let aligned = a.transform.apply_points(neutral);
+        let active: Vec<usize> = (0..basis.len()).filter(|&k| basis.observed[k]).collect();
+        let l = basis.neutral.len();
+        let d = DMatrix::from_fn(3 * l, active.len(), |r, c| {
+            basis.displacements[active[c]][r / 3][r % 3]
+        });
+        let mut gram = d.transpose() * &d;
+        let k = active.len().max(1) as f64;
+        let scale = (0..active.len()).map(|i| gram[(i, i)]).sum::<f64>() / k;
+        let scale = if scale > 0.0 { scale } else { 1.0 };
+        for i in 0..active.len() {
+            gram[(i, i)] += (settings.ridge + settings.temporal) * scale;
+        }
+        let n = basis.len();
+        Ok(Solver {
+            neutral: aligned,
+            neutral_rotation: a.transform.rotation,
+            previous: DVector::zeros(active.len()),
+            temporal: settings.temporal * scale,
+            sparsity: settings.sparsity * scale,
+            active,
+            gram,
+            d,
+            settings,
+            basis,
+            gains: vec![1.0; n],
+        })
+    }
+
+    /// The basis.
+    pub fn basis(&self) -> &ExpressionBasis {
+        &self.basis
+    }
+
+    /// Forgets the previous frame (after a lost frame or a cut).
+    pub fn reset(&mut self) {
+        self.previous.fill(0.0);
+    }
+
+    /// The weights of one frame (landmarks in the neutral's units and axes).
+    pub fn solve(&mut self, frame: &[Vector3<f64>]) -> Result<Solution, PuppetError> {
+        check_frame(frame, self.neutral.len(), "the control shape")?;
+        let l = self.neutral.len();
+        let k = self.active.len();
+        let align = |target: &[Vector3<f64>]| {
+            align_points(frame, target, FitKind::Similarity)
+                .map(|a| a.transform)
+                .map_err(|e| PuppetError::Align(format!("the control shape: {e}")))
+        };
+        // Start: the frame aligned onto the previous frame's expression.
+        let mut w = self.previous.clone();
+        let mut target = self.expression(&w);
+        let mut y = align(&target)?.apply_points(frame);
+        // Gauss-Newton over the pose (a small rotation ω, log-scale σ and translation τ
+        // of the aligned frame y about its centroid c) and the weights together:
+        // minimise |D w - P δ - (y - U)|² + priors, δ = (ω, σ, τ), P the derivative of
+        // y + ω × (y - c) + σ (y - c) + τ. Linear in w, so each step's weights are exact
+        // for its linearised pose.
+        let n = k + 7;
+        let mut v = DVector::zeros(n);
+        let mut p = DMatrix::zeros(3 * l, 7);
+        let mut e = DVector::zeros(3 * l);
+        for _ in 0..self.settings.alternations.max(1) {
+            let c = y.iter().sum::<Vector3<f64>>() / l as f64;
+            for (i, q) in y.iter().enumerate() {
+                let r = q - c;
+                // ∂(ω × r)/∂ω = -[r]×.
+                let cross = [[0.0, r.z, -r.y], [-r.z, 0.0, r.x], [r.y, -r.x, 0.0]];
+                for a in 0..3 {
+                    for b in 0..3 {
+                        p[(3 * i + a, b)] = cross[a][b];
+                    }
+                    p[(3 * i + a, 3)] = r[a];
+                    p[(3 * i + a, 4 + a)] = 1.0;
+                    e[3 * i + a] = q[a] - self.neutral[i][a];
+                }
+            }
+            let dp = self.d.transpose() * &p;
+            let mut g = DMatrix::zeros(n, n);
+            g.view_mut((0, 0), (k, k)).copy_from(&self.gram);
+            g.view_mut((0, k), (k, 7)).copy_from(&(-&dp));
+            g.view_mut((k, 0), (7, k)).copy_from(&(-dp.transpose()));
+            g.view_mut((k, k), (7, 7)).copy_from(&(p.transpose() * &p));
+            let mut h = DVector::zeros(n);
+            let mut hw = self.d.transpose() * &e;
+            hw.axpy(self.temporal, &self.previous, 1.0);
+            hw.add_scalar_mut(-0.5 * self.sparsity);
+            h.rows_mut(0, k).copy_from(&hw);
+            h.rows_mut(k, 7).copy_from(&(-(p.transpose() * &e)));
+            v.rows_mut(0, k).copy_from(&w);
+            v.rows_mut(k, 7).fill(0.0);
+            box_qp(&g, &h, k, self.settings.sweeps, &mut v);
+            w.copy_from(&v.rows(0, k));
+            // Apply the pose step exactly: y ← c + e^σ R(ω) (y - c) + τ.
+            let omega = Vector3::new(v[k], v[k + 1], v[k + 2]);
+            let rot = nalgebra::Rotation3::new(omega);
+            let scale = v[k + 3].clamp(-1.0, 1.0).exp();
+            let tau = Vector3::new(v[k + 4], v[k + 5], v[k + 6]);
+            for q in &mut y {
+                *q = c + rot * (*q - c) * scale + tau;
+            }
+        }
+        target = self.expression(&w);
+        let transform = align(&y)?;
+        let rms = (frame
+            .iter()
+            .zip(&target)
+            .map(|(p, t)| (transform.apply_point(p) - t).norm_squared())
+            .sum::<f64>()
+            / l as f64)
+            .sqrt();
+        self.previous.copy_from(&w);
+        let mut weights = vec![0.0; self.basis.len()];
+        for (j, &k) in self.active.iter().enumerate() {
+            weights[k] = (w[j] * self.gains[k]).clamp(0.0, 1.0);
+        }
+        // The frame's rotation into the basis is R_f, the neutral's R_n: the head turned by
+        // R_f⁻¹ R_n from the neutral's pose (in the control shapes' axes).
+        let head_rotation = transform.rotation.transpose() * self.neutral_rotation;
+        Ok(Solution {
+            weights,
+            head_rotation,
+            rms,
+        })
+    }
+
+    /// The actor's neutral with the active shapes at weights `w`.
+    fn expression(&self, w: &DVector<f64>) -> Vec<Vector3<f64>> {
+        let mut t = self.neutral.clone();
+        for (j, &k) in self.active.iter().enumerate() {
+            if w[j] != 0.0 {
+                for (t, dk) in t.iter_mut().zip(&self.basis.displacements[k]) {
+                    *t += dk * w[j];
+                }
+            }
+        }
+        t
+    }
+}
+
+/// Minimises `½ vᵀGv - hᵀv` with `0 ≤ v_i ≤ 1` for the first `bounded` variables (the
+/// rest free) by a primal active-set method: the variables of the working set are held
+/// at their bound and the others solved for exactly (Cholesky of `G` over them); a step
+/// that would leave the box stops where the first variables reach a bound, and they join
+/// the working set; at the working set's minimum, held variables whose gradient points
+/// into the box are released. `G` must be positive definite. At most `steps` steps.
+fn box_qp(g: &DMatrix<f64>, h: &DVector<f64>, bounded: usize, steps: usize, v: &mut DVector<f64>) {
+    let n = v.len();
+    for x in v.rows_mut(0, bounded).iter_mut() {
+        *x = x.clamp(0.0, 1.0);
+    }
+    let mut held: Vec<bool> = (0..n)
+        .map(|i| i < bounded && (v[i] <= 0.0 || v[i] >= 1.0))
+        .collect();
+    let mut free: Vec<usize> = Vec::with_capacity(n);
+    for _ in 0..steps.max(1) {
+        free.clear();
+        free.extend((0..n).filter(|&i| !held[i]));
+        let mut blocked = false;
+        if !free.is_empty() {
+            let m = free.len();
+            let a = DMatrix::from_fn(m, m, |r, c| g[(free[r], free[c])]);
+            let b = DVector::from_fn(m, |r, _| {
+                let i = free[r];
+                h[i] - (0..n)
+                    .filter(|&j| held[j])
+                    .map(|j| g[(i, j)] * v[j])
+                    .sum::<f64>()
+            });
+            let Some(chol) = a.cholesky() else { break };
+            let z = chol.solve(&b);
+            let rooms: Vec<f64> = free
+                .iter()
+                .enumerate()
+                .map(|(r, &i)| {
+                    let d = z[r] - v[i];
+                    if i >= bounded || d == 0.0 {
+                        f64::INFINITY
+                    } else if d < 0.0 {
+                        -v[i] / d
+                    } else {
+                        (1.0 - v[i]) / d
+                    }
+                })
+                .collect();
+            let alpha = rooms.iter().copied().fold(1.0f64, f64::min).max(0.0);
+            for (r, &i) in free.iter().enumerate() {
+                if alpha < 1.0 && rooms[r] <= alpha {
+                    v[i] = if z[r] < v[i] { 0.0 } else { 1.0 };
+                    held[i] = true;
+                    blocked = true;
+                } else {
+                    v[i] += alpha * (z[r] - v[i]);
+                    if i < bounded {
+                        v[i] = v[i].clamp(0.0, 1.0);
+                    }
+                }
+            }
+        }
+        if blocked {
+            continue;
+        }
+        let grad = g * &*v - h;
+        let mut released = false;
+        for i in 0..bounded {
+            if held[i] && ((v[i] <= 0.0 && grad[i] < 0.0) || (v[i] >= 1.0 && grad[i] > 0.0)) {
+                held[i] = false;
+                released = true;
+            }
+        }
+        if !released {
+            break;
+        }
+    }
+}
+
+fn check_frame(p: &[Vector3<f64>], n: usize, what: &str) -> Result<(), PuppetError> {
+    if p.len() != n {
+        return Err(PuppetError::Invalid(format!(
+            "{what} has {} landmarks, the expression basis {n}",
+            p.len()
+        )));
+    }
+    if let Some(i) = p.iter().position(|q| !q.iter().all(|v| v.is_finite())) {
+        return Err(PuppetError::Invalid(format!(
+            "{what}: landmark {i} is not finite"
+        )));
+    }
+    Ok(())
+}
+
+/// The facecap-sparse scheme's strings on the ICT-FaceKit head
+/// (`data/puppet/ict-facekit.strings`: face-synth's landmark vertices of that head).
+pub const ICT_SPARSE_STRINGS: &str = include_str!("../../../data/puppet/ict-facekit.strings");
+
+/// The strings of scheme `scheme` on the ICT-FaceKit head in `dir`: facecap-sparse's
+/// built in ([`ICT_SPARSE_STRINGS`]), ibug-68's from the kit's `vertex_indices.json`.
+/// Other schemes need a strings file of their own.
+pub fn ict_strings(dir: &Path, scheme: &str) -> Result<Strings, PuppetError> {
+    match scheme {
+        "facecap-sparse" => Strings::parse(ICT_SPARSE_STRINGS, "data/puppet/ict-facekit.strings"),
+        "ibug-68" => crate::ict::ibug68_strings(dir.join("vertex_indices.json")),
+        other => Err(PuppetError::Invalid(format!(
+            "no built-in strings of the scheme '{other}' on the ICT-FaceKit head (facecap-sparse and ibug-68 have them): give a strings file"
+        ))),
+    }
+}
+
+/// One frame of a solved take.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TakeRow {
+    /// The frame's name.
+    pub name: String,
+    /// Whether the tracker reported it lost (its weights are then held or at rest).
+    pub lost: bool,
+    /// The weights, one per basis shape.
+    pub weights: Vec<f64>,
+    /// Head yaw, pitch and roll in degrees ([`yaw_pitch_roll`]).
+    pub head: [f64; 3],
+    /// The fit's root-mean-square landmark residual (basis units; 0 for a frame not
+    /// solved).
+    pub rms: f64,
+}
+
+impl TakeRow {
+    /// The rest pose: every weight 0, the head as in the neutral.
+    pub fn rest(name: String, lost: bool, shapes: usize) -> TakeRow {
+        TakeRow {
+            name,
+            lost,
+            weights: vec![0.0; shapes],
+            head: [0.0; 3],
+            rms: 0.0,
+        }
+    }
+
+    /// A solved frame.
+    pub fn solved(name: String, lost: bool, s: &Solution) -> TakeRow {
+        TakeRow {
+            name,
+            lost,
+            weights: s.weights.clone(),
+            head: s.yaw_pitch_roll(),
+            rms: s.rms,
+        }
+    }
+}
+
+/// The columns after the weights in [`take_csv`].
+pub const CSV_TAIL: [&str; 4] = ["headYaw", "headPitch", "headRoll", "rms"];
+
+/// A take as CSV: `frame,status,` the shapes' names, then [`CSV_TAIL`]; one row a frame
+/// (`status` is `found` or `lost`); weights with 4 decimals, angles in degrees.
+pub fn take_csv(names: &[String], rows: &[TakeRow]) -> String {
+    let mut out = String::from("frame,status");
+    for n in names.iter().map(String::as_str).chain(CSV_TAIL) {
+        out.push(',');
+        out.push_str(n);
+    }
+    out.push('\n');
+    for r in rows {
+        out.push_str(&facecap_core::formats::csv_field(&r.name));
+        out.push_str(if r.lost { ",lost" } else { ",found" });
+        for w in &r.weights {
+            out.push_str(&format!(",{w:.4}"));
+        }
+        out.push_str(&format!(
+            ",{:.3},{:.3},{:.3},{:.5}\n",
+            r.head[0], r.head[1], r.head[2], r.rms
+        ));
+    }
+    out
+}
+
+/// A take as JSON: `{"format": "facecap-arkit-take 1", "shapes": [names], "unobserved":
+/// [names], "frames": [{"frame", "lost", "weights": [...], "head_ypr_deg": [...],
+/// "rms"}]}`.
+pub fn take_json(basis: &ExpressionBasis, rows: &[TakeRow]) -> serde_json::Value {
+    serde_json::json!({
+        "format": "facecap-arkit-take 1",
+        "shapes": basis.names,
+        "unobserved": basis.unobserved(),
+        "head_angles": "yaw, pitch, roll in degrees: R = Ry(yaw) Rx(pitch) Rz(roll), x right, y up, z towards the viewer",
+        "frames": rows.iter().map(|r| serde_json::json!({
+            "frame": r.name,
+            "lost": r.lost,
+            "weights": r.weights.iter().map(|w| (w * 1e4).round() / 1e4).collect::<Vec<_>>(),
+            "head_ypr_deg": r.head,
+            "rms": r.rms,
+        })).collect::<Vec<_>>(),
+    })
+}
