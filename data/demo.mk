@@ -7,6 +7,8 @@
 #   aam-track         the webcam sequence and s03's expressions -> one .asf3d per frame
 #   puppet-render     the sample puppet driven by the tracked shapes -> PNG frames
 #   contact-sheet     demo/contact-sheet.png and demo/expressions-*.png
+#   blendshape-solve  ARKit weights of both takes and the ICT head animated by the
+#                     sequence's (.glb), when ../shared/data/ict-facekit is there
 #
 # Every target is a real file, so `make -j2 demo` redoes only what changed.
 
@@ -15,7 +17,7 @@ DEMO ?= demo
 SEED ?= 1
 # Where cargo puts the release binaries (honours CARGO_TARGET_DIR).
 BIN := $(or $(CARGO_TARGET_DIR),../target)/release
-TOOLS := face-synth stereo-annotate aam-build aam-track puppet-render contact-sheet
+TOOLS := face-synth stereo-annotate aam-build aam-track puppet-render contact-sheet blendshape-solve
 BINARIES := $(addprefix $(BIN)/,$(TOOLS))
 PUPPET ?= puppet/head.obj
 STRINGS ?= puppet/head.strings
@@ -49,7 +51,7 @@ endef
 .PRECIOUS: $(DEMO)/expr-puppet/%/.done
 
 demo: $(DEMO)/contact-sheet.png $(DEMO)/expressions-input.png \
-      $(DEMO)/expressions-frontal.png $(DEMO)/expressions-near-profile.png
+      $(DEMO)/expressions-frontal.png $(DEMO)/expressions-near-profile.png $(DEMO)/take/.done
 	@echo
 	@echo "Pictures to look at (in data/$(DEMO)/):"
 	@echo "  contact-sheet.png             webcam frame | fitted landmarks | puppet, every 3rd frame"
@@ -57,6 +59,8 @@ demo: $(DEMO)/contact-sheet.png $(DEMO)/expressions-input.png \
 	@echo "  expressions-frontal.png       the puppet driven by them, frontal (thesis Fig. 12.5)"
 	@echo "  expressions-near-profile.png  the same, near profile (thesis Fig. 12.6)"
 	@echo "  track/overlay/, puppet/       every frame"
+	@echo "  take/take.glb                 the ICT head with ARKit morph targets, animated by the sequence"
+	@echo "                                (Blender: File > Import > glTF; also take/*.csv, the weights)"
 	@echo "Stage timings: data/$(DEMO)/timings.txt"
 
 binaries:
@@ -96,6 +100,19 @@ $(DEMO)/expr-puppet/%/.done: $(DEMO)/expr-track/summary.csv $(BIN)/puppet-render
 	$(call timed,puppet-render (expressions $*),$(BIN)/puppet-render --puppet $(PUPPET) --strings $(STRINGS) \
 		--camera $* --base $(DEMO)/expr-track/s03_neutral.left.asf3d \
 		--out $(DEMO)/expr-puppet/$* $(DEMO)/expr-track/s03_*.left.asf3d)
+	@touch $@
+
+# ARKit weights against the ICT-FaceKit head (its blendshapes are the basis): the
+# sequence as CSV, JSON and an animated .glb, the held-out expressions as CSV.
+HAVE_ICT := $(wildcard $(ICT)/blendshapes.tar.gz)
+$(DEMO)/take/.done: $(DEMO)/track/summary.csv $(DEMO)/expr-track/summary.csv $(BIN)/blendshape-solve
+	@mkdir -p $(DEMO)/take
+	$(call timed,blendshape-solve (sequence),$(if $(HAVE_ICT),$(BIN)/blendshape-solve --ict-dir $(ICT) \
+		--csv $(DEMO)/take/take.csv --json $(DEMO)/take/take.json --glb $(DEMO)/take/take.glb --fps 25 \
+		$(DEMO)/track/*.asf3d -q,echo "  blendshape-solve skipped: $(ICT) is missing (the ICT-FaceKit head is the basis of the ARKit weights)"))
+	$(if $(HAVE_ICT),$(call timed,blendshape-solve (s03 expressions),$(BIN)/blendshape-solve --ict-dir $(ICT) \
+		--temporal 0 --base $(DEMO)/expr-track/s03_neutral.left.asf3d --csv $(DEMO)/take/expressions.csv \
+		$(DEMO)/expr-track/s03_*.left.asf3d -q))
 	@touch $@
 
 SHEET_FRAMES = $(shell seq -f '%04g' 0 3 23)

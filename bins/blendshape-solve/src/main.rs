@@ -13,7 +13,9 @@
 //! `../shared/data/ict-facekit`). Shapes the scheme's landmarks cannot see are 0 and
 //! listed on standard error and in the JSON. `--csv` writes one row a frame (the
 //! shapes in ARKit's order, then head yaw, pitch, roll in degrees and the fit's residual),
-//! `--json` the same with the metadata. A frame the tracker lost keeps the last found
+//! `--json` the same with the metadata, `--glb` the ICT head with its 52 ARKit morph
+//! targets (`mesh.extras.targetNames`) and the take as an animation of their weights and
+//! the head's rotation (keyed at the stream's frame times, else at `--fps`). A frame the tracker lost keeps the last found
 //! frame's weights (`--lost hold`, the default), goes to rest (`rest`) or is solved
 //! anyway (`pose`).
 
@@ -22,8 +24,9 @@ use clap::{Parser, ValueEnum};
 use facecap_core::formats::stream::StreamReader;
 use facecap_core::shape::Shape3;
 use facecap_puppet::arkit::{
-    ExpressionBasis, Solver, SolverSettings, TakeRow, ict_strings, take_csv, take_json,
+    ExpressionBasis, IctHead, Solver, SolverSettings, TakeRow, ict_strings, take_csv, take_json,
 };
+use facecap_puppet::gltf::{MorphAnimation, write_glb};
 use facecap_puppet::{Strings, to_puppet_axes};
 use nalgebra::Vector3;
 use std::path::{Path, PathBuf};
@@ -77,6 +80,14 @@ struct Cli {
     /// Write the weights and the metadata as JSON.
     #[arg(long)]
     json: Option<PathBuf>,
+    /// Write the ICT head with its 52 ARKit morph targets and the take as a glTF binary
+    /// (.glb: Blender, Unity, Unreal, three.js).
+    #[arg(long)]
+    glb: Option<PathBuf>,
+    /// Frame rate for the .glb's animation when the frames carry no times (shape files,
+    /// streams without a clock).
+    #[arg(long, default_value_t = 30.0, value_parser = facecap_cli::positive)]
+    fps: f64,
     /// A shape's gain, NAME=FACTOR (repeatable; weights are clamped to 1 after it).
     #[arg(long, value_name = "NAME=FACTOR")]
     gain: Vec<String>,
@@ -99,12 +110,12 @@ fn main() -> std::process::ExitCode {
 }
 
 /// A frame as it comes: name, shape, the image size its relative coordinates refer to,
-/// whether the tracker lost it.
-type Frame = (String, Shape3, (f64, f64), bool);
+/// whether the tracker lost it, its time (seconds) if the source has a clock.
+type Frame = (String, Shape3, (f64, f64), bool, Option<f64>);
 
 fn run(cli: Cli) -> Result<()> {
-    if cli.csv.is_none() && cli.json.is_none() {
-        bail!("nothing to do: give --csv FILE and/or --json FILE");
+    if cli.csv.is_none() && cli.json.is_none() && cli.glb.is_none() {
+        bail!("nothing to do: give --csv FILE, --json FILE and/or --glb FILE");
     }
     if cli.stdin != cli.frames.is_empty() {
         bail!("give either control shapes (FRAMES...) or --stdin");
@@ -148,7 +159,8 @@ fn run(cli: Cli) -> Result<()> {
             strings.len()
         );
     }
-    let basis = ExpressionBasis::from_ict(&dir, &strings).context("the ICT-FaceKit head")?;
+    let head = IctHead::load(&dir).context("the ICT-FaceKit head")?;
+    let basis = ExpressionBasis::from_ict_head(&head, &strings).context("the ICT-FaceKit head")?;
     let unobserved: Vec<String> = basis.unobserved().iter().map(|s| s.to_string()).collect();
     if !cli.quiet && !unobserved.is_empty() {
         eprintln!(
@@ -185,7 +197,8 @@ fn run(cli: Cli) -> Result<()> {
     }
     let shapes = solver.basis().len();
     let mut rows: Vec<TakeRow> = Vec::with_capacity(frames.len());
-    for (name, shape, size, lost) in frames {
+    let times: Option<Vec<f64>> = frames.iter().map(|f| f.4).collect();
+    for (name, shape, size, lost, _) in frames {
         if shape.points.len() != n_points {
             bail!(
                 "frame {name}: {} points, the take's first frame {n_points}",
@@ -219,6 +232,28 @@ fn run(cli: Cli) -> Result<()> {
         facecap_core::fsutil::write_atomic(p, text.as_bytes())
             .with_context(|| format!("cannot write {}", p.display()))?;
     }
+    if let Some(p) = &cli.glb {
+        let times = times.unwrap_or_else(|| (0..rows.len()).map(|i| i as f64 / cli.fps).collect());
+        let rotations = rows
+            .iter()
+            .map(|r| {
+                let [y, p, q] = r.head.map(f64::to_radians);
+                nalgebra::UnitQuaternion::from_axis_angle(&Vector3::y_axis(), y)
+                    * nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), p)
+                    * nalgebra::UnitQuaternion::from_axis_angle(&Vector3::z_axis(), q)
+            })
+            .collect();
+        let animation = MorphAnimation {
+            times,
+            weights: rows.iter().map(|r| r.weights.clone()).collect(),
+            rotations: Some(rotations),
+        };
+        let unobserved: Vec<&str> = unobserved.iter().map(String::as_str).collect();
+        let bytes =
+            write_glb(&head.morph_mesh(&unobserved), Some(&animation)).context("the .glb")?;
+        facecap_core::fsutil::write_atomic(p, &bytes)
+            .with_context(|| format!("cannot write {}", p.display()))?;
+    }
     if !cli.quiet {
         let lost = rows.iter().filter(|r| r.lost).count();
         eprintln!(
@@ -247,7 +282,7 @@ fn read_frames(cli: &Cli, default_size: (f64, f64)) -> Result<Vec<Frame>> {
             let f = f.context("standard input")?;
             let size = f.size.map_or(default_size, |(w, h)| (w as f64, h as f64));
             let lost = f.status == facecap_core::formats::summary::LOST;
-            out.push((f.name, f.shape, size, lost));
+            out.push((f.name, f.shape, size, lost, f.time));
         }
     } else {
         let mut verdicts = facecap_core::formats::summary::Verdicts::new();
@@ -260,7 +295,7 @@ fn read_frames(cli: &Cli, default_size: (f64, f64)) -> Result<Vec<Frame>> {
                 && verdicts
                     .is_lost(p, &name)
                     .context("the tracker's summary.csv beside the shapes")?;
-            out.push((name, read_frame(p)?, default_size, lost));
+            out.push((name, read_frame(p)?, default_size, lost, None));
         }
     }
     Ok(out)

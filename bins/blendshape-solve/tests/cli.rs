@@ -151,6 +151,35 @@ fn known_weights_come_back_and_a_lost_frame_holds_the_last_found_one() {
     assert!(t[3][2..54].iter().all(|v| v == "0.0000"), "{:?}", t[3]);
     let (_, csv) = solve_files(tmp.path(), &files, &["--temporal", "0", "--lost", "pose"]);
     assert!((weight(&rows(&csv)[3], "jawOpen") - 0.9).abs() < 0.1);
+    // The .glb: the ICT head's 52 ARKit targets, keyed at --fps with the CSV's weights.
+    let glb = tmp.path().join("take.glb");
+    let r = ran(exe()
+        .arg("--ict-dir")
+        .arg(&kit)
+        .arg("--temporal")
+        .arg("0")
+        .arg("--fps")
+        .arg("10")
+        .arg("--glb")
+        .arg(&glb)
+        .arg("-q")
+        .args(&files));
+    assert!(r.success(), "{}", r.stderr);
+    let (json, _) =
+        facecap_puppet::gltf::read_glb(&std::fs::read(&glb).expect("glb")).expect("glb reads");
+    assert_eq!(
+        json["meshes"][0]["extras"]["targetNames"],
+        serde_json::json!(ARKIT_NAMES.to_vec())
+    );
+    let anim = &json["animations"][0];
+    let times = &json["accessors"][anim["samplers"][0]["input"].as_u64().unwrap() as usize];
+    assert_eq!(times["count"], 4);
+    assert!(
+        (times["max"][0].as_f64().unwrap() - 0.3).abs() < 1e-6,
+        "{times}"
+    );
+    assert_eq!(anim["channels"][1]["target"]["path"], "rotation");
+
     // A gain doubles the smile (and clamps at 1).
     let (_, csv) = solve_files(
         tmp.path(),

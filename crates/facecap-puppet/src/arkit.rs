@@ -235,58 +235,51 @@ impl ExpressionBasis {
 
     /// The ICT-FaceKit head in `dir` (`generic_neutral_mesh.obj` and
     /// `blendshapes.tar.gz`) at the vertices of `strings`, as the 52 ARKit shapes
-    /// ([`ict_sources`]; a shape made of two halves is observed by the larger peak of
-    /// the two). Units: the kit's centimetres.
+    /// ([`IctHead::load`], [`ExpressionBasis::from_ict_head`]). Units: the kit's
+    /// centimetres.
     pub fn from_ict(dir: &Path, strings: &Strings) -> Result<ExpressionBasis, PuppetError> {
-        let mesh = facecap_mesh::TriMesh::load_obj(dir.join("generic_neutral_mesh.obj"))?;
-        strings.check_mesh(&mesh)?;
-        let shapes = crate::ict::read_blendshapes(dir.join("blendshapes.tar.gz"))?;
-        let at = |p: &[Vector3<f64>]| -> Vec<Vector3<f64>> {
-            strings.vertices.iter().map(|&v| p[v as usize]).collect()
-        };
-        let neutral = at(&mesh.positions);
-        let mut out = Vec::new();
-        for name in ARKIT_NAMES {
-            let sources = ict_sources(name);
-            let mut sum: Option<Vec<Vector3<f64>>> = None;
-            let mut peak = 0.0f64;
-            for s in &sources {
-                let (_, p) = shapes.iter().find(|(n, _)| n == s).ok_or_else(|| {
-                    PuppetError::Invalid(format!(
-                        "{}: has no shape {s} (for ARKit's {name})",
-                        dir.join("blendshapes.tar.gz").display()
-                    ))
-                })?;
-                if p.len() != mesh.positions.len() {
-                    return Err(PuppetError::Invalid(format!(
-                        "{}: {s} has {} vertices, the neutral mesh {}",
-                        dir.join("blendshapes.tar.gz").display(),
-                        p.len(),
-                        mesh.positions.len()
-                    )));
-                }
-                let lm = at(p);
-                // The face's skin only (the kit's eyelashes and eye shells move further).
-                let face = 0..crate::ict::FULL_FACE_VERTICES.end.min(p.len());
-                peak = peak.max(
-                    p[face.clone()]
+        ExpressionBasis::from_ict_head(&IctHead::load(dir)?, strings)
+    }
+
+    /// The basis of a loaded ICT head at the vertices of `strings`; a shape is observed
+    /// by its largest displacement over the face's skin (the kit's eyelashes and eye
+    /// shells move further).
+    pub fn from_ict_head(
+        head: &IctHead,
+        strings: &Strings,
+    ) -> Result<ExpressionBasis, PuppetError> {
+        strings.check_mesh(&head.mesh)?;
+        let neutral: Vec<Vector3<f64>> = strings
+            .vertices
+            .iter()
+            .map(|&v| head.mesh.positions[v as usize])
+            .collect();
+        let face = 0..crate::ict::FULL_FACE_VERTICES
+            .end
+            .min(head.mesh.positions.len());
+        let out = head
+            .shapes
+            .iter()
+            .map(|(name, d)| {
+                let lm = d.as_ref().map(|d| {
+                    let at = strings
+                        .vertices
                         .iter()
-                        .zip(&mesh.positions[face])
-                        .map(|(a, b)| (a - b).norm())
-                        .fold(0.0, f64::max),
-                );
-                sum = Some(match sum {
-                    None => lm,
-                    Some(acc) => acc
-                        .iter()
-                        .zip(&lm)
                         .zip(&neutral)
-                        .map(|((a, b), n)| a + b - n)
-                        .collect(),
+                        .map(|(&v, n)| {
+                            let q = d[v as usize];
+                            n + Vector3::new(q[0] as f64, q[1] as f64, q[2] as f64)
+                        })
+                        .collect();
+                    let peak = d[face.clone()]
+                        .iter()
+                        .map(|q| Vector3::new(q[0] as f64, q[1] as f64, q[2] as f64).norm())
+                        .fold(0.0, f64::max);
+                    (at, peak)
                 });
-            }
-            out.push((name.to_string(), sum.map(|s| (s, peak))));
-        }
+                (name.clone(), lm)
+            })
+            .collect();
         ExpressionBasis::new(neutral, out)
     }
 
@@ -647,6 +640,110 @@ fn check_frame(p: &[Vector3<f64>], n: usize, what: &str) -> Result<(), PuppetErr
         )));
     }
     Ok(())
+}
+
+/// The ICT-FaceKit head as ARKit shapes: the neutral mesh and, per ARKit name in
+/// [`ARKIT_NAMES`] order, every vertex's displacement at full weight (the sum of the
+/// kit's shapes for it, [`ict_sources`]; `None` for `tongueOut`). Centimetres.
+#[derive(Debug, Clone)]
+pub struct IctHead {
+    /// The neutral mesh (`generic_neutral_mesh.obj`).
+    pub mesh: facecap_mesh::TriMesh,
+    /// (ARKit name, per-vertex displacement).
+    pub shapes: Vec<(String, Option<Vec<[f32; 3]>>)>,
+}
+
+/// The kit's materials that are see-through shells over the eyes (tear film, the blend
+/// and occlusion shells, the lashes): left out of an exported head, which has no
+/// transparency.
+pub const ICT_SHELL_MATERIALS: [&str; 4] = [
+    "M_LacrimalFluid",
+    "M_EyeBlend",
+    "M_EyeOcclusion",
+    "M_EyeLashes",
+];
+
+impl IctHead {
+    /// Reads the kit in `dir`; errors name the file and the shape.
+    pub fn load(dir: &Path) -> Result<IctHead, PuppetError> {
+        let mesh = facecap_mesh::TriMesh::load_obj(dir.join("generic_neutral_mesh.obj"))?;
+        let tgz = dir.join("blendshapes.tar.gz");
+        let kit = crate::ict::read_blendshapes(&tgz)?;
+        let nv = mesh.positions.len();
+        let mut shapes = Vec::with_capacity(ARKIT_NAMES.len());
+        for name in ARKIT_NAMES {
+            let sources = ict_sources(name);
+            let mut sum: Option<Vec<[f32; 3]>> = None;
+            for src in &sources {
+                let (_, p) = kit.iter().find(|(n, _)| n == src).ok_or_else(|| {
+                    PuppetError::Invalid(format!(
+                        "{}: has no shape {src} (for ARKit's {name})",
+                        tgz.display()
+                    ))
+                })?;
+                if p.len() != nv {
+                    return Err(PuppetError::Invalid(format!(
+                        "{}: {src} has {} vertices, the neutral mesh {nv}",
+                        tgz.display(),
+                        p.len()
+                    )));
+                }
+                let acc = sum.get_or_insert_with(|| vec![[0.0; 3]; nv]);
+                for ((a, q), n) in acc.iter_mut().zip(p).zip(&mesh.positions) {
+                    let d = q - n;
+                    a[0] += d.x as f32;
+                    a[1] += d.y as f32;
+                    a[2] += d.z as f32;
+                }
+            }
+            shapes.push((name.to_string(), sum));
+        }
+        Ok(IctHead { mesh, shapes })
+    }
+
+    /// The head for [`crate::gltf::write_glb`]: its triangles without the eye shells
+    /// ([`ICT_SHELL_MATERIALS`]), the 52 ARKit shapes as morph targets (the vertices each
+    /// moves by more than a micrometre), in metres; `unobserved` is listed in the file.
+    pub fn morph_mesh(&self, unobserved: &[&str]) -> crate::gltf::MorphMesh {
+        let m = &self.mesh;
+        let shell = |part: &facecap_mesh::Part| {
+            part.material
+                .and_then(|i| m.materials.get(i))
+                .is_some_and(|mat| ICT_SHELL_MATERIALS.contains(&mat.name.as_str()))
+        };
+        let triangles: Vec<[u32; 3]> = m
+            .parts
+            .iter()
+            .filter(|p| !shell(p))
+            .flat_map(|p| m.triangles[p.triangles.clone()].iter().copied())
+            .collect();
+        let targets = self
+            .shapes
+            .iter()
+            .map(|(name, d)| {
+                let moves = d
+                    .iter()
+                    .flatten()
+                    .enumerate()
+                    .filter(|(_, q)| q.iter().any(|v| v.abs() > 1e-4))
+                    .map(|(v, q)| (v as u32, *q))
+                    .collect();
+                (name.clone(), moves)
+            })
+            .collect();
+        let normals = m
+            .normals
+            .clone()
+            .unwrap_or_else(|| vec![Vector3::z(); m.positions.len()]);
+        crate::gltf::MorphMesh {
+            positions: m.positions.clone(),
+            normals,
+            triangles,
+            targets,
+            metres_per_unit: 0.01,
+            unobserved: unobserved.iter().map(|s| s.to_string()).collect(),
+        }
+    }
 }
 
 /// The facecap-sparse scheme's strings on the ICT-FaceKit head

@@ -50,6 +50,7 @@
 
 pub mod animate;
 pub mod arkit;
+pub mod gltf;
 pub mod ict;
 pub mod pc2;
 pub mod rbf;
