@@ -1,8 +1,8 @@
 //! `blendshape-solve`: ARKit blendshape weights from tracked 3D landmarks.
 //!
 //! ```text
-//! blendshape-solve --csv take.csv TRACK/*.asf3d
-//! aam-track MODEL --stdout FRAMES | blendshape-solve --stdin --json take.json
+//! blendshape-solve --csv take.csv --glb take.glb TRACK/*.asf3d
+//! aam-track MODEL --stdout FRAMES | blendshape-solve --stdin --vmc 127.0.0.1:39539
 //! ```
 //!
 //! Reads control shapes (`.asf3d` files, with the tracker's `summary.csv` beside them,
@@ -15,9 +15,13 @@
 //! shapes in ARKit's order, then head yaw, pitch, roll in degrees and the fit's residual),
 //! `--json` the same with the metadata, `--glb` the ICT head with its 52 ARKit morph
 //! targets (`mesh.extras.targetNames`) and the take as an animation of their weights and
-//! the head's rotation (keyed at the stream's frame times, else at `--fps`). A frame the tracker lost keeps the last found
-//! frame's weights (`--lost hold`, the default), goes to rest (`rest`) or is solved
-//! anyway (`pose`).
+//! the head's rotation (keyed at the stream's frame times, else at `--fps`),
+//! `--live-link` a Live Link Face CSV (Unreal's iPhone app's recording format), and
+//! `--vmc HOST[:PORT]` sends every frame as it is solved to a VMC receiver (VTuber tools;
+//! OSC over UDP, port 39539 by default). Frames are solved as they arrive, so a live
+//! stream drives the receiver live; the files are written when the input ends. A frame
+//! the tracker lost keeps the last found frame's weights (`--lost hold`, the default),
+//! goes to rest (`rest`) or is solved anyway (`pose`).
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, ValueEnum};
@@ -25,8 +29,10 @@ use facecap_core::formats::stream::StreamReader;
 use facecap_core::shape::Shape3;
 use facecap_puppet::arkit::{
     ExpressionBasis, IctHead, Solver, SolverSettings, TakeRow, ict_strings, take_csv, take_json,
+    take_live_link_csv,
 };
 use facecap_puppet::gltf::{MorphAnimation, write_glb};
+use facecap_puppet::vmc::VmcSender;
 use facecap_puppet::{Strings, to_puppet_axes};
 use nalgebra::Vector3;
 use std::path::{Path, PathBuf};
@@ -84,8 +90,14 @@ struct Cli {
     /// (.glb: Blender, Unity, Unreal, three.js).
     #[arg(long)]
     glb: Option<PathBuf>,
-    /// Frame rate for the .glb's animation when the frames carry no times (shape files,
-    /// streams without a clock).
+    /// Write the weights and head rotation as a Live Link Face CSV (Unreal).
+    #[arg(long)]
+    live_link: Option<PathBuf>,
+    /// Send every frame to a VMC receiver, HOST[:PORT] (port 39539 by default).
+    #[arg(long, value_name = "HOST[:PORT]")]
+    vmc: Option<String>,
+    /// Frame rate of the take when the frames carry no times (shape files, streams
+    /// without a clock): the .glb's keys and the Live Link timecodes.
     #[arg(long, default_value_t = 30.0, value_parser = facecap_cli::positive)]
     fps: f64,
     /// A shape's gain, NAME=FACTOR (repeatable; weights are clamped to 1 after it).
@@ -114,18 +126,25 @@ fn main() -> std::process::ExitCode {
 type Frame = (String, Shape3, (f64, f64), bool, Option<f64>);
 
 fn run(cli: Cli) -> Result<()> {
-    if cli.csv.is_none() && cli.json.is_none() && cli.glb.is_none() {
-        bail!("nothing to do: give --csv FILE, --json FILE and/or --glb FILE");
+    if cli.csv.is_none()
+        && cli.json.is_none()
+        && cli.glb.is_none()
+        && cli.live_link.is_none()
+        && cli.vmc.is_none()
+    {
+        bail!("nothing to do: give --csv, --json, --glb, --live-link FILE and/or --vmc HOST");
     }
     if cli.stdin != cli.frames.is_empty() {
         bail!("give either control shapes (FRAMES...) or --stdin");
     }
     let (iw, ih) = facecap_cli::parse_size(&cli.image_size, "--image-size")?;
     let default_size = (iw as f64, ih as f64);
-    let frames = read_frames(&cli, default_size)?;
-    let Some(n_points) = frames.first().map(|f| f.1.points.len()) else {
-        bail!("the stream holds no frames");
+    let mut frames = frame_source(&cli, default_size);
+    let first = match frames.next() {
+        Some(f) => f?,
+        None => bail!("the stream holds no frames"),
     };
+    let n_points = first.1.points.len();
     let dir = cli
         .ict_dir
         .clone()
@@ -161,6 +180,7 @@ fn run(cli: Cli) -> Result<()> {
     }
     let head = IctHead::load(&dir).context("the ICT-FaceKit head")?;
     let basis = ExpressionBasis::from_ict_head(&head, &strings).context("the ICT-FaceKit head")?;
+    let names = basis.names.clone();
     let unobserved: Vec<String> = basis.unobserved().iter().map(|s| s.to_string()).collect();
     if !cli.quiet && !unobserved.is_empty() {
         eprintln!(
@@ -174,85 +194,109 @@ fn run(cli: Cli) -> Result<()> {
         ridge: cli.ridge,
         ..Default::default()
     };
-    let neutral: Vec<Vector3<f64>> = match &cli.base {
-        Some(p) => puppet_points(&read_frame(p)?, default_size),
-        None => match frames.iter().find(|f| !f.3) {
-            Some(f) => puppet_points(&f.1, f.2),
-            None => bail!("every frame is lost: give the neutral as --base FILE"),
-        },
-    };
-    let mut solver = Solver::new(basis, &neutral, settings).context("the neutral shape")?;
+    let mut gains = vec![1.0; names.len()];
     for g in &cli.gain {
         let (name, v) = g
             .split_once('=')
             .with_context(|| format!("--gain {g}: expected NAME=FACTOR"))?;
         let v = facecap_cli::non_negative(v).map_err(|e| anyhow::anyhow!("--gain {g}: {e}"))?;
-        let k = solver
-            .basis()
-            .names
+        let k = names
             .iter()
             .position(|n| n == name)
             .with_context(|| format!("--gain {g}: no shape named '{name}' (ARKit's names)"))?;
-        solver.gains[k] = v;
+        gains[k] = v;
     }
-    let shapes = solver.basis().len();
-    let mut rows: Vec<TakeRow> = Vec::with_capacity(frames.len());
-    let times: Option<Vec<f64>> = frames.iter().map(|f| f.4).collect();
-    for (name, shape, size, lost, _) in frames {
+    let make_solver = |neutral: &[Vector3<f64>]| -> Result<Solver> {
+        let mut s =
+            Solver::new(basis.clone(), neutral, settings.clone()).context("the neutral shape")?;
+        s.gains = gains.clone();
+        Ok(s)
+    };
+    // The neutral: --base, else the first frame the tracker found.
+    let mut solver = match &cli.base {
+        Some(p) => Some(make_solver(&puppet_points(&read_frame(p)?, default_size))?),
+        None => None,
+    };
+    let vmc = match &cli.vmc {
+        Some(a) => Some(VmcSender::connect(a).context("--vmc")?),
+        None => None,
+    };
+    let shapes = names.len();
+    let mut rows: Vec<TakeRow> = Vec::new();
+    let mut times: Vec<Option<f64>> = Vec::new();
+    for frame in std::iter::once(Ok(first)).chain(frames) {
+        let (name, shape, size, lost, time) = frame?;
         if shape.points.len() != n_points {
             bail!(
                 "frame {name}: {} points, the take's first frame {n_points}",
                 shape.points.len()
             );
         }
-        let row = if lost && cli.lost != Lost::Pose {
-            solver.reset();
-            match (cli.lost, rows.iter().rev().find(|r| !r.lost)) {
-                (Lost::Hold, Some(last)) => TakeRow {
-                    name,
-                    lost: true,
-                    ..last.clone()
-                },
-                _ => TakeRow::rest(name, true, shapes),
+        let points = puppet_points(&shape, size);
+        if solver.is_none() && !lost {
+            solver = Some(make_solver(&points)?);
+        }
+        let row = match solver.as_mut() {
+            Some(s) if !lost || cli.lost == Lost::Pose => {
+                let sol = s.solve(&points).with_context(|| format!("frame {name}"))?;
+                TakeRow::solved(name, lost, &sol)
             }
-        } else {
-            let s = solver
-                .solve(&puppet_points(&shape, size))
-                .with_context(|| format!("frame {name}"))?;
-            TakeRow::solved(name, lost, &s)
+            Some(s) => {
+                s.reset();
+                match (cli.lost, rows.iter().rev().find(|r| !r.lost)) {
+                    (Lost::Hold, Some(last)) => TakeRow {
+                        name,
+                        lost: true,
+                        ..last.clone()
+                    },
+                    _ => TakeRow::rest(name, true, shapes),
+                }
+            }
+            // Lost before any frame was found: at rest.
+            None => TakeRow::rest(name, true, shapes),
         };
+        if let Some(v) = &vmc {
+            v.send(&names, &row.weights, &head_quaternion(&row))
+                .with_context(|| format!("frame {}", row.name))?;
+        }
         rows.push(row);
+        times.push(time);
     }
+    if solver.is_none() {
+        bail!("every frame is lost: give the neutral as --base FILE");
+    }
+    // The take's clock: the frames' own times, else --fps.
+    let times: Vec<f64> = match times.iter().copied().collect::<Option<Vec<f64>>>() {
+        Some(t) => t,
+        None => (0..rows.len()).map(|i| i as f64 / cli.fps).collect(),
+    };
+    let write = |p: &Path, bytes: &[u8]| {
+        facecap_core::fsutil::write_atomic(p, bytes)
+            .with_context(|| format!("cannot write {}", p.display()))
+    };
     if let Some(p) = &cli.csv {
-        facecap_core::fsutil::write_atomic(p, take_csv(&solver.basis().names, &rows).as_bytes())
-            .with_context(|| format!("cannot write {}", p.display()))?;
+        write(p, take_csv(&names, &rows).as_bytes())?;
     }
     if let Some(p) = &cli.json {
-        let text = serde_json::to_string_pretty(&take_json(solver.basis(), &rows))?;
-        facecap_core::fsutil::write_atomic(p, text.as_bytes())
-            .with_context(|| format!("cannot write {}", p.display()))?;
+        let text = serde_json::to_string_pretty(&take_json(&basis, &rows))?;
+        write(p, text.as_bytes())?;
+    }
+    if let Some(p) = &cli.live_link {
+        write(
+            p,
+            take_live_link_csv(&names, &rows, &times, cli.fps).as_bytes(),
+        )?;
     }
     if let Some(p) = &cli.glb {
-        let times = times.unwrap_or_else(|| (0..rows.len()).map(|i| i as f64 / cli.fps).collect());
-        let rotations = rows
-            .iter()
-            .map(|r| {
-                let [y, p, q] = r.head.map(f64::to_radians);
-                nalgebra::UnitQuaternion::from_axis_angle(&Vector3::y_axis(), y)
-                    * nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), p)
-                    * nalgebra::UnitQuaternion::from_axis_angle(&Vector3::z_axis(), q)
-            })
-            .collect();
         let animation = MorphAnimation {
             times,
             weights: rows.iter().map(|r| r.weights.clone()).collect(),
-            rotations: Some(rotations),
+            rotations: Some(rows.iter().map(head_quaternion).collect()),
         };
         let unobserved: Vec<&str> = unobserved.iter().map(String::as_str).collect();
         let bytes =
             write_glb(&head.morph_mesh(&unobserved), Some(&animation)).context("the .glb")?;
-        facecap_core::fsutil::write_atomic(p, &bytes)
-            .with_context(|| format!("cannot write {}", p.display()))?;
+        write(p, &bytes)?;
     }
     if !cli.quiet {
         let lost = rows.iter().filter(|r| r.lost).count();
@@ -265,6 +309,14 @@ fn run(cli: Cli) -> Result<()> {
     Ok(())
 }
 
+/// A row's head rotation, `R_y(yaw) R_x(pitch) R_z(roll)`.
+fn head_quaternion(r: &TakeRow) -> nalgebra::UnitQuaternion<f64> {
+    let [y, p, q] = r.head.map(f64::to_radians);
+    nalgebra::UnitQuaternion::from_axis_angle(&Vector3::y_axis(), y)
+        * nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), p)
+        * nalgebra::UnitQuaternion::from_axis_angle(&Vector3::z_axis(), q)
+}
+
 fn read_frame(path: &Path) -> Result<Shape3> {
     facecap_core::formats::read_shape(path)
         .with_context(|| format!("control shape {}", path.display()))
@@ -274,29 +326,30 @@ fn puppet_points(shape: &Shape3, (w, h): (f64, f64)) -> Vec<Vector3<f64>> {
     to_puppet_axes(shape, w, h).points
 }
 
-/// Every frame of the take, with the tracker's verdicts.
-fn read_frames(cli: &Cli, default_size: (f64, f64)) -> Result<Vec<Frame>> {
-    let mut out = Vec::new();
+/// The take's frames as they come, with the tracker's verdicts (a stream is read line by
+/// line, so each frame is solved as it arrives).
+fn frame_source(cli: &Cli, default_size: (f64, f64)) -> Box<dyn Iterator<Item = Result<Frame>>> {
     if cli.stdin {
-        for f in StreamReader::new(std::io::stdin().lock()) {
+        Box::new(StreamReader::new(std::io::stdin().lock()).map(move |f| {
             let f = f.context("standard input")?;
             let size = f.size.map_or(default_size, |(w, h)| (w as f64, h as f64));
             let lost = f.status == facecap_core::formats::summary::LOST;
-            out.push((f.name, f.shape, size, lost, f.time));
-        }
+            Ok((f.name, f.shape, size, lost, f.time))
+        }))
     } else {
         let mut verdicts = facecap_core::formats::summary::Verdicts::new();
-        for (i, p) in cli.frames.iter().enumerate() {
+        let read_verdicts = cli.lost != Lost::Pose;
+        let files = cli.frames.clone();
+        Box::new(files.into_iter().enumerate().map(move |(i, p)| {
             let name = p
                 .file_stem()
                 .map(|s| s.to_string_lossy().into_owned())
                 .unwrap_or_else(|| format!("frame{i}"));
-            let lost = cli.lost != Lost::Pose
+            let lost = read_verdicts
                 && verdicts
-                    .is_lost(p, &name)
+                    .is_lost(&p, &name)
                     .context("the tracker's summary.csv beside the shapes")?;
-            out.push((name, read_frame(p)?, default_size, lost, None));
-        }
+            Ok((name, read_frame(&p)?, default_size, lost, None))
+        }))
     }
-    Ok(out)
 }

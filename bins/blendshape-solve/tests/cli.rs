@@ -332,3 +332,178 @@ fn bad_input_fails_in_one_line_naming_what_is_wrong() {
     one_line(&run(&[files[0].as_os_str()]), "summary.csv");
     assert!(!csv.exists(), "no output after a failure");
 }
+
+/// The header of a Live Link Face recording, as the app writes it (the 52 shapes in the
+/// app's order, the head's and eyes' angles; `BlendShapeCount` 61).
+const LIVE_LINK_HEADER: &str = "Timecode,BlendShapeCount,EyeBlinkLeft,EyeLookDownLeft,EyeLookInLeft,EyeLookOutLeft,EyeLookUpLeft,EyeSquintLeft,EyeWideLeft,EyeBlinkRight,EyeLookDownRight,EyeLookInRight,EyeLookOutRight,EyeLookUpRight,EyeSquintRight,EyeWideRight,JawForward,JawRight,JawLeft,JawOpen,MouthClose,MouthFunnel,MouthPucker,MouthRight,MouthLeft,MouthSmileLeft,MouthSmileRight,MouthFrownLeft,MouthFrownRight,MouthDimpleLeft,MouthDimpleRight,MouthStretchLeft,MouthStretchRight,MouthRollLower,MouthRollUpper,MouthShrugLower,MouthShrugUpper,MouthPressLeft,MouthPressRight,MouthLowerDownLeft,MouthLowerDownRight,MouthUpperUpLeft,MouthUpperUpRight,BrowDownLeft,BrowDownRight,BrowInnerUp,BrowOuterUpLeft,BrowOuterUpRight,CheekPuff,CheekSquintLeft,CheekSquintRight,NoseSneerLeft,NoseSneerRight,TongueOut,HeadYaw,HeadPitch,HeadRoll,LeftEyeYaw,LeftEyePitch,LeftEyeRoll,RightEyeYaw,RightEyePitch,RightEyeRoll";
+
+#[test]
+fn live_link_timecodes_count_frames_within_the_second() {
+    use facecap_puppet::arkit::live_link_timecode;
+    assert_eq!(live_link_timecode(0.0, 30.0), "00:00:00:00.000");
+    assert_eq!(live_link_timecode(61.5, 30.0), "00:01:01:15.000");
+    assert_eq!(live_link_timecode(3725.0 + 0.02, 25.0), "01:02:05:00.500");
+}
+
+#[test]
+fn the_live_link_csv_has_the_apps_header_and_the_weights_and_vmc_packets_decode_to_them() {
+    let Some(kit) = ict() else { return };
+    let tmp = tempfile::tempdir().expect("tmp");
+    let b = basis(&kit);
+    let files = write_take(tmp.path(), &b);
+    let (_, csv) = solve_files(tmp.path(), &files, &[]);
+    let table = rows(&csv);
+    let ll = tmp.path().join("take.livelink.csv");
+    let receiver = std::net::UdpSocket::bind("127.0.0.1:0").expect("socket");
+    receiver
+        .set_read_timeout(Some(std::time::Duration::from_secs(20)))
+        .expect("timeout");
+    let port = receiver.local_addr().expect("address").port();
+    let r = ran(exe()
+        .arg("--ict-dir")
+        .arg(&kit)
+        .arg("--fps")
+        .arg("10")
+        .arg("--live-link")
+        .arg(&ll)
+        .arg("--vmc")
+        .arg(format!("127.0.0.1:{port}"))
+        .arg("-q")
+        .args(&files));
+    assert!(r.success(), "{}", r.stderr);
+    // Live Link: the app's header, 61 values a row after the timecode and the count.
+    let text = std::fs::read_to_string(&ll).expect("live link csv");
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines[0], LIVE_LINK_HEADER);
+    assert_eq!(lines.len(), 5);
+    let header: Vec<&str> = lines[0].split(',').collect();
+    for (k, line) in lines[1..].iter().enumerate() {
+        let f: Vec<&str> = line.split(',').collect();
+        assert_eq!(f.len(), 63);
+        assert_eq!(f[0], format!("00:00:00:{k:02}.000"));
+        assert_eq!(f[1], "61");
+        // Every shape column equals the CSV's weight of the same ARKit name.
+        for (c, v) in header.iter().zip(&f).skip(2).take(52) {
+            let arkit = format!("{}{}", c[..1].to_lowercase(), &c[1..]);
+            let want = weight(&table[k + 1], &arkit);
+            let got: f64 = v.parse().expect("number");
+            assert!((got - want).abs() < 1e-4, "{c}: {got} against {want}");
+        }
+        let yaw: f64 = f[54].parse().unwrap();
+        let want: f64 = table[k + 1][54].parse::<f64>().unwrap().to_radians();
+        assert!((yaw - want).abs() < 1e-5, "HeadYaw {yaw} against {want}");
+    }
+    // VMC: one bundle a frame: 52 Blend/Val, Apply, the head's bone.
+    let mut buf = vec![0u8; 65536];
+    for k in 0..4 {
+        let n = receiver.recv(&mut buf).expect("a VMC packet");
+        let (_, packet) = rosc::decoder::decode_udp(&buf[..n]).expect("OSC");
+        let rosc::OscPacket::Bundle(bundle) = packet else {
+            panic!("frame {k}: not a bundle")
+        };
+        assert_eq!(bundle.content.len(), 54);
+        for (i, p) in bundle.content.iter().enumerate() {
+            let rosc::OscPacket::Message(m) = p else {
+                panic!("a nested bundle")
+            };
+            match i {
+                0..52 => {
+                    assert_eq!(m.addr, "/VMC/Ext/Blend/Val");
+                    let (rosc::OscType::String(name), rosc::OscType::Float(v)) =
+                        (&m.args[0], &m.args[1])
+                    else {
+                        panic!("{m:?}")
+                    };
+                    assert_eq!(name, ARKIT_NAMES[i]);
+                    let want = weight(&table[k + 1], name);
+                    assert!(
+                        (*v as f64 - want).abs() < 1e-4,
+                        "frame {k} {name}: {v} against {want}"
+                    );
+                }
+                52 => assert_eq!(m.addr, "/VMC/Ext/Blend/Apply"),
+                _ => {
+                    assert_eq!(m.addr, "/VMC/Ext/Bone/Pos");
+                    assert_eq!(m.args[0], rosc::OscType::String("Head".into()));
+                    assert_eq!(m.args.len(), 8);
+                }
+            }
+        }
+    }
+}
+
+/// With `--stdin --vmc`, each frame goes out as it arrives: the receiver has the first
+/// frames while the stream is still open (a live `aam-track --stdout` pipeline).
+#[test]
+fn a_live_stream_is_sent_frame_by_frame_before_it_ends() {
+    use std::io::Write;
+    let Some(kit) = ict() else { return };
+    let b = basis(&kit);
+    let receiver = std::net::UdpSocket::bind("127.0.0.1:0").expect("socket");
+    receiver
+        .set_read_timeout(Some(std::time::Duration::from_secs(30)))
+        .expect("timeout");
+    let port = receiver.local_addr().expect("address").port();
+    let mut child = exe()
+        .arg("--ict-dir")
+        .arg(&kit)
+        .arg("--stdin")
+        .arg("--vmc")
+        .arg(format!("127.0.0.1:{port}"))
+        .arg("-q")
+        .stdin(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("starts");
+    let mut stdin = child.stdin.take().expect("stdin");
+    let frame = |name: &str, weights: &[(&str, f64)]| StreamFrame {
+        name: name.into(),
+        status: "converged".into(),
+        reason: None,
+        error: 0.1,
+        shape: control_shape(&b, weights, 0.0),
+        size: Some((640, 480)),
+        time: None,
+    };
+    {
+        let mut w = StreamWriter::new(&mut stdin, 36, Some("facecap-sparse")).expect("header");
+        w.frame(&frame("a", &[]), 640, 480).expect("frame");
+        w.frame(&frame("b", &[("jawOpen", 0.7)]), 640, 480)
+            .expect("frame");
+    }
+    stdin.flush().expect("flush");
+    let mut buf = vec![0u8; 65536];
+    let mut jaw = Vec::new();
+    for _ in 0..2 {
+        let n = receiver
+            .recv(&mut buf)
+            .expect("a packet while the stream is open");
+        let (_, rosc::OscPacket::Bundle(bundle)) =
+            rosc::decoder::decode_udp(&buf[..n]).expect("OSC")
+        else {
+            panic!("not a bundle")
+        };
+        let rosc::OscPacket::Message(m) = &bundle.content[weight_index("jawOpen")] else {
+            panic!("not a message")
+        };
+        let rosc::OscType::Float(v) = m.args[1] else {
+            panic!("{m:?}")
+        };
+        jaw.push(v);
+    }
+    assert!(
+        child.try_wait().expect("status").is_none(),
+        "still running: the stream is open"
+    );
+    assert!(
+        jaw[0] < 0.05 && (jaw[1] - 0.7).abs() < 0.1,
+        "jawOpen {jaw:?}"
+    );
+    drop(stdin);
+    let out = child.wait_with_output().expect("ends");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

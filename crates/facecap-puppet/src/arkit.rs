@@ -847,3 +847,129 @@ pub fn take_json(basis: &ExpressionBasis, rows: &[TakeRow]) -> serde_json::Value
         })).collect::<Vec<_>>(),
     })
 }
+
+/// The columns of a Live Link Face CSV (the recording format of Epic's iPhone app, which
+/// Unreal's importers read) after `Timecode,BlendShapeCount`: the 52 shapes in PascalCase
+/// in the app's own order (which differs from [`ARKIT_NAMES`]: `JawRight` before
+/// `JawLeft`, `MouthRight` before `MouthLeft`), then the head's and the eyes' rotations.
+pub const LIVE_LINK_COLUMNS: [&str; 61] = [
+    "EyeBlinkLeft",
+    "EyeLookDownLeft",
+    "EyeLookInLeft",
+    "EyeLookOutLeft",
+    "EyeLookUpLeft",
+    "EyeSquintLeft",
+    "EyeWideLeft",
+    "EyeBlinkRight",
+    "EyeLookDownRight",
+    "EyeLookInRight",
+    "EyeLookOutRight",
+    "EyeLookUpRight",
+    "EyeSquintRight",
+    "EyeWideRight",
+    "JawForward",
+    "JawRight",
+    "JawLeft",
+    "JawOpen",
+    "MouthClose",
+    "MouthFunnel",
+    "MouthPucker",
+    "MouthRight",
+    "MouthLeft",
+    "MouthSmileLeft",
+    "MouthSmileRight",
+    "MouthFrownLeft",
+    "MouthFrownRight",
+    "MouthDimpleLeft",
+    "MouthDimpleRight",
+    "MouthStretchLeft",
+    "MouthStretchRight",
+    "MouthRollLower",
+    "MouthRollUpper",
+    "MouthShrugLower",
+    "MouthShrugUpper",
+    "MouthPressLeft",
+    "MouthPressRight",
+    "MouthLowerDownLeft",
+    "MouthLowerDownRight",
+    "MouthUpperUpLeft",
+    "MouthUpperUpRight",
+    "BrowDownLeft",
+    "BrowDownRight",
+    "BrowInnerUp",
+    "BrowOuterUpLeft",
+    "BrowOuterUpRight",
+    "CheekPuff",
+    "CheekSquintLeft",
+    "CheekSquintRight",
+    "NoseSneerLeft",
+    "NoseSneerRight",
+    "TongueOut",
+    "HeadYaw",
+    "HeadPitch",
+    "HeadRoll",
+    "LeftEyeYaw",
+    "LeftEyePitch",
+    "LeftEyeRoll",
+    "RightEyeYaw",
+    "RightEyePitch",
+    "RightEyeRoll",
+];
+
+/// A Live Link Face timecode, `HH:MM:SS:FF.mmm` (frame within the second, then the
+/// thousandths of a frame), of `seconds` at `fps` frames a second.
+pub fn live_link_timecode(seconds: f64, fps: f64) -> String {
+    let frames = (seconds.max(0.0) * fps).max(0.0);
+    let whole = frames.floor();
+    let sub = ((frames - whole) * 1000.0).round().min(999.0) as u64;
+    let per_second = fps.round().max(1.0) as u64;
+    let f = whole as u64;
+    let (secs, ff) = (f / per_second, f % per_second);
+    format!(
+        "{:02}:{:02}:{:02}:{:02}.{:03}",
+        secs / 3600,
+        (secs / 60) % 60,
+        secs % 60,
+        ff,
+        sub
+    )
+}
+
+/// A take as a Live Link Face CSV: `Timecode,BlendShapeCount,` then
+/// [`LIVE_LINK_COLUMNS`]; each row the frame's timecode (`times` in seconds, at `fps`),
+/// the count 61, the weights of `names` (ARKit's names; a column whose shape is not in
+/// `names` is 0), the head's yaw, pitch and roll in radians and the eyes' rotations (0:
+/// the landmarks do not follow the gaze).
+pub fn take_live_link_csv(names: &[String], rows: &[TakeRow], times: &[f64], fps: f64) -> String {
+    let mut out = String::from("Timecode,BlendShapeCount");
+    for c in LIVE_LINK_COLUMNS {
+        out.push(',');
+        out.push_str(c);
+    }
+    out.push('\n');
+    // Each Live Link column's index in `names` (PascalCase of ARKit's camelCase).
+    let index: Vec<Option<usize>> = LIVE_LINK_COLUMNS[..52]
+        .iter()
+        .map(|c| {
+            names.iter().position(|n| {
+                let mut chars = n.chars();
+                chars.next().is_some_and(|f| {
+                    c.starts_with(f.to_ascii_uppercase()) && c[1..] == *chars.as_str()
+                })
+            })
+        })
+        .collect();
+    for (r, t) in rows.iter().zip(times) {
+        out.push_str(&live_link_timecode(*t, fps));
+        out.push_str(",61");
+        for i in &index {
+            let w = i.and_then(|i| r.weights.get(i)).copied().unwrap_or(0.0);
+            out.push_str(&format!(",{w:.6}"));
+        }
+        for a in r.head {
+            out.push_str(&format!(",{:.6}", a.to_radians()));
+        }
+        out.push_str(",0.000000,0.000000,0.000000,0.000000,0.000000,0.000000\n");
+    }
+    out
+}
