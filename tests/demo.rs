@@ -100,8 +100,11 @@ fn held_out(
     let frames = format!("{}/s03_*.left.png", s(&db.join("faces")));
     track_independent(&model, &frames, &track);
     // ARKit weights of the held-out subject against the recipes (needs the ICT head as
-    // the basis).
+    // the basis), and on the ICT head the puppet's vertex error by driver.
     weights(&db, &track, head, bounds);
+    if head == "ICT head" {
+        puppet_drivers(root, &db, &track);
+    }
     let summary = std::fs::read_to_string(track.join("summary.csv")).expect("summary.csv");
     EXPRESSIONS
         .iter()
@@ -166,6 +169,120 @@ fn weights(db: &Path, track: &Path, head: &str, bounds: &WeightBounds) {
     };
     bound(&truth, bounds.truth_mae, "from the true shapes");
     bound(&tracked, bounds.tracked_mae, "from the tracked shapes");
+}
+
+/// The ICT puppet driven by the held-out subject's tracked expressions (strings with the
+/// RBF and IDW deformers, and blendshapes), against the true expression mesh (the ICT
+/// head at the recipe's weights): mean vertex distance over the face area (the kit's
+/// first 9,409 vertices), after a similarity alignment, in mm. The blendshape driver
+/// must at least halve the RBF's (the bar).
+fn puppet_drivers(root: &Path, db: &Path, track: &Path) {
+    use facecap_core::procrustes::{FitKind, align_points};
+    use nalgebra::Vector3;
+    let ict = facecap_core::shared::data_dir().join("ict-facekit");
+    let head = facecap_puppet::arkit::IctHead::load(&ict).expect("ICT head");
+    let obj = ict.join("generic_neutral_mesh.obj");
+    let strings = Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/puppet/ict-facekit.strings");
+    let frames: Vec<PathBuf> = EXPRESSIONS
+        .iter()
+        .map(|e| track.join(format!("s03_{e}.left.asf3d")))
+        .collect();
+    let face = 0..9409;
+    let truth: Vec<Vec<Vector3<f64>>> = EXPRESSIONS
+        .iter()
+        .map(|e| {
+            let gt: serde_json::Value = serde_json::from_str(
+                &std::fs::read_to_string(db.join("faces").join(format!("s03_{e}.gt.json")))
+                    .expect("gt.json"),
+            )
+            .expect("gt.json parses");
+            let recipe = gt["item"]["weights"]
+                .as_object()
+                .expect("recipe")
+                .iter()
+                .map(|(k, v)| (k.clone(), v.as_f64().expect("weight")))
+                .collect();
+            let w = facecap_puppet::arkit::arkit_from_ict_weights(&recipe);
+            head.positions(&w)[face.clone()]
+                .iter()
+                .map(|p| Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64))
+                .collect()
+        })
+        .collect();
+    let error_mm = |posed: &[Vector3<f64>], truth: &[Vector3<f64>]| {
+        let t = align_points(posed, truth, FitKind::Similarity)
+            .expect("alignment")
+            .transform;
+        posed
+            .iter()
+            .zip(truth)
+            .map(|(p, q)| (t.apply_point(p) - q).norm())
+            .sum::<f64>()
+            / posed.len() as f64
+            * 10.0
+    };
+    // Reference: the neutral head for every expression.
+    let rest: Vec<Vector3<f64>> = head.mesh.positions[face.clone()].to_vec();
+    let rest_mm = truth[1..].iter().map(|t| error_mm(&rest, t)).sum::<f64>() / 6.0;
+    let mut line = vec![format!("the neutral head {rest_mm:.2} mm")];
+    let mut mean_of = std::collections::BTreeMap::new();
+    for (label, args) in [
+        (
+            "strings, RBF",
+            vec!["--drive", "strings", "--deform", "rbf"],
+        ),
+        (
+            "strings, IDW",
+            vec!["--drive", "strings", "--deform", "idw"],
+        ),
+        ("blendshapes", vec!["--drive", "blendshapes"]),
+    ] {
+        let pc2 = root.join(format!("{}.pc2", label.replace([',', ' '], "")));
+        let base = frames[0].to_str().expect("UTF-8").to_string();
+        let mut a = vec![
+            "--puppet",
+            obj.to_str().expect("UTF-8"),
+            "--strings",
+            strings.to_str().expect("UTF-8"),
+            "--base",
+            &base,
+            "--pc2",
+            pc2.to_str().expect("UTF-8"),
+        ];
+        a.extend_from_slice(&args);
+        let names: Vec<String> = frames
+            .iter()
+            .map(|f| f.to_str().expect("UTF-8").to_string())
+            .collect();
+        a.extend(names.iter().map(String::as_str));
+        run_tool(&binary("puppet-render"), &a);
+        let cache = facecap_puppet::pc2::read_pc2(&pc2).expect("PC2");
+        let errors: Vec<f64> = cache
+            .frames
+            .iter()
+            .zip(&truth)
+            .map(|(f, t)| {
+                let posed: Vec<Vector3<f64>> = f[face.clone()]
+                    .iter()
+                    .map(|p| Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64))
+                    .collect();
+                error_mm(&posed, t)
+            })
+            .collect();
+        // The six expressions (the neutral is the base).
+        let mean = errors[1..].iter().sum::<f64>() / (errors.len() - 1) as f64;
+        line.push(format!("{label} {mean:.2} mm"));
+        mean_of.insert(label, mean);
+    }
+    eprintln!(
+        "ICT puppet, held-out s03 tracked, face-area vertex error: {}",
+        line.join(", ")
+    );
+    assert!(
+        mean_of["blendshapes"] <= 0.5 * mean_of["strings, RBF"],
+        "the blendshape driver does not halve the RBF's error: {}",
+        line.join(", ")
+    );
 }
 
 fn check(head: &str, results: &[(String, f64, String)]) {

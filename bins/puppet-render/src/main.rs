@@ -5,8 +5,11 @@
 //! puppet-render --puppet head.obj --strings head.strings --stdin --out DIR < stream
 //! ```
 //!
-//! Reads the puppet (`.obj`) and its strings file (format: `facecap_puppet::strings`),
-//! binds a deformer (`--deform rbf`, the default chosen by the ICT blendshape comparison,
+//! Reads the puppet (`.obj`) and its strings file (format: `facecap_puppet::strings`).
+//! The ICT-FaceKit head with its blendshapes beside it (or `--ict-dir`) is driven by ARKit
+//! blendshape weights solved from the landmarks (`--drive blendshapes`, its default: half
+//! the strings' vertex error, BENCHMARKS.md); any other mesh by its strings: it binds a
+//! deformer (`--deform rbf`, the default chosen by the ICT blendshape comparison,
 //! or `--deform idw`, the thesis's Shepard weights with the mouth split), takes the first
 //! frame (or `--base FILE`) as the neutral control shape, and for every control shape
 //! (`.asf3d` files, or with `--stdin` the `aam-track --stdout` stream) writes the posed
@@ -39,6 +42,7 @@ use facecap_core::formats::stream::StreamReader;
 use facecap_core::scheme::Scheme;
 use facecap_core::shape::Shape3;
 use facecap_mesh::TriMesh;
+use facecap_puppet::arkit::{ExpressionBasis, IctHead, Solver, SolverSettings};
 use facecap_puppet::{
     Animator, DeformKind, IdwOptions, Puppet, RbfOptions, Strings, open_mouth, pc2, to_puppet_axes,
 };
@@ -55,6 +59,19 @@ enum Deform {
     Rbf,
     /// Shepard inverse-distance weights over the 4 nearest landmarks (the thesis).
     Idw,
+}
+
+/// What moves the puppet.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Drive {
+    /// Blendshapes when the puppet is the ICT-FaceKit head with its blendshapes beside it
+    /// (or `--ict-dir` names the kit), else the strings.
+    Auto,
+    /// The strings: the landmarks' translations through the deformer (`--deform`).
+    Strings,
+    /// ARKit blendshape weights solved from the landmarks, on the ICT-FaceKit head's own
+    /// morph targets (the puppet must be that head).
+    Blendshapes,
 }
 
 /// What a frame the tracker reported lost does to the puppet.
@@ -104,6 +121,15 @@ struct Cli {
     /// Deformer.
     #[arg(long, value_enum, default_value_t = Deform::Rbf)]
     deform: Deform,
+    /// What moves the puppet: the strings (any mesh), or blendshape weights on the
+    /// ICT-FaceKit head's morph targets (`--puppet` the kit's neutral mesh, `--strings`
+    /// its landmark vertices; the kit's folder is `--ict-dir`).
+    #[arg(long, value_enum, default_value_t = Drive::Auto)]
+    drive: Drive,
+    /// The ICT-FaceKit folder for `--drive blendshapes` [default: ict-facekit in the
+    /// shared data folder, ../shared/data or $FACECAP_SHARED].
+    #[arg(long)]
+    ict_dir: Option<PathBuf>,
     /// Frames the tracker reported lost (the stream's status, or `summary.csv` beside
     /// tracked shape files): keep the last found pose, show the rest pose, or pose them
     /// anyway. Without a `--base`, the first found frame is the neutral.
@@ -265,6 +291,31 @@ fn run(cli: Cli) -> Result<()> {
         let n = open_mouth(&mut mesh, &verts);
         eprintln!("puppet-render: removed {n} mouth triangles");
     }
+    // Blendshapes halve the strings' vertex error on the ICT head (BENCHMARKS.md): the
+    // default wherever the head's blendshapes are at hand.
+    let kit_beside = cli
+        .puppet
+        .file_name()
+        .is_some_and(|n| n == "generic_neutral_mesh.obj")
+        && cli
+            .puppet
+            .parent()
+            .is_some_and(|d| d.join("blendshapes.tar.gz").is_file());
+    let blend = match cli.drive {
+        Drive::Blendshapes => Some(blend_driver(&mesh, &strings, cli.ict_dir.clone())?),
+        Drive::Auto if cli.ict_dir.is_some() || kit_beside => {
+            let mut c = cli.ict_dir.clone();
+            if c.is_none() {
+                c = cli.puppet.parent().map(Path::to_path_buf);
+            }
+            let b = blend_driver(&mesh, &strings, c)?;
+            eprintln!(
+                "puppet-render: driving the ICT-FaceKit head by its blendshapes (--drive strings for the strings)"
+            );
+            Some(b)
+        }
+        Drive::Auto | Drive::Strings => None,
+    };
     let kind = match cli.deform {
         Deform::Rbf => DeformKind::Rbf(RbfOptions::default()),
         Deform::Idw => DeformKind::Idw(IdwOptions {
@@ -394,6 +445,7 @@ fn run(cli: Cli) -> Result<()> {
         base,
         align_on: cli.align_on.clone(),
         animator: None,
+        blend,
         renderer,
         out: cli.out.clone(),
         camera,
@@ -537,6 +589,8 @@ struct Take<'a> {
     /// `--align-on`: the landmarks the alignments are computed on.
     align_on: Option<Vec<usize>>,
     animator: Option<Animator>,
+    /// `--drive blendshapes`: the head's shapes and the solver (made at the base).
+    blend: Option<Blend>,
     renderer: Option<Renderer>,
     out: Option<PathBuf>,
     camera: Camera,
@@ -630,6 +684,27 @@ impl Take<'_> {
         shape: &Shape3,
         (w, h): (f64, f64),
     ) -> Result<Vec<[f32; 3]>> {
+        if let Some(blend) = &mut self.blend {
+            let points = to_puppet_axes(shape, w, h).points;
+            let solver = match &mut blend.solver {
+                Some(s) => s,
+                slot @ None => {
+                    let (base, what) = match &self.base {
+                        Some((s, (bw, bh), what)) => {
+                            (to_puppet_axes(s, *bw, *bh).points, what.clone())
+                        }
+                        None => (points.clone(), format!("the first frame ({name})")),
+                    };
+                    let s = Solver::new(blend.basis.clone(), &base, SolverSettings::default())
+                        .with_context(|| format!("base control shape {what}"))?;
+                    slot.insert(s)
+                }
+            };
+            let solution = solver
+                .solve(&points)
+                .with_context(|| format!("frame {i} ({name})"))?;
+            return Ok(blend.head.positions(&solution.weights));
+        }
         {
             // The base is the first found frame unless --base gave one.
             let animator = match &mut self.animator {
@@ -665,6 +740,43 @@ impl Take<'_> {
         }
         Ok(self.posed.iter().map(|p| [p.x, p.y, p.z]).collect())
     }
+}
+
+/// `--drive blendshapes`: the ICT head's shapes, their basis at the strings' vertices,
+/// and the solver once the base is known.
+struct Blend {
+    head: IctHead,
+    basis: ExpressionBasis,
+    solver: Option<Solver>,
+}
+
+/// The ICT-FaceKit head in `dir` (default: the shared data folder's) as the puppet's
+/// blendshapes; the puppet must be its neutral mesh.
+fn blend_driver(mesh: &TriMesh, strings: &Strings, dir: Option<PathBuf>) -> Result<Blend> {
+    let dir = dir.unwrap_or_else(|| facecap_core::shared::data_dir().join("ict-facekit"));
+    for f in ["generic_neutral_mesh.obj", "blendshapes.tar.gz"] {
+        if !dir.join(f).is_file() {
+            bail!(
+                "--drive blendshapes: {} not found: the blendshapes are the ICT-FaceKit head's (github.com/ICT-VGL/ICT-FaceKit); point --ict-dir at its folder",
+                dir.join(f).display()
+            );
+        }
+    }
+    let head = IctHead::load(&dir).context("the ICT-FaceKit head")?;
+    if head.mesh.positions.len() != mesh.positions.len() {
+        bail!(
+            "--drive blendshapes: the puppet has {} vertices, the ICT-FaceKit head {}: the puppet must be the kit's generic_neutral_mesh.obj",
+            mesh.positions.len(),
+            head.mesh.positions.len()
+        );
+    }
+    let basis =
+        ExpressionBasis::from_ict_head(&head, strings).context("--strings on the ICT head")?;
+    Ok(Blend {
+        head,
+        basis,
+        solver: None,
+    })
 }
 
 /// The tracker's verdicts on shape files (`summary.csv` beside them, written by

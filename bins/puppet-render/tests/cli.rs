@@ -513,3 +513,111 @@ fn without_an_adapter_auto_renders_on_the_cpu() {
         "{err}"
     );
 }
+
+/// `--drive blendshapes` needs the ICT head as the puppet and says so in one line; on the
+/// ICT head (its blendshapes beside it: the default driver) a smile on the landmarks
+/// poses the head's own smile shape (skipped without `../shared/data/ict-facekit`).
+#[test]
+fn blendshapes_drive_the_ict_head_and_only_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (obj, strings, lm) = setup(tmp.path());
+    let frame = tmp.path().join("f.asf3d");
+    write_frame(&frame, &lm);
+    let pc2 = tmp.path().join("x.pc2");
+    let missing = tmp.path().join("no-kit");
+    let r = puppet(
+        &obj,
+        &strings,
+        &[
+            "--drive",
+            "blendshapes",
+            "--ict-dir",
+            missing.to_str().unwrap(),
+            "--pc2",
+            pc2.to_str().unwrap(),
+            frame.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(r.code, Some(2));
+    let errors: Vec<&str> = r.stderr.lines().filter(|l| l.contains("error:")).collect();
+    assert_eq!(errors.len(), 1, "{}", r.stderr);
+    assert!(errors[0].contains("--ict-dir"), "{}", r.stderr);
+    let Some(kit) = facecap_core::shared::shared_folder(
+        "ict-facekit",
+        &["generic_neutral_mesh.obj", "blendshapes.tar.gz"],
+    ) else {
+        return;
+    };
+    // Not the ICT head: refused, naming both vertex counts.
+    let r = puppet(
+        &obj,
+        &strings,
+        &[
+            "--drive",
+            "blendshapes",
+            "--ict-dir",
+            kit.to_str().unwrap(),
+            "--pc2",
+            pc2.to_str().unwrap(),
+            frame.to_str().unwrap(),
+        ],
+    );
+    assert!(
+        r.stderr.contains("36 vertices") && r.stderr.contains("26719"),
+        "{}",
+        r.stderr
+    );
+    // The ICT head, driven by its own smile at the facecap-sparse landmarks.
+    let ict_strings =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/puppet/ict-facekit.strings");
+    let strings_ict = facecap_puppet::Strings::read(&ict_strings).unwrap();
+    let head = facecap_puppet::arkit::IctHead::load(&kit).unwrap();
+    let basis = facecap_puppet::arkit::ExpressionBasis::from_ict_head(&head, &strings_ict).unwrap();
+    let smile = facecap_puppet::arkit::ARKIT_NAMES
+        .iter()
+        .position(|n| *n == "mouthSmileLeft")
+        .unwrap();
+    let mut w = vec![0.0; 52];
+    w[smile] = 0.8;
+    w[smile + 1] = 0.8;
+    let to_shape = |p: &[Vector3<f64>]| p.iter().map(|q| q * 10.0).collect::<Vec<_>>();
+    let (n0, n1) = (tmp.path().join("n.asf3d"), tmp.path().join("s.asf3d"));
+    write_frame(
+        &n0,
+        &to_shape(&basis.neutral)
+            .iter()
+            .map(|p| p / 20.0)
+            .collect::<Vec<_>>(),
+    );
+    write_frame(
+        &n1,
+        &to_shape(&basis.landmarks(&w))
+            .iter()
+            .map(|p| p / 20.0)
+            .collect::<Vec<_>>(),
+    );
+    let ict_obj = kit.join("generic_neutral_mesh.obj");
+    let r = puppet(
+        &ict_obj,
+        &ict_strings,
+        &[
+            "--pc2",
+            pc2.to_str().unwrap(),
+            n0.to_str().unwrap(),
+            n1.to_str().unwrap(),
+        ],
+    );
+    assert!(r.success(), "{}", r.stderr);
+    assert!(r.stderr.contains("by its blendshapes"), "{}", r.stderr);
+    let cache = facecap_puppet::pc2::read_pc2(&pc2).unwrap();
+    let want = head.positions(&w);
+    let err = cache.frames[1]
+        .iter()
+        .zip(&want)
+        .map(|(a, b)| {
+            ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+        })
+        .fold(0.0f32, f32::max);
+    // The default priors shrink the weights a little: measured 0.56 mm at worst.
+    assert!(err < 0.1, "largest vertex error {err} cm");
+}

@@ -701,6 +701,29 @@ impl IctHead {
         Ok(IctHead { mesh, shapes })
     }
 
+    /// The neutral mesh's vertices with the shapes at `weights` (one per
+    /// [`ARKIT_NAMES`] entry): `X_0 + Σ w_k D_k`.
+    pub fn positions(&self, weights: &[f64]) -> Vec<[f32; 3]> {
+        let mut p: Vec<[f32; 3]> = self
+            .mesh
+            .positions
+            .iter()
+            .map(|q| [q.x as f32, q.y as f32, q.z as f32])
+            .collect();
+        for ((_, d), &w) in self.shapes.iter().zip(weights) {
+            let (Some(d), true) = (d, w != 0.0) else {
+                continue;
+            };
+            let w = w as f32;
+            for (q, d) in p.iter_mut().zip(d) {
+                q[0] += w * d[0];
+                q[1] += w * d[1];
+                q[2] += w * d[2];
+            }
+        }
+        p
+    }
+
     /// The head for [`crate::gltf::write_glb`]: its triangles without the eye shells
     /// ([`ICT_SHELL_MATERIALS`]), the 52 ARKit shapes as morph targets (the vertices each
     /// moves by more than a micrometre), in metres; `unobserved` is listed in the file.
