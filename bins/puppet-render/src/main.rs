@@ -301,6 +301,9 @@ fn run(cli: Cli) -> Result<()> {
             .puppet
             .parent()
             .is_some_and(|d| d.join("blendshapes.tar.gz").is_file());
+    // The ICT head's eye shells are meant to be see-through; without them its eyeballs
+    // show.
+    facecap_puppet::arkit::hide_ict_shells(&mut mesh);
     let blend = match cli.drive {
         Drive::Blendshapes => Some(blend_driver(&mesh, &strings, cli.ict_dir.clone())?),
         Drive::Auto if cli.ict_dir.is_some() || kit_beside => {

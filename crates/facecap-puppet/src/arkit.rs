@@ -663,6 +663,44 @@ pub const ICT_SHELL_MATERIALS: [&str; 4] = [
     "M_EyeLashes",
 ];
 
+/// Removes what hides the ICT-FaceKit head's eyes from a renderer without transparency:
+/// the see-through shells ([`ICT_SHELL_MATERIALS`]: dark rims and grey lids over the
+/// eyeballs) and each sclera's cornea (its triangles within 38° of the eyeball's forward
+/// axis, +z, which cover the iris; face-synth's ICT renderer leaves out the same). Meshes
+/// without these materials are left as they are. Returns the number of triangles removed.
+pub fn hide_ict_shells(mesh: &mut facecap_mesh::TriMesh) -> usize {
+    let name_of = |part: &facecap_mesh::Part| {
+        part.material
+            .and_then(|i| mesh.materials.get(i))
+            .map(|m| m.name.as_str())
+    };
+    let mut hide = vec![false; mesh.triangles.len()];
+    let cos_max = 38.0f64.to_radians().cos();
+    for part in &mesh.parts {
+        let name = name_of(part);
+        if name.is_some_and(|n| ICT_SHELL_MATERIALS.contains(&n)) {
+            for t in part.triangles.clone() {
+                hide[t] = true;
+            }
+        } else if name.is_some_and(|n| n.starts_with("M_Sclera")) && !part.triangles.is_empty() {
+            let tris = &mesh.triangles[part.triangles.clone()];
+            let c = tris
+                .iter()
+                .flatten()
+                .map(|&v| mesh.positions[v as usize])
+                .sum::<Vector3<f64>>()
+                / (3 * tris.len()) as f64;
+            for (t, tri) in part.triangles.clone().zip(tris) {
+                hide[t] = tri.iter().all(|&v| {
+                    let d = mesh.positions[v as usize] - c;
+                    d.z / d.norm().max(1e-12) > cos_max
+                });
+            }
+        }
+    }
+    mesh.retain_triangles(|i, _| !hide.get(i).copied().unwrap_or(false))
+}
+
 impl IctHead {
     /// Reads the kit in `dir`; errors name the file and the shape.
     pub fn load(dir: &Path) -> Result<IctHead, PuppetError> {
@@ -724,22 +762,34 @@ impl IctHead {
         p
     }
 
-    /// The head for [`crate::gltf::write_glb`]: its triangles without the eye shells
-    /// ([`ICT_SHELL_MATERIALS`]), the 52 ARKit shapes as morph targets (the vertices each
+    /// The head for [`crate::gltf::write_glb`]: its triangles without what hides the eyes
+    /// ([`hide_ict_shells`]), the 52 ARKit shapes as morph targets (the vertices each
     /// moves by more than a micrometre), in metres; `unobserved` is listed in the file.
     pub fn morph_mesh(&self, unobserved: &[&str]) -> crate::gltf::MorphMesh {
-        let m = &self.mesh;
-        let shell = |part: &facecap_mesh::Part| {
-            part.material
+        let mut m = self.mesh.clone();
+        hide_ict_shells(&mut m);
+        // One part per material, in the mesh's order; the skin (textured in the kit, a
+        // flat grey in its .mtl) gets a skin tone.
+        let mut parts: Vec<crate::gltf::MeshPart> = Vec::new();
+        for part in &m.parts {
+            let name = part
+                .material
                 .and_then(|i| m.materials.get(i))
-                .is_some_and(|mat| ICT_SHELL_MATERIALS.contains(&mat.name.as_str()))
-        };
-        let triangles: Vec<[u32; 3]> = m
-            .parts
-            .iter()
-            .filter(|p| !shell(p))
-            .flat_map(|p| m.triangles[p.triangles.clone()].iter().copied())
-            .collect();
+                .map_or_else(|| part.name.clone(), |x| x.name.clone());
+            let colour = match name.as_str() {
+                "M_Face" | "M_BackHead" => [0.8, 0.62, 0.52],
+                _ => m.part_colour(part),
+            };
+            let tris = &m.triangles[part.triangles.clone()];
+            match parts.iter_mut().find(|p| p.name == name) {
+                Some(p) => p.triangles.extend_from_slice(tris),
+                None => parts.push(crate::gltf::MeshPart {
+                    name,
+                    colour,
+                    triangles: tris.to_vec(),
+                }),
+            }
+        }
         let targets = self
             .shapes
             .iter()
@@ -761,7 +811,7 @@ impl IctHead {
         crate::gltf::MorphMesh {
             positions: m.positions.clone(),
             normals,
-            triangles,
+            parts,
             targets,
             metres_per_unit: 0.01,
             unobserved: unobserved.iter().map(|s| s.to_string()).collect(),

@@ -1,8 +1,8 @@
 //! glTF 2.0 binary (`.glb`) export of a head with morph targets and a take that animates
 //! them, for Blender, Unity, Unreal, three.js and VTuber tools.
 //!
-//! The file holds one mesh (positions, normals, triangles; the vertices no triangle uses
-//! are left out), its morph targets as sparse accessors (only the vertices a shape moves),
+//! The file holds one mesh (positions, normals, and a primitive of triangles per
+//! material; the vertices no triangle uses are left out), its morph targets as sparse accessors (only the vertices a shape moves),
 //! `mesh.extras.targetNames` with the targets' names (ARKit's for an ARKit head: what
 //! Blender and three.js name the shape keys by), one node, and, with a take, one
 //! animation: a `weights` channel (one key a frame, linear) and, when the take has head
@@ -24,6 +24,17 @@ use crate::PuppetError;
 /// the mesh's units), vertex indices increasing.
 pub type MorphTarget = (String, Vec<(u32, [f32; 3])>);
 
+/// Triangles of one material.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeshPart {
+    /// The material's name.
+    pub name: String,
+    /// Its base colour, linear RGB.
+    pub colour: [f32; 3],
+    /// Triangles, counter-clockwise seen from the front.
+    pub triangles: Vec<[u32; 3]>,
+}
+
 /// A head to export.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MorphMesh {
@@ -31,8 +42,9 @@ pub struct MorphMesh {
     pub positions: Vec<Vector3<f64>>,
     /// Unit vertex normals, one a vertex.
     pub normals: Vec<Vector3<f64>>,
-    /// Triangles, counter-clockwise seen from the front.
-    pub triangles: Vec<[u32; 3]>,
+    /// The triangles by material: one glTF primitive each, sharing the vertices and the
+    /// morph targets.
+    pub parts: Vec<MeshPart>,
     /// Morph targets.
     pub targets: Vec<MorphTarget>,
     /// Metres per unit of the positions (0.01 for centimetres).
@@ -111,17 +123,14 @@ pub fn write_glb(
             mesh.metres_per_unit
         ));
     }
-    if let Some(t) = mesh
-        .triangles
-        .iter()
-        .find(|t| t.iter().any(|&v| v as usize >= n))
-    {
+    let all_triangles = || mesh.parts.iter().flat_map(|p| p.triangles.iter());
+    if let Some(t) = all_triangles().find(|t| t.iter().any(|&v| v as usize >= n)) {
         return bad(format!("triangle {t:?} refers past the {n} vertices"));
     }
     // The vertices the triangles use, renumbered in order.
     let mut new_index = vec![u32::MAX; n];
     let mut kept = Vec::new();
-    for t in &mesh.triangles {
+    for t in all_triangles() {
         for &v in t {
             if new_index[v as usize] == u32::MAX {
                 new_index[v as usize] = 0;
@@ -185,20 +194,6 @@ pub fn write_glb(
     accessors.push(
         json!({"bufferView": v, "componentType": FLOAT, "count": normals.len(), "type": "VEC3"}),
     );
-    let indices: Vec<u32> = mesh
-        .triangles
-        .iter()
-        .flatten()
-        .map(|&v| new_index[v as usize])
-        .collect();
-    let v = view(
-        &mut bin,
-        &mut views,
-        &u32_bytes(indices.iter().copied()),
-        Some(ELEMENT_ARRAY_BUFFER),
-    );
-    accessors.push(json!({"bufferView": v, "componentType": UNSIGNED_INT, "count": indices.len(), "type": "SCALAR"}));
-
     // Morph targets: sparse over the zero displacement.
     let mut targets = Vec::new();
     for (name, moves) in &mesh.targets {
@@ -258,14 +253,35 @@ pub fn write_glb(
         targets.push(json!({"POSITION": accessors.len() - 1}));
     }
     let names: Vec<&str> = mesh.targets.iter().map(|t| t.0.as_str()).collect();
-    let mut primitive =
-        json!({"attributes": {"POSITION": 0, "NORMAL": 1}, "indices": 2, "material": 0, "mode": 4});
-    if !targets.is_empty() {
-        primitive["targets"] = json!(targets);
+    let mut primitives = Vec::new();
+    let mut materials = Vec::new();
+    for part in mesh.parts.iter().filter(|p| !p.triangles.is_empty()) {
+        let indices = part
+            .triangles
+            .iter()
+            .flatten()
+            .map(|&v| new_index[v as usize]);
+        let v = view(
+            &mut bin,
+            &mut views,
+            &u32_bytes(indices),
+            Some(ELEMENT_ARRAY_BUFFER),
+        );
+        accessors.push(json!({"bufferView": v, "componentType": UNSIGNED_INT, "count": 3 * part.triangles.len(), "type": "SCALAR"}));
+        let [r, g, b] = part.colour.map(|c| c.clamp(0.0, 1.0));
+        materials.push(json!({
+            "name": part.name,
+            "pbrMetallicRoughness": {"baseColorFactor": [r, g, b, 1.0], "metallicFactor": 0.0, "roughnessFactor": 0.6},
+        }));
+        let mut primitive = json!({"attributes": {"POSITION": 0, "NORMAL": 1}, "indices": accessors.len() - 1, "material": materials.len() - 1, "mode": 4});
+        if !targets.is_empty() {
+            primitive["targets"] = json!(targets);
+        }
+        primitives.push(primitive);
     }
     let mut gltf_mesh = json!({
         "name": "head",
-        "primitives": [primitive],
+        "primitives": primitives,
         "extras": {"targetNames": names, "unobserved": mesh.unobserved},
     });
     if !targets.is_empty() {
@@ -277,10 +293,7 @@ pub fn write_glb(
         "scenes": [{"nodes": [0]}],
         "nodes": [{"name": "head", "mesh": 0}],
         "meshes": [gltf_mesh],
-        "materials": [{
-            "name": "skin",
-            "pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.62, 0.52, 1.0], "metallicFactor": 0.0, "roughnessFactor": 0.6},
-        }],
+        "materials": materials,
     });
 
     if let Some(anim) = animation {

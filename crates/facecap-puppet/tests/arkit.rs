@@ -314,3 +314,46 @@ fn face_synth_recipes_on_the_ict_head_come_back_from_its_landmarks() {
     assert!(mae < 0.04, "MAE {mae}");
     assert!(found as f64 >= 0.85 * big as f64, "{found} of {big}");
 }
+
+/// The ICT head's eye shells and corneas go, the eyeballs' irises stay; a mesh without
+/// those materials is untouched.
+#[test]
+fn hiding_the_ict_eye_shells_uncovers_the_irises() {
+    let mut grid = common::grid(6);
+    assert_eq!(facecap_puppet::arkit::hide_ict_shells(&mut grid), 0);
+    let Some(dir) =
+        facecap_core::shared::shared_folder("ict-facekit", &["generic_neutral_mesh.obj"])
+    else {
+        return;
+    };
+    let mut mesh =
+        facecap_mesh::TriMesh::load_obj(dir.join("generic_neutral_mesh.obj")).expect("mesh");
+    let count = |m: &facecap_mesh::TriMesh, name: &str| -> usize {
+        m.parts
+            .iter()
+            .filter(|p| {
+                p.material
+                    .and_then(|i| m.materials.get(i))
+                    .is_some_and(|x| x.name == name)
+            })
+            .map(|p| p.triangles.len())
+            .sum()
+    };
+    let (sclera, iris, face) = (
+        count(&mesh, "M_ScleraLeft"),
+        count(&mesh, "M_IrisLeft"),
+        count(&mesh, "M_Face"),
+    );
+    let removed = facecap_puppet::arkit::hide_ict_shells(&mut mesh);
+    assert!(removed > 0);
+    for shell in facecap_puppet::arkit::ICT_SHELL_MATERIALS {
+        assert_eq!(count(&mesh, shell), 0, "{shell}");
+    }
+    let left = count(&mesh, "M_ScleraLeft");
+    assert!(
+        left < sclera && left > sclera / 2,
+        "sclera {sclera} -> {left}"
+    );
+    assert_eq!(count(&mesh, "M_IrisLeft"), iris);
+    assert_eq!(count(&mesh, "M_Face"), face);
+}

@@ -5,7 +5,7 @@
 //! the folder `$FACECAP_GLTF_VALIDATOR` names), the ICT head's export has no error and no
 //! warning.
 
-use facecap_puppet::gltf::{MorphAnimation, MorphMesh, read_glb, write_glb};
+use facecap_puppet::gltf::{MeshPart, MorphAnimation, MorphMesh, read_glb, write_glb};
 use nalgebra::{UnitQuaternion, Vector3};
 use serde_json::Value;
 
@@ -26,7 +26,19 @@ fn grid() -> MorphMesh {
     MorphMesh {
         normals: vec![Vector3::new(0.0, 0.0, 2.0); 13],
         positions,
-        triangles,
+        // Two materials: the first row of squares and the second.
+        parts: vec![
+            MeshPart {
+                name: "skin".into(),
+                colour: [0.8, 0.6, 0.5],
+                triangles: triangles[..6].to_vec(),
+            },
+            MeshPart {
+                name: "lips".into(),
+                colour: [0.7, 0.2, 0.2],
+                triangles: triangles[6..].to_vec(),
+            },
+        ],
         targets: vec![
             (
                 "jawOpen".into(),
@@ -150,9 +162,24 @@ fn a_written_glb_reads_back_exactly() {
         prim["attributes"]["NORMAL"].as_u64().unwrap() as usize,
     );
     assert!(nrm.chunks(3).all(|n| n == [0.0, 0.0, 1.0]));
-    let idx = accessor(&json, &bin, prim["indices"].as_u64().unwrap() as usize);
-    let want: Vec<f64> = m.triangles.iter().flatten().map(|&v| v as f64).collect();
-    assert_eq!(idx, want);
+    // One primitive a part, sharing the vertices and the targets, with its material.
+    let prims = json["meshes"][0]["primitives"].as_array().unwrap();
+    assert_eq!(prims.len(), 2);
+    for (p, part) in prims.iter().zip(&m.parts) {
+        let idx = accessor(&json, &bin, p["indices"].as_u64().unwrap() as usize);
+        let want: Vec<f64> = part.triangles.iter().flatten().map(|&v| v as f64).collect();
+        assert_eq!(idx, want);
+        assert_eq!(p["attributes"], prim["attributes"]);
+        assert_eq!(p["targets"], prim["targets"]);
+        let mat = &json["materials"][p["material"].as_u64().unwrap() as usize];
+        assert_eq!(mat["name"], part.name.as_str());
+        assert_eq!(
+            mat["pbrMetallicRoughness"]["baseColorFactor"][0]
+                .as_f64()
+                .unwrap() as f32,
+            part.colour[0]
+        );
+    }
     // Targets: dense after decoding, zero where nothing moves.
     let t0 = accessor(
         &json,
@@ -209,7 +236,7 @@ fn bad_meshes_and_takes_are_refused() {
         write_glb(m, a).expect_err("refused").to_string()
     };
     let mut m = grid();
-    m.triangles.push([0, 1, 40]);
+    m.parts[1].triangles.push([0, 1, 40]);
     assert!(err(&m, None).contains("40"));
     let mut m = grid();
     m.positions[2].x = f64::NAN;
