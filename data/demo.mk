@@ -33,6 +33,8 @@ ALLOW_FAILED_PAIRS ?=
 # off), with grey all seven expressions fit within 3 px (BENCHMARKS.md); the ICT head
 # uses the defaults (all seven within 1.7 px).
 AAM_ARGS ?= --channels grey
+# Extra figures (demo-ict: the two puppet drivers side by side).
+EXTRA_FIGURES ?=
 ICT ?= ../../shared/data/ict-facekit
 EXPRESSIONS := happiness sadness fear anger surprise disgust
 comma := ,
@@ -51,7 +53,8 @@ endef
 .PRECIOUS: $(DEMO)/expr-puppet/%/.done
 
 demo: $(DEMO)/contact-sheet.png $(DEMO)/expressions-input.png \
-      $(DEMO)/expressions-frontal.png $(DEMO)/expressions-near-profile.png $(DEMO)/take/.done
+      $(DEMO)/expressions-frontal.png $(DEMO)/expressions-near-profile.png $(DEMO)/take/.done \
+      $(EXTRA_FIGURES)
 	@echo
 	@echo "Pictures to look at (in data/$(DEMO)/):"
 	@echo "  contact-sheet.png             webcam frame | fitted landmarks | puppet, every 3rd frame"
@@ -59,6 +62,7 @@ demo: $(DEMO)/contact-sheet.png $(DEMO)/expressions-input.png \
 	@echo "  expressions-frontal.png       the puppet driven by them, frontal (thesis Fig. 12.5)"
 	@echo "  expressions-near-profile.png  the same, near profile (thesis Fig. 12.6)"
 	@echo "  track/overlay/, puppet/       every frame"
+	$(if $(EXTRA_FIGURES),@echo "  expressions-drivers.png       input | puppet by its strings (RBF) | puppet by its blendshapes")
 	@echo "  take/take.glb                 the ICT head with ARKit morph targets, animated by the sequence"
 	@echo "                                (Blender: File > Import > glTF; also take/*.csv, the weights)"
 	@echo "Stage timings: data/$(DEMO)/timings.txt"
@@ -126,6 +130,18 @@ $(DEMO)/expressions-input.png: $(DEMO)/expr-track/summary.csv $(BIN)/contact-she
 	$(BIN)/contact-sheet -o $@ --columns 3 --title "tracked input (held-out subject s03)" --name-captions \
 		$(foreach e,$(EXPRESSIONS),$(DEMO)/expr-track/overlay/s03_$(e).left.png)
 
+# The ICT puppet by its strings (the thesis's way), for the drivers figure.
+$(DEMO)/expr-puppet-strings/.done: $(DEMO)/expr-track/summary.csv $(BIN)/puppet-render $(PUPPET) $(STRINGS)
+	$(call timed,puppet-render (expressions by strings),$(BIN)/puppet-render --puppet $(PUPPET) --strings $(STRINGS) \
+		--drive strings --base $(DEMO)/expr-track/s03_neutral.left.asf3d \
+		--out $(DEMO)/expr-puppet-strings $(DEMO)/expr-track/s03_*.left.asf3d)
+	@touch $@
+
+$(DEMO)/expressions-drivers.png: $(DEMO)/expr-puppet/frontal/.done $(DEMO)/expr-puppet-strings/.done $(BIN)/contact-sheet
+	$(BIN)/contact-sheet -o $@ --columns 3 --title "held-out s03: input, puppet by strings (RBF), by blendshapes" \
+		--captions input$(comma)strings$(comma)arkit --name-captions \
+		$(foreach e,$(EXPRESSIONS),$(DEMO)/expr-track/overlay/s03_$(e).left.png $(DEMO)/expr-puppet-strings/s03_$(e).left.png $(DEMO)/expr-puppet/frontal/s03_$(e).left.png)
+
 $(DEMO)/expressions-%.png: $(DEMO)/expr-puppet/%/.done $(BIN)/contact-sheet
 	$(BIN)/contact-sheet -o $@ --columns 3 --title "puppet, $* view" --name-captions \
 		$(foreach e,$(EXPRESSIONS),$(DEMO)/expr-puppet/$*/s03_$(e).left.png)
@@ -147,7 +163,8 @@ demo-ict:
 	@if [ -f $(ICT)/generic_neutral_mesh.obj ]; then \
 		$(MAKE) demo DEMO=demo-ict SYNTH_ARGS="--head ict --ict-dir $(ICT)" \
 			PUPPET=$(ICT)/generic_neutral_mesh.obj STRINGS=puppet/ict-facekit.strings \
-			DEPTH_RANGE=300:900 ALLOW_FAILED_PAIRS=1 AAM_ARGS=; \
+			DEPTH_RANGE=300:900 ALLOW_FAILED_PAIRS=1 AAM_ARGS= \
+			EXTRA_FIGURES=demo-ict/expressions-drivers.png; \
 	else \
 		echo "demo-ict: $(ICT)/generic_neutral_mesh.obj is missing (the ICT-FaceKit head from ../shared/data)"; exit 1; \
 	fi
