@@ -373,6 +373,10 @@ fn pipeline_end_to_end() {
     run_tool(&binary("puppet-render"), &puppet_args);
     failures.extend(check_puppet(&obj, &strings_file, &pc2, &tracked_frames));
 
+    // 4b. The head's rotation solved with the ARKit weights (blendshape-solve) from the
+    // tracked sequence, against face-synth's true pose, both relative to the first frame.
+    failures.extend(check_head_pose(&root, &sequence, &tracked_frames));
+
     // 5. Golden shapes.
     for name in ["s00_neutral", "s01_happiness", "s02_surprise"] {
         let file = format!("{name}.asf3d");
@@ -401,6 +405,62 @@ fn pipeline_end_to_end() {
 }
 
 /// Step 4: the point cache's string vertices against the animator's translations.
+/// Largest error of the solved head roll (degrees) over the tracked sequence; measured
+/// 0.19° (the sequence turns the head in the image plane by up to 15°; yaw and pitch stay 0).
+const HEAD_ROLL_MAX_DEG: f64 = 1.0;
+/// Largest solved yaw or pitch where the truth has none (measured 2.45°).
+const HEAD_STILL_MAX_DEG: f64 = 4.0;
+
+/// `blendshape-solve` on the tracked sequence: its head yaw, pitch and roll (relative to
+/// the first frame) against face-synth's (skipped without the ICT-FaceKit head, the
+/// weights' basis).
+fn check_head_pose(root: &Path, sequence: &Path, frames: &[PathBuf]) -> Vec<String> {
+    let ict = facecap_core::shared::data_dir().join("ict-facekit");
+    if !ict.join("blendshapes.tar.gz").is_file() {
+        eprintln!("head pose skipped: {} is missing", ict.display());
+        return Vec::new();
+    }
+    let csv = root.join("take.csv");
+    let mut args = vec!["--ict-dir", s(&ict), "--csv", s(&csv), "-q"];
+    args.extend(frames.iter().map(|p| s(p)));
+    run_tool(&binary("blendshape-solve"), &args);
+    let text = std::fs::read_to_string(&csv).expect("take.csv");
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let col = |n: &str| header.iter().position(|h| *h == n).expect("column");
+    let (cy, cp, cr) = (col("headYaw"), col("headPitch"), col("headRoll"));
+    let pose = |name: &str| -> [f64; 3] {
+        let gt: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(sequence.join(format!("{name}.gt.json"))).expect("gt.json"),
+        )
+        .expect("gt.json parses");
+        let p = &gt["item"]["pose"];
+        ["yaw_deg", "pitch_deg", "roll_deg"].map(|k| p[k].as_f64().expect("pose angle"))
+    };
+    let mut first: Option<[f64; 3]> = None;
+    let (mut roll_err, mut still) = (0.0f64, 0.0f64);
+    for line in lines {
+        let f: Vec<&str> = line.split(',').collect();
+        let truth = pose(f[0]);
+        let t0 = *first.get_or_insert(truth);
+        let got = [cy, cp, cr].map(|c| f[c].parse::<f64>().expect("angle"));
+        roll_err = roll_err.max((got[2] - (truth[2] - t0[2])).abs());
+        if truth[0] == t0[0] && truth[1] == t0[1] {
+            still = still.max(got[0].abs()).max(got[1].abs());
+        }
+    }
+    eprintln!(
+        "head pose from the tracked sequence: roll within {roll_err:.2}°, yaw and pitch at most {still:.2}°"
+    );
+    let mut out = Vec::new();
+    if roll_err > HEAD_ROLL_MAX_DEG || still > HEAD_STILL_MAX_DEG {
+        out.push(format!(
+            "head pose: roll off by {roll_err:.2}° (bound {HEAD_ROLL_MAX_DEG}), still yaw/pitch {still:.2}° (bound {HEAD_STILL_MAX_DEG})"
+        ));
+    }
+    out
+}
+
 fn check_puppet(obj: &Path, strings_file: &Path, pc2: &Path, frames: &[PathBuf]) -> Vec<String> {
     let mut failures = Vec::new();
     let mesh = TriMesh::load_obj(obj).unwrap_or_else(|e| panic!("{}: {e}", obj.display()));
