@@ -375,7 +375,7 @@ fn pipeline_end_to_end() {
 
     // 4b. The head's rotation solved with the ARKit weights (blendshape-solve) from the
     // tracked sequence, against face-synth's true pose, both relative to the first frame.
-    failures.extend(check_head_pose(&root, &sequence, &tracked_frames));
+    failures.extend(check_head_pose(root, &sequence, &tracked_frames));
 
     // 5. Golden shapes.
     for name in ["s00_neutral", "s01_happiness", "s02_surprise"] {
