@@ -37,6 +37,8 @@ AAM_ARGS ?= --channels grey
 EXTRA_FIGURES ?=
 ICT ?= ../../shared/data/ict-facekit
 EXPRESSIONS := happiness sadness fear anger surprise disgust
+# The figures show the neutral first, the reference each expression is judged against.
+FIGURE_EXPRESSIONS := neutral $(EXPRESSIONS)
 comma := ,
 
 # Headless wgpu (lavapipe) wants a private runtime folder.
@@ -58,7 +60,7 @@ demo: $(DEMO)/contact-sheet.png $(DEMO)/expressions-input.png \
 	@echo
 	@echo "Pictures to look at (in data/$(DEMO)/):"
 	@echo "  contact-sheet.png             webcam frame | fitted landmarks | puppet, every 3rd frame"
-	@echo "  expressions-input.png         the held-out subject's six expressions, tracked"
+	@echo "  expressions-input.png         the held-out subject's neutral and six expressions, tracked"
 	@echo "  expressions-frontal.png       the puppet driven by them, frontal (thesis Fig. 12.5)"
 	@echo "  expressions-near-profile.png  the same, near profile (thesis Fig. 12.6)"
 	@echo "  track/overlay/, puppet/       every frame"
@@ -127,8 +129,8 @@ $(DEMO)/contact-sheet.png: $(DEMO)/puppet/.done $(BIN)/contact-sheet
 		$(foreach f,$(SHEET_FRAMES),$(DEMO)/db/sequence/frame_$(f).png $(DEMO)/track/overlay/frame_$(f).png $(DEMO)/puppet/frame_$(f).png))
 
 $(DEMO)/expressions-input.png: $(DEMO)/expr-track/summary.csv $(BIN)/contact-sheet
-	$(BIN)/contact-sheet -o $@ --columns 3 --title "tracked input (held-out subject s03)" --name-captions \
-		$(foreach e,$(EXPRESSIONS),$(DEMO)/expr-track/overlay/s03_$(e).left.png)
+	$(BIN)/contact-sheet -o $@ --columns 4 --title "tracked input (held-out subject s03)" --name-captions \
+		$(foreach e,$(FIGURE_EXPRESSIONS),$(DEMO)/expr-track/overlay/s03_$(e).left.png)
 
 # The ICT puppet by its strings (the thesis's way), for the drivers figure.
 $(DEMO)/expr-puppet-strings/.done: $(DEMO)/expr-track/summary.csv $(BIN)/puppet-render $(PUPPET) $(STRINGS)
@@ -140,11 +142,11 @@ $(DEMO)/expr-puppet-strings/.done: $(DEMO)/expr-track/summary.csv $(BIN)/puppet-
 $(DEMO)/expressions-drivers.png: $(DEMO)/expr-puppet/frontal/.done $(DEMO)/expr-puppet-strings/.done $(BIN)/contact-sheet
 	$(BIN)/contact-sheet -o $@ --columns 3 --title "held-out s03: input, puppet by strings (RBF), by blendshapes" \
 		--captions input$(comma)strings$(comma)arkit --name-captions \
-		$(foreach e,$(EXPRESSIONS),$(DEMO)/expr-track/overlay/s03_$(e).left.png $(DEMO)/expr-puppet-strings/s03_$(e).left.png $(DEMO)/expr-puppet/frontal/s03_$(e).left.png)
+		$(foreach e,$(FIGURE_EXPRESSIONS),$(DEMO)/expr-track/overlay/s03_$(e).left.png $(DEMO)/expr-puppet-strings/s03_$(e).left.png $(DEMO)/expr-puppet/frontal/s03_$(e).left.png)
 
 $(DEMO)/expressions-%.png: $(DEMO)/expr-puppet/%/.done $(BIN)/contact-sheet
-	$(BIN)/contact-sheet -o $@ --columns 3 --title "puppet, $* view" --name-captions \
-		$(foreach e,$(EXPRESSIONS),$(DEMO)/expr-puppet/$*/s03_$(e).left.png)
+	$(BIN)/contact-sheet -o $@ --columns 4 --title "puppet, $* view" --name-captions \
+		$(foreach e,$(FIGURE_EXPRESSIONS),$(DEMO)/expr-puppet/$*/s03_$(e).left.png)
 
 clean-demo:
 	rm -rf $(DEMO)
