@@ -68,6 +68,10 @@ struct Cli {
     /// the shape files).
     #[arg(long, value_enum, default_value_t = Lost::Hold)]
     lost: Lost,
+    /// After frames the tracker lost, blend back from what they showed over this many
+    /// found frames (0: at once).
+    #[arg(long, default_value_t = 3)]
+    ease_frames: usize,
     /// The ICT-FaceKit folder (generic_neutral_mesh.obj, blendshapes.tar.gz) [default:
     /// ict-facekit in the shared data folder, ../shared/data or $FACECAP_SHARED].
     #[arg(long)]
@@ -224,6 +228,8 @@ fn run(cli: Cli) -> Result<()> {
     let shapes = names.len();
     let mut rows: Vec<TakeRow> = Vec::new();
     let mut times: Vec<Option<f64>> = Vec::new();
+    // After a lost run: what it showed, and how many found frames have eased since.
+    let mut easing: Option<(TakeRow, usize)> = None;
     for frame in std::iter::once(Ok(first)).chain(frames) {
         let (name, shape, size, lost, time) = frame?;
         if shape.points.len() != n_points {
@@ -239,7 +245,22 @@ fn run(cli: Cli) -> Result<()> {
         let row = match solver.as_mut() {
             Some(s) if !lost || cli.lost == Lost::Pose => {
                 let sol = s.solve(&points).with_context(|| format!("frame {name}"))?;
-                TakeRow::solved(name, lost, &sol)
+                let mut row = TakeRow::solved(name, lost, &sol);
+                if let Some((from, k)) = easing.as_mut().filter(|_| !lost) {
+                    *k += 1;
+                    let a = *k as f64 / (cli.ease_frames + 1) as f64;
+                    if *k > cli.ease_frames {
+                        easing = None;
+                    } else {
+                        for (w, f) in row.weights.iter_mut().zip(&from.weights) {
+                            *w = f + a * (*w - f);
+                        }
+                        for (h, f) in row.head.iter_mut().zip(from.head) {
+                            *h = f + a * (*h - f);
+                        }
+                    }
+                }
+                row
             }
             Some(s) => {
                 s.reset();
@@ -255,6 +276,9 @@ fn run(cli: Cli) -> Result<()> {
             // Lost before any frame was found: at rest.
             None => TakeRow::rest(name, true, shapes),
         };
+        if row.lost && cli.lost != Lost::Pose {
+            easing = Some((row.clone(), 0));
+        }
         if let Some(v) = &vmc {
             v.send(&names, &row.weights, &head_quaternion(&row))
                 .with_context(|| format!("frame {}", row.name))?;

@@ -114,7 +114,11 @@ fn known_weights_come_back_and_a_lost_frame_holds_the_last_found_one() {
     let tmp = tempfile::tempdir().expect("tmp");
     let b = basis(&kit);
     let files = write_take(tmp.path(), &b);
-    let (r, csv) = solve_files(tmp.path(), &files, &["--temporal", "0"]);
+    let (r, csv) = solve_files(
+        tmp.path(),
+        &files,
+        &["--temporal", "0", "--ease-frames", "0"],
+    );
     assert!(r.success(), "{}", r.stderr);
     assert!(
         r.stderr
@@ -144,12 +148,33 @@ fn known_weights_come_back_and_a_lost_frame_holds_the_last_found_one() {
     assert_eq!(t[3][1], "lost");
     assert_eq!(t[3][2..], t[2][2..]);
     assert!((weight(&t[4], "jawOpen") - 0.6).abs() < 0.1, "{:?}", t[4]);
+    // Easing back (the default, 3 frames): the found frame after the lost one is a
+    // quarter of the way from the held smile to its jaw drop.
+    let (_, eased) = solve_files(tmp.path(), &files, &["--temporal", "0"]);
+    let e = rows(&eased);
+    let (held, own) = (weight(&t[3], "jawOpen"), weight(&t[4], "jawOpen"));
+    let want = held + 0.25 * (own - held);
+    assert!((weight(&e[4], "jawOpen") - want).abs() < 2e-4, "{:?}", e[4]);
+    let smile = weight(&t[3], "mouthSmileLeft");
+    assert!(
+        (weight(&e[4], "mouthSmileLeft") - 0.75 * smile - 0.25 * weight(&t[4], "mouthSmileLeft"))
+            .abs()
+            < 2e-4
+    );
 
     // --lost rest: every weight 0; --lost pose: the jaw drop.
-    let (_, csv) = solve_files(tmp.path(), &files, &["--temporal", "0", "--lost", "rest"]);
+    let (_, csv) = solve_files(
+        tmp.path(),
+        &files,
+        &["--temporal", "0", "--lost", "rest", "--ease-frames", "0"],
+    );
     let t = rows(&csv);
     assert!(t[3][2..54].iter().all(|v| v == "0.0000"), "{:?}", t[3]);
-    let (_, csv) = solve_files(tmp.path(), &files, &["--temporal", "0", "--lost", "pose"]);
+    let (_, csv) = solve_files(
+        tmp.path(),
+        &files,
+        &["--temporal", "0", "--lost", "pose", "--ease-frames", "0"],
+    );
     assert!((weight(&rows(&csv)[3], "jawOpen") - 0.9).abs() < 0.1);
     // The .glb: the ICT head's 52 ARKit targets, keyed at --fps with the CSV's weights.
     let glb = tmp.path().join("take.glb");

@@ -135,6 +135,10 @@ struct Cli {
     /// anyway. Without a `--base`, the first found frame is the neutral.
     #[arg(long, value_enum, default_value_t = Lost::Hold)]
     lost: Lost,
+    /// After frames the tracker lost (held or at rest), blend back to the posed puppet
+    /// over this many found frames (0: at once).
+    #[arg(long, default_value_t = 3)]
+    ease_frames: usize,
     /// Power of the inverse distance for --deform idw (over 0, at most 16: beyond about 8
     /// it is the nearest string alone).
     #[arg(long, default_value_t = 2.0, value_parser = idw_power)]
@@ -461,6 +465,8 @@ fn run(cli: Cli) -> Result<()> {
         lost: cli.lost,
         last_found: None,
         held: 0,
+        ease_frames: cli.ease_frames,
+        easing: None,
     };
     let preset = match cli.camera {
         View::Frontal => CameraPreset::Frontal,
@@ -610,6 +616,10 @@ struct Take<'a> {
     last_found: Option<Vec<[f32; 3]>>,
     /// Frames shown held or at rest because the tracker lost them.
     held: usize,
+    /// `--ease-frames`: found frames that blend back from what a lost run showed.
+    ease_frames: usize,
+    /// After a lost run: the pose it showed, and how many found frames have eased since.
+    easing: Option<(Vec<[f32; 3]>, usize)>,
 }
 
 impl Take<'_> {
@@ -625,7 +635,7 @@ impl Take<'_> {
             let (name, shape, (w, h), lost) = input?;
             let p32 = if lost && self.lost != Lost::Pose {
                 self.held += 1;
-                match (&self.last_found, self.lost) {
+                let shown = match (&self.last_found, self.lost) {
                     (Some(p), Lost::Hold) => p.clone(),
                     _ => self
                         .puppet
@@ -634,9 +644,26 @@ impl Take<'_> {
                         .iter()
                         .map(|p| [p.x as f32, p.y as f32, p.z as f32])
                         .collect(),
-                }
+                };
+                self.easing = Some((shown.clone(), 0));
+                shown
             } else {
-                let p = self.pose(i, &name, &shape, (w, h))?;
+                let mut p = self.pose(i, &name, &shape, (w, h))?;
+                // Back from a lost run: blend from what it showed over --ease-frames
+                // found frames, so the puppet does not jump.
+                if let Some((from, k)) = self.easing.as_mut() {
+                    *k += 1;
+                    if *k > self.ease_frames {
+                        self.easing = None;
+                    } else {
+                        let a = *k as f32 / (self.ease_frames + 1) as f32;
+                        for (q, f) in p.iter_mut().zip(from.iter()) {
+                            for c in 0..3 {
+                                q[c] = f[c] + a * (q[c] - f[c]);
+                            }
+                        }
+                    }
+                }
                 self.last_found = Some(p.clone());
                 p
             };

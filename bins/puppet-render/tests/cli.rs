@@ -371,7 +371,7 @@ fn lost_frames_hold_the_last_found_pose() {
         let pc2 = d.path().join(format!("{name}.pc2"));
         let r = ran(bin()
             .args(pc2_args(&obj, &strings, &pc2))
-            .args(["--lost", policy])
+            .args(["--lost", policy, "--ease-frames", "0"])
             .args(&files))
         .ok();
         (
@@ -414,12 +414,29 @@ fn lost_frames_hold_the_last_found_pose() {
         off(&posed[2], &posed[1]) > 0.5,
         "--lost pose poses the lost frame"
     );
+    // Easing back (the default, 3 frames): the found frame after a lost run is a quarter
+    // of the way from the held pose to its own.
+    let eased_pc2 = d.path().join("eased.pc2");
+    ran(bin()
+        .args(pc2_args(&obj, &strings, &eased_pc2))
+        .args(&files))
+    .ok();
+    let eased = facecap_puppet::pc2::read_pc2(&eased_pc2).unwrap().frames;
+    for ((e, h), t) in eased[3].iter().zip(&hold[2]).zip(&hold[3]) {
+        for c in 0..3 {
+            assert!(
+                (e[c] - (h[c] + 0.25 * (t[c] - h[c]))).abs() < 1e-5,
+                "{e:?} {h:?} {t:?}"
+            );
+        }
+    }
+    assert_eq!(eased[4], eased[3], "a lost frame holds what was shown");
     // The stream's statuses give the same take as the summary.
     let from_stream = d.path().join("stream.pc2");
     facecap_cli::testing::ran_with_stdin(
         bin()
             .args(pc2_args(&obj, &strings, &from_stream))
-            .arg("--stdin"),
+            .args(["--stdin", "--ease-frames", "0"]),
         &stream,
     )
     .ok();
