@@ -57,9 +57,15 @@ struct Cli {
     /// Read the aam-track stream from standard input instead of FRAMES.
     #[arg(long)]
     stdin: bool,
-    /// The actor's neutral control shape (default: the first frame the tracker found).
+    /// The actor's neutral control shape (default: from the first frames the tracker
+    /// found, `--neutral-frames`).
     #[arg(long)]
     base: Option<PathBuf>,
+    /// Without `--base`: the neutral is the median of the first N frames the tracker
+    /// found (the actor holds still at the start of the take); they are solved once it
+    /// is known.
+    #[arg(long, default_value_t = 1, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=1000))]
+    neutral_frames: u64,
     /// Image size the control shapes' relative coordinates refer to, WxH (`.asf3d`
     /// files, `--base`, streams older than v3).
     #[arg(long, default_value = "640x480")]
@@ -216,20 +222,26 @@ fn run(cli: Cli) -> Result<()> {
         s.gains = gains.clone();
         Ok(s)
     };
-    // The neutral: --base, else the first frame the tracker found.
-    let mut solver = match &cli.base {
-        Some(p) => Some(make_solver(&puppet_points(&read_frame(p)?, default_size))?),
-        None => None,
-    };
     let vmc = match &cli.vmc {
         Some(a) => Some(VmcSender::connect(a).context("--vmc")?),
         None => None,
     };
-    let shapes = names.len();
-    let mut rows: Vec<TakeRow> = Vec::new();
-    let mut times: Vec<Option<f64>> = Vec::new();
-    // After a lost run: what it showed, and how many found frames have eased since.
-    let mut easing: Option<(TakeRow, usize)> = None;
+    let mut take = TakeState {
+        solver: None,
+        rows: Vec::new(),
+        times: Vec::new(),
+        easing: None,
+        names: &names,
+        vmc: vmc.as_ref(),
+        lost: cli.lost,
+        ease_frames: cli.ease_frames,
+    };
+    // The neutral: --base, else the median of the first --neutral-frames frames the
+    // tracker found (the frames until then wait, then are solved against it).
+    if let Some(p) = &cli.base {
+        take.solver = Some(make_solver(&puppet_points(&read_frame(p)?, default_size))?);
+    }
+    let mut pending: Vec<Pending> = Vec::new();
     for frame in std::iter::once(Ok(first)).chain(frames) {
         let (name, shape, size, lost, time) = frame?;
         if shape.points.len() != n_points {
@@ -238,57 +250,30 @@ fn run(cli: Cli) -> Result<()> {
                 shape.points.len()
             );
         }
-        let points = puppet_points(&shape, size);
-        if solver.is_none() && !lost {
-            solver = Some(make_solver(&points)?);
+        let frame = (name, puppet_points(&shape, size), lost, time);
+        if take.solver.is_some() {
+            take.step(frame)?;
+            continue;
         }
-        let row = match solver.as_mut() {
-            Some(s) if !lost || cli.lost == Lost::Pose => {
-                let sol = s.solve(&points).with_context(|| format!("frame {name}"))?;
-                let mut row = TakeRow::solved(name, lost, &sol);
-                if let Some((from, k)) = easing.as_mut().filter(|_| !lost) {
-                    *k += 1;
-                    let a = *k as f64 / (cli.ease_frames + 1) as f64;
-                    if *k > cli.ease_frames {
-                        easing = None;
-                    } else {
-                        for (w, f) in row.weights.iter_mut().zip(&from.weights) {
-                            *w = f + a * (*w - f);
-                        }
-                        for (h, f) in row.head.iter_mut().zip(from.head) {
-                            *h = f + a * (*h - f);
-                        }
-                    }
-                }
-                row
+        pending.push(frame);
+        if pending.iter().filter(|p| !p.2).count() as u64 >= cli.neutral_frames {
+            take.start(&pending, &make_solver)?;
+            for p in pending.drain(..) {
+                take.step(p)?;
             }
-            Some(s) => {
-                s.reset();
-                match (cli.lost, rows.iter().rev().find(|r| !r.lost)) {
-                    (Lost::Hold, Some(last)) => TakeRow {
-                        name,
-                        lost: true,
-                        ..last.clone()
-                    },
-                    _ => TakeRow::rest(name, true, shapes),
-                }
-            }
-            // Lost before any frame was found: at rest.
-            None => TakeRow::rest(name, true, shapes),
-        };
-        if row.lost && cli.lost != Lost::Pose {
-            easing = Some((row.clone(), 0));
         }
-        if let Some(v) = &vmc {
-            v.send(&names, &row.weights, &head_quaternion(&row))
-                .with_context(|| format!("frame {}", row.name))?;
-        }
-        rows.push(row);
-        times.push(time);
     }
-    if solver.is_none() {
+    // A take shorter than --neutral-frames: the neutral from the found frames it has.
+    if take.solver.is_none() && pending.iter().any(|p| !p.2) {
+        take.start(&pending, &make_solver)?;
+        for p in pending.drain(..) {
+            take.step(p)?;
+        }
+    }
+    if take.solver.is_none() {
         bail!("every frame is lost: give the neutral as --base FILE");
     }
+    let TakeState { rows, times, .. } = take;
     // The take's clock: the frames' own times, else --fps.
     let times: Vec<f64> = match times.iter().copied().collect::<Option<Vec<f64>>>() {
         Some(t) => t,
@@ -327,10 +312,92 @@ fn run(cli: Cli) -> Result<()> {
         eprintln!(
             "blendshape-solve: {} frames ({lost} lost), {} shapes solved",
             rows.len(),
-            shapes - unobserved.len()
+            names.len() - unobserved.len()
         );
     }
     Ok(())
+}
+
+/// A frame waiting for the neutral: name, points (puppet axes), lost, time.
+type Pending = (String, Vec<Vector3<f64>>, bool, Option<f64>);
+
+/// The take as it is solved.
+struct TakeState<'a> {
+    solver: Option<Solver>,
+    rows: Vec<TakeRow>,
+    times: Vec<Option<f64>>,
+    /// After a lost run: what it showed, and how many found frames have eased since.
+    easing: Option<(TakeRow, usize)>,
+    names: &'a [String],
+    vmc: Option<&'a VmcSender>,
+    lost: Lost,
+    ease_frames: usize,
+}
+
+impl TakeState<'_> {
+    /// The solver, with the median of the found frames among `pending` as the neutral.
+    fn start(
+        &mut self,
+        pending: &[Pending],
+        make_solver: &dyn Fn(&[Vector3<f64>]) -> Result<Solver>,
+    ) -> Result<()> {
+        let found: Vec<Vec<Vector3<f64>>> = pending
+            .iter()
+            .filter(|p| !p.2)
+            .map(|p| p.1.clone())
+            .collect();
+        let neutral = facecap_puppet::arkit::median_neutral(&found).context("the neutral")?;
+        self.solver = Some(make_solver(&neutral)?);
+        Ok(())
+    }
+
+    /// Solves (or holds) one frame, sends it to the VMC receiver, keeps its row.
+    fn step(&mut self, (name, points, lost, time): Pending) -> Result<()> {
+        let shapes = self.names.len();
+        let row = match self.solver.as_mut() {
+            Some(s) if !lost || self.lost == Lost::Pose => {
+                let sol = s.solve(&points).with_context(|| format!("frame {name}"))?;
+                let mut row = TakeRow::solved(name, lost, &sol);
+                if let Some((from, k)) = self.easing.as_mut().filter(|_| !lost) {
+                    *k += 1;
+                    let a = *k as f64 / (self.ease_frames + 1) as f64;
+                    if *k > self.ease_frames {
+                        self.easing = None;
+                    } else {
+                        for (w, f) in row.weights.iter_mut().zip(&from.weights) {
+                            *w = f + a * (*w - f);
+                        }
+                        for (h, f) in row.head.iter_mut().zip(from.head) {
+                            *h = f + a * (*h - f);
+                        }
+                    }
+                }
+                row
+            }
+            Some(s) => {
+                s.reset();
+                match (self.lost, self.rows.iter().rev().find(|r| !r.lost)) {
+                    (Lost::Hold, Some(last)) => TakeRow {
+                        name,
+                        lost: true,
+                        ..last.clone()
+                    },
+                    _ => TakeRow::rest(name, true, shapes),
+                }
+            }
+            None => TakeRow::rest(name, true, shapes),
+        };
+        if row.lost && self.lost != Lost::Pose {
+            self.easing = Some((row.clone(), 0));
+        }
+        if let Some(v) = self.vmc {
+            v.send(self.names, &row.weights, &head_quaternion(&row))
+                .with_context(|| format!("frame {}", row.name))?;
+        }
+        self.rows.push(row);
+        self.times.push(time);
+        Ok(())
+    }
 }
 
 /// A row's head rotation, `R_y(yaw) R_x(pitch) R_z(roll)`.

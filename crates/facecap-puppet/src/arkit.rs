@@ -1046,3 +1046,34 @@ pub fn take_live_link_csv(names: &[String], rows: &[TakeRow], times: &[f64], fps
     }
     out
 }
+
+/// A neutral face from several frames of it (the first seconds of a take, where the actor
+/// holds still): each frame aligned onto the first by a similarity, then the median of
+/// every coordinate, which tracker jitter and a blink in one frame do not move. An error
+/// names a frame of the wrong landmark count or one that cannot be aligned.
+pub fn median_neutral(frames: &[Vec<Vector3<f64>>]) -> Result<Vec<Vector3<f64>>, PuppetError> {
+    let Some(first) = frames.first() else {
+        return Err(PuppetError::Invalid("no frames for the neutral".into()));
+    };
+    check_frame(first, first.len(), "neutral frame 0")?;
+    let mut aligned = vec![first.clone()];
+    for (k, f) in frames.iter().enumerate().skip(1) {
+        check_frame(f, first.len(), &format!("neutral frame {k}"))?;
+        let t = align_points(f, first, FitKind::Similarity)
+            .map_err(|e| PuppetError::Align(format!("neutral frame {k}: {e}")))?
+            .transform;
+        aligned.push(t.apply_points(f));
+    }
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        if n % 2 == 1 {
+            v[n / 2]
+        } else {
+            0.5 * (v[n / 2 - 1] + v[n / 2])
+        }
+    };
+    Ok((0..first.len())
+        .map(|i| Vector3::from_fn(|c, _| median(aligned.iter().map(|f| f[i][c]).collect())))
+        .collect())
+}

@@ -357,3 +357,68 @@ fn hiding_the_ict_eye_shells_uncovers_the_irises() {
     assert_eq!(count(&mesh, "M_IrisLeft"), iris);
     assert_eq!(count(&mesh, "M_Face"), face);
 }
+
+/// The median of several neutral frames (turned and scaled differently, with jitter and
+/// one frame's eye shut) is closer to the true neutral than any one frame, and weights
+/// solved against it are closer to the truth.
+#[test]
+fn a_neutral_from_several_frames_resists_jitter_and_a_blink() {
+    let b = synthetic_basis(36, 8, 6);
+    let mut rng = Rng::new(9);
+    let noisy = |rng: &mut Rng, yaw: f64, scale: f64| -> Vec<Vector3<f64>> {
+        observed(
+            &b,
+            &[0.0; 8],
+            &Rotation3::from_euler_angles(0.0, yaw, 0.0),
+            scale,
+        )
+        .iter()
+        .map(|p| p + Vector3::new(rng.normal(), rng.normal(), rng.normal()) * 0.8 * scale)
+        .collect()
+    };
+    let mut frames: Vec<Vec<Vector3<f64>>> = (0..7)
+        .map(|k| noisy(&mut rng, 0.05 * k as f64, 1.0 + 0.02 * k as f64))
+        .collect();
+    // A blink: frame 3's first six points far off.
+    for p in &mut frames[3][..6] {
+        p.y -= 8.0;
+    }
+    let truth = observed(&b, &[0.0; 8], &Rotation3::identity(), 1.0);
+    let off = |n: &[Vector3<f64>]| {
+        facecap_core::procrustes::align_points(
+            n,
+            &truth,
+            facecap_core::procrustes::FitKind::Similarity,
+        )
+        .unwrap()
+        .rms
+    };
+    let median = facecap_puppet::arkit::median_neutral(&frames).expect("median");
+    let single = off(&frames[0]);
+    let m = off(&median);
+    eprintln!("neutral rms off the truth: one frame {single:.3}, median of 7 {m:.3}");
+    assert!(m < 0.6 * single, "median {m} against one frame {single}");
+    // Weights of an expression against each neutral.
+    let w = [0.6, 0.0, 0.3, 0.0, 0.0, 0.5, 0.0, 0.0];
+    let x = observed(&b, &w, &Rotation3::identity(), 1.0);
+    let err = |n: &[Vector3<f64>]| {
+        let got = Solver::new(b.clone(), n, exact())
+            .unwrap()
+            .solve(&x)
+            .unwrap()
+            .weights;
+        got.iter().zip(&w).map(|(g, t)| (g - t).abs()).sum::<f64>() / 8.0
+    };
+    assert!(
+        err(&median) < err(&frames[0]),
+        "{} against {}",
+        err(&median),
+        err(&frames[0])
+    );
+    // Bad input is named.
+    let e = facecap_puppet::arkit::median_neutral(&[truth.clone(), truth[..30].to_vec()])
+        .expect_err("short frame")
+        .to_string();
+    assert!(e.contains("neutral frame 1"), "{e}");
+    assert!(facecap_puppet::arkit::median_neutral(&[]).is_err());
+}
