@@ -28,10 +28,11 @@ use clap::{Parser, ValueEnum};
 use facecap_core::formats::stream::StreamReader;
 use facecap_core::shape::Shape3;
 use facecap_puppet::arkit::{
-    ExpressionBasis, IctHead, Solver, SolverSettings, TakeRow, ict_strings, take_csv, take_json,
-    take_live_link_csv,
+    ExpressionBasis, IctHead, SolverSettings, TakeFrame, TakeRow, TakeSolver, ict_strings,
+    take_csv, take_json, take_live_link_csv,
 };
 use facecap_puppet::gltf::{MorphAnimation, write_glb};
+use facecap_puppet::take::LostPolicy;
 use facecap_puppet::vmc::VmcSender;
 use facecap_puppet::{Strings, to_puppet_axes};
 use nalgebra::Vector3;
@@ -216,32 +217,44 @@ fn run(cli: Cli) -> Result<()> {
             .with_context(|| format!("--gain {g}: no shape named '{name}' (ARKit's names)"))?;
         gains[k] = v;
     }
-    let make_solver = |neutral: &[Vector3<f64>]| -> Result<Solver> {
-        let mut s =
-            Solver::new(basis.clone(), neutral, settings.clone()).context("the neutral shape")?;
-        s.gains = gains.clone();
-        Ok(s)
+    let base = match &cli.base {
+        Some(p) => Some(puppet_points(&read_frame(p)?, default_size)),
+        None => None,
     };
+    let policy = match cli.lost {
+        Lost::Hold => LostPolicy::Hold,
+        Lost::Rest => LostPolicy::Rest,
+        Lost::Pose => LostPolicy::Pose,
+    };
+    // The neutral: --base, else the median of the first --neutral-frames frames the
+    // tracker found (the frames until then wait, then are solved against it).
+    let mut take = TakeSolver::new(
+        basis,
+        settings,
+        gains,
+        policy,
+        cli.ease_frames,
+        cli.neutral_frames as usize,
+        base.as_deref(),
+    )
+    .context("the neutral shape")?;
     let vmc = match &cli.vmc {
         Some(a) => Some(VmcSender::connect(a).context("--vmc")?),
         None => None,
     };
-    let mut take = TakeState {
-        solver: None,
-        rows: Vec::new(),
-        times: Vec::new(),
-        easing: None,
-        names: &names,
-        vmc: vmc.as_ref(),
-        lost: cli.lost,
-        ease_frames: cli.ease_frames,
+    let mut rows: Vec<TakeRow> = Vec::new();
+    let mut times: Vec<Option<f64>> = Vec::new();
+    let mut keep = |ready: Vec<(TakeRow, Option<f64>)>| -> Result<()> {
+        for (row, time) in ready {
+            if let Some(v) = &vmc {
+                v.send(&names, &row.weights, &head_quaternion(&row))
+                    .with_context(|| format!("frame {}", row.name))?;
+            }
+            rows.push(row);
+            times.push(time);
+        }
+        Ok(())
     };
-    // The neutral: --base, else the median of the first --neutral-frames frames the
-    // tracker found (the frames until then wait, then are solved against it).
-    if let Some(p) = &cli.base {
-        take.solver = Some(make_solver(&puppet_points(&read_frame(p)?, default_size))?);
-    }
-    let mut pending: Vec<Pending> = Vec::new();
     for frame in std::iter::once(Ok(first)).chain(frames) {
         let (name, shape, size, lost, time) = frame?;
         if shape.points.len() != n_points {
@@ -250,30 +263,15 @@ fn run(cli: Cli) -> Result<()> {
                 shape.points.len()
             );
         }
-        let frame = (name, puppet_points(&shape, size), lost, time);
-        if take.solver.is_some() {
-            take.step(frame)?;
-            continue;
-        }
-        pending.push(frame);
-        if pending.iter().filter(|p| !p.2).count() as u64 >= cli.neutral_frames {
-            take.start(&pending, &make_solver)?;
-            for p in pending.drain(..) {
-                take.step(p)?;
-            }
-        }
+        let points = puppet_points(&shape, size);
+        keep(take.push(TakeFrame {
+            name,
+            points,
+            lost,
+            time,
+        })?)?;
     }
-    // A take shorter than --neutral-frames: the neutral from the found frames it has.
-    if take.solver.is_none() && pending.iter().any(|p| !p.2) {
-        take.start(&pending, &make_solver)?;
-        for p in pending.drain(..) {
-            take.step(p)?;
-        }
-    }
-    if take.solver.is_none() {
-        bail!("every frame is lost: give the neutral as --base FILE");
-    }
-    let TakeState { rows, times, .. } = take;
+    keep(take.finish().context("give the neutral as --base FILE")?)?;
     // The take's clock: the frames' own times, else --fps.
     let times: Vec<f64> = match times.iter().copied().collect::<Option<Vec<f64>>>() {
         Some(t) => t,
@@ -287,7 +285,7 @@ fn run(cli: Cli) -> Result<()> {
         write(p, take_csv(&names, &rows).as_bytes())?;
     }
     if let Some(p) = &cli.json {
-        let text = serde_json::to_string_pretty(&take_json(&basis, &rows))?;
+        let text = serde_json::to_string_pretty(&take_json(take.basis(), &rows))?;
         write(p, text.as_bytes())?;
     }
     if let Some(p) = &cli.live_link {
@@ -316,88 +314,6 @@ fn run(cli: Cli) -> Result<()> {
         );
     }
     Ok(())
-}
-
-/// A frame waiting for the neutral: name, points (puppet axes), lost, time.
-type Pending = (String, Vec<Vector3<f64>>, bool, Option<f64>);
-
-/// The take as it is solved.
-struct TakeState<'a> {
-    solver: Option<Solver>,
-    rows: Vec<TakeRow>,
-    times: Vec<Option<f64>>,
-    /// After a lost run: what it showed, and how many found frames have eased since.
-    easing: Option<(TakeRow, usize)>,
-    names: &'a [String],
-    vmc: Option<&'a VmcSender>,
-    lost: Lost,
-    ease_frames: usize,
-}
-
-impl TakeState<'_> {
-    /// The solver, with the median of the found frames among `pending` as the neutral.
-    fn start(
-        &mut self,
-        pending: &[Pending],
-        make_solver: &dyn Fn(&[Vector3<f64>]) -> Result<Solver>,
-    ) -> Result<()> {
-        let found: Vec<Vec<Vector3<f64>>> = pending
-            .iter()
-            .filter(|p| !p.2)
-            .map(|p| p.1.clone())
-            .collect();
-        let neutral = facecap_puppet::arkit::median_neutral(&found).context("the neutral")?;
-        self.solver = Some(make_solver(&neutral)?);
-        Ok(())
-    }
-
-    /// Solves (or holds) one frame, sends it to the VMC receiver, keeps its row.
-    fn step(&mut self, (name, points, lost, time): Pending) -> Result<()> {
-        let shapes = self.names.len();
-        let row = match self.solver.as_mut() {
-            Some(s) if !lost || self.lost == Lost::Pose => {
-                let sol = s.solve(&points).with_context(|| format!("frame {name}"))?;
-                let mut row = TakeRow::solved(name, lost, &sol);
-                if let Some((from, k)) = self.easing.as_mut().filter(|_| !lost) {
-                    *k += 1;
-                    let a = *k as f64 / (self.ease_frames + 1) as f64;
-                    if *k > self.ease_frames {
-                        self.easing = None;
-                    } else {
-                        for (w, f) in row.weights.iter_mut().zip(&from.weights) {
-                            *w = f + a * (*w - f);
-                        }
-                        for (h, f) in row.head.iter_mut().zip(from.head) {
-                            *h = f + a * (*h - f);
-                        }
-                    }
-                }
-                row
-            }
-            Some(s) => {
-                s.reset();
-                match (self.lost, self.rows.iter().rev().find(|r| !r.lost)) {
-                    (Lost::Hold, Some(last)) => TakeRow {
-                        name,
-                        lost: true,
-                        ..last.clone()
-                    },
-                    _ => TakeRow::rest(name, true, shapes),
-                }
-            }
-            None => TakeRow::rest(name, true, shapes),
-        };
-        if row.lost && self.lost != Lost::Pose {
-            self.easing = Some((row.clone(), 0));
-        }
-        if let Some(v) = self.vmc {
-            v.send(self.names, &row.weights, &head_quaternion(&row))
-                .with_context(|| format!("frame {}", row.name))?;
-        }
-        self.rows.push(row);
-        self.times.push(time);
-        Ok(())
-    }
 }
 
 /// A row's head rotation, `R_y(yaw) R_x(pitch) R_z(roll)`.

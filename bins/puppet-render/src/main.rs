@@ -465,8 +465,7 @@ fn run(cli: Cli) -> Result<()> {
         lost: cli.lost,
         last_found: None,
         held: 0,
-        ease_frames: cli.ease_frames,
-        easing: None,
+        ease: facecap_puppet::take::EaseBack::new(cli.ease_frames),
     };
     let preset = match cli.camera {
         View::Frontal => CameraPreset::Frontal,
@@ -616,10 +615,8 @@ struct Take<'a> {
     last_found: Option<Vec<[f32; 3]>>,
     /// Frames shown held or at rest because the tracker lost them.
     held: usize,
-    /// `--ease-frames`: found frames that blend back from what a lost run showed.
-    ease_frames: usize,
-    /// After a lost run: the pose it showed, and how many found frames have eased since.
-    easing: Option<(Vec<[f32; 3]>, usize)>,
+    /// Found frames after a lost run blend back from what it showed (`--ease-frames`).
+    ease: facecap_puppet::take::EaseBack,
 }
 
 impl Take<'_> {
@@ -645,24 +642,16 @@ impl Take<'_> {
                         .map(|p| [p.x as f32, p.y as f32, p.z as f32])
                         .collect(),
                 };
-                self.easing = Some((shown.clone(), 0));
+                self.ease.lost(&flat(&shown));
                 shown
             } else {
                 let mut p = self.pose(i, &name, &shape, (w, h))?;
                 // Back from a lost run: blend from what it showed over --ease-frames
                 // found frames, so the puppet does not jump.
-                if let Some((from, k)) = self.easing.as_mut() {
-                    *k += 1;
-                    if *k > self.ease_frames {
-                        self.easing = None;
-                    } else {
-                        let a = *k as f32 / (self.ease_frames + 1) as f32;
-                        for (q, f) in p.iter_mut().zip(from.iter()) {
-                            for c in 0..3 {
-                                q[c] = f[c] + a * (q[c] - f[c]);
-                            }
-                        }
-                    }
+                let mut v = flat(&p);
+                self.ease.found(&mut v);
+                for (q, c) in p.iter_mut().zip(v.chunks_exact(3)) {
+                    *q = [c[0] as f32, c[1] as f32, c[2] as f32];
                 }
                 self.last_found = Some(p.clone());
                 p
@@ -770,6 +759,11 @@ impl Take<'_> {
         }
         Ok(self.posed.iter().map(|p| [p.x, p.y, p.z]).collect())
     }
+}
+
+/// Positions as one flat vector (for [`facecap_puppet::take::EaseBack`]).
+fn flat(p: &[[f32; 3]]) -> Vec<f64> {
+    p.iter().flatten().map(|&v| f64::from(v)).collect()
 }
 
 /// `--drive blendshapes`: the ICT head's shapes, their basis at the strings' vertices,

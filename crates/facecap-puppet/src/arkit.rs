@@ -1077,3 +1077,167 @@ pub fn median_neutral(frames: &[Vec<Vector3<f64>>]) -> Result<Vec<Vector3<f64>>,
         .map(|i| Vector3::from_fn(|c, _| median(aligned.iter().map(|f| f[i][c]).collect())))
         .collect())
 }
+
+/// A frame of a take for [`TakeSolver`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct TakeFrame {
+    /// The frame's name.
+    pub name: String,
+    /// Its landmarks (puppet axes).
+    pub points: Vec<Vector3<f64>>,
+    /// Whether the tracker reported it lost.
+    pub lost: bool,
+    /// Its time in seconds, if the source has a clock.
+    pub time: Option<f64>,
+}
+
+/// A take's weights, frame by frame as the frames come: the actor's neutral (a given
+/// one, or the median of the first `neutral_frames` found frames, [`median_neutral`]; the
+/// frames before it is known wait), lost frames by a [`crate::take::LostPolicy`], and
+/// the found frames after a lost run blended back ([`crate::take::EaseBack`]; weights and
+/// head angles).
+#[derive(Debug)]
+pub struct TakeSolver {
+    basis: ExpressionBasis,
+    settings: SolverSettings,
+    gains: Vec<f64>,
+    policy: crate::take::LostPolicy,
+    ease: crate::take::EaseBack,
+    neutral_frames: usize,
+    solver: Option<Solver>,
+    pending: Vec<TakeFrame>,
+    last_found: Option<TakeRow>,
+}
+
+impl TakeSolver {
+    /// A take against `basis`; `neutral` is the actor's neutral if known, else it comes
+    /// from the first `neutral_frames` (at least 1) found frames. `gains` has one factor
+    /// per basis shape.
+    pub fn new(
+        basis: ExpressionBasis,
+        settings: SolverSettings,
+        gains: Vec<f64>,
+        policy: crate::take::LostPolicy,
+        ease_frames: usize,
+        neutral_frames: usize,
+        neutral: Option<&[Vector3<f64>]>,
+    ) -> Result<TakeSolver, PuppetError> {
+        if gains.len() != basis.len() {
+            return Err(PuppetError::Invalid(format!(
+                "{} gains for {} shapes",
+                gains.len(),
+                basis.len()
+            )));
+        }
+        let mut t = TakeSolver {
+            basis,
+            settings,
+            gains,
+            policy,
+            ease: crate::take::EaseBack::new(ease_frames),
+            neutral_frames: neutral_frames.max(1),
+            solver: None,
+            pending: Vec::new(),
+            last_found: None,
+        };
+        if let Some(n) = neutral {
+            t.start(n)?;
+        }
+        Ok(t)
+    }
+
+    fn start(&mut self, neutral: &[Vector3<f64>]) -> Result<(), PuppetError> {
+        let mut s = Solver::new(self.basis.clone(), neutral, self.settings.clone())?;
+        s.gains = self.gains.clone();
+        self.solver = Some(s);
+        Ok(())
+    }
+
+    /// The basis.
+    pub fn basis(&self) -> &ExpressionBasis {
+        &self.basis
+    }
+
+    /// Takes one frame; returns the rows now ready, in order, with their times (none
+    /// while the neutral frames are still being gathered, then all that waited).
+    pub fn push(&mut self, frame: TakeFrame) -> Result<Vec<(TakeRow, Option<f64>)>, PuppetError> {
+        if self.solver.is_some() {
+            return Ok(vec![self.step(frame)?]);
+        }
+        self.pending.push(frame);
+        if self.pending.iter().filter(|f| !f.lost).count() < self.neutral_frames {
+            return Ok(Vec::new());
+        }
+        self.flush()
+    }
+
+    /// The end of the take: a take shorter than the neutral frames gets its neutral from
+    /// the found frames it has. Fails if no frame was found and no neutral was given.
+    pub fn finish(&mut self) -> Result<Vec<(TakeRow, Option<f64>)>, PuppetError> {
+        if self.solver.is_none() && !self.pending.is_empty() {
+            return self.flush();
+        }
+        if self.solver.is_none() {
+            return Err(PuppetError::Invalid(
+                "every frame is lost: there is no neutral".into(),
+            ));
+        }
+        Ok(Vec::new())
+    }
+
+    fn flush(&mut self) -> Result<Vec<(TakeRow, Option<f64>)>, PuppetError> {
+        let found: Vec<Vec<Vector3<f64>>> = self
+            .pending
+            .iter()
+            .filter(|f| !f.lost)
+            .map(|f| f.points.clone())
+            .collect();
+        if found.is_empty() {
+            return Err(PuppetError::Invalid(
+                "every frame is lost: there is no neutral".into(),
+            ));
+        }
+        self.start(&median_neutral(&found)?)?;
+        let pending = std::mem::take(&mut self.pending);
+        pending.into_iter().map(|f| self.step(f)).collect()
+    }
+
+    fn step(&mut self, f: TakeFrame) -> Result<(TakeRow, Option<f64>), PuppetError> {
+        use crate::take::LostPolicy;
+        let shapes = self.basis.len();
+        let Some(solver) = self.solver.as_mut() else {
+            return Ok((TakeRow::rest(f.name, true, shapes), f.time));
+        };
+        let row = if !f.lost || self.policy == LostPolicy::Pose {
+            let s = solver.solve(&f.points).map_err(|e| match e {
+                PuppetError::Invalid(m) => PuppetError::Invalid(format!("frame {}: {m}", f.name)),
+                PuppetError::Align(m) => PuppetError::Align(format!("frame {}: {m}", f.name)),
+                e => e,
+            })?;
+            let mut row = TakeRow::solved(f.name, f.lost, &s);
+            if !f.lost {
+                let mut v: Vec<f64> = row.weights.iter().copied().chain(row.head).collect();
+                self.ease.found(&mut v);
+                row.head = [v[shapes], v[shapes + 1], v[shapes + 2]];
+                v.truncate(shapes);
+                row.weights = v;
+                self.last_found = Some(row.clone());
+            }
+            row
+        } else {
+            solver.reset();
+            let row = match (self.policy, &self.last_found) {
+                (LostPolicy::Hold, Some(last)) => TakeRow {
+                    name: f.name,
+                    lost: true,
+                    ..last.clone()
+                },
+                _ => TakeRow::rest(f.name, true, shapes),
+            };
+            let v: Vec<f64> = row.weights.iter().copied().chain(row.head).collect();
+            self.ease.lost(&v);
+            row
+        };
+        Ok((row, f.time))
+    }
+}

@@ -55,6 +55,7 @@ pub mod ict;
 pub mod pc2;
 pub mod rbf;
 pub mod strings;
+pub mod take;
 pub mod vmc;
 pub mod weights;
 

@@ -422,3 +422,58 @@ fn a_neutral_from_several_frames_resists_jitter_and_a_blink() {
     assert!(e.contains("neutral frame 1"), "{e}");
     assert!(facecap_puppet::arkit::median_neutral(&[]).is_err());
 }
+
+/// A take: the frames wait until the neutral frames are in, then come out in order; a lost
+/// frame holds the last found weights; a take of lost frames only has no neutral.
+#[test]
+fn a_take_waits_for_its_neutral_frames_and_holds_lost_ones() {
+    use facecap_puppet::arkit::{TakeFrame, TakeSolver};
+    use facecap_puppet::take::LostPolicy;
+    let b = synthetic_basis(36, 4, 8);
+    let r = Rotation3::identity();
+    let frame = |name: &str, w: [f64; 4], lost: bool| TakeFrame {
+        name: name.into(),
+        points: observed(&b, &w, &r, 1.0),
+        lost,
+        time: None,
+    };
+    let new = |n: usize| {
+        TakeSolver::new(
+            b.clone(),
+            exact(),
+            vec![1.0; 4],
+            LostPolicy::Hold,
+            0,
+            n,
+            None,
+        )
+        .unwrap()
+    };
+    let mut t = new(2);
+    assert!(t.push(frame("lost0", [0.5; 4], true)).unwrap().is_empty());
+    assert!(t.push(frame("n1", [0.0; 4], false)).unwrap().is_empty());
+    let ready = t.push(frame("n2", [0.0; 4], false)).unwrap();
+    let names: Vec<&str> = ready.iter().map(|(r, _)| r.name.as_str()).collect();
+    assert_eq!(names, ["lost0", "n1", "n2"]);
+    assert!(
+        ready[0].0.lost && ready[0].0.weights == [0.0; 4],
+        "lost before any found: rest"
+    );
+    let smile = t.push(frame("s", [0.7, 0.0, 0.2, 0.0], false)).unwrap();
+    assert!(
+        (smile[0].0.weights[0] - 0.7).abs() < 1e-6,
+        "{:?}",
+        smile[0].0.weights
+    );
+    let held = t.push(frame("gone", [0.0, 0.9, 0.0, 0.0], true)).unwrap();
+    assert_eq!(held[0].0.weights, smile[0].0.weights);
+    assert!(t.finish().unwrap().is_empty());
+    // Shorter than its neutral frames: the found ones it has make the neutral.
+    let mut t = new(5);
+    t.push(frame("a", [0.0; 4], false)).unwrap();
+    assert_eq!(t.finish().unwrap().len(), 1);
+    // Nothing found, no neutral given.
+    let mut t = new(1);
+    assert!(t.push(frame("x", [0.0; 4], true)).unwrap().is_empty());
+    assert!(t.finish().is_err());
+}
