@@ -542,19 +542,19 @@ fn blendshapes_drive_the_ict_head_and_only_it() {
     write_frame(&frame, &lm);
     let pc2 = tmp.path().join("x.pc2");
     let missing = tmp.path().join("no-kit");
-    let r = puppet(
-        &obj,
-        &strings,
-        &[
+    let drive_grid = |kit: &Path| {
+        let args = [
             "--drive",
             "blendshapes",
             "--ict-dir",
-            missing.to_str().unwrap(),
+            kit.to_str().unwrap(),
             "--pc2",
             pc2.to_str().unwrap(),
             frame.to_str().unwrap(),
-        ],
-    );
+        ];
+        puppet(&obj, &strings, &args)
+    };
+    let r = drive_grid(&missing);
     assert_eq!(r.code, Some(2));
     let errors: Vec<&str> = r.stderr.lines().filter(|l| l.contains("error:")).collect();
     assert_eq!(errors.len(), 1, "{}", r.stderr);
@@ -566,19 +566,7 @@ fn blendshapes_drive_the_ict_head_and_only_it() {
         return;
     };
     // Not the ICT head: refused, naming both vertex counts.
-    let r = puppet(
-        &obj,
-        &strings,
-        &[
-            "--drive",
-            "blendshapes",
-            "--ict-dir",
-            kit.to_str().unwrap(),
-            "--pc2",
-            pc2.to_str().unwrap(),
-            frame.to_str().unwrap(),
-        ],
-    );
+    let r = drive_grid(&kit);
     assert!(
         r.stderr.contains("36 vertices") && r.stderr.contains("26719"),
         "{}",

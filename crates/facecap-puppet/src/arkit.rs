@@ -1064,15 +1064,8 @@ pub fn median_neutral(frames: &[Vec<Vector3<f64>>]) -> Result<Vec<Vector3<f64>>,
             .transform;
         aligned.push(t.apply_points(f));
     }
-    let median = |mut v: Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        let n = v.len();
-        if n % 2 == 1 {
-            v[n / 2]
-        } else {
-            0.5 * (v[n / 2 - 1] + v[n / 2])
-        }
-    };
+    // The median (the lower of the two middle values for an even count).
+    let median = |mut v: Vec<f64>| crate::ict::quantile(&mut v, 0.5);
     Ok((0..first.len())
         .map(|i| Vector3::from_fn(|c, _| median(aligned.iter().map(|f| f[i][c]).collect())))
         .collect())

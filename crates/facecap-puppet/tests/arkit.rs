@@ -8,7 +8,7 @@ mod common;
 use facecap_core::rng::Rng;
 use facecap_puppet::arkit::{
     ARKIT_NAMES, ExpressionBasis, Solver, SolverSettings, arkit_from_ict_weights, ict_sources,
-    ict_strings, yaw_pitch_roll,
+    yaw_pitch_roll,
 };
 use nalgebra::{Rotation3, Vector3};
 
@@ -227,14 +227,9 @@ fn ict_names_map_to_arkit_with_the_subjects_left_as_left() {
         .unwrap();
     assert!((w[k] - 0.6).abs() < 1e-12);
 
-    let Some(dir) = facecap_core::shared::shared_folder(
-        "ict-facekit",
-        &["generic_neutral_mesh.obj", "blendshapes.tar.gz"],
-    ) else {
+    let Some((_, b)) = common::ict_sparse_basis() else {
         return;
     };
-    let strings = ict_strings(&dir, "facecap-sparse").expect("built-in strings");
-    let b = ExpressionBasis::from_ict(&dir, &strings).expect("ICT basis");
     assert_eq!(b.names, ARKIT_NAMES);
     // What the 36 points cannot see (the cheeks; no ICT tongue).
     assert_eq!(
@@ -270,14 +265,9 @@ fn ict_names_map_to_arkit_with_the_subjects_left_as_left() {
 /// mouth shapes the 14 lip points see alike trade weight.
 #[test]
 fn face_synth_recipes_on_the_ict_head_come_back_from_its_landmarks() {
-    let Some(dir) = facecap_core::shared::shared_folder(
-        "ict-facekit",
-        &["generic_neutral_mesh.obj", "blendshapes.tar.gz"],
-    ) else {
+    let Some((_, b)) = common::ict_sparse_basis() else {
         return;
     };
-    let strings = ict_strings(&dir, "facecap-sparse").expect("built-in strings");
-    let b = ExpressionBasis::from_ict(&dir, &strings).expect("ICT basis");
     let r0 = Rotation3::from_euler_angles(0.1, 0.2, -0.05);
     let neutral = observed(&b, &[0.0; 52], &r0, 10.0);
     let settings = SolverSettings {

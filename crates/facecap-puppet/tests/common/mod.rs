@@ -71,3 +71,17 @@ lower_lip = [10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 0, 30, 31, 32, 33, 34, 35, 
 mouth_corners = [0, 10]
 inner_mouth_corners = [20, 30]
 "#;
+
+/// The ICT-FaceKit folder and its ARKit basis at the facecap-sparse landmarks, if the
+/// kit's mesh and blendshapes are there (else `None` after saying which is missing).
+pub fn ict_sparse_basis() -> Option<(PathBuf, facecap_puppet::arkit::ExpressionBasis)> {
+    let dir = facecap_core::shared::shared_folder(
+        "ict-facekit",
+        &["generic_neutral_mesh.obj", "blendshapes.tar.gz"],
+    )?;
+    let strings =
+        facecap_puppet::arkit::ict_strings(&dir, "facecap-sparse").expect("built-in strings");
+    let basis =
+        facecap_puppet::arkit::ExpressionBasis::from_ict(&dir, &strings).expect("ICT basis");
+    Some((dir, basis))
+}
