@@ -237,7 +237,10 @@ fn run(cli: Cli) -> Result<()> {
         cli.neutral_frames as usize,
         base.as_deref(),
     )
-    .context("the neutral shape")?;
+    .with_context(|| match &cli.base {
+        Some(p) => format!("the neutral shape --base {}", p.display()),
+        None => "the neutral shape".into(),
+    })?;
     let vmc = match &cli.vmc {
         Some(a) => Some(VmcSender::connect(a).context("--vmc")?),
         None => None,
@@ -247,7 +250,7 @@ fn run(cli: Cli) -> Result<()> {
     let mut keep = |ready: Vec<(TakeRow, Option<f64>)>| -> Result<()> {
         for (row, time) in ready {
             if let Some(v) = &vmc {
-                v.send(&names, &row.weights, &head_quaternion(&row))
+                v.send(&names, &row.weights, &row.head_rotation())
                     .with_context(|| format!("frame {}", row.name))?;
             }
             rows.push(row);
@@ -277,33 +280,45 @@ fn run(cli: Cli) -> Result<()> {
         Some(t) => t,
         None => (0..rows.len()).map(|i| i as f64 / cli.fps).collect(),
     };
-    let write = |p: &Path, bytes: &[u8]| {
-        facecap_core::fsutil::write_atomic(p, bytes)
-            .with_context(|| format!("cannot write {}", p.display()))
-    };
+    // Every output is made before any is written: a failure leaves none of them.
+    let mut outputs: Vec<(&Path, Vec<u8>)> = Vec::new();
     if let Some(p) = &cli.csv {
-        write(p, take_csv(&names, &rows).as_bytes())?;
+        outputs.push((p, take_csv(&names, &rows).into_bytes()));
     }
     if let Some(p) = &cli.json {
-        let text = serde_json::to_string_pretty(&take_json(take.basis(), &rows))?;
-        write(p, text.as_bytes())?;
+        outputs.push((
+            p,
+            serde_json::to_string_pretty(&take_json(take.basis(), &rows))?.into_bytes(),
+        ));
     }
     if let Some(p) = &cli.live_link {
-        write(
+        outputs.push((
             p,
-            take_live_link_csv(&names, &rows, &times, cli.fps).as_bytes(),
-        )?;
+            take_live_link_csv(&names, &rows, &times, cli.fps).into_bytes(),
+        ));
     }
     if let Some(p) = &cli.glb {
+        // A stream may repeat a time (its clock never goes back); glTF keys must
+        // increase: a repeated time moves on by a millisecond.
+        let mut keys = times.clone();
+        for k in 1..keys.len() {
+            if keys[k] as f32 <= keys[k - 1] as f32 {
+                keys[k] = keys[k - 1] + 1e-3;
+            }
+        }
         let animation = MorphAnimation {
-            times,
+            times: keys,
             weights: rows.iter().map(|r| r.weights.clone()).collect(),
-            rotations: Some(rows.iter().map(head_quaternion).collect()),
+            rotations: Some(rows.iter().map(TakeRow::head_rotation).collect()),
         };
         let unobserved: Vec<&str> = unobserved.iter().map(String::as_str).collect();
-        let bytes =
-            write_glb(&head.morph_mesh(&unobserved), Some(&animation)).context("the .glb")?;
-        write(p, &bytes)?;
+        let bytes = write_glb(&head.morph_mesh(&unobserved), Some(&animation))
+            .with_context(|| format!("--glb {}", p.display()))?;
+        outputs.push((p, bytes));
+    }
+    for (p, bytes) in outputs {
+        facecap_core::fsutil::write_atomic(p, &bytes)
+            .with_context(|| format!("cannot write {}", p.display()))?;
     }
     if !cli.quiet {
         let lost = rows.iter().filter(|r| r.lost).count();
@@ -314,14 +329,6 @@ fn run(cli: Cli) -> Result<()> {
         );
     }
     Ok(())
-}
-
-/// A row's head rotation, `R_y(yaw) R_x(pitch) R_z(roll)`.
-fn head_quaternion(r: &TakeRow) -> nalgebra::UnitQuaternion<f64> {
-    let [y, p, q] = r.head.map(f64::to_radians);
-    nalgebra::UnitQuaternion::from_axis_angle(&Vector3::y_axis(), y)
-        * nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), p)
-        * nalgebra::UnitQuaternion::from_axis_angle(&Vector3::z_axis(), q)
 }
 
 fn read_frame(path: &Path) -> Result<Shape3> {
@@ -345,17 +352,17 @@ fn frame_source(cli: &Cli, default_size: (f64, f64)) -> Box<dyn Iterator<Item = 
         }))
     } else {
         let mut verdicts = facecap_core::formats::summary::Verdicts::new();
-        let read_verdicts = cli.lost != Lost::Pose;
         let files = cli.frames.clone();
         Box::new(files.into_iter().enumerate().map(move |(i, p)| {
             let name = p
                 .file_stem()
                 .map(|s| s.to_string_lossy().into_owned())
                 .unwrap_or_else(|| format!("frame{i}"));
-            let lost = read_verdicts
-                && verdicts
-                    .is_lost(&p, &name)
-                    .context("the tracker's summary.csv beside the shapes")?;
+            // Read under every policy: a lost frame never becomes the neutral, and the
+            // output says which frames were lost.
+            let lost = verdicts
+                .is_lost(&p, &name)
+                .context("the tracker's summary.csv beside the shapes")?;
             Ok((name, read_frame(&p)?, default_size, lost, None))
         }))
     }

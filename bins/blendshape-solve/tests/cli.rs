@@ -146,7 +146,9 @@ fn known_weights_come_back_and_a_lost_frame_holds_the_last_found_one() {
     assert!((yaw - 5.73).abs() < 0.3, "yaw {yaw}");
     // The lost frame holds the smile, not the jaw drop it shows.
     assert_eq!(t[3][1], "lost");
-    assert_eq!(t[3][2..], t[2][2..]);
+    // (weights and head angles; its residual is 0: it was not solved)
+    assert_eq!(t[3][2..57], t[2][2..57]);
+    assert_eq!(t[3][57], "0.00000");
     assert!((weight(&t[4], "jawOpen") - 0.6).abs() < 0.1, "{:?}", t[4]);
     // Easing back (the default, 3 frames): the found frame after the lost one is a
     // quarter of the way from the held smile to its jaw drop.
@@ -368,6 +370,25 @@ fn live_link_timecodes_count_frames_within_the_second() {
     assert_eq!(live_link_timecode(0.0, 30.0), "00:00:00:00.000");
     assert_eq!(live_link_timecode(61.5, 30.0), "00:01:01:15.000");
     assert_eq!(live_link_timecode(3725.0 + 0.02, 25.0), "01:02:05:00.500");
+    // Frame i at i / fps, as the take's clock makes them: never a thousandth short.
+    for fps in [24.0, 25.0, 30.0, 60.0] {
+        for i in 0..2000u64 {
+            let per = fps as u64;
+            let want = format!(
+                "00:{:02}:{:02}:{:02}.000",
+                (i / per) / 60,
+                (i / per) % 60,
+                i % per
+            );
+            assert_eq!(
+                live_link_timecode(i as f64 / fps, fps),
+                want,
+                "frame {i} at {fps}"
+            );
+        }
+    }
+    // 29.97 fps: the seconds follow the clock.
+    assert_eq!(&live_link_timecode(10.01, 29.97)[..8], "00:00:10");
 }
 
 #[test]
@@ -414,9 +435,11 @@ fn the_live_link_csv_has_the_apps_header_and_the_weights_and_vmc_packets_decode_
             let got: f64 = v.parse().expect("number");
             assert!((got - want).abs() < 1e-4, "{c}: {got} against {want}");
         }
-        let yaw: f64 = f[54].parse().unwrap();
-        let want: f64 = table[k + 1][54].parse::<f64>().unwrap().to_radians();
-        assert!((yaw - want).abs() < 1e-5, "HeadYaw {yaw} against {want}");
+        for (c, name) in [(54, "HeadYaw"), (55, "HeadPitch"), (56, "HeadRoll")] {
+            let got: f64 = f[c].parse().unwrap();
+            let want: f64 = table[k + 1][c].parse::<f64>().unwrap().to_radians();
+            assert!((got - want).abs() < 1e-5, "{name} {got} against {want}");
+        }
     }
     // VMC: one bundle a frame: 52 Blend/Val, Apply, the head's bone.
     let mut buf = vec![0u8; 65536];
@@ -451,6 +474,20 @@ fn the_live_link_csv_has_the_apps_header_and_the_weights_and_vmc_packets_decode_
                     assert_eq!(m.addr, "/VMC/Ext/Bone/Pos");
                     assert_eq!(m.args[0], rosc::OscType::String("Head".into()));
                     assert_eq!(m.args.len(), 8);
+                    // The CSV's head angles in the avatar's Unity axes: (x, -y, -z, w).
+                    let angles = [54, 55, 56].map(|c| table[k + 1][c].parse::<f64>().unwrap());
+                    let q = facecap_puppet::arkit::rotation_from_yaw_pitch_roll(angles).coords;
+                    let want = [q.x, -q.y, -q.z, q.w];
+                    for (a, w) in m.args[4..].iter().zip(want) {
+                        let rosc::OscType::Float(a) = a else {
+                            panic!("{m:?}")
+                        };
+                        assert!(
+                            (*a as f64 - w).abs() < 1e-3,
+                            "frame {k}: {:?} against {want:?}",
+                            &m.args[4..]
+                        );
+                    }
                 }
             }
         }

@@ -632,6 +632,10 @@ impl Take<'_> {
             let (name, shape, (w, h), lost) = input?;
             let p32 = if lost && self.lost != Lost::Pose {
                 self.held += 1;
+                // The weights' temporal prior starts afresh after the loss.
+                if let Some(s) = self.blend.as_mut().and_then(|b| b.solver.as_mut()) {
+                    s.reset();
+                }
                 let shown = match (&self.last_found, self.lost) {
                     (Some(p), Lost::Hold) => p.clone(),
                     _ => self

@@ -364,6 +364,15 @@ impl Solution {
     }
 }
 
+/// The rotation of (yaw, pitch, roll) in degrees, `R_y(yaw) R_x(pitch) R_z(roll)`: the
+/// inverse of [`yaw_pitch_roll`].
+pub fn rotation_from_yaw_pitch_roll([yaw, pitch, roll]: [f64; 3]) -> nalgebra::UnitQuaternion<f64> {
+    use nalgebra::UnitQuaternion as Q;
+    Q::from_axis_angle(&Vector3::y_axis(), yaw.to_radians())
+        * Q::from_axis_angle(&Vector3::x_axis(), pitch.to_radians())
+        * Q::from_axis_angle(&Vector3::z_axis(), roll.to_radians())
+}
+
 /// (yaw, pitch, roll) in degrees of `R = R_y(yaw) R_x(pitch) R_z(roll)` in puppet axes
 /// (x right, y up, z towards the viewer): positive yaw turns the face towards +x, positive
 /// pitch tips it down (+z towards -y: the chin goes back), positive roll tilts it
@@ -628,9 +637,14 @@ fn box_qp(g: &DMatrix<f64>, h: &DVector<f64>, bounded: usize, steps: usize, v: &
 }
 
 fn check_frame(p: &[Vector3<f64>], n: usize, what: &str) -> Result<(), PuppetError> {
+    check_count(p, n, what, "the expression basis")
+}
+
+/// [`check_frame`] against `n` points of `whose`.
+fn check_count(p: &[Vector3<f64>], n: usize, what: &str, whose: &str) -> Result<(), PuppetError> {
     if p.len() != n {
         return Err(PuppetError::Invalid(format!(
-            "{what} has {} landmarks, the expression basis {n}",
+            "{what} has {} landmarks, {whose} {n}",
             p.len()
         )));
     }
@@ -697,6 +711,9 @@ pub fn hide_ict_shells(mesh: &mut facecap_mesh::TriMesh) -> usize {
                 });
             }
         }
+    }
+    if !hide.contains(&true) {
+        return 0;
     }
     mesh.retain_triangles(|i, _| !hide.get(i).copied().unwrap_or(false))
 }
@@ -864,6 +881,11 @@ impl TakeRow {
         }
     }
 
+    /// The head's rotation ([`rotation_from_yaw_pitch_roll`] of [`TakeRow::head`]).
+    pub fn head_rotation(&self) -> nalgebra::UnitQuaternion<f64> {
+        rotation_from_yaw_pitch_roll(self.head)
+    }
+
     /// A solved frame.
     pub fn solved(name: String, lost: bool, s: &Solution) -> TakeRow {
         TakeRow {
@@ -992,19 +1014,32 @@ pub const LIVE_LINK_COLUMNS: [&str; 61] = [
 /// A Live Link Face timecode, `HH:MM:SS:FF.mmm` (frame within the second, then the
 /// thousandths of a frame), of `seconds` at `fps` frames a second.
 pub fn live_link_timecode(seconds: f64, fps: f64) -> String {
-    let frames = (seconds.max(0.0) * fps).max(0.0);
-    let whole = frames.floor();
-    let sub = ((frames - whole) * 1000.0).round().min(999.0) as u64;
+    let t = if seconds.is_finite() {
+        seconds.max(0.0)
+    } else {
+        0.0
+    };
+    let fps = if fps.is_finite() && fps > 0.0 {
+        fps
+    } else {
+        30.0
+    };
     let per_second = fps.round().max(1.0) as u64;
-    let f = whole as u64;
-    let (secs, ff) = (f / per_second, f % per_second);
+    // Whole seconds from the clock, the frame within the second in thousandths of a
+    // frame (rounded, so that i / fps gives frame i exactly).
+    let mut secs = (t + 1e-9).floor() as u64;
+    let mut milli = (((t - secs as f64).max(0.0) * fps) * 1000.0).round() as u64;
+    if milli >= per_second * 1000 {
+        secs += 1;
+        milli = 0;
+    }
     format!(
         "{:02}:{:02}:{:02}:{:02}.{:03}",
         secs / 3600,
         (secs / 60) % 60,
         secs % 60,
-        ff,
-        sub
+        milli / 1000,
+        milli % 1000
     )
 }
 
@@ -1058,7 +1093,12 @@ pub fn median_neutral(frames: &[Vec<Vector3<f64>>]) -> Result<Vec<Vector3<f64>>,
     check_frame(first, first.len(), "neutral frame 0")?;
     let mut aligned = vec![first.clone()];
     for (k, f) in frames.iter().enumerate().skip(1) {
-        check_frame(f, first.len(), &format!("neutral frame {k}"))?;
+        check_count(
+            f,
+            first.len(),
+            &format!("neutral frame {k}"),
+            "neutral frame 0",
+        )?;
         let t = align_points(f, first, FitKind::Similarity)
             .map_err(|e| PuppetError::Align(format!("neutral frame {k}: {e}")))?
             .transform;
@@ -1223,6 +1263,7 @@ impl TakeSolver {
                 (LostPolicy::Hold, Some(last)) => TakeRow {
                     name: f.name,
                     lost: true,
+                    rms: 0.0,
                     ..last.clone()
                 },
                 _ => TakeRow::rest(f.name, true, shapes),

@@ -190,6 +190,27 @@ fn a_written_glb_reads_back_exactly() {
     assert_eq!(&t0[3..6], &[0.0, -0.02f32 as f64, 0.005f32 as f64]);
     assert_eq!(&t0[15..18], &[0.0, -0.04f32 as f64, 0.01f32 as f64]);
     assert_eq!(t0.iter().filter(|v| **v != 0.0).count(), 4);
+    // The target's bounds cover its values and the zeros of the vertices it leaves.
+    let t0_acc = &json["accessors"][prim["targets"][0]["POSITION"].as_u64().unwrap() as usize];
+    let (lo, hi): (Vec<f64>, Vec<f64>) = (0..3)
+        .map(|c| {
+            let v = t0.iter().skip(c).step_by(3);
+            (
+                v.clone().copied().fold(f64::INFINITY, f64::min),
+                v.copied().fold(f64::NEG_INFINITY, f64::max),
+            )
+        })
+        .unzip();
+    let bound = |k: &str| -> Vec<f64> {
+        t0_acc[k]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect()
+    };
+    assert_eq!(bound("min"), lo);
+    assert_eq!(bound("max"), hi);
     let t1_acc = prim["targets"][1]["POSITION"].as_u64().unwrap() as usize;
     assert_eq!(json["accessors"][t1_acc]["sparse"]["count"], 1);
     // The animation: times, 2 weights a key, rotations.
