@@ -21,6 +21,8 @@ TOOLS := face-synth stereo-annotate aam-build aam-track puppet-render contact-sh
 BINARIES := $(addprefix $(BIN)/,$(TOOLS))
 PUPPET ?= puppet/head.obj
 STRINGS ?= puppet/head.strings
+# Metres per unit of the puppet (the sample head is in mm, the ICT head in cm).
+PUPPET_UNIT ?= 0.001
 # Extra face-synth options (the ICT variant sets --head ict).
 SYNTH_ARGS ?=
 # Depth range searched by the stereo matcher (mm), and whether a pair that fails (a
@@ -64,6 +66,7 @@ demo: $(DEMO)/contact-sheet.png $(DEMO)/expressions-input.png \
 	@echo "  expressions-frontal.png       the puppet driven by them, frontal (thesis Fig. 12.5)"
 	@echo "  expressions-near-profile.png  the same, near profile (thesis Fig. 12.6)"
 	@echo "  track/overlay/, puppet/       every frame"
+	@echo "  puppet/take.glb               the puppet and the sequence, a morph target a frame (glTF)"
 	$(if $(EXTRA_FIGURES),@echo "  expressions-drivers.png       input | puppet by its strings (RBF) | puppet by its blendshapes")
 	@echo "  take/take.glb                 the ICT head with ARKit morph targets, animated by the sequence"
 	@echo "                                (Blender: File > Import > glTF; also take/*.csv, the weights)"
@@ -99,7 +102,7 @@ $(DEMO)/expr-track/summary.csv: $(DEMO)/model.amf $(BIN)/aam-track
 
 $(DEMO)/puppet/.done: $(DEMO)/track/summary.csv $(BIN)/puppet-render $(PUPPET) $(STRINGS)
 	$(call timed,puppet-render (sequence),$(BIN)/puppet-render --puppet $(PUPPET) --strings $(STRINGS) \
-		--out $(DEMO)/puppet $(DEMO)/track/*.asf3d)
+		--out $(DEMO)/puppet --glb $(DEMO)/puppet/take.glb --metres-per-unit $(PUPPET_UNIT) $(DEMO)/track/*.asf3d)
 	@touch $@
 
 $(DEMO)/expr-puppet/%/.done: $(DEMO)/expr-track/summary.csv $(BIN)/puppet-render $(PUPPET) $(STRINGS)
@@ -165,7 +168,7 @@ demo-ict:
 	@if [ -f $(ICT)/generic_neutral_mesh.obj ]; then \
 		$(MAKE) demo DEMO=demo-ict SYNTH_ARGS="--head ict --ict-dir $(ICT)" \
 			PUPPET=$(ICT)/generic_neutral_mesh.obj STRINGS=puppet/ict-facekit.strings \
-			DEPTH_RANGE=300:900 ALLOW_FAILED_PAIRS=1 AAM_ARGS= \
+			DEPTH_RANGE=300:900 ALLOW_FAILED_PAIRS=1 AAM_ARGS= PUPPET_UNIT=0.01 \
 			EXTRA_FIGURES=demo-ict/expressions-drivers.png; \
 	else \
 		echo "demo-ict: $(ICT)/generic_neutral_mesh.obj is missing (the ICT-FaceKit head from ../shared/data)"; exit 1; \

@@ -174,6 +174,14 @@ struct Cli {
     /// Write the animated vertices as a Blender PC2 point cache.
     #[arg(long)]
     pc2: Option<PathBuf>,
+    /// Write the puppet and the take as a glTF binary (.glb): one morph target per frame,
+    /// keyed at --fps (Blender, three.js, Unity; up to 2000 frames, longer takes: --pc2).
+    #[arg(long)]
+    glb: Option<PathBuf>,
+    /// Metres per unit of the puppet's coordinates, for --glb [default: 0.001, the
+    /// sample puppet's millimetres].
+    #[arg(long, default_value_t = 0.001, value_parser = facecap_cli::positive)]
+    metres_per_unit: f64,
     /// Image size the control shapes' relative coordinates refer to, WxH: for `.asf3d`
     /// frames, `--base` and streams older than v3 (a v3 stream says each frame's size).
     #[arg(long, default_value = "640x480")]
@@ -226,8 +234,8 @@ fn main() -> std::process::ExitCode {
 }
 
 fn run(cli: Cli) -> Result<()> {
-    if !cli.window && cli.out.is_none() && cli.pc2.is_none() {
-        bail!("nothing to do: give --out DIR, --pc2 FILE and/or --window");
+    if !cli.window && cli.out.is_none() && cli.pc2.is_none() && cli.glb.is_none() {
+        bail!("nothing to do: give --out DIR, --pc2 FILE, --glb FILE and/or --window");
     }
     if cli.window && matches!(cli.renderer, RendererArg::Cpu) {
         bail!("--window draws with the graphics adapter: use --renderer auto or gpu");
@@ -458,7 +466,7 @@ fn run(cli: Cli) -> Result<()> {
         camera,
         opts,
         overlay_of: &overlay_of,
-        keep: cli.pc2.is_some() || cli.window,
+        keep: cli.pc2.is_some() || cli.glb.is_some() || cli.window,
         posed: Vec::new(),
         frames: Vec::new(),
         names: Vec::new(),
@@ -507,7 +515,7 @@ fn run(cli: Cli) -> Result<()> {
                     sent
                 });
                 drop(tx);
-                r.map(|n| (n, take.frames))
+                r.map(|n| (n, take.frames, take.names))
             });
             let wtake = window::Take {
                 mesh: &puppet.mesh,
@@ -539,18 +547,18 @@ fn run(cli: Cli) -> Result<()> {
                 );
                 std::process::exit(facecap_cli::EXIT_PARTIAL.into());
             }
-            let (n, frames) = producer
+            let (n, frames, names) = producer
                 .join()
                 .map_err(|_| anyhow::anyhow!("the stream reader failed"))??;
-            finish(&cli, &frames, n)
+            finish(&cli, &puppet.mesh, &frames, &names, n)
         })
     } else {
         let n = take.run(source(), |_, _| true)?;
         if cli.window {
             let wtake = window::Take {
                 mesh: &puppet.mesh,
-                frames: std::mem::take(&mut take.frames),
-                names: std::mem::take(&mut take.names),
+                frames: take.frames.clone(),
+                names: take.names.clone(),
                 overlay: &overlay_of,
                 center,
                 radius,
@@ -565,15 +573,38 @@ fn run(cli: Cli) -> Result<()> {
                 played.drawn
             );
         }
-        finish(&cli, &take.frames, n)
+        finish(&cli, &puppet.mesh, &take.frames, &take.names, n)
     }
 }
 
 /// Writes the PC2 cache (when asked for) and says how many frames there were.
-fn finish(cli: &Cli, frames: &[Vec<[f32; 3]>], n: usize) -> Result<()> {
+fn finish(
+    cli: &Cli,
+    mesh: &TriMesh,
+    frames: &[Vec<[f32; 3]>],
+    names: &[String],
+    n: usize,
+) -> Result<()> {
+    // The .glb is made first: a take it cannot hold leaves no output at all.
+    let glb = match &cli.glb {
+        Some(p) => {
+            let fps = cli.fps.unwrap_or(DEFAULT_FPS);
+            let (m, a) =
+                facecap_puppet::gltf::keyframe_take(mesh, frames, names, fps, cli.metres_per_unit)
+                    .with_context(|| format!("--glb {}", p.display()))?;
+            let bytes = facecap_puppet::gltf::write_glb(&m, Some(&a))
+                .with_context(|| format!("--glb {}", p.display()))?;
+            Some((p, bytes))
+        }
+        None => None,
+    };
     if let Some(p) = &cli.pc2 {
         let nv = frames.first().map_or(0, Vec::len);
         pc2::write_pc2(p, nv, 0.0, 1.0, frames)?;
+    }
+    if let Some((p, bytes)) = glb {
+        facecap_core::fsutil::write_atomic(p, &bytes)
+            .with_context(|| format!("cannot write {}", p.display()))?;
     }
     eprintln!("puppet-render: {n} frames");
     Ok(())

@@ -626,3 +626,93 @@ fn blendshapes_drive_the_ict_head_and_only_it() {
     // The default priors shrink the weights a little: measured 0.56 mm at worst.
     assert!(err < 0.1, "largest vertex error {err} cm");
 }
+
+/// `--glb`: the puppet with one morph target per frame (the frame's displacement from the
+/// rest pose, the PC2 frame minus the mesh), keyed one at a time; the Khronos validator
+/// finds nothing wrong when `$FACECAP_GLTF_VALIDATOR` names its install.
+#[test]
+fn a_take_as_a_glb_has_a_morph_target_per_frame() {
+    let d = tempfile::tempdir().unwrap();
+    let (obj, strings, lm) = setup(d.path());
+    let mut files = Vec::new();
+    for k in 0..3 {
+        let mut l = lm.clone();
+        l[3].z += 0.4 * k as f64;
+        let f = d.path().join(format!("f{k}.asf3d"));
+        write_frame(&f, &l);
+        files.push(f.display().to_string());
+    }
+    let (pc2, glb) = (d.path().join("t.pc2"), d.path().join("t.glb"));
+    let r = ran(bin()
+        .args(pc2_args(&obj, &strings, &pc2))
+        .args([
+            "--glb",
+            glb.to_str().unwrap(),
+            "--fps",
+            "10",
+            "--metres-per-unit",
+            "0.01",
+        ])
+        .args(&files));
+    assert!(r.success(), "{}", r.stderr);
+    let (json, bin_chunk) = facecap_puppet::gltf::read_glb(&std::fs::read(&glb).unwrap()).unwrap();
+    assert_eq!(
+        json["meshes"][0]["extras"]["targetNames"],
+        serde_json::json!(["f0", "f1", "f2"])
+    );
+    let anim = &json["animations"][0];
+    let out = &json["accessors"][anim["samplers"][0]["output"].as_u64().unwrap() as usize];
+    assert_eq!(out["count"], 9, "3 keys x 3 targets");
+    let input = &json["accessors"][anim["samplers"][0]["input"].as_u64().unwrap() as usize];
+    assert!((input["max"][0].as_f64().unwrap() - 0.2).abs() < 1e-6);
+    // Frame 2's target: the PC2 frame minus the rest pose, in metres, where it moved.
+    let frames = facecap_puppet::pc2::read_pc2(&pc2).unwrap().frames;
+    let rest: Vec<[f32; 3]> = std::fs::read_to_string(&obj)
+        .unwrap()
+        .lines()
+        .filter_map(|l| l.strip_prefix("v "))
+        .map(|l| {
+            let v: Vec<f32> = l.split(' ').map(|x| x.parse().unwrap()).collect();
+            [v[0], v[1], v[2]]
+        })
+        .collect();
+    let t2 = &json["accessors"][json["meshes"][0]["primitives"][0]["targets"][2]["POSITION"]
+        .as_u64()
+        .unwrap() as usize];
+    let sparse = &t2["sparse"];
+    let n = sparse["count"].as_u64().unwrap() as usize;
+    assert!(n > 0);
+    let view = |i: &serde_json::Value| {
+        let v = &json["bufferViews"][i.as_u64().unwrap() as usize];
+        let o = v["byteOffset"].as_u64().unwrap() as usize;
+        &bin_chunk[o..o + v["byteLength"].as_u64().unwrap() as usize]
+    };
+    let idx: Vec<u32> = view(&sparse["indices"]["bufferView"])
+        .chunks_exact(4)
+        .map(|b| u32::from_le_bytes(b.try_into().unwrap()))
+        .collect();
+    let val: Vec<f32> = view(&sparse["values"]["bufferView"])
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes(b.try_into().unwrap()))
+        .collect();
+    for (k, &v) in idx.iter().enumerate() {
+        for c in 0..3 {
+            let want = (frames[2][v as usize][c] - rest[v as usize][c]) * 0.01;
+            assert!((val[3 * k + c] - want).abs() < 1e-6, "vertex {v}");
+        }
+    }
+    if let Some(validator) = std::env::var_os("FACECAP_GLTF_VALIDATOR") {
+        let script = "const v=require('gltf-validator');const b=new Uint8Array(require('fs').readFileSync(process.argv[1]));v.validateBytes(b).then(r=>{console.log(JSON.stringify(r.issues));}).catch(e=>{console.error(String(e));process.exit(2);});";
+        let out = std::process::Command::new("node")
+            .arg("-e")
+            .arg(script)
+            .arg(&glb)
+            .env("NODE_PATH", Path::new(&validator).join("node_modules"))
+            .output()
+            .expect("node runs");
+        let issues: serde_json::Value =
+            serde_json::from_slice(&out.stdout).expect("validator report");
+        assert_eq!(issues["numErrors"], 0, "{issues}");
+        assert_eq!(issues["numWarnings"], 0, "{issues}");
+    }
+}

@@ -452,3 +452,96 @@ pub fn read_glb(bytes: &[u8]) -> Result<(Value, Vec<u8>), PuppetError> {
     };
     Ok((json, bin))
 }
+
+/// The most frames [`keyframe_take`] makes morph targets of (a glTF viewer keeps every
+/// target; longer takes go to the PC2 point cache).
+pub const MAX_KEYFRAME_TARGETS: usize = 2000;
+
+/// A take of posed meshes (a string-driven puppet) as a glTF head and animation: one
+/// morph target per frame (its displacement from `mesh`'s rest positions, named after
+/// the frame), keyed one at a time at `fps`, so that the linear interpolation between two
+/// keys is the linear blend of the two frames' positions. Parts by material, with the
+/// materials' colours; positions in metres with `metres_per_unit`.
+pub fn keyframe_take(
+    mesh: &facecap_mesh::TriMesh,
+    frames: &[Vec<[f32; 3]>],
+    names: &[String],
+    fps: f64,
+    metres_per_unit: f64,
+) -> Result<(MorphMesh, MorphAnimation), PuppetError> {
+    let bad = |m: String| Err(PuppetError::Invalid(m));
+    if frames.is_empty() {
+        return bad("the take has no frames".into());
+    }
+    if frames.len() > MAX_KEYFRAME_TARGETS {
+        return bad(format!(
+            "{} frames: at most {MAX_KEYFRAME_TARGETS} become morph targets (write a PC2 point cache for longer takes)",
+            frames.len()
+        ));
+    }
+    if !(fps.is_finite() && fps > 0.0) {
+        return bad(format!("frame rate {fps} must be positive"));
+    }
+    let nv = mesh.positions.len();
+    if let Some((k, f)) = frames.iter().enumerate().find(|(_, f)| f.len() != nv) {
+        return bad(format!(
+            "frame {k} has {} positions, the mesh {nv}",
+            f.len()
+        ));
+    }
+    let targets = frames
+        .iter()
+        .enumerate()
+        .map(|(k, f)| {
+            let moves = f
+                .iter()
+                .zip(&mesh.positions)
+                .enumerate()
+                .filter_map(|(v, (p, r))| {
+                    let d = [
+                        (f64::from(p[0]) - r.x) as f32,
+                        (f64::from(p[1]) - r.y) as f32,
+                        (f64::from(p[2]) - r.z) as f32,
+                    ];
+                    d.iter().any(|c| c.abs() > 1e-6).then_some((v as u32, d))
+                })
+                .collect();
+            let name = names.get(k).cloned().unwrap_or_else(|| format!("frame{k}"));
+            (name, moves)
+        })
+        .collect::<Vec<MorphTarget>>();
+    let parts = mesh
+        .parts
+        .iter()
+        .map(|p| MeshPart {
+            name: p
+                .material
+                .and_then(|i| mesh.materials.get(i))
+                .map_or_else(|| p.name.clone(), |m| m.name.clone()),
+            colour: mesh.part_colour(p),
+            triangles: mesh.triangles[p.triangles.clone()].to_vec(),
+        })
+        .collect();
+    let n = frames.len();
+    let weights = (0..n)
+        .map(|k| (0..n).map(|j| if j == k { 1.0 } else { 0.0 }).collect())
+        .collect();
+    Ok((
+        MorphMesh {
+            positions: mesh.positions.clone(),
+            normals: mesh
+                .normals
+                .clone()
+                .unwrap_or_else(|| vec![Vector3::z(); nv]),
+            parts,
+            targets,
+            metres_per_unit,
+            unobserved: Vec::new(),
+        },
+        MorphAnimation {
+            times: (0..n).map(|k| k as f64 / fps).collect(),
+            weights,
+            rotations: None,
+        },
+    ))
+}
