@@ -59,6 +59,19 @@ fn setup(dir: &Path) -> (PathBuf, PathBuf, Vec<Vector3<f64>>) {
     (o, s, lm)
 }
 
+/// The vertex positions of an `.obj` (its `v` lines), as the PC2 cache holds them.
+fn rest_positions(obj: &Path) -> Vec<[f32; 3]> {
+    std::fs::read_to_string(obj)
+        .unwrap()
+        .lines()
+        .filter_map(|l| l.strip_prefix("v "))
+        .map(|l| {
+            let v: Vec<f32> = l.split(' ').map(|x| x.parse().unwrap()).collect();
+            [v[0], v[1], v[2]]
+        })
+        .collect()
+}
+
 /// A control shape in .asf3d conventions (x, y relative to 640x480, y down, z away).
 fn write_frame(path: &Path, lm: &[Vector3<f64>]) {
     let pts = lm
@@ -379,15 +392,7 @@ fn lost_frames_hold_the_last_found_pose() {
             r.stderr,
         )
     };
-    let rest: Vec<[f32; 3]> = std::fs::read_to_string(&obj)
-        .unwrap()
-        .lines()
-        .filter_map(|l| l.strip_prefix("v "))
-        .map(|l| {
-            let v: Vec<f32> = l.split(' ').map(|x| x.parse().unwrap()).collect();
-            [v[0], v[1], v[2]]
-        })
-        .collect();
+    let rest = rest_positions(&obj);
     let (hold, said) = cache("hold", "hold");
     assert_eq!(hold.len(), 5);
     assert_eq!(hold[0], rest, "before the first found frame: the rest pose");
@@ -667,15 +672,7 @@ fn a_take_as_a_glb_has_a_morph_target_per_frame() {
     assert!((input["max"][0].as_f64().unwrap() - 0.2).abs() < 1e-6);
     // Frame 2's target: the PC2 frame minus the rest pose, in metres, where it moved.
     let frames = facecap_puppet::pc2::read_pc2(&pc2).unwrap().frames;
-    let rest: Vec<[f32; 3]> = std::fs::read_to_string(&obj)
-        .unwrap()
-        .lines()
-        .filter_map(|l| l.strip_prefix("v "))
-        .map(|l| {
-            let v: Vec<f32> = l.split(' ').map(|x| x.parse().unwrap()).collect();
-            [v[0], v[1], v[2]]
-        })
-        .collect();
+    let rest = rest_positions(&obj);
     let t2 = &json["accessors"][json["meshes"][0]["primitives"][0]["targets"][2]["POSITION"]
         .as_u64()
         .unwrap() as usize];
