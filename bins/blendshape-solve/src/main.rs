@@ -156,19 +156,7 @@ fn run(cli: Cli) -> Result<()> {
         None => bail!("the stream holds no frames"),
     };
     let n_points = first.1.points.len();
-    let dir = cli
-        .ict_dir
-        .clone()
-        .unwrap_or_else(|| facecap_core::shared::data_dir().join("ict-facekit"));
-    for f in ["generic_neutral_mesh.obj", "blendshapes.tar.gz"] {
-        if !dir.join(f).is_file() {
-            bail!(
-                "{} not found: the weights are solved against the ICT-FaceKit head (github.com/ICT-VGL/ICT-FaceKit, MIT); point --ict-dir at its folder or {} at a shared data folder that holds ict-facekit/",
-                dir.join(f).display(),
-                facecap_core::shared::SHARED_ENV
-            );
-        }
-    }
+    let dir = facecap_puppet::arkit::ict_dir(cli.ict_dir.as_deref());
     let strings = match &cli.strings {
         Some(p) => Strings::read(p).context("--strings")?,
         None => {
@@ -189,7 +177,13 @@ fn run(cli: Cli) -> Result<()> {
             strings.len()
         );
     }
-    let head = IctHead::load(&dir).context("the ICT-FaceKit head")?;
+    // The weights are solved against the kit's expression shapes.
+    let head = IctHead::load(&dir).with_context(|| {
+        format!(
+            "point --ict-dir at the ICT-FaceKit folder, or {} at a shared data folder that holds ict-facekit/",
+            facecap_core::shared::SHARED_ENV
+        )
+    })?;
     let basis = ExpressionBasis::from_ict_head(&head, &strings).context("the ICT-FaceKit head")?;
     let names = basis.names.clone();
     let unobserved: Vec<String> = basis.unobserved().iter().map(|s| s.to_string()).collect();

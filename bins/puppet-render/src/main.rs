@@ -812,16 +812,9 @@ struct Blend {
 /// The ICT-FaceKit head in `dir` (default: the shared data folder's) as the puppet's
 /// blendshapes; the puppet must be its neutral mesh.
 fn blend_driver(mesh: &TriMesh, strings: &Strings, dir: Option<PathBuf>) -> Result<Blend> {
-    let dir = dir.unwrap_or_else(|| facecap_core::shared::data_dir().join("ict-facekit"));
-    for f in ["generic_neutral_mesh.obj", "blendshapes.tar.gz"] {
-        if !dir.join(f).is_file() {
-            bail!(
-                "--drive blendshapes: {} not found: the blendshapes are the ICT-FaceKit head's (github.com/ICT-VGL/ICT-FaceKit); point --ict-dir at its folder",
-                dir.join(f).display()
-            );
-        }
-    }
-    let head = IctHead::load(&dir).context("the ICT-FaceKit head")?;
+    let dir = facecap_puppet::arkit::ict_dir(dir.as_deref());
+    let head = IctHead::load(&dir)
+        .context("--drive blendshapes: point --ict-dir at the ICT-FaceKit folder")?;
     if head.mesh.positions.len() != mesh.positions.len() {
         bail!(
             "--drive blendshapes: the puppet has {} vertices, the ICT-FaceKit head {}: the puppet must be the kit's generic_neutral_mesh.obj",

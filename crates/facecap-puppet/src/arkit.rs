@@ -721,6 +721,14 @@ pub fn hide_ict_shells(mesh: &mut facecap_mesh::TriMesh) -> usize {
 impl IctHead {
     /// Reads the kit in `dir`; errors name the file and the shape.
     pub fn load(dir: &Path) -> Result<IctHead, PuppetError> {
+        for f in ["generic_neutral_mesh.obj", "blendshapes.tar.gz"] {
+            if !dir.join(f).is_file() {
+                return Err(PuppetError::Invalid(format!(
+                    "{} not found: the ICT-FaceKit head (github.com/ICT-VGL/ICT-FaceKit, MIT) is not there",
+                    dir.join(f).display()
+                )));
+            }
+        }
         let mesh = facecap_mesh::TriMesh::load_obj(dir.join("generic_neutral_mesh.obj"))?;
         let tgz = dir.join("blendshapes.tar.gz");
         let kit = crate::ict::read_blendshapes(&tgz)?;
@@ -834,6 +842,15 @@ impl IctHead {
             unobserved: unobserved.iter().map(|s| s.to_string()).collect(),
         }
     }
+}
+
+/// The ICT-FaceKit folder: `dir` if given, else `ict-facekit` in the shared data folder
+/// (`../shared/data` or `$FACECAP_SHARED`).
+pub fn ict_dir(dir: Option<&Path>) -> std::path::PathBuf {
+    dir.map_or_else(
+        || facecap_core::shared::data_dir().join("ict-facekit"),
+        Path::to_path_buf,
+    )
 }
 
 /// The facecap-sparse scheme's strings on the ICT-FaceKit head
