@@ -683,10 +683,12 @@ impl Take<'_> {
                 let mut p = self.pose(i, &name, &shape, (w, h))?;
                 // Back from a lost run: blend from what it showed over --ease-frames
                 // found frames, so the puppet does not jump.
-                let mut v = flat(&p);
-                self.ease.found(&mut v);
-                for (q, c) in p.iter_mut().zip(v.chunks_exact(3)) {
-                    *q = [c[0] as f32, c[1] as f32, c[2] as f32];
+                if self.ease.is_active() {
+                    let mut v = flat(&p);
+                    self.ease.found(&mut v);
+                    for (q, c) in p.iter_mut().zip(v.chunks_exact(3)) {
+                        *q = [c[0] as f32, c[1] as f32, c[2] as f32];
+                    }
                 }
                 self.last_found = Some(p.clone());
                 p

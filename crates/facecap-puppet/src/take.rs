@@ -29,6 +29,12 @@ impl EaseBack {
         EaseBack { frames, from: None }
     }
 
+    /// Whether the next found frame would be blended (a lost run was seen and not yet
+    /// eased out), so that a caller can skip preparing its values otherwise.
+    pub fn is_active(&self) -> bool {
+        self.from.is_some()
+    }
+
     /// A lost frame showed `shown` (the next found frames blend from it).
     pub fn lost(&mut self, shown: &[f64]) {
         self.from = Some((shown.to_vec(), 0));
