@@ -84,11 +84,11 @@ struct Cli {
     #[arg(long)]
     ict_dir: Option<PathBuf>,
     /// Landmark scheme of the control shapes [default: facecap-sparse for 36 points,
-    /// ibug-68 for 68].
+    /// facecap-expressive for 44, ibug-68 for 68].
     #[arg(long)]
     scheme: Option<String>,
     /// Strings tying the scheme's landmarks to ICT head vertices [default: built in for
-    /// facecap-sparse and ibug-68].
+    /// facecap-sparse, facecap-expressive and ibug-68].
     #[arg(long)]
     strings: Option<PathBuf>,
     /// Write the weights as CSV.
@@ -163,6 +163,7 @@ fn run(cli: Cli) -> Result<()> {
             let scheme = match (&cli.scheme, n_points) {
                 (Some(s), _) => s.clone(),
                 (None, 36) => "facecap-sparse".into(),
+                (None, 44) => "facecap-expressive".into(),
                 (None, 68) => "ibug-68".into(),
                 (None, n) => bail!(
                     "control shapes of {n} points: give --scheme, or --strings for the ICT head"

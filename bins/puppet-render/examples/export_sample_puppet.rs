@@ -1,5 +1,7 @@
-//! Writes the project's own sample puppet: face-synth's procedural head (subject seed 1)
-//! as an `.obj`, with its facecap-sparse strings (the head's landmark vertices).
+//! Writes the project's own sample puppet: face-synth's procedural head (subject seed 1,
+//! closed at the back: `ProceduralHead::closed`)
+//! as an `.obj`, with its strings (the head's landmark vertices) of the facecap-sparse
+//! scheme (`head.strings`) and of facecap-expressive (`head-expressive.strings`).
 //!
 //! `cargo run -p puppet-render --example export_sample_puppet -- data/puppet`
 
@@ -18,7 +20,7 @@ fn main() -> Result<()> {
             .context("usage: export_sample_puppet OUT_DIR")?,
     );
     std::fs::create_dir_all(&out)?;
-    let head = ProceduralHead::new(Subject::generate(1, 0).shape);
+    let head = ProceduralHead::closed(Subject::generate(1, 0).shape);
     let mut mesh = head.to_trimesh(&BTreeMap::new())?;
     // Keep the sample small: positions to 1e-4 (mm), no texture coordinates, normals
     // computed at load.
@@ -28,31 +30,35 @@ fn main() -> Result<()> {
     mesh.texcoords.clear();
     mesh.triangle_texcoords = None;
     mesh.normals = None;
-    let scheme = Scheme::builtin("facecap-sparse")?;
-    let names = scheme
-        .names()
-        .context("facecap-sparse has no point names")?;
-    let vertices = names
-        .iter()
-        .map(|n| {
-            head.landmarks
-                .get(n)
-                .copied()
-                .with_context(|| format!("the procedural head has no landmark '{n}'"))
-        })
-        .collect::<Result<Vec<u32>>>()?;
-    let mut strings = Strings::from_vertices("facecap-sparse", vertices);
-    strings.mesh_vertices = Some(mesh.vertex_count());
-    strings.mesh = Some("head.obj".into());
-    strings.check_mesh(&mesh)?;
     mesh.write_obj(out.join("head.obj"))?;
-    strings.write(out.join("head.strings"))?;
+    for (scheme, file) in [
+        ("facecap-sparse", "head.strings"),
+        ("facecap-expressive", "head-expressive.strings"),
+    ] {
+        let scheme = Scheme::builtin(scheme)?;
+        let names = scheme
+            .names()
+            .with_context(|| format!("{} has no point names", scheme.name()))?;
+        let vertices = names
+            .iter()
+            .map(|n| {
+                head.landmarks
+                    .get(n)
+                    .copied()
+                    .with_context(|| format!("the procedural head has no landmark '{n}'"))
+            })
+            .collect::<Result<Vec<u32>>>()?;
+        let mut strings = Strings::from_vertices(scheme.name(), vertices);
+        strings.mesh_vertices = Some(mesh.vertex_count());
+        strings.mesh = Some("head.obj".into());
+        strings.check_mesh(&mesh)?;
+        strings.write(out.join(file))?;
+    }
     eprintln!(
-        "{}: {} vertices, {} triangles; {} strings",
+        "{}: {} vertices, {} triangles; strings of facecap-sparse and facecap-expressive",
         out.display(),
         mesh.vertex_count(),
         mesh.triangle_count(),
-        strings.len()
     );
     Ok(())
 }

@@ -62,8 +62,9 @@
 //!
 //! # Built-in schemes
 //! [`Scheme::builtin`] knows `imm-73` (IMM frontal face database), `cootes-58` (Tim
-//! Cootes' 58-point set), `facecap-sparse` (facecap's own 36-point expression set) and
-//! `ibug-68` (iBUG / 300-W). Their files live in the crate's `schemes/` folder and
+//! Cootes' 58-point set), `facecap-sparse` (facecap's own 36-point expression set),
+//! `ibug-68` (iBUG / 300-W) and `facecap-expressive` (facecap-sparse plus the nose, cheek
+//! and jaw points that the nose, cheek and jaw expressions need; 44 points). Their files live in the crate's `schemes/` folder and
 //! document each index.
 //!
 //! ```
@@ -146,6 +147,10 @@ const BUILTINS: &[(&str, &str)] = &[
         include_str!("../schemes/facecap-sparse.toml"),
     ),
     ("ibug-68", include_str!("../schemes/ibug-68.toml")),
+    (
+        "facecap-expressive",
+        include_str!("../schemes/facecap-expressive.toml"),
+    ),
 ];
 
 /// Errors of reading, validating and using schemes.

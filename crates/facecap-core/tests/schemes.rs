@@ -14,7 +14,13 @@ use facecap_core::scheme::{Scheme, SchemeError};
 #[test]
 fn every_builtin_parses_and_is_consistent() {
     let names = Scheme::builtin_names();
-    for expected in ["imm-73", "cootes-58", "facecap-sparse", "ibug-68"] {
+    for expected in [
+        "imm-73",
+        "cootes-58",
+        "facecap-sparse",
+        "ibug-68",
+        "facecap-expressive",
+    ] {
         assert!(names.contains(&expected), "{expected} is not built in");
     }
     for name in names {
@@ -130,6 +136,39 @@ fn every_builtin_parses_and_is_consistent() {
             s.groups().count()
         );
     }
+}
+
+#[test]
+fn expressive_scheme_is_the_sparse_scheme_plus_nose_cheeks_and_jaw() {
+    let sparse = Scheme::builtin("facecap-sparse").unwrap();
+    let s = Scheme::builtin("facecap-expressive").unwrap();
+    assert_eq!(s.points(), 44);
+    let n = sparse.points();
+    // The first 36 points are facecap-sparse's, name for name, so that a facecap-sparse
+    // shape or strings file carries over by appending.
+    assert_eq!(s.names().unwrap()[..n], sparse.names().unwrap()[..]);
+    for (g, idx) in sparse.groups() {
+        assert_eq!(s.group(g), Some(idx), "group {g}");
+    }
+    assert_eq!(s.normalisation(), sparse.normalisation());
+    let added: Vec<&str> = (n..s.points()).map(|i| s.point_name(i).unwrap()).collect();
+    assert_eq!(
+        added,
+        [
+            "nose_tip",
+            "right_nostril",
+            "left_nostril",
+            "right_cheek",
+            "left_cheek",
+            "right_jaw",
+            "chin",
+            "left_jaw"
+        ]
+    );
+    assert_eq!(s.group("jaw").unwrap(), [41, 42, 43]);
+    assert_eq!(s.group("nose_tip").unwrap(), [36]);
+    let m = s.mirror().unwrap();
+    assert_eq!((m[37], m[39], m[41], m[42]), (38, 40, 43, 42));
 }
 
 #[test]
@@ -658,7 +697,13 @@ fn geometric_checks_catch_swapped_groups() {
 
 #[test]
 fn builtin_schemes_mirror_by_name_into_their_own_symmetry() {
-    for name in ["imm-73", "cootes-58", "facecap-sparse", "ibug-68"] {
+    for name in [
+        "imm-73",
+        "cootes-58",
+        "facecap-sparse",
+        "ibug-68",
+        "facecap-expressive",
+    ] {
         let s = Scheme::builtin(name).unwrap();
         let m = s
             .mirror()

@@ -857,15 +857,26 @@ pub fn ict_dir(dir: Option<&Path>) -> std::path::PathBuf {
 /// (`data/puppet/ict-facekit.strings`: face-synth's landmark vertices of that head).
 pub const ICT_SPARSE_STRINGS: &str = include_str!("../../../data/puppet/ict-facekit.strings");
 
-/// The strings of scheme `scheme` on the ICT-FaceKit head in `dir`: facecap-sparse's
-/// built in ([`ICT_SPARSE_STRINGS`]), ibug-68's from the kit's `vertex_indices.json`.
-/// Other schemes need a strings file of their own.
+/// The facecap-expressive scheme's strings on the ICT-FaceKit head
+/// (`data/puppet/ict-facekit-expressive.strings`: the same landmark map, plus the nose,
+/// cheek, jaw and chin vertices).
+pub const ICT_EXPRESSIVE_STRINGS: &str =
+    include_str!("../../../data/puppet/ict-facekit-expressive.strings");
+
+/// The strings of scheme `scheme` on the ICT-FaceKit head in `dir`: facecap-sparse's and
+/// facecap-expressive's built in ([`ICT_SPARSE_STRINGS`], [`ICT_EXPRESSIVE_STRINGS`]),
+/// ibug-68's from the kit's `vertex_indices.json`. Other schemes need a strings file of
+/// their own.
 pub fn ict_strings(dir: &Path, scheme: &str) -> Result<Strings, PuppetError> {
     match scheme {
         "facecap-sparse" => Strings::parse(ICT_SPARSE_STRINGS, "data/puppet/ict-facekit.strings"),
+        "facecap-expressive" => Strings::parse(
+            ICT_EXPRESSIVE_STRINGS,
+            "data/puppet/ict-facekit-expressive.strings",
+        ),
         "ibug-68" => crate::ict::ibug68_strings(dir.join("vertex_indices.json")),
         other => Err(PuppetError::Invalid(format!(
-            "no built-in strings of the scheme '{other}' on the ICT-FaceKit head (facecap-sparse and ibug-68 have them): give a strings file"
+            "no built-in strings of the scheme '{other}' on the ICT-FaceKit head (facecap-sparse, facecap-expressive and ibug-68 have them): give a strings file"
         ))),
     }
 }

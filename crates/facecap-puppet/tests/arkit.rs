@@ -305,6 +305,79 @@ fn face_synth_recipes_on_the_ict_head_come_back_from_its_landmarks() {
     assert!(found as f64 >= 0.85 * big as f64, "{found} of {big}");
 }
 
+/// The facecap-expressive scheme's nose, cheek and jaw points make the cheek shapes
+/// observable and the nose and cheek shapes recoverable: from the ICT head's own
+/// landmarks, the seven expressions' recipes and random mixtures of every shape come
+/// back closer than with facecap-sparse.
+#[test]
+fn expressive_landmarks_observe_and_recover_the_nose_and_cheek_shapes() {
+    let Some((_, bases)) = common::ict_bases(&["facecap-sparse", "facecap-expressive"]) else {
+        return;
+    };
+    let (sparse, expressive) = (&bases[0], &bases[1]);
+    assert_eq!(expressive.unobserved(), ["tongueOut"]);
+    assert_eq!(
+        sparse.unobserved(),
+        ["cheekSquintLeft", "cheekSquintRight", "tongueOut"]
+    );
+    let settings = SolverSettings {
+        temporal: 0.0,
+        ..Default::default()
+    };
+    let r0 = Rotation3::from_euler_angles(0.05, -0.1, 0.02);
+    let mut rng = Rng::new(3);
+    // Recipes, then mixtures: a few random shapes at random weights.
+    let mut truths: Vec<Vec<f64>> = facecap_synth::expression::Expression::ALL
+        .iter()
+        .map(|e| arkit_from_ict_weights(&e.weights(1.0)))
+        .collect();
+    for _ in 0..40 {
+        let mut w = vec![0.0; 52];
+        for _ in 0..4 {
+            let k = (rng.uniform() * 51.0) as usize;
+            w[k] = 0.3 + 0.7 * rng.uniform();
+        }
+        truths.push(w);
+    }
+    let watched = [
+        "noseSneerLeft",
+        "noseSneerRight",
+        "cheekSquintLeft",
+        "cheekSquintRight",
+        "cheekPuff",
+        "jawForward",
+    ];
+    let mut mae = Vec::new();
+    for b in [sparse, expressive] {
+        let neutral = observed(b, &[0.0; 52], &r0, 10.0);
+        let mut solver = Solver::new(b.clone(), &neutral, settings.clone()).expect("solver");
+        let (mut all, mut n, mut watch, mut nw) = (0.0, 0, 0.0, 0);
+        for truth in &truths {
+            solver.reset();
+            let got = solver
+                .solve(&observed(b, truth, &r0, 10.0))
+                .expect("solve")
+                .weights;
+            for k in 0..51 {
+                let e = (got[k] - truth[k]).abs();
+                all += e;
+                n += 1;
+                if watched.contains(&ARKIT_NAMES[k]) && truth[k] > 0.0 {
+                    watch += e;
+                    nw += 1;
+                }
+            }
+        }
+        mae.push((all / n as f64, watch / nw as f64));
+    }
+    eprintln!(
+        "MAE, all shapes / the nose, cheek and jaw shapes where set: facecap-sparse {:.4} / {:.3}, facecap-expressive {:.4} / {:.3}",
+        mae[0].0, mae[0].1, mae[1].0, mae[1].1
+    );
+    assert!(mae[1].0 < 0.8 * mae[0].0, "{mae:?}");
+    assert!(mae[1].1 < 0.5 * mae[0].1, "{mae:?}");
+}
+
 /// The ICT head's eye shells and corneas go, the eyeballs' irises stay; a mesh without
 /// those materials is untouched.
 #[test]

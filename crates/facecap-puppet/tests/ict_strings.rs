@@ -56,3 +56,30 @@ fn ict_strings_from_face_synth_map_drive_the_ict_head() {
         assert!((posed[v0] - mesh.positions[v0]).norm() < 1e-4);
     }
 }
+
+/// Both committed ICT strings files are face-synth's landmark map, name for name, and
+/// the expressive one is the sparse one plus the eight added points.
+#[test]
+fn ict_strings_files_are_face_synths_landmark_map() {
+    let map: serde_json::Value =
+        serde_json::from_str(facecap_synth::ict::ICT_LANDMARKS_JSON).expect("landmark map");
+    let vertex = |name: &str| -> u32 {
+        ["facecap_sparse", "extra"]
+            .iter()
+            .find_map(|k| map[k][name].as_u64())
+            .unwrap_or_else(|| panic!("no {name} in the landmark map")) as u32
+    };
+    let dir = std::path::Path::new("unused: both are built in");
+    for name in ["facecap-sparse", "facecap-expressive"] {
+        let strings = facecap_puppet::arkit::ict_strings(dir, name).unwrap();
+        let scheme = Scheme::builtin(name).unwrap();
+        assert_eq!(strings.scheme, name);
+        assert_eq!(strings.len(), scheme.points());
+        for (i, n) in scheme.names().unwrap().iter().enumerate() {
+            assert_eq!(strings.vertices[i], vertex(n), "{name}: {n}");
+        }
+    }
+    let sparse = facecap_puppet::arkit::ict_strings(dir, "facecap-sparse").unwrap();
+    let expressive = facecap_puppet::arkit::ict_strings(dir, "facecap-expressive").unwrap();
+    assert_eq!(expressive.vertices[..36], sparse.vertices[..]);
+}

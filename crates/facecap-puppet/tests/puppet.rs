@@ -476,6 +476,46 @@ fn mouth_split_on_mediapipe_after_opening_the_mouth() {
     );
 }
 
+/// The sample puppet (data/puppet) is face-synth's procedural head closed at the back
+/// (`export_sample_puppet`), and its two strings files are that head's landmarks.
+#[test]
+fn sample_puppet_is_the_closed_procedural_head_with_its_landmarks() {
+    let root = std::path::PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/puppet"));
+    let mesh = TriMesh::load_obj(root.join("head.obj")).unwrap();
+    let head = facecap_synth::procedural::ProceduralHead::closed(
+        facecap_synth::head::Subject::generate(1, 0).shape,
+    );
+    let rest = head.positions(&Default::default());
+    assert_eq!(
+        mesh.vertex_count(),
+        rest.len(),
+        "re-run export_sample_puppet"
+    );
+    let worst = mesh
+        .positions
+        .iter()
+        .zip(&rest)
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, f64::max);
+    assert!(
+        worst < 1e-3,
+        "head.obj is {worst} mm from the head: re-run export_sample_puppet"
+    );
+    assert_eq!(mesh.triangle_count(), head.triangles.len());
+    for (file, scheme) in [
+        ("head.strings", "facecap-sparse"),
+        ("head-expressive.strings", "facecap-expressive"),
+    ] {
+        let strings = Strings::read(root.join(file)).unwrap();
+        let scheme = Scheme::builtin(scheme).unwrap();
+        assert_eq!(strings.scheme, scheme.name());
+        strings.check_mesh(&mesh).unwrap();
+        for (i, n) in scheme.names().unwrap().iter().enumerate() {
+            assert_eq!(strings.vertices[i], head.landmarks[n], "{file}: {n}");
+        }
+    }
+}
+
 /// The project's sample puppet (data/puppet): a lip pull stays local and bounded.
 #[test]
 fn sample_puppet_lip_pull_is_local() {
@@ -537,6 +577,11 @@ fn sample_puppet_lip_pull_is_local() {
                 max > 1.5 * drop,
                 "{name}: expected the overshoot the split avoids"
             );
+        } else if name == "rbf-exact" || name == "rbf-nostatic" {
+            // Without static centres the spline's affine part carries the whole head
+            // (the skull, far from every string, follows the lips' mean motion): what the
+            // static centres are for.
+            assert!(far > 0.5 * drop, "{name}: the skull moved only {far}");
         } else {
             assert!(
                 max < 1.5 * drop,

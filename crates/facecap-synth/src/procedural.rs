@@ -297,6 +297,43 @@ impl HeadShape {
     }
 }
 
+/// Welds each `(keep, drop)` vertex pair of a closed chart's seam: triangles of `drop`
+/// use `keep`, and the dropped vertices leave the list (later indices move down).
+fn weld(
+    verts: &mut Vec<Vert>,
+    triangles: &mut [[u32; 3]],
+    landmarks: &mut BTreeMap<String, u32>,
+    seam: &[(usize, usize)],
+) {
+    let mut target: Vec<u32> = (0..verts.len() as u32).collect();
+    let mut dropped = vec![false; verts.len()];
+    for &(keep, drop) in seam {
+        target[drop] = keep as u32;
+        dropped[drop] = true;
+    }
+    let mut new_index = vec![0u32; verts.len()];
+    let mut next = 0u32;
+    for (i, d) in dropped.iter().enumerate() {
+        new_index[i] = next;
+        if !d {
+            next += 1;
+        }
+    }
+    for t in triangles.iter_mut() {
+        for v in t.iter_mut() {
+            *v = new_index[target[*v as usize] as usize];
+        }
+    }
+    for v in landmarks.values_mut() {
+        *v = new_index[target[*v as usize] as usize];
+    }
+    let mut i = 0;
+    verts.retain(|_| {
+        i += 1;
+        !dropped[i - 1]
+    });
+}
+
 /// Appends a closed ring of `segments` vertices: vertex `j`, at angle
 /// `alpha = 2π j / segments`, lies at `at(cos alpha, sin alpha)` (x, y) and is of kind
 /// `kind(alpha)`, constrained to the next. Returns the index of the first.
@@ -322,8 +359,24 @@ fn push_ring(
 }
 
 impl ProceduralHead {
-    /// Builds the head for the given proportions.
+    /// Builds the head for the given proportions: the skin covers the chart
+    /// ([`CHART_S`] × [`CHART_T`]), which reaches about 116° around each side, enough for
+    /// every view face-synth renders; the back of the head is open.
     pub fn new(shape: HeadShape) -> Self {
+        Self::build(shape, false)
+    }
+
+    /// The same head with the skin wrapped all the way round, closed at the back (the
+    /// chart's two edges at s = ±π·half-width welded into one seam, with shared
+    /// vertices so that the normals are smooth across it): the sample puppet, which is
+    /// seen from every side. The front, its landmarks and its deformation are those of
+    /// [`ProceduralHead::new`]; only the vertex numbering differs. Skin texture
+    /// coordinates beyond the chart fall outside 0..1.
+    pub fn closed(shape: HeadShape) -> Self {
+        Self::build(shape, true)
+    }
+
+    fn build(shape: HeadShape, closed: bool) -> Self {
         let mut verts: Vec<Vert> = Vec::new();
         let mut constraints: Vec<[usize; 2]> = Vec::new();
         let mut landmarks = BTreeMap::new();
@@ -503,14 +556,38 @@ impl ProceduralHead {
             }
             false
         };
+        // The closed head's chart edges, s = ±π·half-width, are one seam: every row has a
+        // vertex on each edge; the right edge's is welded to the left's at the end.
+        let (s0, s1) = if closed {
+            let e = std::f64::consts::PI * shape.half_width;
+            (-e, e)
+        } else {
+            CHART_S
+        };
+        let mut seam: Vec<(usize, usize)> = Vec::new();
         let mut t = CHART_T.0;
         let mut row = 0usize;
         while t <= CHART_T.1 + 1e-9 {
             let face_band = t > -shape.chin_drop - 10.0 && t < 60.0;
             let step = if face_band { 3.5 } else { 7.0 };
             let offset = if row % 2 == 1 { step * 0.5 } else { 0.0 };
+            // The lattice's columns are the open chart's, continued round the back.
             let mut s = CHART_S.0 + offset;
-            while s <= CHART_S.1 + 1e-9 {
+            if closed {
+                s -= step * ((s - s0) / step).floor();
+                seam.push((verts.len(), 0));
+                verts.push(Vert {
+                    st: Vector2::new(s0, t),
+                    kind: Kind::Skin,
+                });
+                if s < s0 + 0.25 * step {
+                    s += step;
+                }
+            }
+            while s <= s1 + 1e-9 {
+                if closed && s > s1 - 0.25 * step {
+                    break;
+                }
                 let fine = s.abs() < 85.0;
                 let keep = if face_band && !fine {
                     // coarse outside the face: every other lattice point
@@ -529,6 +606,15 @@ impl ProceduralHead {
                     }
                 }
                 s += step;
+            }
+            if closed {
+                if let Some(last) = seam.last_mut() {
+                    last.1 = verts.len();
+                }
+                verts.push(Vert {
+                    st: Vector2::new(s1, t),
+                    kind: Kind::Skin,
+                });
             }
             t += step;
             row += 1;
@@ -736,6 +822,42 @@ impl ProceduralHead {
                 &|local| Kind::Socket { side, local },
                 0.0,
             );
+        }
+
+        if closed {
+            weld(&mut verts, &mut triangles, &mut landmarks, &seam);
+        }
+
+        // Cheeks and jaw corners (facecap-expressive): the front skin vertex nearest to
+        // the point the scheme defines, so that the mesh itself is unchanged. Cheek:
+        // halfway across from the outer eye corner to the mouth corner, 45% of the way
+        // down from the eyes to the mouth; jaw: the jaw line (0.8 of the face's
+        // half-width) 10 mm below the mouth line.
+        let front = shape.half_width * std::f64::consts::FRAC_PI_2 * 0.9;
+        let nearest_skin = |x: f64, t: f64| {
+            let mut best = (f64::INFINITY, 0u32);
+            for (i, v) in verts.iter().enumerate() {
+                if !matches!(v.kind, Kind::Skin) || v.st.x.abs() > front {
+                    continue;
+                }
+                let d = (shape.frontal_x(v.st.x, v.st.y) - x).powi(2) + (v.st.y - t).powi(2);
+                if d < best.0 {
+                    best = (d, i as u32);
+                }
+            }
+            best.1
+        };
+        for side in [1.0f64, -1.0] {
+            let sfx = if side > 0.0 { "left" } else { "right" };
+            let eye_outer = shape.eye_half_distance + shape.eye_half_width;
+            let cheek = (
+                side * 0.5 * (eye_outer + shape.mouth_half_width),
+                -0.45 * shape.mouth_drop,
+            );
+            landmarks.insert(format!("{sfx}_cheek"), nearest_skin(cheek.0, cheek.1));
+            let t = -shape.mouth_drop - 10.0;
+            let jaw = side * 0.8 * shape.section(t).0;
+            landmarks.insert(format!("{sfx}_jaw"), nearest_skin(jaw, t));
         }
 
         ProceduralHead {
@@ -1068,6 +1190,96 @@ fn brow_point(sh: &HeadShape, side: f64, u: f64) -> Vector2<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Edges used by exactly one triangle.
+    fn open_edges(triangles: &[[u32; 3]]) -> Vec<[u32; 2]> {
+        let mut count: BTreeMap<[u32; 2], usize> = BTreeMap::new();
+        for t in triangles {
+            for k in 0..3 {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                *count.entry([a.min(b), a.max(b)]).or_default() += 1;
+            }
+        }
+        count
+            .into_iter()
+            .filter(|(_, c)| *c == 1)
+            .map(|(e, _)| e)
+            .collect()
+    }
+
+    #[test]
+    fn closed_head_has_no_opening_behind_the_face_and_the_same_front() {
+        let shape = HeadShape::default();
+        let open = ProceduralHead::new(shape);
+        let closed = ProceduralHead::closed(shape);
+        let w = BTreeMap::from([
+            ("mouthSmile_L".to_string(), 0.8),
+            ("jawOpen".to_string(), 0.4),
+        ]);
+        let (po, pc) = (open.positions(&w), closed.positions(&w));
+        // The open head's skin ends about 116 degrees round each side: open edges behind
+        // the ears. The closed head's only open edges are the neck's end, the crown's
+        // pinpoint and the face's own openings (eyes, mouth), all in front or at the ends.
+        let behind = |p: &[Vector3<f64>], tri: &[[u32; 3]]| {
+            open_edges(tri)
+                .iter()
+                .filter(|e| {
+                    let v = p[e[0] as usize];
+                    v.z < 0.0 && v.y > CHART_T.0 + 1.0 && v.y < SKULL_TOP - 1.0
+                })
+                .count()
+        };
+        assert!(behind(&po, &open.triangles) > 20);
+        assert_eq!(behind(&pc, &closed.triangles), 0);
+        // No edge is shared by more than two triangles (the seam is welded, not doubled).
+        let mut count: BTreeMap<[u32; 2], usize> = BTreeMap::new();
+        for t in &closed.triangles {
+            for k in 0..3 {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                *count.entry([a.min(b), a.max(b)]).or_default() += 1;
+            }
+        }
+        assert!(count.values().all(|&c| c <= 2));
+        // Same landmarks at the same places, posed the same.
+        assert_eq!(open.landmarks.len(), closed.landmarks.len());
+        for (name, &i) in &open.landmarks {
+            let j = closed.landmarks[name] as usize;
+            assert!((po[i as usize] - pc[j]).norm() < 1e-9, "{name}");
+        }
+    }
+
+    #[test]
+    fn expressive_landmarks_sit_on_the_cheeks_and_jaw() {
+        let h = ProceduralHead::new(HeadShape::default());
+        let p = h.positions(&BTreeMap::new());
+        let at = |n: &str| p[h.landmarks[n] as usize];
+        for (r, l) in [("right_cheek", "left_cheek"), ("right_jaw", "left_jaw")] {
+            // Mirror images of each other (within the lattice's spacing).
+            let (a, b) = (at(r), at(l));
+            assert!(
+                (a.x + b.x).abs() < 4.0 && (a.y - b.y).abs() < 4.0,
+                "{r} {a} {l} {b}"
+            );
+            assert!(a.x < 0.0 && b.x > 0.0);
+        }
+        // Cheek below the eye, above the mouth corner, between them across.
+        let (c, e, m) = (
+            at("left_cheek"),
+            at("left_eye_outer"),
+            at("mouth_left_corner"),
+        );
+        assert!(c.y < e.y - 20.0 && c.y > m.y + 20.0, "{c} {e} {m}");
+        assert!(c.x < e.x && c.x > m.x);
+        // Jaw outside and below the mouth corner, above the chin.
+        let (j, ch) = (at("left_jaw"), at("chin"));
+        assert!(j.x > m.x + 20.0 && j.y < m.y && j.y > ch.y, "{j} {m} {ch}");
+        // A smile lifts the cheek; opening the jaw lowers the jaw point and the chin.
+        let smile = h.positions(&BTreeMap::from([("mouthSmile_L".to_string(), 1.0)]));
+        assert!(smile[h.landmarks["left_cheek"] as usize].y > c.y + 1.0);
+        let open = h.positions(&BTreeMap::from([("jawOpen".to_string(), 1.0)]));
+        assert!(open[h.landmarks["chin"] as usize].y < ch.y - 10.0);
+        assert!(open[h.landmarks["left_jaw"] as usize].y < j.y - 3.0);
+    }
 
     #[test]
     fn head_has_holes_landmarks_and_a_closed_neutral_mouth() {

@@ -75,13 +75,28 @@ inner_mouth_corners = [20, 30]
 /// The ICT-FaceKit folder and its ARKit basis at the facecap-sparse landmarks, if the
 /// kit's mesh and blendshapes are there (else `None` after saying which is missing).
 pub fn ict_sparse_basis() -> Option<(PathBuf, facecap_puppet::arkit::ExpressionBasis)> {
+    let (dir, mut b) = ict_bases(&["facecap-sparse"])?;
+    Some((dir, b.remove(0)))
+}
+
+/// The ICT-FaceKit folder and its ARKit bases at the built-in strings of `schemes`
+/// (the head read once), or `None` as [`ict_sparse_basis`].
+pub fn ict_bases(
+    schemes: &[&str],
+) -> Option<(PathBuf, Vec<facecap_puppet::arkit::ExpressionBasis>)> {
     let dir = facecap_core::shared::shared_folder(
         "ict-facekit",
         &["generic_neutral_mesh.obj", "blendshapes.tar.gz"],
     )?;
-    let strings =
-        facecap_puppet::arkit::ict_strings(&dir, "facecap-sparse").expect("built-in strings");
-    let basis =
-        facecap_puppet::arkit::ExpressionBasis::from_ict(&dir, &strings).expect("ICT basis");
-    Some((dir, basis))
+    let head = facecap_puppet::arkit::IctHead::load(&dir).expect("ICT head");
+    let bases = schemes
+        .iter()
+        .map(|scheme| {
+            let strings =
+                facecap_puppet::arkit::ict_strings(&dir, scheme).expect("built-in strings");
+            facecap_puppet::arkit::ExpressionBasis::from_ict_head(&head, &strings)
+                .expect("ICT basis")
+        })
+        .collect();
+    Some((dir, bases))
 }
