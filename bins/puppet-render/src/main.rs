@@ -8,7 +8,10 @@
 //! Reads the puppet (`.obj`) and its strings file (format: `facecap_puppet::strings`).
 //! The ICT-FaceKit head with its blendshapes beside it (or `--ict-dir`) is driven by ARKit
 //! blendshape weights solved from the landmarks (`--drive blendshapes`, its default: half
-//! the strings' vertex error, BENCHMARKS.md); any other mesh by its strings: it binds a
+//! the strings' vertex error, BENCHMARKS.md), and so is a glTF avatar (`.glb`/`.gltf`)
+//! whose morph targets carry ARKit names (`facecap_puppet::avatar`; the weights are solved
+//! against the ICT head's shapes at the scheme's landmarks, so the kit is needed, and the
+//! avatar needs no strings); any other mesh by its strings: it binds a
 //! deformer (`--deform rbf`, the default chosen by the ICT blendshape comparison,
 //! or `--deform idw`, the thesis's Shepard weights with the mouth split), takes the first
 //! frame (or `--base FILE`) as the neutral control shape, and for every control shape
@@ -65,7 +68,8 @@ enum Deform {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum Drive {
     /// Blendshapes when the puppet is the ICT-FaceKit head with its blendshapes beside it
-    /// (or `--ict-dir` names the kit), else the strings.
+    /// (or `--ict-dir` names the kit) or a glTF avatar with ARKit-named targets, else
+    /// the strings.
     Auto,
     /// The strings: the landmarks' translations through the deformer (`--deform`).
     Strings,
@@ -109,13 +113,16 @@ enum RendererArg {
 #[derive(Debug, Parser)]
 #[command(version, about)]
 struct Cli {
-    /// The puppet mesh (.obj).
+    /// The puppet mesh: an .obj, or a glTF avatar (.glb/.gltf) whose morph targets carry
+    /// ARKit names.
     #[arg(long)]
     puppet: PathBuf,
-    /// The strings file tying landmarks to puppet vertices.
+    /// The strings file tying landmarks to puppet vertices (a glTF avatar driven by its
+    /// blendshapes needs none).
     #[arg(long)]
-    strings: PathBuf,
-    /// Landmark scheme (built-in name or .toml); default: the one the strings name.
+    strings: Option<PathBuf>,
+    /// Landmark scheme (built-in name or .toml); default: the one the strings name (for a
+    /// glTF avatar without strings: facecap-sparse).
     #[arg(long)]
     scheme: Option<String>,
     /// Deformer.
@@ -123,7 +130,8 @@ struct Cli {
     deform: Deform,
     /// What moves the puppet: the strings (any mesh), or blendshape weights on the
     /// ICT-FaceKit head's morph targets (`--puppet` the kit's neutral mesh, `--strings`
-    /// its landmark vertices; the kit's folder is `--ict-dir`).
+    /// its landmark vertices; the kit's folder is `--ict-dir`) or on a glTF avatar's
+    /// ARKit-named targets.
     #[arg(long, value_enum, default_value_t = Drive::Auto)]
     drive: Drive,
     /// The ICT-FaceKit folder for `--drive blendshapes` [default: ict-facekit in the
@@ -251,19 +259,43 @@ fn run(cli: Cli) -> Result<()> {
     }
     let (iw, ih) = facecap_cli::parse_size(&cli.image_size, "--image-size")?;
     let (rw, rh) = facecap_cli::parse_size(&cli.size, "--size")?;
-    let mut mesh = TriMesh::load_obj(&cli.puppet).context("--puppet")?;
-    let strings = Strings::read(&cli.strings).context("--strings")?;
-    strings.check_mesh(&mesh).with_context(|| {
-        format!(
-            "{} does not fit {}",
-            cli.strings.display(),
+    let is_gltf = cli
+        .puppet
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("glb") || e.eq_ignore_ascii_case("gltf"));
+    let avatar = if is_gltf {
+        Some(facecap_puppet::avatar::Avatar::read(&cli.puppet).context("--puppet")?)
+    } else {
+        None
+    };
+    let mut mesh = match &avatar {
+        Some(a) => a.mesh.clone(),
+        None => TriMesh::load_obj(&cli.puppet).context("--puppet")?,
+    };
+    let strings = match &cli.strings {
+        Some(path) => {
+            let strings = Strings::read(path).context("--strings")?;
+            strings.check_mesh(&mesh).with_context(|| {
+                format!("{} does not fit {}", path.display(), cli.puppet.display())
+            })?;
+            Some(strings)
+        }
+        None if avatar.is_some() && cli.drive != Drive::Strings => None,
+        None => bail!(
+            "--strings is needed: it ties the landmarks to {}'s vertices (only a glTF avatar driven by its ARKit blendshapes goes without)",
             cli.puppet.display()
-        )
-    })?;
+        ),
+    };
+    let strings_path = cli.strings.clone().unwrap_or_default();
     // The scheme: --scheme's, which must load; else the one the strings name, which must
     // load where it is built in or a file, and is done without (no --open-mouth, no brow
-    // markers) where it is only a name.
-    let scheme_name = cli.scheme.clone().unwrap_or_else(|| strings.scheme.clone());
+    // markers) where it is only a name; an avatar without strings: facecap-sparse.
+    let scheme_name = cli.scheme.clone().unwrap_or_else(|| {
+        strings
+            .as_ref()
+            .map_or_else(|| "facecap-sparse".to_string(), |s| s.scheme.clone())
+    });
     let scheme = if cli.scheme.is_some()
         || Scheme::builtin_text(&scheme_name).is_some()
         || std::path::Path::new(&scheme_name).exists()
@@ -271,26 +303,29 @@ fn run(cli: Cli) -> Result<()> {
         Some(
             Scheme::builtin_or_file(&scheme_name).with_context(|| match &cli.scheme {
                 Some(_) => format!("--scheme {scheme_name}"),
-                None => format!("{}: its scheme '{scheme_name}'", cli.strings.display()),
+                None => format!("{}: its scheme '{scheme_name}'", strings_path.display()),
             })?,
         )
     } else {
         eprintln!(
             "puppet-render: {} names the scheme '{scheme_name}', which is neither built in nor a file: going on without one (no --open-mouth, no brow markers)",
-            cli.strings.display()
+            strings_path.display()
         );
         None
     };
-    if let Some(s) = &scheme
+    if let (Some(s), Some(strings)) = (&scheme, &strings)
         && s.points() != strings.len()
     {
         bail!(
             "scheme '{}' has {} points but {} has {}",
             s.name(),
             s.points(),
-            cli.strings.display(),
+            strings_path.display(),
             strings.len()
         );
+    }
+    if cli.markers && strings.is_none() {
+        bail!("--markers draws the strings' landmarks: give --strings");
     }
     if cli.open_mouth {
         let s = scheme
@@ -299,6 +334,9 @@ fn run(cli: Cli) -> Result<()> {
         let inner = s
             .group("inner_lips")
             .with_context(|| format!("scheme '{}' has no inner_lips group", s.name()))?;
+        let strings = strings
+            .as_ref()
+            .context("--open-mouth needs --strings (the inner lips' vertices)")?;
         let verts: Vec<u32> = inner.iter().map(|&i| strings.vertices[i]).collect();
         let n = open_mouth(&mut mesh, &verts);
         eprintln!("puppet-render: removed {n} mouth triangles");
@@ -316,20 +354,43 @@ fn run(cli: Cli) -> Result<()> {
     // The ICT head's eye shells are meant to be see-through; without them its eyeballs
     // show.
     facecap_puppet::arkit::hide_ict_shells(&mut mesh);
-    let blend = match cli.drive {
-        Drive::Blendshapes => Some(blend_driver(&mesh, &strings, cli.ict_dir.clone())?),
-        Drive::Auto if cli.ict_dir.is_some() || kit_beside => {
+    let avatar_drivable = avatar
+        .as_ref()
+        .is_some_and(|a| !a.retarget().driven.is_empty());
+    let blend = match (&avatar, cli.drive) {
+        (_, Drive::Strings) => None,
+        (Some(a), Drive::Blendshapes) => Some(avatar_driver(
+            a,
+            &scheme_name,
+            cli.ict_dir.clone(),
+            &cli.puppet,
+        )?),
+        (Some(a), Drive::Auto) if avatar_drivable || strings.is_none() => Some(avatar_driver(
+            a,
+            &scheme_name,
+            cli.ict_dir.clone(),
+            &cli.puppet,
+        )?),
+        (Some(_), Drive::Auto) => None,
+        (None, Drive::Blendshapes) => Some(blend_driver(
+            &mesh,
+            strings
+                .as_ref()
+                .context("--drive blendshapes on an .obj needs --strings")?,
+            cli.ict_dir.clone(),
+        )?),
+        (None, Drive::Auto) if cli.ict_dir.is_some() || kit_beside => {
             let mut c = cli.ict_dir.clone();
             if c.is_none() {
                 c = cli.puppet.parent().map(Path::to_path_buf);
             }
-            let b = blend_driver(&mesh, &strings, c)?;
+            let b = blend_driver(&mesh, strings.as_ref().context("--strings")?, c)?;
             eprintln!(
                 "puppet-render: driving the ICT-FaceKit head by its blendshapes (--drive strings for the strings)"
             );
             Some(b)
         }
-        Drive::Auto | Drive::Strings => None,
+        (None, Drive::Auto) => None,
     };
     let kind = match cli.deform {
         Deform::Rbf => DeformKind::Rbf(RbfOptions::default()),
@@ -338,8 +399,15 @@ fn run(cli: Cli) -> Result<()> {
             ..Default::default()
         }),
     };
-    let puppet =
-        Puppet::bind(mesh, strings, scheme.as_ref(), kind).context("cannot bind the puppet")?;
+    // The strings' deformer, when there are strings (also what frames the camera and
+    // where the markers go).
+    let puppet = match strings {
+        Some(strings) => Some(
+            Puppet::bind(mesh.clone(), strings, scheme.as_ref(), kind)
+                .context("cannot bind the puppet")?,
+        ),
+        None => None,
+    };
 
     let default_size = (iw as f64, ih as f64);
     // Frames as they come: (name, shape, the image size its relative coordinates refer
@@ -401,7 +469,7 @@ fn run(cli: Cli) -> Result<()> {
                 RendererArg::Cpu => BackendChoice::Cpu,
             };
             let mut r = Renderer::offscreen(rw, rh, cli.samples, choice)?;
-            r.set_mesh(&puppet.mesh);
+            r.set_mesh(&mesh);
             match r.fallback_reason() {
                 Some(_) => eprintln!(
                     "puppet-render: no graphics adapter, rendering on the CPU ({}; for wgpu install a GPU driver or Mesa's lavapipe: mesa-vulkan-drivers libvulkan1)",
@@ -413,7 +481,14 @@ fn run(cli: Cli) -> Result<()> {
         }
         None => None,
     };
-    let lb = facecap_mesh::Aabb::of_points(&puppet.l_base).context("no landmarks")?;
+    // Framed on the landmarks, or for an avatar without strings on what its ARKit
+    // targets move (the face, also on a full-body model).
+    let framed: Vec<Vector3<f64>> = match (&puppet, &blend) {
+        (Some(p), _) => p.l_base.clone(),
+        (None, Some(b)) => b.face_vertices(&mesh),
+        (None, None) => mesh.positions.clone(),
+    };
+    let lb = facecap_mesh::Aabb::of_points(&framed).context("no landmarks")?;
     let radius = 0.75 * lb.diagonal();
     let center = lb.center();
     let camera = match cli.camera {
@@ -435,9 +510,8 @@ fn run(cli: Cli) -> Result<()> {
         let mut overlay = Overlay::default();
         if markers {
             let lm: Vec<Vector3<f64>> = puppet
-                .strings
-                .vertices
                 .iter()
+                .flat_map(|p| p.strings.vertices.iter())
                 .filter_map(|&v| p32.get(v as usize))
                 .map(|p| Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64))
                 .collect();
@@ -456,7 +530,8 @@ fn run(cli: Cli) -> Result<()> {
         ..Default::default()
     };
     let mut take = Take {
-        puppet: &puppet,
+        mesh: &mesh,
+        puppet: puppet.as_ref(),
         base,
         align_on: cli.align_on.clone(),
         animator: None,
@@ -518,7 +593,7 @@ fn run(cli: Cli) -> Result<()> {
                 r.map(|n| (n, take.frames, take.names))
             });
             let wtake = window::Take {
-                mesh: &puppet.mesh,
+                mesh: &mesh,
                 frames: Vec::new(),
                 names: Vec::new(),
                 overlay: &overlay_of,
@@ -550,13 +625,13 @@ fn run(cli: Cli) -> Result<()> {
             let (n, frames, names) = producer
                 .join()
                 .map_err(|_| anyhow::anyhow!("the stream reader failed"))??;
-            finish(&cli, &puppet.mesh, &frames, &names, n)
+            finish(&cli, &mesh, &frames, &names, n)
         })
     } else {
         let n = take.run(source(), |_, _| true)?;
         if cli.window {
             let wtake = window::Take {
-                mesh: &puppet.mesh,
+                mesh: &mesh,
                 frames: take.frames.clone(),
                 names: take.names.clone(),
                 overlay: &overlay_of,
@@ -573,7 +648,7 @@ fn run(cli: Cli) -> Result<()> {
                 played.drawn
             );
         }
-        finish(&cli, &puppet.mesh, &take.frames, &take.names, n)
+        finish(&cli, &mesh, &take.frames, &take.names, n)
     }
 }
 
@@ -622,7 +697,9 @@ type Source<'a> = Box<dyn Iterator<Item = Result<Input>> + 'a>;
 
 /// Poses the puppet for each input frame as it comes and writes what is asked for.
 struct Take<'a> {
-    puppet: &'a Puppet,
+    mesh: &'a TriMesh,
+    /// The strings' deformer (none for an avatar driven without strings).
+    puppet: Option<&'a Puppet>,
     /// `--base`: shape, image size, what to call it.
     base: Option<(Shape3, (f64, f64), String)>,
     /// `--align-on`: the landmarks the alignments are computed on.
@@ -670,7 +747,6 @@ impl Take<'_> {
                 let shown = match (&self.last_found, self.lost) {
                     (Some(p), Lost::Hold) => p.clone(),
                     _ => self
-                        .puppet
                         .mesh
                         .positions
                         .iter()
@@ -759,9 +835,12 @@ impl Take<'_> {
             let solution = solver
                 .solve(&points)
                 .with_context(|| format!("frame {i} ({name})"))?;
-            return Ok(blend.head.positions(&solution.weights));
+            return Ok(blend.positions(&solution.weights));
         }
         {
+            let puppet = self
+                .puppet
+                .context("the strings drive this puppet, but it has none")?;
             // The base is the first found frame unless --base gave one.
             let animator = match &mut self.animator {
                 Some(a) => &*a,
@@ -771,7 +850,7 @@ impl Take<'_> {
                         None => (shape, (w, h), format!("the first frame ({name})")),
                     };
                     let a = Animator::with_alignment(
-                        &self.puppet.l_base,
+                        &puppet.l_base,
                         &to_puppet_axes(base, bw, bh),
                         facecap_core::procrustes::FitKind::Similarity,
                         self.align_on.clone(),
@@ -783,7 +862,7 @@ impl Take<'_> {
             let t = animator
                 .translations(&to_puppet_axes(shape, w, h))
                 .with_context(|| format!("frame {i} ({name})"))?;
-            self.puppet.pose_into(&t, &mut self.posed)?;
+            puppet.pose_into(&t, &mut self.posed)?;
         }
         if let Some(v) = self
             .posed
@@ -803,12 +882,75 @@ fn flat(p: &[[f32; 3]]) -> Vec<f64> {
     p.iter().flatten().map(|&v| f64::from(v)).collect()
 }
 
-/// `--drive blendshapes`: the ICT head's shapes, their basis at the strings' vertices,
-/// and the solver once the base is known.
+/// What the solved weights move: the ICT-FaceKit head's shapes, or a glTF avatar's
+/// ARKit-named targets.
+enum Morphs {
+    Ict(IctHead),
+    Avatar(
+        facecap_puppet::avatar::Avatar,
+        facecap_puppet::avatar::Retarget,
+    ),
+}
+
+/// `--drive blendshapes`: what the weights move, the ICT basis at the scheme's
+/// landmarks, and the solver once the base is known.
 struct Blend {
-    head: IctHead,
+    morphs: Morphs,
     basis: ExpressionBasis,
     solver: Option<Solver>,
+}
+
+impl Blend {
+    /// The puppet's vertices at ARKit weights `w`.
+    fn positions(&self, w: &[f64]) -> Vec<[f32; 3]> {
+        match &self.morphs {
+            Morphs::Ict(head) => head.positions(w),
+            Morphs::Avatar(a, r) => a.drive(r, w),
+        }
+    }
+
+    /// The vertices the shapes move by half their largest move or more (the
+    /// face: what the camera frames without strings).
+    fn face_vertices(&self, mesh: &TriMesh) -> Vec<Vector3<f64>> {
+        let mut moved = vec![false; mesh.positions.len()];
+        let mut mark = |d: &mut dyn Iterator<Item = (usize, [f32; 3])>| {
+            let d: Vec<(usize, f32)> = d
+                .map(|(v, q)| (v, (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt()))
+                .collect();
+            let peak = d.iter().map(|x| x.1).fold(0.0, f32::max);
+            for (v, m) in d {
+                if m > 0.5 * peak
+                    && let Some(slot) = moved.get_mut(v)
+                {
+                    *slot = true;
+                }
+            }
+        };
+        match &self.morphs {
+            Morphs::Ict(head) => {
+                for d in head.shapes.iter().filter_map(|(_, d)| d.as_ref()) {
+                    mark(&mut d.iter().copied().enumerate());
+                }
+            }
+            Morphs::Avatar(a, r) => {
+                for &(t, _) in &r.driven {
+                    mark(&mut a.targets[t].1.iter().map(|&(v, q)| (v as usize, q)));
+                }
+            }
+        }
+        let p: Vec<Vector3<f64>> = mesh
+            .positions
+            .iter()
+            .zip(&moved)
+            .filter(|(_, m)| **m)
+            .map(|(p, _)| *p)
+            .collect();
+        if p.is_empty() {
+            mesh.positions.clone()
+        } else {
+            p
+        }
+    }
 }
 
 /// The ICT-FaceKit head in `dir` (default: the shared data folder's) as the puppet's
@@ -827,7 +969,53 @@ fn blend_driver(mesh: &TriMesh, strings: &Strings, dir: Option<PathBuf>) -> Resu
     let basis =
         ExpressionBasis::from_ict_head(&head, strings).context("--strings on the ICT head")?;
     Ok(Blend {
-        head,
+        morphs: Morphs::Ict(head),
+        basis,
+        solver: None,
+    })
+}
+
+/// A glTF avatar's ARKit-named targets as the puppet's blendshapes; the weights are
+/// solved against the ICT-FaceKit head's shapes at the scheme's built-in landmarks.
+fn avatar_driver(
+    avatar: &facecap_puppet::avatar::Avatar,
+    scheme: &str,
+    dir: Option<PathBuf>,
+    path: &Path,
+) -> Result<Blend> {
+    let retarget = avatar.retarget();
+    if retarget.driven.is_empty() {
+        bail!(
+            "{}: none of its {} morph targets has an ARKit name (eyeBlinkLeft, jawOpen, ...): nothing to drive; give --strings and --drive strings to move it by its vertices",
+            path.display(),
+            avatar.targets.len()
+        );
+    }
+    eprintln!(
+        "puppet-render: {} ARKit targets of {} drive the avatar{}{}",
+        retarget.driven.len(),
+        avatar.targets.len(),
+        if retarget.undriven.is_empty() {
+            String::new()
+        } else {
+            format!("; not driven: {}", retarget.undriven.join(", "))
+        },
+        if retarget.missing.is_empty() {
+            String::new()
+        } else {
+            format!("; it has no {}", retarget.missing.join(", "))
+        }
+    );
+    let dir = facecap_puppet::arkit::ict_dir(dir.as_deref());
+    let head = IctHead::load(&dir).context(
+        "the weights are solved against the ICT-FaceKit head's shapes: point --ict-dir at the kit",
+    )?;
+    let strings = facecap_puppet::arkit::ict_strings(&dir, scheme)
+        .with_context(|| format!("the landmarks of scheme '{scheme}' on the ICT head"))?;
+    let basis = ExpressionBasis::from_ict_head(&head, &strings)
+        .with_context(|| format!("scheme '{scheme}' on the ICT head"))?;
+    Ok(Blend {
+        morphs: Morphs::Avatar(avatar.clone(), retarget),
         basis,
         solver: None,
     })

@@ -713,3 +713,134 @@ fn a_take_as_a_glb_has_a_morph_target_per_frame() {
         assert_eq!(issues["numWarnings"], 0, "{issues}");
     }
 }
+
+/// A glTF avatar whose targets carry ARKit names (here `MouthSmileLeft`, as Live Link
+/// spells it) needs no strings: the weights solved at the facecap-sparse landmarks move
+/// its targets by name, and nothing else; without ARKit names, without the ICT kit or
+/// without strings for `--drive strings` it says what is missing in one line.
+#[test]
+fn a_gltf_avatar_is_driven_by_its_arkit_targets() {
+    use facecap_puppet::gltf::{MeshPart, MorphMesh, write_glb};
+    let tmp = tempfile::tempdir().unwrap();
+    let avatar = |targets: Vec<facecap_puppet::gltf::MorphTarget>, name: &str| -> PathBuf {
+        let positions: Vec<Vector3<f64>> = (0..9)
+            .map(|i| Vector3::new((i % 3) as f64, (i / 3) as f64, 0.0))
+            .collect();
+        let mut triangles = Vec::new();
+        for y in 0..2u32 {
+            for x in 0..2u32 {
+                let a = y * 3 + x;
+                triangles.push([a, a + 1, a + 4]);
+                triangles.push([a, a + 4, a + 3]);
+            }
+        }
+        let m = MorphMesh {
+            normals: vec![Vector3::new(0.0, 0.0, 1.0); 9],
+            positions,
+            parts: vec![MeshPart {
+                name: "skin".into(),
+                colour: [0.8, 0.6, 0.5],
+                triangles,
+            }],
+            targets,
+            metres_per_unit: 1.0,
+            unobserved: vec![],
+        };
+        let p = tmp.path().join(name);
+        std::fs::write(&p, write_glb(&m, None).unwrap()).unwrap();
+        p
+    };
+    let smile = avatar(
+        vec![
+            ("MouthSmileLeft".into(), vec![(4, [0.0, 0.5, 0.0])]),
+            ("wink".into(), vec![(0, [0.0, 1.0, 0.0])]),
+        ],
+        "smile.glb",
+    );
+    let plain = avatar(
+        vec![("wink".into(), vec![(0, [0.0, 1.0, 0.0])])],
+        "plain.glb",
+    );
+    let pc2 = tmp.path().join("a.pc2");
+    let (n0, n1) = (tmp.path().join("n.asf3d"), tmp.path().join("s.asf3d"));
+    let run = |glb: &Path, extra: &[&str]| {
+        ran(bin()
+            .args(["--puppet", glb.to_str().unwrap()])
+            .args(["--pc2", pc2.to_str().unwrap()])
+            .args(extra)
+            .args([n0.to_str().unwrap(), n1.to_str().unwrap()]))
+    };
+    let one_error = |r: &Ran, what: &str| {
+        assert_eq!(r.code, Some(2), "{}", r.stderr);
+        let errors: Vec<&str> = r.stderr.lines().filter(|l| l.contains("error:")).collect();
+        assert_eq!(errors.len(), 1, "{}", r.stderr);
+        assert!(errors[0].contains(what), "{}", r.stderr);
+    };
+    // Frames are only read once the avatar and the kit are there.
+    let missing = tmp.path().join("no-kit");
+    let r = run(&smile, &["--ict-dir", missing.to_str().unwrap()]);
+    one_error(&r, "--ict-dir");
+    let r = run(&plain, &[]);
+    one_error(&r, "none of its 1 morph targets has an ARKit name");
+    let r = run(&smile, &["--drive", "strings"]);
+    one_error(&r, "--strings is needed");
+    let Some(kit) = facecap_core::shared::shared_folder(
+        "ict-facekit",
+        &["generic_neutral_mesh.obj", "blendshapes.tar.gz"],
+    ) else {
+        return;
+    };
+    // The ICT head's own smile at the facecap-sparse landmarks.
+    let strings = facecap_puppet::arkit::ict_strings(&kit, "facecap-sparse").unwrap();
+    let head = facecap_puppet::arkit::IctHead::load(&kit).unwrap();
+    let basis = facecap_puppet::arkit::ExpressionBasis::from_ict_head(&head, &strings).unwrap();
+    let k = facecap_puppet::arkit::ARKIT_NAMES
+        .iter()
+        .position(|n| *n == "mouthSmileLeft")
+        .unwrap();
+    let mut w = vec![0.0; 52];
+    w[k] = 0.8;
+    write_frame(
+        &n0,
+        &basis.neutral.iter().map(|p| p / 2.0).collect::<Vec<_>>(),
+    );
+    write_frame(
+        &n1,
+        &basis
+            .landmarks(&w)
+            .iter()
+            .map(|p| p / 2.0)
+            .collect::<Vec<_>>(),
+    );
+    let r = run(&smile, &[]);
+    assert!(r.success(), "{}", r.stderr);
+    assert!(
+        r.stderr.contains("1 ARKit targets of 2 drive the avatar") && r.stderr.contains("wink"),
+        "{}",
+        r.stderr
+    );
+    let cache = facecap_puppet::pc2::read_pc2(&pc2).unwrap();
+    let rest: Vec<[f32; 3]> = (0..9)
+        .map(|i| [(i % 3) as f32, (i / 3) as f32, 0.0])
+        .collect();
+    for (v, (a, b)) in cache.frames[0].iter().zip(&rest).enumerate() {
+        assert!(
+            (0..3).all(|c| (a[c] - b[c]).abs() < 1e-5),
+            "frame 0 vertex {v}"
+        );
+    }
+    // The smile's weight moves vertex 4 by w * 0.5 up; nothing else moves.
+    let lifted = cache.frames[1][4][1] - rest[4][1];
+    assert!(
+        (0.3..=0.42).contains(&lifted),
+        "vertex 4 rose by {lifted} (weight {})",
+        lifted / 0.5
+    );
+    for v in (0..9).filter(|&v| v != 4) {
+        let (a, b) = (cache.frames[1][v], rest[v]);
+        assert!(
+            (0..3).all(|c| (a[c] - b[c]).abs() < 1e-5),
+            "vertex {v} moved"
+        );
+    }
+}

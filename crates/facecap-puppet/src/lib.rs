@@ -50,6 +50,7 @@
 
 pub mod animate;
 pub mod arkit;
+pub mod avatar;
 pub mod gltf;
 pub mod ict;
 pub mod pc2;
