@@ -25,6 +25,9 @@ STRINGS ?= puppet/head.strings
 PUPPET_UNIT ?= 0.001
 # Extra face-synth options (the ICT variant sets --head ict).
 SYNTH_ARGS ?=
+# Landmark scheme of the database, the model and the strings (facecap-expressive adds the
+# nose, cheek and jaw points: STRINGS must then be its strings file).
+SCHEME ?= facecap-sparse
 # Depth range searched by the stereo matcher (mm), and whether a pair that fails (a
 # landmark with no match in range) may be left out of the training set.
 DEPTH_RANGE ?= 320:700
@@ -80,7 +83,7 @@ $(BINARIES): binaries
 
 $(DEMO)/db/manifest.json: $(BIN)/face-synth
 	@mkdir -p $(DEMO)
-	$(call timed,face-synth (db + sequence),$(BIN)/face-synth --out $(DEMO)/db --seed $(SEED) --subjects 4 --sequence 24 $(SYNTH_ARGS) -q)
+	$(call timed,face-synth (db + sequence),$(BIN)/face-synth --out $(DEMO)/db --seed $(SEED) --subjects 4 --sequence 24 --scheme $(SCHEME) $(SYNTH_ARGS) -q)
 
 $(DEMO)/shapes/report.json: $(DEMO)/db/manifest.json $(BIN)/stereo-annotate
 	@mkdir -p $(DEMO)/shapes
@@ -90,7 +93,7 @@ $(DEMO)/shapes/report.json: $(DEMO)/db/manifest.json $(BIN)/stereo-annotate
 
 $(DEMO)/model.amf: $(DEMO)/shapes/report.json $(BIN)/aam-build
 	$(call timed,aam-build (s00-s02),$(BIN)/aam-build $(DEMO)/shapes/s0[0-2]_*.asf3d \
-		--scheme facecap-sparse $(AAM_ARGS) -o $@)
+		--scheme $(SCHEME) $(AAM_ARGS) -o $@)
 
 $(DEMO)/track/summary.csv: $(DEMO)/model.amf $(BIN)/aam-track
 	$(call timed,aam-track (sequence),$(BIN)/aam-track $(DEMO)/model.amf --out $(DEMO)/track \

@@ -2,7 +2,10 @@
 //! subject's expressions solved against that subject's neutral, from the true 3D points
 //! (`.gt.json`) and from the `.asf3d` training shapes, against the recipes' true weights.
 //!
-//! `cargo run --release -p facecap-puppet --example weight_recovery -- DB [DB...]`
+//! `cargo run --release -p facecap-puppet --example weight_recovery -- DB[,TRACK] ...`
+//!
+//! With `DB,TRACK` the second source is the tracked shapes `TRACK/<face>.left.asf3d` (the
+//! demo's `expr-track`) instead of the `.asf3d` training shapes, for the faces tracked.
 //!
 //! Each database's scheme (from its point count: facecap-sparse 36, facecap-expressive 44,
 //! ibug-68 68) picks the ICT head's strings. Printed per database and source: the mean
@@ -43,7 +46,7 @@ struct Face {
     points: [Vec<Vector3<f64>>; 2],
 }
 
-fn read_faces(db: &Path) -> Result<Vec<Face>> {
+fn read_faces(db: &Path, track: Option<&Path>) -> Result<Vec<Face>> {
     let faces = db.join("faces");
     let mut out = Vec::new();
     let mut names: Vec<PathBuf> = std::fs::read_dir(&faces)
@@ -75,7 +78,20 @@ fn read_faces(db: &Path) -> Result<Vec<Face>> {
                 Vector3::new(c[0], -c[1], -c[2])
             })
             .collect();
-        let stem = gt_path.to_string_lossy().replace(".gt.json", ".asf3d");
+        let stem = match track {
+            None => gt_path.to_string_lossy().replace(".gt.json", ".asf3d"),
+            Some(t) => {
+                let name = gt_path
+                    .file_name()
+                    .map(|n| n.to_string_lossy().replace(".gt.json", ".left.asf3d"))
+                    .unwrap_or_default();
+                let p = t.join(name);
+                if !p.is_file() {
+                    continue;
+                }
+                p.to_string_lossy().into_owned()
+            }
+        };
         let shape =
             facecap_core::formats::read_shape(Path::new(&stem)).with_context(|| stem.clone())?;
         let (sx, sy) = match shape.coordinates {
@@ -101,15 +117,21 @@ fn read_faces(db: &Path) -> Result<Vec<Face>> {
 }
 
 fn main() -> Result<()> {
-    let dbs: Vec<PathBuf> = std::env::args().skip(1).map(PathBuf::from).collect();
+    let dbs: Vec<(PathBuf, Option<PathBuf>)> = std::env::args()
+        .skip(1)
+        .map(|a| match a.split_once(',') {
+            Some((d, t)) => (PathBuf::from(d), Some(PathBuf::from(t))),
+            None => (PathBuf::from(a), None),
+        })
+        .collect();
     if dbs.is_empty() {
-        bail!("usage: weight_recovery DB [DB...] (face-synth output folders)");
+        bail!("usage: weight_recovery DB[,TRACK] ... (face-synth output folders)");
     }
     let dir = ict_dir(None);
     let head = IctHead::load(&dir)?;
     let mut loaded = Vec::new();
-    for db in &dbs {
-        let faces = read_faces(db)?;
+    for (db, track) in &dbs {
+        let faces = read_faces(db, track.as_deref())?;
         let scheme = match faces[0].points[0].len() {
             36 => "facecap-sparse",
             44 => "facecap-expressive",
@@ -118,11 +140,11 @@ fn main() -> Result<()> {
         };
         let strings = ict_strings(&dir, scheme)?;
         let basis = ExpressionBasis::from_ict_head(&head, &strings)?;
-        loaded.push((db, scheme, faces, basis));
+        loaded.push((db, scheme, faces, basis, track.is_some()));
     }
     // Shapes observed by every database's scheme.
     let common: Vec<bool> = (0..ARKIT_NAMES.len())
-        .map(|k| loaded.iter().all(|(_, _, _, b)| b.observed[k]))
+        .map(|k| loaded.iter().all(|(_, _, _, b, _)| b.observed[k]))
         .collect();
     let settings = SolverSettings {
         temporal: 0.0,
@@ -133,13 +155,14 @@ fn main() -> Result<()> {
         WATCHED.join(" | ")
     );
     println!("|---|---|---|---|---|---|{}", "---|".repeat(WATCHED.len()));
-    for (db, scheme, faces, basis) in &loaded {
+    for (db, scheme, faces, basis, tracked) in &loaded {
         eprintln!(
             "{}: {scheme}, unobserved: {}",
             db.display(),
             basis.unobserved().join(", ")
         );
-        for (src, label) in [(0, "true 3D"), (1, ".asf3d")] {
+        let second = if *tracked { "tracked" } else { ".asf3d" };
+        for (src, label) in [(0, "true 3D"), (1, second)] {
             let (mut err, mut n, mut err_c, mut n_c, mut strong, mut found) =
                 (0.0, 0usize, 0.0, 0usize, 0usize, 0usize);
             let mut watched = [(0.0, 0usize); WATCHED.len()];
