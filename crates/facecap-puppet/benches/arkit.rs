@@ -1,5 +1,5 @@
 //! ARKit weights per frame (`facecap_puppet::arkit::Solver::solve`, one core): the ICT
-//! head's 52 shapes at the facecap-sparse scheme's 36 landmarks and the 68 iBUG points
+//! head's 52 shapes at the facecap-sparse scheme's 36 landmarks, facecap-expressive's 44 and the 68 iBUG points
 //! (target: under 0.2 ms a frame). Skips (prints a note) when ../shared/data is absent.
 
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -18,7 +18,7 @@ fn bench(c: &mut Criterion) {
     ) else {
         return;
     };
-    for scheme in ["facecap-sparse", "ibug-68"] {
+    for scheme in ["facecap-sparse", "facecap-expressive", "ibug-68"] {
         let strings = ict_strings(&dir, scheme).expect("strings");
         let basis = ExpressionBasis::from_ict(&dir, &strings).expect("basis");
         let mut w = vec![0.0; ARKIT_NAMES.len()];
