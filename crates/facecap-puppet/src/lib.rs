@@ -51,6 +51,7 @@
 pub mod animate;
 pub mod arkit;
 pub mod avatar;
+pub mod editor;
 pub mod gltf;
 pub mod ict;
 pub mod pc2;

@@ -1,0 +1,460 @@
+//! The string editor's state (thesis chapter 11's third program), without a GUI: a mesh,
+//! a landmark scheme and, per landmark, the vertex its string is tied to. The
+//! `puppet-strings` window turns clicks and keys into these calls; tests drive them
+//! directly.
+//!
+//! A click is a ray ([`crate::strings::click_ray_pixels`]); [`StringEditor::pick`] ties
+//! the current landmark to the vertex [`pick_vertex`] finds (the nearest corner of the
+//! first triangle the ray hits, so never a vertex behind the surface) and moves on to
+//! the next landmark without a string. [`StringEditor::mirror`] ties a landmark to the
+//! mirror image of its left/right partner's vertex across the mesh's plane of symmetry
+//! (x = the mean of the tied partners' midpoints, else the middle of the mesh's extent
+//! in x). Every edit can be undone and redone; [`StringEditor::save`] writes the strings
+//! file atomically once every landmark has a string.
+
+use std::path::Path;
+
+use facecap_core::scheme::Scheme;
+use facecap_mesh::{Ray, TriMesh};
+use nalgebra::Vector3;
+
+use crate::PuppetError;
+use crate::strings::{Strings, pick_vertex};
+
+/// Whether a part (by its material's or its own name) is one a face's strings are never
+/// tied to: eyeballs (sclera, iris, pupil, cornea), teeth, tongue, gums, lashes. Compared
+/// without case, as substrings (`M_ScleraLeft`, `pupil`, `M_GumsTongue`).
+pub fn is_unstrung_part(name: &str) -> bool {
+    let n = name.to_ascii_lowercase();
+    [
+        "sclera", "iris", "pupil", "cornea", "eyeball", "teeth", "tooth", "tongue", "gum", "lash",
+    ]
+    .iter()
+    .any(|k| n.contains(k))
+}
+
+/// One edit: the landmark, its vertex before and after, and the current landmark
+/// before.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Edit {
+    landmark: usize,
+    before: Option<u32>,
+    after: Option<u32>,
+    current_before: usize,
+}
+
+/// The editor: the mesh, the scheme, the strings tied so far, the landmark being placed,
+/// the undo history.
+#[derive(Debug, Clone)]
+pub struct StringEditor {
+    mesh: TriMesh,
+    /// The triangles a click can hit (the mesh without the parts [`StringEditor::skip_parts`]
+    /// leaves out); same vertices.
+    pick_mesh: TriMesh,
+    scheme: Scheme,
+    tied: Vec<Option<u32>>,
+    current: usize,
+    mirror_of: Option<Vec<usize>>,
+    undo: Vec<Edit>,
+    redo: Vec<Edit>,
+    saved: Vec<Option<u32>>,
+}
+
+impl StringEditor {
+    /// An editor with no strings yet, placing the scheme's first landmark.
+    pub fn new(mesh: TriMesh, scheme: Scheme) -> Self {
+        let n = scheme.points();
+        let mirror_of = scheme.mirror();
+        StringEditor {
+            pick_mesh: mesh.clone(),
+            mesh,
+            scheme,
+            tied: vec![None; n],
+            current: 0,
+            mirror_of,
+            undo: Vec::new(),
+            redo: Vec::new(),
+            saved: vec![None; n],
+        }
+    }
+
+    /// An editor that starts from an existing strings file's vertices (checked against
+    /// the mesh and the scheme's point count).
+    pub fn with_strings(
+        mesh: TriMesh,
+        scheme: Scheme,
+        strings: &Strings,
+    ) -> Result<Self, PuppetError> {
+        strings.check_mesh(&mesh)?;
+        if strings.len() != scheme.points() {
+            return Err(PuppetError::Invalid(format!(
+                "the strings have {} landmarks, the scheme '{}' {}",
+                strings.len(),
+                scheme.name(),
+                scheme.points()
+            )));
+        }
+        let mut e = StringEditor::new(mesh, scheme);
+        e.tied = strings.vertices.iter().map(|&v| Some(v)).collect();
+        e.saved = e.tied.clone();
+        e.current = e.next_untied(0).unwrap_or(0);
+        Ok(e)
+    }
+
+    /// Leaves the parts whose material name (or part name) `skip` accepts out of
+    /// picking: a click goes through them to the surface behind. Returns how many
+    /// triangles that leaves out.
+    pub fn skip_parts(&mut self, skip: impl Fn(&str) -> bool) -> usize {
+        let mut m = self.mesh.clone();
+        let mut hidden = vec![false; m.triangles.len()];
+        for part in &m.parts {
+            let name = part
+                .material
+                .and_then(|i| m.materials.get(i))
+                .map_or(part.name.as_str(), |mat| mat.name.as_str());
+            if skip(name) || skip(&part.name) {
+                for t in part.triangles.clone() {
+                    hidden[t] = true;
+                }
+            }
+        }
+        let n = m.retain_triangles(|t, _| !hidden[t]);
+        self.pick_mesh = m;
+        n
+    }
+
+    /// [`StringEditor::skip_parts`] with [`is_unstrung_part`]: eyeballs, teeth, tongue,
+    /// gums and lashes, which carry no strings and sit in front of the skin's eye and lip
+    /// corners.
+    pub fn skip_eyes_and_teeth(&mut self) -> usize {
+        self.skip_parts(is_unstrung_part)
+    }
+
+    /// The mesh.
+    pub fn mesh(&self) -> &TriMesh {
+        &self.mesh
+    }
+
+    /// The scheme.
+    pub fn scheme(&self) -> &Scheme {
+        &self.scheme
+    }
+
+    /// Per landmark, its string's vertex.
+    pub fn tied(&self) -> &[Option<u32>] {
+        &self.tied
+    }
+
+    /// The landmark the next pick ties.
+    pub fn current(&self) -> usize {
+        self.current
+    }
+
+    /// The current landmark's name (or its number).
+    pub fn current_name(&self) -> String {
+        self.name(self.current)
+    }
+
+    /// A landmark's name (or `#i` where the scheme names none).
+    pub fn name(&self, landmark: usize) -> String {
+        self.scheme
+            .point_name(landmark)
+            .map_or_else(|| format!("#{landmark}"), str::to_string)
+    }
+
+    /// How many landmarks have a string.
+    pub fn done(&self) -> usize {
+        self.tied.iter().filter(|t| t.is_some()).count()
+    }
+
+    /// Whether there are edits since the last save (or the strings it started from).
+    pub fn is_dirty(&self) -> bool {
+        self.tied != self.saved
+    }
+
+    /// Makes `landmark` the current one.
+    pub fn select(&mut self, landmark: usize) -> Result<(), PuppetError> {
+        self.check(landmark)?;
+        self.current = landmark;
+        Ok(())
+    }
+
+    fn check(&self, landmark: usize) -> Result<(), PuppetError> {
+        if landmark >= self.tied.len() {
+            return Err(PuppetError::Invalid(format!(
+                "landmark {landmark} out of range: the scheme '{}' has {}",
+                self.scheme.name(),
+                self.tied.len()
+            )));
+        }
+        Ok(())
+    }
+
+    /// The first landmark from `from` on (wrapping) without a string.
+    fn next_untied(&self, from: usize) -> Option<usize> {
+        let n = self.tied.len();
+        (0..n)
+            .map(|k| (from + k) % n)
+            .find(|&i| self.tied[i].is_none())
+    }
+
+    fn apply(&mut self, landmark: usize, vertex: Option<u32>) {
+        let edit = Edit {
+            landmark,
+            before: self.tied[landmark],
+            after: vertex,
+            current_before: self.current,
+        };
+        self.tied[landmark] = vertex;
+        self.undo.push(edit);
+        self.redo.clear();
+        if vertex.is_some() {
+            self.current = self.next_untied(landmark + 1).unwrap_or(landmark);
+        } else {
+            self.current = landmark;
+        }
+    }
+
+    /// Ties `landmark` to `vertex` (a re-pick of a tied one moves its string).
+    pub fn tie(&mut self, landmark: usize, vertex: u32) -> Result<(), PuppetError> {
+        self.check(landmark)?;
+        if vertex as usize >= self.mesh.positions.len() {
+            return Err(PuppetError::Invalid(format!(
+                "vertex {vertex} out of range: the mesh has {}",
+                self.mesh.positions.len()
+            )));
+        }
+        if let Some(other) = self
+            .tied
+            .iter()
+            .enumerate()
+            .position(|(i, t)| i != landmark && *t == Some(vertex))
+        {
+            return Err(PuppetError::Invalid(format!(
+                "vertex {vertex} already holds the string of {}: a vertex takes one string",
+                self.name(other)
+            )));
+        }
+        self.apply(landmark, Some(vertex));
+        Ok(())
+    }
+
+    /// A click: ties the current landmark to the vertex the ray picks. Returns the
+    /// vertex, or `None` when the ray misses the mesh (nothing changes).
+    ///
+    /// Where the mesh has several vertices at the picked point (a closed mouth's upper and
+    /// lower lip), the one for this landmark is chosen: for a landmark of the scheme's
+    /// upper lip the one whose triangles lie highest, for the lower lip the lowest, else
+    /// the first without a string.
+    pub fn pick(&mut self, ray: &Ray) -> Result<Option<u32>, PuppetError> {
+        let Some(v) = pick_vertex(&self.pick_mesh, ray) else {
+            return Ok(None);
+        };
+        let v = self.among_twins(v);
+        self.tie(self.current, v)?;
+        Ok(Some(v))
+    }
+
+    /// `v` or the vertex at the same point that suits the current landmark.
+    fn among_twins(&self, v: u32) -> u32 {
+        let p = &self.mesh.positions;
+        let at = p[v as usize];
+        let scale = 1e-9 * (1.0 + at.norm());
+        let twins: Vec<u32> = (0..p.len() as u32)
+            .filter(|&u| (p[u as usize] - at).norm() <= scale)
+            .collect();
+        if twins.len() < 2 {
+            return v;
+        }
+        let free = |u: &u32| {
+            !self
+                .tied
+                .iter()
+                .enumerate()
+                .any(|(i, t)| i != self.current && *t == Some(*u))
+        };
+        let upper = self
+            .scheme
+            .upper_lip()
+            .is_ok_and(|g| g.contains(&self.current));
+        let lower = self
+            .scheme
+            .lower_lip()
+            .is_ok_and(|g| g.contains(&self.current));
+        let is_corner = self
+            .scheme
+            .mouth_corners()
+            .is_ok_and(|c| c.contains(&self.current));
+        if (upper || lower) && !(upper && lower) && !is_corner {
+            // The mean height of the triangles around each twin.
+            let height = |u: u32| -> f64 {
+                let (mut sum, mut n) = (0.0, 0);
+                for t in &self.mesh.triangles {
+                    if t.contains(&u) {
+                        sum += t.iter().map(|&k| p[k as usize].y).sum::<f64>() / 3.0;
+                        n += 1;
+                    }
+                }
+                if n == 0 { at.y } else { sum / n as f64 }
+            };
+            let best = twins.iter().copied().filter(free).max_by(|&a, &b| {
+                let (ha, hb) = (height(a), height(b));
+                if upper {
+                    ha.total_cmp(&hb)
+                } else {
+                    hb.total_cmp(&ha)
+                }
+            });
+            if let Some(b) = best {
+                return b;
+            }
+        }
+        if free(&v) {
+            v
+        } else {
+            twins.into_iter().find(free).unwrap_or(v)
+        }
+    }
+
+    /// Removes a landmark's string (it becomes the current landmark).
+    pub fn clear(&mut self, landmark: usize) -> Result<(), PuppetError> {
+        self.check(landmark)?;
+        if self.tied[landmark].is_some() {
+            self.apply(landmark, None);
+        }
+        Ok(())
+    }
+
+    /// The x of the mesh's plane of symmetry: the mean midpoint of the tied left/right
+    /// pairs, else the middle of the mesh's extent in x.
+    pub fn symmetry_x(&self) -> f64 {
+        let p = &self.mesh.positions;
+        let mut sum = 0.0;
+        let mut n = 0;
+        if let Some(m) = &self.mirror_of {
+            for (i, &j) in m.iter().enumerate() {
+                if let (true, Some(a), Some(b)) = (i < j, self.tied[i], self.tied[j]) {
+                    sum += 0.5 * (p[a as usize].x + p[b as usize].x);
+                    n += 1;
+                }
+            }
+        }
+        if n > 0 {
+            return sum / n as f64;
+        }
+        let (lo, hi) = p
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), q| {
+                (lo.min(q.x), hi.max(q.x))
+            });
+        0.5 * (lo + hi)
+    }
+
+    /// Ties `landmark` to the vertex nearest the mirror image of its left/right
+    /// partner's vertex. Errors when the scheme pairs no landmarks by name, the landmark
+    /// is its own partner (a midline point), or the partner has no string.
+    pub fn mirror(&mut self, landmark: usize) -> Result<u32, PuppetError> {
+        self.check(landmark)?;
+        let partner = self
+            .mirror_of
+            .as_ref()
+            .map(|m| m[landmark])
+            .ok_or_else(|| {
+                PuppetError::Invalid(format!(
+                    "the scheme '{}' pairs no left and right landmarks by name",
+                    self.scheme.name()
+                ))
+            })?;
+        if partner == landmark {
+            return Err(PuppetError::Invalid(format!(
+                "{} lies on the midline: it has no mirror partner",
+                self.name(landmark)
+            )));
+        }
+        let v = self.tied[partner].ok_or_else(|| {
+            PuppetError::Invalid(format!(
+                "{} has no string yet to mirror",
+                self.name(partner)
+            ))
+        })?;
+        let c = self.symmetry_x();
+        let q = self.mesh.positions[v as usize];
+        let image = Vector3::new(2.0 * c - q.x, q.y, q.z);
+        let nearest = self
+            .mesh
+            .positions
+            .iter()
+            .enumerate()
+            .min_by(|a, b| {
+                (a.1 - image)
+                    .norm_squared()
+                    .total_cmp(&(b.1 - image).norm_squared())
+            })
+            .map(|(i, _)| i as u32)
+            .ok_or_else(|| PuppetError::Invalid("the mesh has no vertices".into()))?;
+        self.tie(landmark, nearest)?;
+        Ok(nearest)
+    }
+
+    /// Undoes the last edit; false when there is none.
+    pub fn undo(&mut self) -> bool {
+        let Some(e) = self.undo.pop() else {
+            return false;
+        };
+        self.tied[e.landmark] = e.before;
+        self.current = e.current_before;
+        self.redo.push(e);
+        true
+    }
+
+    /// Redoes the last undone edit; false when there is none.
+    pub fn redo(&mut self) -> bool {
+        let Some(e) = self.redo.pop() else {
+            return false;
+        };
+        self.tied[e.landmark] = e.after;
+        self.current = if e.after.is_some() {
+            self.next_untied(e.landmark + 1).unwrap_or(e.landmark)
+        } else {
+            e.landmark
+        };
+        self.undo.push(e);
+        true
+    }
+
+    /// The strings, once every landmark has one (else the first without is named).
+    pub fn strings(&self) -> Result<Strings, PuppetError> {
+        if let Some(i) = self.tied.iter().position(Option::is_none) {
+            return Err(PuppetError::Invalid(format!(
+                "{} of {} landmarks have a string: {} has none",
+                self.done(),
+                self.tied.len(),
+                self.name(i)
+            )));
+        }
+        let vertices: Vec<u32> = self.tied.iter().flatten().copied().collect();
+        let mut s = Strings::from_vertices(self.scheme.name(), vertices);
+        s.mesh_vertices = Some(self.mesh.positions.len());
+        s.check_mesh(&self.mesh)?;
+        Ok(s)
+    }
+
+    /// Writes the strings file atomically (see [`Strings::write`]); the editor is then
+    /// clean.
+    pub fn save(&mut self, path: &Path, mesh_name: Option<&str>) -> Result<(), PuppetError> {
+        let mut s = self.strings()?;
+        s.mesh = mesh_name.map(str::to_string);
+        s.write(path)?;
+        self.saved = self.tied.clone();
+        Ok(())
+    }
+
+    /// The tied strings' positions on the rest mesh, `(landmark, position)`.
+    pub fn markers(&self) -> Vec<(usize, Vector3<f64>)> {
+        self.tied
+            .iter()
+            .enumerate()
+            .filter_map(|(i, t)| t.map(|v| (i, self.mesh.positions[v as usize])))
+            .collect()
+    }
+}
