@@ -22,12 +22,14 @@ use crate::PuppetError;
 use crate::strings::{Strings, pick_vertex};
 
 /// Whether a part (by its material's or its own name) is one a face's strings are never
-/// tied to: eyeballs (sclera, iris, pupil, cornea), teeth, tongue, gums, lashes. Compared
-/// without case, as substrings (`M_ScleraLeft`, `pupil`, `M_GumsTongue`).
+/// tied to: eyeballs (sclera, iris, pupil, cornea), eye sockets, teeth, tongue, gums,
+/// lashes. Compared without case, as substrings (`M_ScleraLeft`, `pupil`,
+/// `M_GumsTongue`; the sample puppet's `socket`, whose inside shows at the eye corners).
 pub fn is_unstrung_part(name: &str) -> bool {
     let n = name.to_ascii_lowercase();
     [
-        "sclera", "iris", "pupil", "cornea", "eyeball", "teeth", "tooth", "tongue", "gum", "lash",
+        "sclera", "iris", "pupil", "cornea", "eyeball", "socket", "teeth", "tooth", "tongue",
+        "gum", "lash",
     ]
     .iter()
     .any(|k| n.contains(k))
@@ -247,12 +249,30 @@ impl StringEditor {
     /// upper lip the one whose triangles lie highest, for the lower lip the lowest, else
     /// the first without a string.
     pub fn pick(&mut self, ray: &Ray) -> Result<Option<u32>, PuppetError> {
-        let Some(v) = pick_vertex(&self.pick_mesh, ray) else {
+        let Some(v) = self.candidate(ray) else {
             return Ok(None);
         };
-        let v = self.among_twins(v);
         self.tie(self.current, v)?;
         Ok(Some(v))
+    }
+
+    /// The vertex [`StringEditor::pick`] would tie the current landmark to along `ray`,
+    /// without tying it.
+    pub fn candidate(&self, ray: &Ray) -> Option<u32> {
+        pick_vertex(&self.pick_mesh, ray).map(|v| self.among_twins(v))
+    }
+
+    /// The corners of the first triangle `ray` hits (each resolved among coincident
+    /// vertices as [`StringEditor::pick`] does): what a window snaps a click to, choosing
+    /// the corner shown nearest the cursor over a few rays around it.
+    pub fn corners_hit(&self, ray: &Ray) -> Vec<u32> {
+        match self.pick_mesh.raycast(ray) {
+            Some(hit) => self.pick_mesh.triangles[hit.triangle]
+                .iter()
+                .map(|&v| self.among_twins(v))
+                .collect(),
+            None => Vec::new(),
+        }
     }
 
     /// `v` or the vertex at the same point that suits the current landmark.

@@ -1,0 +1,137 @@
+//! `puppet-strings`: attach a puppet mesh's strings by clicking on it (thesis chapter 11).
+//!
+//! ```text
+//! puppet-strings --mesh head.obj [--scheme facecap-sparse] [--strings head.strings] [-o out.strings]
+//!                [--preview FRAMES...]
+//! ```
+//!
+//! Opens a window (X11; under Xvfb on a headless machine) with the mesh and the scheme's
+//! landmarks; see the `puppet_strings` library for the mouse and keys. `--strings` starts
+//! from an existing file (and is where Save writes unless `-o` says otherwise).
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use clap::Parser;
+use eframe::egui;
+use facecap_core::scheme::Scheme;
+use facecap_mesh::TriMesh;
+use facecap_puppet::Strings;
+use facecap_puppet::editor::StringEditor;
+
+/// Attach a puppet mesh's strings to a landmark scheme by clicking on the mesh.
+#[derive(Debug, Parser)]
+#[command(version, about)]
+struct Cli {
+    /// The puppet mesh (.obj).
+    #[arg(long)]
+    mesh: PathBuf,
+    /// Landmark scheme (built-in name or .toml) [default: the one --strings names, else
+    /// facecap-sparse].
+    #[arg(long)]
+    scheme: Option<String>,
+    /// A strings file to start from (when it exists) and to save to.
+    #[arg(long)]
+    strings: Option<PathBuf>,
+    /// Where Save writes [default: --strings, else the mesh's name with .strings].
+    #[arg(short, long)]
+    out: Option<PathBuf>,
+    /// Control shapes (.asf3d) to preview on the puppet with the current strings (the
+    /// first is the neutral).
+    #[arg(long, num_args = 1..)]
+    preview: Vec<PathBuf>,
+    /// Image size the preview shapes' relative coordinates refer to, WxH.
+    #[arg(long, default_value = "640x480")]
+    image_size: String,
+    /// Window size, WxH.
+    #[arg(long, default_value = "1200x800")]
+    size: String,
+}
+
+fn main() -> std::process::ExitCode {
+    facecap_cli::main("puppet-strings", || run(Cli::parse()))
+}
+
+fn run(cli: Cli) -> Result<()> {
+    let (iw, ih) = facecap_cli::parse_size(&cli.image_size, "--image-size")?;
+    let (ww, wh) = facecap_cli::parse_size(&cli.size, "--size")?;
+    let mut mesh = TriMesh::load_obj(&cli.mesh).context("--mesh")?;
+    // The ICT head's see-through eye shells hide its eyes (as puppet-render draws it).
+    facecap_puppet::arkit::hide_ict_shells(&mut mesh);
+    let existing = match &cli.strings {
+        Some(p) if p.exists() => Some(Strings::read(p).context("--strings")?),
+        _ => None,
+    };
+    let scheme_name = cli
+        .scheme
+        .clone()
+        .or_else(|| existing.as_ref().map(|s| s.scheme.clone()))
+        .unwrap_or_else(|| "facecap-sparse".to_string());
+    let scheme = Scheme::builtin_or_file(&scheme_name)
+        .with_context(|| format!("the scheme '{scheme_name}'"))?;
+    let mut editor = match &existing {
+        Some(s) => StringEditor::with_strings(mesh, scheme, s).with_context(|| {
+            format!(
+                "{} does not fit {}",
+                cli.strings
+                    .as_ref()
+                    .map_or(String::new(), |p| p.display().to_string()),
+                cli.mesh.display()
+            )
+        })?,
+        None => StringEditor::new(mesh, scheme),
+    };
+    editor.skip_eyes_and_teeth();
+    let out = cli
+        .out
+        .clone()
+        .or_else(|| cli.strings.clone())
+        .unwrap_or_else(|| cli.mesh.with_extension("strings"));
+    let mut preview = Vec::new();
+    for p in &cli.preview {
+        let shape = facecap_core::formats::read_shape(p)
+            .with_context(|| format!("--preview {}", p.display()))?;
+        let name = p.file_stem().map_or_else(
+            || p.display().to_string(),
+            |s| s.to_string_lossy().into_owned(),
+        );
+        preview.push((name, shape, (iw as f64, ih as f64)));
+    }
+    if preview.len() == 1 {
+        bail!("--preview needs at least two frames: the first is the neutral");
+    }
+    if std::env::var_os("DISPLAY").is_none() && std::env::var_os("WAYLAND_DISPLAY").is_none() {
+        bail!(
+            "no display: puppet-strings opens a window (on a headless machine run it under Xvfb: xvfb-run puppet-strings ...)"
+        );
+    }
+    let mesh_name = cli
+        .mesh
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned());
+    let app = puppet_strings::App::new(editor, out, mesh_name, preview);
+    let options = eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default()
+            .with_inner_size([ww as f32, wh as f32])
+            .with_title(format!("puppet-strings: {}", cli.mesh.display())),
+        ..Default::default()
+    };
+    eframe::run_native(
+        "puppet-strings",
+        options,
+        Box::new(move |_cc| Ok(Box::new(Window(app)))),
+    )
+    .map_err(|e| {
+        anyhow::anyhow!(
+            "cannot open the window: {e} (a Vulkan driver is needed: on Linux without a GPU, Mesa's lavapipe: apt-get install mesa-vulkan-drivers libvulkan1)"
+        )
+    })
+}
+
+struct Window(puppet_strings::App);
+
+impl eframe::App for Window {
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        self.0.show(ui);
+    }
+}

@@ -1,0 +1,162 @@
+//! The string editor's window driven by simulated input (`egui_kittest`): clicking the
+//! sample puppet's landmark vertices in the scheme's order and pressing Save writes its
+//! strings file; `M` mirrors a left string onto the right; Ctrl+Z undoes an edit and
+//! saving again gives the same bytes; an incomplete save says what is missing and
+//! writes nothing. The mesh is drawn by the puppet renderer (lavapipe or the CPU).
+
+use std::path::PathBuf;
+
+use eframe::egui;
+use egui_kittest::Harness;
+use egui_kittest::kittest::Queryable;
+use facecap_core::scheme::Scheme;
+use facecap_mesh::TriMesh;
+use facecap_puppet::Strings;
+use facecap_puppet::editor::StringEditor;
+use puppet_strings::App;
+
+fn puppet_dir() -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/puppet"))
+}
+
+fn harness(out: PathBuf) -> (Harness<'static, App>, Strings) {
+    unsafe_xdg();
+    let mesh = TriMesh::load_obj(puppet_dir().join("head.obj")).unwrap();
+    let want = Strings::read(puppet_dir().join("head.strings")).unwrap();
+    let mut editor = StringEditor::new(mesh, Scheme::builtin("facecap-sparse").unwrap());
+    editor.skip_eyes_and_teeth();
+    let app = App::new(editor, out, Some("head.obj".into()), Vec::new());
+    let mut h = Harness::builder()
+        .with_size(egui::vec2(1000.0, 700.0))
+        .build_ui_state(|ui, app: &mut App| app.show(ui), app);
+    h.run();
+    (h, want)
+}
+
+/// lavapipe wants a private runtime folder.
+fn unsafe_xdg() {
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        let d = std::env::temp_dir().join(format!("facecap-xdg-{}", std::process::id()));
+        let _ = std::fs::create_dir_all(&d);
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let _ = std::fs::set_permissions(&d, std::fs::Permissions::from_mode(0o700));
+        }
+        // SAFETY: set before any thread of this test reads the environment.
+        unsafe { std::env::set_var("XDG_RUNTIME_DIR", d) };
+    }
+}
+
+/// A left click (press and release) at `pos`.
+fn click(h: &mut Harness<'_, App>, pos: egui::Pos2) {
+    h.hover_at(pos);
+    h.event(egui::Event::PointerButton {
+        pos,
+        button: egui::PointerButton::Primary,
+        pressed: true,
+        modifiers: egui::Modifiers::NONE,
+    });
+    h.event(egui::Event::PointerButton {
+        pos,
+        button: egui::PointerButton::Primary,
+        pressed: false,
+        modifiers: egui::Modifiers::NONE,
+    });
+    h.run();
+}
+
+/// Clicks landmark `i`'s vertex of `want` where the view shows it.
+fn click_vertex(h: &mut Harness<'_, App>, v: u32) {
+    let p = h.state().editor.mesh().positions[v as usize];
+    let pos = h.state().project(&p).expect("in view");
+    click(h, pos);
+}
+
+#[test]
+fn clicking_the_landmarks_in_order_and_saving_writes_the_strings() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("head.strings");
+    let (mut h, want) = harness(out.clone());
+    assert!(h.state().view_rect.is_some());
+    for (i, &v) in want.vertices.iter().enumerate() {
+        assert_eq!(h.state().editor.current(), i);
+        click_vertex(&mut h, v);
+        assert_eq!(
+            h.state().editor.tied()[i],
+            Some(v),
+            "{}: {}",
+            h.state().editor.name(i),
+            h.state().message
+        );
+    }
+    h.get_by_label("Save").click();
+    h.run();
+    assert!(
+        h.state().message.starts_with("saved"),
+        "{}",
+        h.state().message
+    );
+    let got = Strings::read(&out).unwrap();
+    assert_eq!(got.vertices, want.vertices);
+    assert_eq!(got.mesh.as_deref(), Some("head.obj"));
+    assert!(!h.state().editor.is_dirty());
+
+    // Ctrl+Z undoes the last string; Save refuses and names it; redo and save again
+    // give the same bytes.
+    let bytes = std::fs::read(&out).unwrap();
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::Z);
+    h.run();
+    assert_eq!(h.state().editor.done(), 35);
+    h.get_by_label("Save").click();
+    h.run();
+    assert!(
+        h.state().message.contains("lower_lip_inner_right"),
+        "{}",
+        h.state().message
+    );
+    assert_eq!(
+        std::fs::read(&out).unwrap(),
+        bytes,
+        "a refused save leaves the file"
+    );
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::Y);
+    h.run();
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::S);
+    h.run();
+    assert_eq!(std::fs::read(&out).unwrap(), bytes);
+}
+
+#[test]
+fn mirroring_from_the_keyboard_and_reselecting_from_the_list() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mut h, want) = harness(dir.path().join("x.strings"));
+    let scheme = Scheme::builtin("facecap-sparse").unwrap();
+    let left = scheme.index_of("left_eye_outer").unwrap();
+    let right = scheme.index_of("right_eye_outer").unwrap();
+    // Make the left eye's outer corner current from the list and click it.
+    h.get_by_label(&format!("{left:>2} left_eye_outer -"))
+        .click();
+    h.run();
+    assert_eq!(h.state().editor.current(), left);
+    click_vertex(&mut h, want.vertices[left]);
+    assert_eq!(h.state().editor.tied()[left], Some(want.vertices[left]));
+    // Then the right one by mirroring (M).
+    h.get_by_label(&format!("{right:>2} right_eye_outer -"))
+        .click();
+    h.run();
+    h.key_press(egui::Key::M);
+    h.run();
+    assert_eq!(
+        h.state().editor.tied()[right],
+        Some(want.vertices[right]),
+        "{}",
+        h.state().message
+    );
+    // A click beside the head hits nothing and changes nothing.
+    let r = h.state().view_rect.unwrap();
+    let before = h.state().editor.tied().to_vec();
+    click(&mut h, r.min + egui::vec2(5.0, 5.0));
+    assert_eq!(h.state().editor.tied(), &before[..]);
+    assert_eq!(h.state().message, "no mesh there");
+}
