@@ -192,6 +192,20 @@ impl App {
         };
     }
 
+    /// Shows preview frame `i` (`None`: the rest mesh).
+    pub fn set_preview(&mut self, i: Option<usize>) {
+        self.preview_index = i.filter(|&i| i < self.preview.len());
+        self.stale = true;
+    }
+
+    /// The posed positions of the previewed frame, once drawn.
+    pub fn posed(&self) -> Option<&[[f32; 3]]> {
+        match (&self.posed, self.preview_index) {
+            (Some((k, p)), Some(i)) if *k == i => Some(p),
+            _ => None,
+        }
+    }
+
     fn edited(&mut self) {
         self.stale = true;
         self.posed = None;
@@ -324,7 +338,7 @@ impl App {
             origin: eye,
             direction: p - eye,
         };
-        match self.editor.mesh().raycast(&ray) {
+        match self.editor.first_hit(&ray) {
             Some(hit) => hit.t >= 1.0 - 1e-3,
             None => true,
         }

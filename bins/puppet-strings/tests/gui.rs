@@ -160,3 +160,91 @@ fn mirroring_from_the_keyboard_and_reselecting_from_the_list() {
     assert_eq!(h.state().editor.tied(), &before[..]);
     assert_eq!(h.state().message, "no mesh there");
 }
+
+/// With preview frames, the puppet is posed by the current strings: a frame whose lower
+/// lip is lower than the first's opens the puppet's mouth; without every string tied the
+/// preview says so and shows the rest mesh.
+#[test]
+fn the_preview_poses_the_puppet_by_the_current_strings() {
+    unsafe_xdg();
+    let mesh = TriMesh::load_obj(puppet_dir().join("head.obj")).unwrap();
+    let want = Strings::read(puppet_dir().join("head.strings")).unwrap();
+    let scheme = Scheme::builtin("facecap-sparse").unwrap();
+    let lm: Vec<nalgebra::Vector3<f64>> = want
+        .vertices
+        .iter()
+        .map(|&v| mesh.positions[v as usize])
+        .collect();
+    // Puppet axes to .asf3d conventions (x, y relative to 640x480, y down, z away).
+    let shape = |pts: &[nalgebra::Vector3<f64>]| {
+        facecap_core::shape::Shape3::from_points(
+            pts.iter()
+                .map(|p| nalgebra::Vector3::new(p.x / 640.0, -p.y / 480.0, -p.z))
+                .collect(),
+            facecap_core::shape::Coordinates::Relative,
+        )
+    };
+    let mut open = lm.clone();
+    for &i in scheme.lower_lip().unwrap() {
+        if !scheme.mouth_corners().unwrap().contains(&i) {
+            open[i].y -= 8.0;
+        }
+    }
+    let frames = vec![
+        ("rest".to_string(), shape(&lm), (640.0, 480.0)),
+        ("open".to_string(), shape(&open), (640.0, 480.0)),
+    ];
+    let mut editor = StringEditor::new(mesh.clone(), scheme.clone());
+    editor.skip_eyes_and_teeth();
+    let app = App::new(editor, PathBuf::from("unused"), None, frames);
+    let mut h = Harness::builder()
+        .with_size(egui::vec2(1000.0, 700.0))
+        .build_ui_state(|ui, app: &mut App| app.show(ui), app);
+    h.run();
+    // No strings yet: no preview.
+    h.get_by_label("Preview frames").click();
+    h.run();
+    assert!(h.state().posed().is_none());
+    assert!(
+        h.state().message.starts_with("no preview"),
+        "{}",
+        h.state().message
+    );
+    for (i, &v) in want.vertices.iter().enumerate() {
+        h.state_mut().editor.tie(i, v).unwrap();
+    }
+    h.state_mut().set_preview(Some(1));
+    h.run();
+    let posed = h.state().posed().expect("posed").to_vec();
+    // What puppet-render does with these strings and frames (RBF, similarity alignment
+    // of each frame to the first over all landmarks).
+    let puppet = facecap_puppet::Puppet::bind(
+        mesh.clone(),
+        want.clone(),
+        Some(&scheme),
+        facecap_puppet::DeformKind::Rbf(Default::default()),
+    )
+    .unwrap();
+    let animator = facecap_puppet::Animator::with_alignment(
+        &puppet.l_base,
+        &facecap_puppet::to_puppet_axes(&shape(&lm), 640.0, 480.0),
+        facecap_core::procrustes::FitKind::Similarity,
+        None,
+    )
+    .unwrap();
+    let t = animator
+        .translations(&facecap_puppet::to_puppet_axes(&shape(&open), 640.0, 480.0))
+        .unwrap();
+    let expected = puppet.pose(&t).unwrap();
+    let worst = posed
+        .iter()
+        .zip(&expected)
+        .map(|(a, b)| (nalgebra::Vector3::new(a[0] as f64, a[1] as f64, a[2] as f64) - b).norm())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-3, "{worst} mm from puppet-render's pose");
+    // The alignment takes up part of the 8 mm: the lip still drops by more than half.
+    let centre = scheme.index_of("lower_lip_outer_centre").unwrap();
+    let v = want.vertices[centre] as usize;
+    let drop = mesh.positions[v].y - posed[v][1] as f64;
+    assert!(drop > 4.0, "the lower lip dropped {drop} mm");
+}

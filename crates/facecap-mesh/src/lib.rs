@@ -46,7 +46,7 @@ mod obj;
 mod ray;
 
 pub use graph::{Adjacency, UNREACHED};
-pub use ray::{Ray, RayHit};
+pub use ray::{Bvh, Ray, RayHit};
 
 use facecap_core::fsutil::{FileError, LineError};
 use nalgebra::{Vector2, Vector3};

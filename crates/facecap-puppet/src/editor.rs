@@ -15,11 +15,48 @@
 use std::path::Path;
 
 use facecap_core::scheme::Scheme;
-use facecap_mesh::{Ray, TriMesh};
+use facecap_mesh::{Bvh, Ray, TriMesh};
 use nalgebra::Vector3;
 
 use crate::PuppetError;
-use crate::strings::{Strings, pick_vertex};
+use crate::strings::Strings;
+
+/// Groups of vertices at the same point (within 1e-9 of their size): per vertex, its
+/// group when it has company.
+fn twin_groups(p: &[Vector3<f64>]) -> Vec<Option<std::sync::Arc<Vec<u32>>>> {
+    let mut order: Vec<u32> = (0..p.len() as u32).collect();
+    order.sort_by(|&a, &b| {
+        let (a, b) = (p[a as usize], p[b as usize]);
+        a.x.total_cmp(&b.x)
+            .then(a.y.total_cmp(&b.y))
+            .then(a.z.total_cmp(&b.z))
+    });
+    let mut out = vec![None; p.len()];
+    let mut i = 0;
+    while i < order.len() {
+        let at = p[order[i] as usize];
+        let tol = 1e-9 * (1.0 + at.norm());
+        let mut j = i + 1;
+        // Sorted by x first: the group's members are within tol in x of the first.
+        let mut group = vec![order[i]];
+        while j < order.len() && p[order[j] as usize].x - at.x <= tol {
+            if (p[order[j] as usize] - at).norm() <= tol {
+                group.push(order[j]);
+            }
+            j += 1;
+        }
+        if group.len() > 1 {
+            let g = std::sync::Arc::new(group.clone());
+            for &v in &group {
+                if out[v as usize].is_none() {
+                    out[v as usize] = Some(g.clone());
+                }
+            }
+        }
+        i += 1;
+    }
+    out
+}
 
 /// Whether a part (by its material's or its own name) is one a face's strings are never
 /// tied to: eyeballs (sclera, iris, pupil, cornea), eye sockets, teeth, tongue, gums,
@@ -53,6 +90,10 @@ pub struct StringEditor {
     /// The triangles a click can hit (the mesh without the parts [`StringEditor::skip_parts`]
     /// leaves out); same vertices.
     pick_mesh: TriMesh,
+    /// Its ray-casting hierarchy.
+    bvh: Bvh,
+    /// Per vertex, the other vertices at the same point (a closed mouth's lips), if any.
+    twins: Vec<Option<std::sync::Arc<Vec<u32>>>>,
     scheme: Scheme,
     tied: Vec<Option<u32>>,
     current: usize,
@@ -67,8 +108,12 @@ impl StringEditor {
     pub fn new(mesh: TriMesh, scheme: Scheme) -> Self {
         let n = scheme.points();
         let mirror_of = scheme.mirror();
+        let bvh = Bvh::build(&mesh);
+        let twins = twin_groups(&mesh.positions);
         StringEditor {
             pick_mesh: mesh.clone(),
+            bvh,
+            twins,
             mesh,
             scheme,
             tied: vec![None; n],
@@ -121,6 +166,7 @@ impl StringEditor {
             }
         }
         let n = m.retain_triangles(|t, _| !hidden[t]);
+        self.bvh = Bvh::build(&m);
         self.pick_mesh = m;
         n
     }
@@ -259,14 +305,28 @@ impl StringEditor {
     /// The vertex [`StringEditor::pick`] would tie the current landmark to along `ray`,
     /// without tying it.
     pub fn candidate(&self, ray: &Ray) -> Option<u32> {
-        pick_vertex(&self.pick_mesh, ray).map(|v| self.among_twins(v))
+        let hit = self.bvh.raycast(&self.pick_mesh, ray)?;
+        let p = &self.pick_mesh.positions;
+        self.pick_mesh.triangles[hit.triangle]
+            .iter()
+            .copied()
+            .min_by(|&a, &b| {
+                ray.distance_to_point(&p[a as usize])
+                    .total_cmp(&ray.distance_to_point(&p[b as usize]))
+            })
+            .map(|v| self.among_twins(v))
+    }
+
+    /// The first hit of `ray` on the pickable surface (what a click would hit).
+    pub fn first_hit(&self, ray: &Ray) -> Option<facecap_mesh::RayHit> {
+        self.bvh.raycast(&self.pick_mesh, ray)
     }
 
     /// The corners of the first triangle `ray` hits (each resolved among coincident
     /// vertices as [`StringEditor::pick`] does): what a window snaps a click to, choosing
     /// the corner shown nearest the cursor over a few rays around it.
     pub fn corners_hit(&self, ray: &Ray) -> Vec<u32> {
-        match self.pick_mesh.raycast(ray) {
+        match self.bvh.raycast(&self.pick_mesh, ray) {
             Some(hit) => self.pick_mesh.triangles[hit.triangle]
                 .iter()
                 .map(|&v| self.among_twins(v))
@@ -279,13 +339,10 @@ impl StringEditor {
     fn among_twins(&self, v: u32) -> u32 {
         let p = &self.mesh.positions;
         let at = p[v as usize];
-        let scale = 1e-9 * (1.0 + at.norm());
-        let twins: Vec<u32> = (0..p.len() as u32)
-            .filter(|&u| (p[u as usize] - at).norm() <= scale)
-            .collect();
-        if twins.len() < 2 {
+        let Some(twins) = self.twins.get(v as usize).and_then(|t| t.as_ref()) else {
             return v;
-        }
+        };
+        let twins: Vec<u32> = twins.to_vec();
         let free = |u: &u32| {
             !self
                 .tied
