@@ -34,3 +34,4 @@ pub mod annotate;
 pub mod batch;
 pub mod matching;
 pub mod prior;
+pub mod session;
