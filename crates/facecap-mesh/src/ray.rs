@@ -49,19 +49,24 @@ impl TriMesh {
     pub fn raycast(&self, ray: &Ray) -> Option<RayHit> {
         let mut best: Option<RayHit> = None;
         for t in 0..self.triangles.len() {
-            let [a, b, c] = self.triangle_points(t);
-            if let Some((tt, u, v)) = intersect(ray, &a, &b, &c)
-                && best.is_none_or(|h| tt < h.t)
-            {
-                best = Some(RayHit {
-                    triangle: t,
-                    t: tt,
-                    barycentric: [1.0 - u - v, u, v],
-                    point: ray.at(tt),
-                });
-            }
+            try_triangle(self, ray, t, &mut best);
         }
         best
+    }
+}
+
+/// Tests triangle `t` and keeps it in `best` when it is nearer (ties: the lower index).
+fn try_triangle(mesh: &TriMesh, ray: &Ray, t: usize, best: &mut Option<RayHit>) {
+    let [a, b, c] = mesh.triangle_points(t);
+    if let Some((tt, u, v)) = intersect(ray, &a, &b, &c)
+        && best.is_none_or(|h| tt < h.t || (tt == h.t && t < h.triangle))
+    {
+        *best = Some(RayHit {
+            triangle: t,
+            t: tt,
+            barycentric: [1.0 - u - v, u, v],
+            point: ray.at(tt),
+        });
     }
 }
 
@@ -198,17 +203,7 @@ impl Bvh {
                 continue;
             }
             for &t in &self.order[n.start..n.start + n.count] {
-                let [a, b, c] = mesh.triangle_points(t);
-                if let Some((tt, u, v)) = intersect(ray, &a, &b, &c)
-                    && best.is_none_or(|h| tt < h.t || (tt == h.t && t < h.triangle))
-                {
-                    best = Some(RayHit {
-                        triangle: t,
-                        t: tt,
-                        barycentric: [1.0 - u - v, u, v],
-                        point: ray.at(tt),
-                    });
-                }
+                try_triangle(mesh, ray, t, &mut best);
             }
         }
         best

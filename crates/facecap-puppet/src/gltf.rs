@@ -386,15 +386,25 @@ pub fn write_glb(
     root["bufferViews"] = json!(views);
     root["accessors"] = json!(accessors);
 
-    let mut text = serde_json::to_vec(&root).map_err(|e| PuppetError::Invalid(e.to_string()))?;
+    glb_container(&root, bin)
+}
+
+/// The `.glb` container of a glTF JSON document and its binary chunk: the 12-byte
+/// header, the JSON chunk padded with spaces and the BIN chunk padded with zeros to 4
+/// bytes (the specification's section 4.4).
+pub fn glb_container(root: &Value, mut bin: Vec<u8>) -> Result<Vec<u8>, PuppetError> {
+    let mut text = serde_json::to_vec(root).map_err(|e| PuppetError::Invalid(e.to_string()))?;
     while !text.len().is_multiple_of(4) {
         text.push(b' ');
     }
+    while !bin.len().is_multiple_of(4) {
+        bin.push(0);
+    }
     let total = 12 + 8 + text.len() + 8 + bin.len();
     let Ok(total32) = u32::try_from(total) else {
-        return bad(format!(
+        return Err(PuppetError::Invalid(format!(
             "{total} bytes is more than a .glb can hold (4 GiB)"
-        ));
+        )));
     };
     let mut out = Vec::with_capacity(total);
     out.extend_from_slice(b"glTF");
