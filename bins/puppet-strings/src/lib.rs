@@ -56,6 +56,10 @@ pub struct App {
     /// The previewed frame (`None`: the rest mesh).
     pub preview_index: Option<usize>,
     posed: Option<(usize, Vec<[f32; 3]>)>,
+    /// The puppet bound to the current strings and the alignment to the first preview
+    /// frame, and the strings it was bound with: made once per set of strings, not per
+    /// frame shown.
+    bound: Option<(Vec<Option<u32>>, Puppet, Animator)>,
 }
 
 impl App {
@@ -86,6 +90,7 @@ impl App {
             preview,
             preview_index: None,
             posed: None,
+            bound: None,
         };
         app.frame_view();
         app
@@ -167,8 +172,7 @@ impl App {
             },
             None => "no mesh there".to_string(),
         };
-        self.stale = true;
-        self.posed = None;
+        self.edited();
     }
 
     /// Mirrors the current landmark from its partner.
@@ -179,8 +183,7 @@ impl App {
             Ok(v) => format!("{name}: vertex {v} (mirrored)"),
             Err(e) => e.to_string(),
         };
-        self.stale = true;
-        self.posed = None;
+        self.edited();
     }
 
     /// Writes the strings file.
@@ -216,26 +219,37 @@ impl App {
         let Some(i) = self.preview_index else {
             return Ok(None);
         };
+        let same_strings = self
+            .bound
+            .as_ref()
+            .is_some_and(|(tied, _, _)| tied[..] == *self.editor.tied());
         if let Some((k, p)) = &self.posed
             && *k == i
+            && same_strings
         {
             return Ok(Some(p.clone()));
         }
-        let strings = self.editor.strings()?;
-        let puppet = Puppet::bind(
-            self.editor.mesh().clone(),
-            strings,
-            Some(self.editor.scheme()),
-            DeformKind::Rbf(RbfOptions::default()),
-        )?;
-        let (_, base, (bw, bh)) = &self.preview[0];
-        let animator = Animator::with_alignment(
-            &puppet.l_base,
-            &to_puppet_axes(base, *bw, *bh),
-            facecap_core::procrustes::FitKind::Similarity,
-            None,
-        )
-        .context("the first preview frame")?;
+        if !same_strings {
+            let strings = self.editor.strings()?;
+            let puppet = Puppet::bind(
+                self.editor.mesh().clone(),
+                strings,
+                Some(self.editor.scheme()),
+                DeformKind::Rbf(RbfOptions::default()),
+            )?;
+            let (_, base, (bw, bh)) = &self.preview[0];
+            let animator = Animator::with_alignment(
+                &puppet.l_base,
+                &to_puppet_axes(base, *bw, *bh),
+                facecap_core::procrustes::FitKind::Similarity,
+                None,
+            )
+            .context("the first preview frame")?;
+            self.bound = Some((self.editor.tied().to_vec(), puppet, animator));
+        }
+        let Some((_, puppet, animator)) = &self.bound else {
+            return Ok(None);
+        };
         let (name, shape, (w, h)) = &self.preview[i];
         let t = animator
             .translations(&to_puppet_axes(shape, *w, *h))
