@@ -17,6 +17,10 @@ pub struct Cli {
 pub enum Command {
     /// Match, triangulate and write one .asf3d per stereo pair.
     Batch(BatchArgs),
+    /// The annotation window: click the landmarks in the left images of a folder of
+    /// stereo pairs, correct the matches, save .asf/.asf3d (needs a display; under Xvfb
+    /// on a headless machine).
+    Gui(GuiArgs),
     /// The thesis's test of the aspect-ratio assumption (section 12.4, Table 12.6):
     /// Mahalanobis distance of each 2D shape's height/width ratio to the 3D shapes'.
     AspectTest(PairsArgs),
@@ -71,6 +75,48 @@ pub struct PairsArgs {
     /// Ignore the calibration file's rectification and compute Bouguet's.
     #[arg(long)]
     pub recompute_rectification: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct GuiArgs {
+    /// Folder of stereo pairs (left and right images named by a --naming rule).
+    #[arg(default_value = ".")]
+    pub folder: PathBuf,
+
+    /// Calibration file: Videre SVS .ini or OpenCV FileStorage .yml/.yaml [default:
+    /// rig/calib/calibration/stereo .ini/.yml in the folder or the one above].
+    #[arg(long)]
+    pub calib: Option<PathBuf>,
+
+    /// Landmark scheme: a built-in name or a .toml file.
+    #[arg(long, default_value = "facecap-sparse")]
+    pub scheme: String,
+
+    /// Where the .asf, .asf3d, .matches.json and autosave files go [default: the folder].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+
+    /// An AAM (.amf) with the scheme's landmarks, to start each pair from its fit of the
+    /// left image.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+
+    /// How right image names follow from left ones, LEFT:RIGHT (repeatable; default as
+    /// for batch).
+    #[arg(long = "naming")]
+    pub naming: Vec<String>,
+
+    /// Depth range searched, NEAR:FAR in mm.
+    #[arg(long, value_name = "NEAR:FAR", default_value = "300:900")]
+    pub depth_range: String,
+
+    /// Matching window side in pixels (odd, 3 to 101).
+    #[arg(long, default_value_t = 21)]
+    pub window: usize,
+
+    /// Window size, WxH.
+    #[arg(long, default_value = "1400x800")]
+    pub size: String,
 }
 
 #[derive(Debug, Args)]

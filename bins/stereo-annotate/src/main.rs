@@ -18,13 +18,99 @@ use facecap_stereo::matching::{MatchCost, MatchParams};
 
 use facecap_cli::{Outcome, Stdout};
 
-use args::{BatchArgs, Cli, Command, Cost, PairsArgs};
+use args::{BatchArgs, Cli, Command, Cost, GuiArgs, PairsArgs};
 
 fn main() -> ExitCode {
     facecap_cli::main("stereo-annotate", || match Cli::parse().command {
         Command::Batch(a) => batch(&a),
         Command::AspectTest(a) => aspect(&a),
+        Command::Gui(a) => gui(&a).map(|()| Outcome::Done),
     })
+}
+
+fn gui(a: &GuiArgs) -> Result<()> {
+    use eframe::egui;
+    let scheme = facecap_core::scheme::Scheme::builtin_or_file(&a.scheme)
+        .with_context(|| format!("--scheme {}", a.scheme))?;
+    let calib_path = match &a.calib {
+        Some(c) => c.clone(),
+        None => stereo_annotate::folder::find_calibration(&a.folder).with_context(|| {
+            format!(
+                "no calibration in {} or above it (rig.ini, rig.yml, calib.ini, ...): give --calib",
+                a.folder.display()
+            )
+        })?,
+    };
+    let calib =
+        read_calibration(&calib_path).with_context(|| format!("{}", calib_path.display()))?;
+    if !(3..=101).contains(&a.window) || a.window.is_multiple_of(2) {
+        bail!("--window must be odd, from 3 to 101, got {}", a.window);
+    }
+    let (near, far) = facecap_cli::parse_range(&a.depth_range, "--depth-range", "mm")?;
+    if near <= 0.0 {
+        bail!("--depth-range needs 0 < NEAR < FAR, got {}", a.depth_range);
+    }
+    let mut options = AnnotateOptions::for_depths(near, far);
+    options.matching.window = a.window;
+    let ann = StereoAnnotator::new(calib.rig, calib.rectification, options)?;
+    let rules = if a.naming.is_empty() {
+        NamingRule::defaults()
+    } else {
+        a.naming
+            .iter()
+            .map(|s| NamingRule::parse(s).map_err(anyhow::Error::from))
+            .collect::<Result<_>>()?
+    };
+    let out = a.out.clone().unwrap_or_else(|| a.folder.clone());
+    let folder = stereo_annotate::folder::AnnotationFolder::open(&a.folder, &out, &rules)?;
+    let model = match &a.model {
+        Some(m) => {
+            let model = facecap_aam::AamModel::load(m)?;
+            if model.shape.n_points != scheme.points() {
+                bail!(
+                    "--model {}: {} landmarks, the scheme {} has {}",
+                    m.display(),
+                    model.shape.n_points,
+                    scheme.name(),
+                    scheme.points()
+                );
+            }
+            Some(model)
+        }
+        None => None,
+    };
+    let (ww, wh) = facecap_cli::parse_size(&a.size, "--size")?;
+    if std::env::var_os("DISPLAY").is_none() && std::env::var_os("WAYLAND_DISPLAY").is_none() {
+        bail!(
+            "no display: stereo-annotate gui opens a window (on a headless machine run it under Xvfb: xvfb-run stereo-annotate gui ...)"
+        );
+    }
+    let title = format!("stereo-annotate: {}", a.folder.display());
+    let app = stereo_annotate::gui::App::new(folder, ann, scheme, model);
+    let options = eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default()
+            .with_inner_size([ww as f32, wh as f32])
+            .with_title(title),
+        ..Default::default()
+    };
+    eframe::run_native(
+        "stereo-annotate",
+        options,
+        Box::new(move |_cc| Ok(Box::new(Window(app)))),
+    )
+    .map_err(|e| {
+        anyhow::anyhow!(
+            "cannot open the window: {e} (a Vulkan driver is needed: on Linux without a GPU, Mesa's lavapipe: apt-get install mesa-vulkan-drivers libvulkan1)"
+        )
+    })
+}
+
+struct Window(stereo_annotate::gui::App);
+
+impl eframe::App for Window {
+    fn ui(&mut self, ui: &mut eframe::egui::Ui, _frame: &mut eframe::Frame) {
+        self.0.show(ui);
+    }
 }
 
 /// Expands files, globs and folders ([`facecap_capture::inputs`]) into left-image

@@ -17,6 +17,7 @@
 //! - [`PairSession::autosave_json`] / [`PairSession::restore`]: the points and the
 //!   history as JSON, for an autosave file offered back after a crash.
 
+use std::borrow::Cow;
 use std::path::Path;
 
 use facecap_core::imageops::ImageF32;
@@ -51,6 +52,7 @@ struct Saved {
 }
 
 const AUTOSAVE_FORMAT: &str = "facecap-annotation-session 1";
+const MATCHES_FORMAT: &str = "facecap-stereo-matches 1";
 
 /// Errors of a session.
 #[derive(Debug, thiserror::Error)]
@@ -69,10 +71,23 @@ pub enum SessionError {
     Shape(#[from] facecap_core::formats::FormatError),
 }
 
+impl<'a> From<&'a StereoAnnotator> for Cow<'a, StereoAnnotator> {
+    fn from(a: &'a StereoAnnotator) -> Self {
+        Cow::Borrowed(a)
+    }
+}
+
+impl From<StereoAnnotator> for Cow<'_, StereoAnnotator> {
+    fn from(a: StereoAnnotator) -> Self {
+        Cow::Owned(a)
+    }
+}
+
 /// The annotation of one pair.
 #[derive(Debug, Clone)]
 pub struct PairSession<'a> {
-    annotator: &'a StereoAnnotator,
+    /// Borrowed (a batch of sessions on one rig) or owned (a window's session).
+    annotator: Cow<'a, StereoAnnotator>,
     left: ImageF32,
     right: ImageF32,
     points: Vec<Option<Placed>>,
@@ -86,11 +101,12 @@ pub struct PairSession<'a> {
 impl<'a> PairSession<'a> {
     /// A session for `landmarks` points on a pair of the annotator's rig (sizes checked).
     pub fn new(
-        annotator: &'a StereoAnnotator,
+        annotator: impl Into<Cow<'a, StereoAnnotator>>,
         left: ImageF32,
         right: ImageF32,
         landmarks: usize,
     ) -> Result<Self, SessionError> {
+        let annotator = annotator.into();
         annotator.check_size(&left)?;
         annotator.check_size(&right)?;
         Ok(PairSession {
@@ -130,6 +146,22 @@ impl<'a> PairSession<'a> {
         Ok(())
     }
 
+    /// The annotator (rig, rectification, matching options).
+    pub fn annotator(&self) -> &StereoAnnotator {
+        &self.annotator
+    }
+
+    /// The left and right images (original, grey).
+    pub fn images(&self) -> (&ImageF32, &ImageF32) {
+        (&self.left, &self.right)
+    }
+
+    /// Number of edits made (undo and redo count too): a window autosaves when it
+    /// changes.
+    pub fn history_len(&self) -> (usize, usize) {
+        (self.undo.len(), self.redo.len())
+    }
+
     fn matcher_match(&self, left_pixel: Vector2<f64>) -> PointMatch {
         let (rig, rect) = (&self.annotator.rig, &self.annotator.rectification);
         let lv = RectifiedView::left(rig, rect, &self.left);
@@ -161,6 +193,38 @@ impl<'a> PairSession<'a> {
         };
         self.apply(vec![(i, self.points[i], Some(p))]);
         Ok(p)
+    }
+
+    /// Places several landmarks (original left pixels) and matches them, as one edit (a
+    /// group moved together, a pair started from another's points).
+    pub fn place_many(&mut self, points: &[(usize, Vector2<f64>)]) -> Result<(), SessionError> {
+        for &(i, p) in points {
+            self.check(i)?;
+            if !p.iter().all(|c| c.is_finite()) {
+                return Err(SessionError::Invalid(format!(
+                    "landmark {i}: position {p:?} is not finite"
+                )));
+            }
+        }
+        let (rig, rect) = (&self.annotator.rig, &self.annotator.rectification);
+        let lv = RectifiedView::left(rig, rect, &self.left);
+        let rv = RectifiedView::right(rig, rect, &self.right);
+        let matcher = Matcher::new(&lv, &rv, self.annotator.options.matching);
+        let edit: Edit = points
+            .iter()
+            .map(|&(i, p)| {
+                let placed = Placed {
+                    left_pixel: p,
+                    matched: matcher.match_point(rect.rectify_left_point(rig, p)),
+                    manual: false,
+                };
+                (i, self.points[i], Some(placed))
+            })
+            .collect();
+        if !edit.is_empty() {
+            self.apply(edit);
+        }
+        Ok(())
     }
 
     /// Sets landmark `i`'s right point by hand from a point of the original right image:
@@ -345,18 +409,79 @@ impl<'a> PairSession<'a> {
         s2.host_image = Some(crate::batch::host_image_relative_to(dir, left_image));
         s3.host_image = Some(crate::batch::host_image_relative_to(dir, left_image));
         let matches = serde_json::json!({
-            "format": "facecap-stereo-matches 1",
+            "format": MATCHES_FORMAT,
             "points": self.points,
         });
-        let json = dir.join(format!("{stem}.matches.json"));
-        facecap_core::formats::write_shape(&dir.join(format!("{stem}.asf3d")), &s3)?;
         let s2 = s2
             .lift(None)
             .map_err(|e| SessionError::Invalid(e.to_string()))?;
-        facecap_core::formats::write_shape(&dir.join(format!("{stem}.asf")), &s2)?;
-        facecap_core::fsutil::write_atomic(&json, format!("{matches:#}\n").as_bytes())
-            .map_err(facecap_core::fsutil::FileError::at(&json))?;
+        // Every text made before any file is written: a shape that cannot be written
+        // leaves no file changed.
+        let files = [
+            (
+                dir.join(format!("{stem}.asf3d")),
+                facecap_core::formats::format_shape(&dir.join(format!("{stem}.asf3d")), &s3)?,
+            ),
+            (
+                dir.join(format!("{stem}.asf")),
+                facecap_core::formats::format_shape(&dir.join(format!("{stem}.asf")), &s2)?,
+            ),
+            (
+                dir.join(format!("{stem}.matches.json")),
+                format!("{matches:#}\n"),
+            ),
+        ];
+        for (path, text) in &files {
+            facecap_core::fsutil::write_atomic(path, text.as_bytes())
+                .map_err(facecap_core::fsutil::FileError::at(path))?;
+        }
         Ok(())
+    }
+
+    /// The placements a `.matches.json` ([`PairSession::save`]) holds.
+    pub fn read_matches(json: &str, landmarks: usize) -> Result<Vec<Option<Placed>>, SessionError> {
+        #[derive(Deserialize)]
+        struct Matches {
+            format: String,
+            points: Vec<Option<Placed>>,
+        }
+        let m: Matches = serde_json::from_str(json)
+            .map_err(|e| SessionError::Invalid(format!("not a matches file: {e}")))?;
+        if m.format != MATCHES_FORMAT {
+            return Err(SessionError::Invalid(format!(
+                "matches format '{}', expected '{MATCHES_FORMAT}'",
+                m.format
+            )));
+        }
+        if m.points.len() != landmarks {
+            return Err(SessionError::Invalid(format!(
+                "{} points, the scheme has {landmarks}",
+                m.points.len()
+            )));
+        }
+        let finite = |p: &Placed| {
+            p.left_pixel.iter().all(|c| c.is_finite())
+                && p.matched.left.iter().all(|c| c.is_finite())
+        };
+        if !m.points.iter().flatten().all(finite) {
+            return Err(SessionError::Invalid("a point is not finite".into()));
+        }
+        Ok(m.points)
+    }
+
+    /// Sets every placement at once without history (a saved pair reopened).
+    pub fn with_points(mut self, points: Vec<Option<Placed>>) -> Result<Self, SessionError> {
+        if points.len() != self.points.len() {
+            return Err(SessionError::Invalid(format!(
+                "{} points, the session has {}",
+                points.len(),
+                self.points.len()
+            )));
+        }
+        self.points = points;
+        self.undo.clear();
+        self.redo.clear();
+        Ok(self)
     }
 
     /// The points and the undo history as JSON (an autosave).
@@ -373,7 +498,7 @@ impl<'a> PairSession<'a> {
     /// A session restored from [`PairSession::autosave_json`]'s text (for the same pair;
     /// the outline, [`PairSession::set_outline`], is set again by the caller).
     pub fn restore(
-        annotator: &'a StereoAnnotator,
+        annotator: impl Into<Cow<'a, StereoAnnotator>>,
         left: ImageF32,
         right: ImageF32,
         json: &str,
