@@ -26,6 +26,51 @@ use nalgebra::Vector3;
 /// Frames to preview: name, control shape, the image size its coordinates refer to.
 pub type PreviewFrame = (String, Shape3, (f64, f64));
 
+/// Preview frames of synthetic expressions: face-synth's procedural head (its first
+/// subject) at rest, then making each expression at full strength, at the scheme's
+/// landmarks, in the `.asf3d` conventions of a 640x480 view (x, y relative with y down,
+/// z away from the viewer); the first frame is the neutral the others are posed from.
+pub fn synthetic_frames(
+    scheme: &facecap_core::scheme::Scheme,
+    expressions: &[facecap_synth::expression::Expression],
+) -> Result<Vec<PreviewFrame>> {
+    use facecap_synth::expression::Expression;
+    let subject = facecap_synth::head::Subject::generate(0, 0);
+    let head = facecap_synth::procedural::ProceduralHead::new(subject.shape);
+    let names = scheme.names().with_context(|| {
+        format!(
+            "the scheme {} has no point names for the synthetic head",
+            scheme.name()
+        )
+    })?;
+    let vertices: Vec<u32> = names
+        .iter()
+        .map(|n| {
+            head.landmarks.get(n).copied().with_context(|| {
+                format!("the synthetic head has no landmark '{n}' (use facecap-sparse or facecap-expressive)")
+            })
+        })
+        .collect::<Result<_>>()?;
+    let (w, h) = (640.0, 480.0);
+    let mut frames = Vec::new();
+    for e in std::iter::once(Expression::Neutral).chain(expressions.iter().copied()) {
+        let pos = head.positions(&e.weights(1.0));
+        let pts = vertices
+            .iter()
+            .map(|&v| {
+                let p = pos[v as usize];
+                Vector3::new(p.x / w, -p.y / h, -p.z)
+            })
+            .collect();
+        frames.push((
+            e.name().to_string(),
+            Shape3::from_points(pts, facecap_core::shape::Coordinates::Relative),
+            (w, h),
+        ));
+    }
+    Ok(frames)
+}
+
 /// The editor window's state.
 pub struct App {
     /// The strings being edited.

@@ -40,6 +40,11 @@ struct Cli {
     /// first is the neutral).
     #[arg(long, num_args = 1..)]
     preview: Vec<PathBuf>,
+    /// Synthetic expressions to preview on the puppet with the current strings (comma
+    /// separated: anger, disgust, fear, happiness, sadness, surprise; face-synth's
+    /// procedural head at the scheme's landmarks, posed from its neutral).
+    #[arg(long, value_delimiter = ',', conflicts_with = "preview")]
+    preview_expression: Vec<String>,
     /// Image size the preview shapes' relative coordinates refer to, WxH.
     #[arg(long, default_value = "640x480")]
     image_size: String,
@@ -99,6 +104,20 @@ fn run(cli: Cli) -> Result<()> {
     }
     if preview.len() == 1 {
         bail!("--preview needs at least two frames: the first is the neutral");
+    }
+    if !cli.preview_expression.is_empty() {
+        let exprs = cli
+            .preview_expression
+            .iter()
+            .map(|n| {
+                facecap_synth::expression::Expression::from_name(n).with_context(|| {
+                    format!(
+                        "--preview-expression: unknown expression '{n}' (anger, disgust, fear, happiness, neutral, sadness, surprise)"
+                    )
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        preview = puppet_strings::synthetic_frames(editor.scheme(), &exprs)?;
     }
     if std::env::var_os("DISPLAY").is_none() && std::env::var_os("WAYLAND_DISPLAY").is_none() {
         bail!(

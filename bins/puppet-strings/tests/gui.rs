@@ -248,3 +248,56 @@ fn the_preview_poses_the_puppet_by_the_current_strings() {
     let drop = mesh.positions[v].y - posed[v][1] as f64;
     assert!(drop > 4.0, "the lower lip dropped {drop} mm");
 }
+
+/// A synthetic expression previewed with the sample strings moves the puppet as the
+/// expression does: happiness raises and widens the mouth corners; the editor's window
+/// with the preview on matches its checked-in snapshot (wgpu on lavapipe; skipped with a
+/// note where no graphics adapter exists).
+#[test]
+fn a_synthetic_expression_poses_the_puppet_and_the_window_matches_its_snapshot() {
+    unsafe_xdg();
+    let mesh = TriMesh::load_obj(puppet_dir().join("head.obj")).unwrap();
+    let want = Strings::read(puppet_dir().join("head.strings")).unwrap();
+    let scheme = Scheme::builtin("facecap-sparse").unwrap();
+    let frames = puppet_strings::synthetic_frames(
+        &scheme,
+        &[facecap_synth::expression::Expression::Happiness],
+    )
+    .unwrap();
+    assert_eq!(frames.len(), 2);
+    assert_eq!(frames[0].0, "neutral");
+    let editor = StringEditor::with_strings(mesh.clone(), scheme.clone(), &want).unwrap();
+    let app = App::new(editor, PathBuf::from("unused"), None, frames);
+    let gpu = facecap_render::Renderer::offscreen(16, 16, 1, facecap_render::BackendChoice::Gpu)
+        .is_ok();
+    let mut b = Harness::builder().with_size(egui::vec2(900.0, 600.0));
+    if gpu {
+        b = b.wgpu();
+    }
+    let mut h = b.build_ui_state(|ui, app: &mut App| app.show(ui), app);
+    h.run();
+    h.state_mut().set_preview(Some(1));
+    h.run();
+    let posed = h.state().posed().expect("posed").to_vec();
+    let [l, r] = scheme.mouth_corners().unwrap();
+    let (vl, vr) = (want.vertices[l] as usize, want.vertices[r] as usize);
+    let rise = |v: usize| posed[v][1] as f64 - mesh.positions[v].y;
+    assert!(rise(vl) > 1.0 && rise(vr) > 1.0, "corners rose {} and {} mm", rise(vl), rise(vr));
+    let width = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs();
+    let rest = width(
+        [mesh.positions[vl].x, 0.0],
+        [mesh.positions[vr].x, 0.0],
+    );
+    let smile = width([posed[vl][0] as f64, 0.0], [posed[vr][0] as f64, 0.0]);
+    assert!(smile > rest + 1.0, "mouth width {rest} -> {smile} mm");
+    if gpu {
+        h.state_mut().message = "preview: happiness".into();
+        h.run();
+        h.snapshot_options(
+            "puppet-strings-preview",
+            &egui_kittest::SnapshotOptions::new().max_failed_pixels(100),
+        );
+    } else {
+        eprintln!("snapshot skipped: no graphics adapter (apt-get install mesa-vulkan-drivers libvulkan1)");
+    }
+}

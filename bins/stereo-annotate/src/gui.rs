@@ -796,14 +796,39 @@ impl App {
         best.map(|b| b.1)
     }
 
-    fn fit_view(&mut self) {
+    /// Fits the views to the placed points (with a margin), or to the whole image
+    /// before three are placed.
+    pub fn fit_view(&mut self) {
         let (Some(o), Some(rect)) = (&self.open, self.left_rect) else {
             return;
         };
         let (w, h) = (o.shown.0.width() as f32, o.shown.0.height() as f32);
-        self.zoom = (rect.width() / w).min(rect.height() / h).max(1e-3);
+        let pts: Vec<Vector2<f64>> = o
+            .session
+            .points()
+            .iter()
+            .flatten()
+            .map(|p| p.matched.left)
+            .collect();
+        let (lo, hi) = if pts.len() >= 3 {
+            let (lo, hi) = pts.iter().fold(
+                (Vector2::repeat(f64::MAX), Vector2::repeat(f64::MIN)),
+                |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+            );
+            let m = 0.35 * (hi - lo).max().max(20.0);
+            (
+                egui::vec2((lo.x - m) as f32, (lo.y - m) as f32),
+                egui::vec2((hi.x + m) as f32, (hi.y + m) as f32),
+            )
+        } else {
+            (egui::Vec2::ZERO, egui::vec2(w, h))
+        };
+        let size = hi - lo;
+        self.zoom = (rect.width() / size.x)
+            .min(rect.height() / size.y)
+            .clamp(0.05, 40.0);
         let shown = egui::vec2(rect.width(), rect.height()) / self.zoom;
-        self.offset = (egui::vec2(w, h) - shown) * 0.5;
+        self.offset = (lo + hi - shown) * 0.5;
         self.fit_pending = false;
     }
 
@@ -982,6 +1007,8 @@ impl App {
             }
         });
         ui.separator();
+        self.view3d(ui);
+        ui.separator();
         let Some(o) = &self.open else { return };
         let flags: Vec<usize> = o
             .session
@@ -1087,11 +1114,20 @@ impl App {
         let Some(o) = &self.open else { return };
         let n = o.session.points().len();
         let raw: Vec<Option<Vector3<f64>>> = (0..n).map(|i| o.session.point_mm(i)).collect();
-        let step: Option<Vec<Option<Vector3<f64>>>> = o
-            .session
-            .training_shape()
-            .ok()
-            .map(|s| s.points.iter().map(|p| Some(*p)).collect());
+        let (step, why) = match o.session.training_shape() {
+            // x, y are relative to the image, z in pixels: drawn in pixels.
+            Ok(s) => {
+                let size = self.annotator.rig.image_size;
+                let (w, h) = (size.width as f64, size.height as f64);
+                let pts = s
+                    .points
+                    .iter()
+                    .map(|p| Some(Vector3::new(p.x * w, p.y * h, p.z)))
+                    .collect::<Vec<_>>();
+                (Some(pts), String::new())
+            }
+            Err(e) => (None, e.to_string()),
+        };
         let edges: Vec<(usize, usize)> = self
             .scheme
             .groups()
@@ -1099,7 +1135,7 @@ impl App {
             .collect();
         let w = ui.available_width();
         let (rect, resp) =
-            ui.allocate_exact_size(egui::vec2(w, (w * 0.5).max(120.0)), egui::Sense::drag());
+            ui.allocate_exact_size(egui::vec2(w, (w * 0.6).max(120.0)), egui::Sense::drag());
         if resp.dragged() {
             let d = resp.drag_delta();
             self.yaw += 0.5 * d.x;
@@ -1121,7 +1157,7 @@ impl App {
             ),
             (
                 egui::Rect::from_min_max(egui::pos2(rect.center().x, rect.min.y), rect.max),
-                "aspect-ratio step (.asf3d)",
+                "aspect-ratio step (px)",
                 step,
             ),
         ];
@@ -1135,22 +1171,33 @@ impl App {
                 egui::Color32::GRAY,
             );
             let Some(pts) = pts else {
-                painter.text(
-                    r.center(),
-                    egui::Align2::CENTER_CENTER,
-                    "(every point placed\nand matched first)",
+                let text = format!("not yet: {why} (accept a flagged point with Enter, or drag it)");
+                let galley = painter.layout(
+                    text,
                     egui::FontId::proportional(11.0),
                     egui::Color32::GRAY,
+                    r.width() - 12.0,
                 );
+                painter.galley(r.min + egui::vec2(6.0, 22.0), galley, egui::Color32::GRAY);
                 continue;
             };
             let known: Vec<Vector3<f64>> = pts.iter().flatten().copied().collect();
             if known.is_empty() {
                 continue;
             }
-            let c = known.iter().sum::<Vector3<f64>>() / known.len() as f64;
-            let rad = known.iter().map(|p| (p - c).norm()).fold(1e-9, f64::max);
-            let s = self.zoom3d as f64 * 0.42 * r.width().min(r.height()) as f64 / rad;
+            // Centre and size from the median, so that one wild match (a flagged point
+            // far in depth) does not shrink the rest to a dot: it is drawn off-centre.
+            let median = |mut v: Vec<f64>| {
+                v.sort_by(f64::total_cmp);
+                v[v.len() / 2]
+            };
+            let c = Vector3::new(
+                median(known.iter().map(|p| p.x).collect()),
+                median(known.iter().map(|p| p.y).collect()),
+                median(known.iter().map(|p| p.z).collect()),
+            );
+            let rad = 1.6 * median(known.iter().map(|p| (p - c).norm()).collect()) + 1e-9;
+            let s = self.zoom3d as f64 * 0.45 * r.width().min(r.height()) as f64 / rad;
             let (cy, sy, cp, sp) = (yaw.cos(), yaw.sin(), pitch.cos(), pitch.sin());
             let proj = |p: Vector3<f64>| {
                 let q = p - c;
@@ -1399,11 +1446,7 @@ impl App {
         egui::Panel::right("tools")
             .default_size(300.0)
             .show(ui, |ui| {
-                egui::ScrollArea::vertical().show(ui, |ui| {
-                    self.tools(ui);
-                    ui.separator();
-                    self.view3d(ui);
-                });
+                egui::ScrollArea::vertical().show(ui, |ui| self.tools(ui));
             });
         egui::Panel::bottom("message").show(ui, |ui| {
             ui.label(&self.message);

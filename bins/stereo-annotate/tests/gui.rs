@@ -486,3 +486,97 @@ fn bad_folders_are_messages_in_the_window_and_nothing_is_lost() {
     );
     assert!(h.state().is_dirty());
 }
+
+/// Whether wgpu finds a graphics adapter (Mesa's lavapipe without a GPU): the snapshot
+/// tests need one; `.ci/run` installs lavapipe, a bare machine skips them with a note.
+fn have_adapter() -> bool {
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        let d = std::env::temp_dir().join(format!("facecap-xdg-{}", std::process::id()));
+        let _ = std::fs::create_dir_all(&d);
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let _ = std::fs::set_permissions(&d, std::fs::Permissions::from_mode(0o700));
+        }
+        // SAFETY: set before this test starts any thread that reads the environment.
+        unsafe { std::env::set_var("XDG_RUNTIME_DIR", d) };
+    }
+    let ok = facecap_render::Renderer::offscreen(16, 16, 1, facecap_render::BackendChoice::Gpu)
+        .is_ok();
+    if !ok {
+        eprintln!(
+            "snapshots skipped: no graphics adapter (apt-get install mesa-vulkan-drivers libvulkan1)"
+        );
+    }
+    ok
+}
+
+/// The window's views rendered (wgpu, lavapipe) and compared with the checked-in
+/// snapshots (`tests/snapshots/*.png`; `UPDATE_SNAPSHOTS=1` writes them anew): the
+/// opened folder, a zoomed annotation with a flagged point and its epipolar row, the 3D
+/// view with the aspect-ratio step.
+#[test]
+fn the_views_match_their_snapshots() {
+    if !have_adapter() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let (db, pairs) = database(dir.path(), RigKind::Rectified);
+    // The database's left landmarks beside the images: the pairs open with every point.
+    for e in std::fs::read_dir(db.join("faces")).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|e| e == "asf") {
+            std::fs::copy(&p, pairs.join(p.file_name().unwrap())).unwrap();
+        }
+    }
+    let out = dir.path().join("out");
+    let folder = AnnotationFolder::open(&pairs, &out, &NamingRule::defaults()).unwrap();
+    let app = App::new(
+        folder,
+        annotator(&pairs.join("rig.ini")),
+        Scheme::builtin("facecap-sparse").unwrap(),
+        None,
+    );
+    let options = egui_kittest::SnapshotOptions::new().max_failed_pixels(100);
+    let mut h = Harness::builder()
+        .with_size(egui::vec2(980.0, 640.0))
+        .wgpu()
+        .build_ui_state(|ui, app: &mut App| app.show(ui), app);
+    h.run();
+    h.state_mut().message = "opened s00_happiness".into();
+    h.run();
+    h.snapshot_options("stereo-annotate-pairs", &options);
+
+    // Zoomed to pixel level at the left eye's inner corner, selected.
+    let scheme = Scheme::builtin("facecap-sparse").unwrap();
+    let k = scheme.index_of("left_eye_inner").unwrap();
+    let p = h.state().open.as_ref().unwrap().session.points()[k]
+        .unwrap()
+        .left_pixel;
+    h.state_mut().current = k;
+    look_at(&mut h, p, 12.0);
+    h.state_mut().message = "left_eye_inner selected".into();
+    h.run();
+    h.snapshot_options("stereo-annotate-zoomed", &options);
+
+    // Every flagged point accepted: the aspect-ratio step is drawn beside the raw
+    // triangulation, turned 50 degrees.
+    let n = scheme.points();
+    for i in 0..n {
+        let flagged = h.state().open.as_ref().unwrap().session.points()[i]
+            .is_some_and(|p| stereo_annotate::gui::flagged(&p));
+        if flagged {
+            h.state_mut().accept(i);
+        }
+    }
+    h.state_mut().fit_view();
+    h.state_mut().yaw = 50.0;
+    h.state_mut().message = "3D view".into();
+    h.run();
+    assert!(
+        h.state().open.as_ref().unwrap().session.training_shape().is_ok(),
+        "{}",
+        h.state().message
+    );
+    h.snapshot_options("stereo-annotate-3d", &options);
+}
