@@ -268,8 +268,8 @@ fn a_synthetic_expression_poses_the_puppet_and_the_window_matches_its_snapshot()
     assert_eq!(frames[0].0, "neutral");
     let editor = StringEditor::with_strings(mesh.clone(), scheme.clone(), &want).unwrap();
     let app = App::new(editor, PathBuf::from("unused"), None, frames);
-    let gpu = facecap_render::Renderer::offscreen(16, 16, 1, facecap_render::BackendChoice::Gpu)
-        .is_ok();
+    let gpu =
+        facecap_render::Renderer::offscreen(16, 16, 1, facecap_render::BackendChoice::Gpu).is_ok();
     let mut b = Harness::builder().with_size(egui::vec2(900.0, 600.0));
     if gpu {
         b = b.wgpu();
@@ -282,12 +282,14 @@ fn a_synthetic_expression_poses_the_puppet_and_the_window_matches_its_snapshot()
     let [l, r] = scheme.mouth_corners().unwrap();
     let (vl, vr) = (want.vertices[l] as usize, want.vertices[r] as usize);
     let rise = |v: usize| posed[v][1] as f64 - mesh.positions[v].y;
-    assert!(rise(vl) > 1.0 && rise(vr) > 1.0, "corners rose {} and {} mm", rise(vl), rise(vr));
-    let width = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs();
-    let rest = width(
-        [mesh.positions[vl].x, 0.0],
-        [mesh.positions[vr].x, 0.0],
+    assert!(
+        rise(vl) > 1.0 && rise(vr) > 1.0,
+        "corners rose {} and {} mm",
+        rise(vl),
+        rise(vr)
     );
+    let width = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs();
+    let rest = width([mesh.positions[vl].x, 0.0], [mesh.positions[vr].x, 0.0]);
     let smile = width([posed[vl][0] as f64, 0.0], [posed[vr][0] as f64, 0.0]);
     assert!(smile > rest + 1.0, "mouth width {rest} -> {smile} mm");
     if gpu {
@@ -298,6 +300,8 @@ fn a_synthetic_expression_poses_the_puppet_and_the_window_matches_its_snapshot()
             &egui_kittest::SnapshotOptions::new().max_failed_pixels(100),
         );
     } else {
-        eprintln!("snapshot skipped: no graphics adapter (apt-get install mesa-vulkan-drivers libvulkan1)");
+        eprintln!(
+            "snapshot skipped: no graphics adapter (apt-get install mesa-vulkan-drivers libvulkan1)"
+        );
     }
 }

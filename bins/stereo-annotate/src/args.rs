@@ -117,6 +117,11 @@ pub struct GuiArgs {
     /// Window size, WxH.
     #[arg(long, default_value = "1400x800")]
     pub size: String,
+
+    /// Benchmark: redraw this many frames as fast as possible (the 3D view turning),
+    /// print the time a frame took and close (BENCHMARKS.md).
+    #[arg(long, value_name = "N", hide = true)]
+    pub bench_frames: Option<u32>,
 }
 
 #[derive(Debug, Args)]

@@ -1171,7 +1171,8 @@ impl App {
                 egui::Color32::GRAY,
             );
             let Some(pts) = pts else {
-                let text = format!("not yet: {why} (accept a flagged point with Enter, or drag it)");
+                let text =
+                    format!("not yet: {why} (accept a flagged point with Enter, or drag it)");
                 let galley = painter.layout(
                     text,
                     egui::FontId::proportional(11.0),

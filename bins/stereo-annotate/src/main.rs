@@ -96,7 +96,12 @@ fn gui(a: &GuiArgs) -> Result<()> {
     eframe::run_native(
         "stereo-annotate",
         options,
-        Box::new(move |_cc| Ok(Box::new(Window(app)))),
+        Box::new(move |_cc| {
+            Ok(Box::new(Window {
+                app,
+                bench: a.bench_frames.map(|n| (n, 0, None)),
+            }))
+        }),
     )
     .map_err(|e| {
         anyhow::anyhow!(
@@ -105,11 +110,35 @@ fn gui(a: &GuiArgs) -> Result<()> {
     })
 }
 
-struct Window(stereo_annotate::gui::App);
+struct Window {
+    app: stereo_annotate::gui::App,
+    /// `--bench-frames`: frames wanted, frames drawn, when the timing started.
+    bench: Option<(u32, u32, Option<std::time::Instant>)>,
+}
 
 impl eframe::App for Window {
     fn ui(&mut self, ui: &mut eframe::egui::Ui, _frame: &mut eframe::Frame) {
-        self.0.show(ui);
+        self.app.show(ui);
+        if let Some((n, done, start)) = &mut self.bench {
+            // The first frames (fonts, textures) are not timed.
+            if *done == 10 {
+                *start = Some(std::time::Instant::now());
+            }
+            *done += 1;
+            self.app.yaw += 1.0;
+            if let Some(t) = start
+                && *done == *n + 10
+            {
+                let ms = t.elapsed().as_secs_f64() * 1e3 / *n as f64;
+                println!(
+                    "{n} frames: {ms:.2} ms a frame ({:.0} frames a second)",
+                    1e3 / ms
+                );
+                ui.ctx()
+                    .send_viewport_cmd(eframe::egui::ViewportCommand::Close);
+            }
+            ui.ctx().request_repaint();
+        }
     }
 }
 

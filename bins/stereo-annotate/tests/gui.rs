@@ -501,8 +501,8 @@ fn have_adapter() -> bool {
         // SAFETY: set before this test starts any thread that reads the environment.
         unsafe { std::env::set_var("XDG_RUNTIME_DIR", d) };
     }
-    let ok = facecap_render::Renderer::offscreen(16, 16, 1, facecap_render::BackendChoice::Gpu)
-        .is_ok();
+    let ok =
+        facecap_render::Renderer::offscreen(16, 16, 1, facecap_render::BackendChoice::Gpu).is_ok();
     if !ok {
         eprintln!(
             "snapshots skipped: no graphics adapter (apt-get install mesa-vulkan-drivers libvulkan1)"
@@ -574,9 +574,96 @@ fn the_views_match_their_snapshots() {
     h.state_mut().message = "3D view".into();
     h.run();
     assert!(
-        h.state().open.as_ref().unwrap().session.training_shape().is_ok(),
+        h.state()
+            .open
+            .as_ref()
+            .unwrap()
+            .session
+            .training_shape()
+            .is_ok(),
         "{}",
         h.state().message
     );
     h.snapshot_options("stereo-annotate-3d", &options);
+}
+
+/// An AAM (`--model`) fitted to the left image starts the pair: every landmark placed
+/// near the truth by one button, undone as one edit.
+#[test]
+fn the_model_start_places_every_landmark_near_the_truth() {
+    use facecap_aam::settings::BuildSettings;
+    use facecap_aam::training::{TrainingSet, expand_inputs};
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("db");
+    let config = DatabaseConfig {
+        subjects: 2,
+        expressions: vec![
+            Expression::Neutral,
+            Expression::Happiness,
+            Expression::Surprise,
+            Expression::Sadness,
+        ],
+        rig: RigKind::Rectified,
+        supersampling: 1,
+        ..DatabaseConfig::default()
+    };
+    generate(&config, &db, &|_, _, _| {}).unwrap();
+    let files = expand_inputs(&[format!("{}/faces/*.asf3d", db.display())]).unwrap();
+    let build = BuildSettings::default();
+    let set = TrainingSet::load_for(&files, &build, None, &mut |_, _| {}).unwrap();
+    let train: Vec<_> = set.examples.iter().collect();
+    let model = facecap_aam::AamModel::build_from(&train, &build, &mut |_, _, _| {}).unwrap();
+    // The images only: nothing annotated.
+    let pairs = dir.path().join("pairs");
+    std::fs::create_dir_all(&pairs).unwrap();
+    for e in std::fs::read_dir(db.join("faces")).unwrap() {
+        let p = e.unwrap().path();
+        let name = p.file_name().unwrap().to_string_lossy().into_owned();
+        if name.starts_with("s01_happiness") && name.ends_with(".png") {
+            std::fs::copy(&p, pairs.join(&name)).unwrap();
+        }
+    }
+    std::fs::copy(db.join("rig.ini"), pairs.join("rig.ini")).unwrap();
+    let folder =
+        AnnotationFolder::open(&pairs, &dir.path().join("out"), &NamingRule::defaults()).unwrap();
+    let app = App::new(
+        folder,
+        annotator(&pairs.join("rig.ini")),
+        Scheme::builtin("facecap-sparse").unwrap(),
+        Some(model),
+    );
+    let mut h = Harness::builder()
+        .with_size(egui::vec2(1400.0, 800.0))
+        .build_ui_state(|ui, app: &mut App| app.show(ui), app);
+    h.run();
+    button(&mut h, "Fit the model");
+    let s = h.state().open.as_ref().unwrap().session.clone();
+    assert!(
+        s.points().iter().all(Option::is_some),
+        "{}",
+        h.state().message
+    );
+    let gt = truth(&db, "s01_happiness");
+    let [a, b] = Scheme::builtin("facecap-sparse")
+        .unwrap()
+        .eye_corners_outer()
+        .unwrap();
+    let eyes = (gt[a] - gt[b]).norm();
+    let mean = s
+        .points()
+        .iter()
+        .zip(&gt)
+        .map(|(p, t)| (p.unwrap().left_pixel - t).norm())
+        .sum::<f64>()
+        / gt.len() as f64;
+    eprintln!("model start: mean {mean:.2} px, eye corners {eyes:.1} px apart");
+    assert!(
+        mean < 0.05 * eyes,
+        "model start: mean {mean:.2} px ({})",
+        h.state().message
+    );
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::Z);
+    h.run();
+    let s = h.state().open.as_ref().unwrap().session.clone();
+    assert!(s.points().iter().all(Option::is_none));
 }
