@@ -57,10 +57,8 @@ fn bench(c: &mut Criterion) {
     let many = dir.path().join("many");
     std::fs::create_dir_all(&one).expect("mkdir");
     std::fs::create_dir_all(&many).expect("mkdir");
-    for f in ["rig.ini"] {
-        std::fs::copy(db.join(f), one.join(f)).expect("copy");
-        std::fs::copy(db.join(f), many.join(f)).expect("copy");
-    }
+    std::fs::copy(db.join("rig.ini"), one.join("rig.ini")).expect("copy");
+    std::fs::copy(db.join("rig.ini"), many.join("rig.ini")).expect("copy");
     for ext in ["left.png", "right.png", "asf"] {
         let src = faces.join(format!("s00_neutral.{ext}"));
         std::fs::copy(&src, one.join(format!("s00_neutral.{ext}"))).expect("copy");
