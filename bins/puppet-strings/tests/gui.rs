@@ -153,6 +153,31 @@ fn mirroring_from_the_keyboard_and_reselecting_from_the_list() {
         "{}",
         h.state().message
     );
+    // Every right-side string by mirroring its left partner from the window (made
+    // current, then M; the list is scrolled, so it is selected in the state):
+    // data/puppet/head.strings' right-side vertices.
+    let partner = scheme.mirror().unwrap();
+    let mut mirrored = 0;
+    for (i, &j) in partner.iter().enumerate() {
+        let name = scheme.point_name(i).unwrap().to_string();
+        if j == i || !name.contains("right") || i == right {
+            continue;
+        }
+        h.state_mut().editor.tie(j, want.vertices[j]).unwrap();
+        h.run();
+        h.state_mut().editor.select(i).unwrap();
+        h.run();
+        h.key_press(egui::Key::M);
+        h.run();
+        assert_eq!(
+            h.state().editor.tied()[i],
+            Some(want.vertices[i]),
+            "{name}: {}",
+            h.state().message
+        );
+        mirrored += 1;
+    }
+    assert!(mirrored >= 14, "{mirrored} right-side strings mirrored");
     // A click beside the head hits nothing and changes nothing.
     let r = h.state().view_rect.unwrap();
     let before = h.state().editor.tied().to_vec();
@@ -304,4 +329,99 @@ fn a_synthetic_expression_poses_the_puppet_and_the_window_matches_its_snapshot()
             "snapshot skipped: no graphics adapter (apt-get install mesa-vulkan-drivers libvulkan1)"
         );
     }
+}
+
+/// The ICT head (from ../shared; skipped with a note without it), through the window:
+/// clicking where each string of `ict-facekit.strings` is drawn ties that vertex, or one
+/// within 0.1 mm of it (the lips' coincident pairs, and the eyelid margins' vertex pairs
+/// 0.06 mm apart, a fifth of a screen pixel at this zoom: the window cannot tell them
+/// apart and either pulls the same skin); a click over a vertex at the back of the head
+/// ties the face in front of it.
+#[test]
+fn clicking_the_ict_heads_landmarks_in_the_window_ties_the_strings_files_vertices() {
+    unsafe_xdg();
+    let Some(obj) = facecap_core::shared::shared_path("ict-facekit/generic_neutral_mesh.obj")
+    else {
+        eprintln!("skipped: ../shared/data/ict-facekit is missing");
+        return;
+    };
+    let mut mesh = TriMesh::load_obj(&obj).unwrap();
+    facecap_puppet::arkit::hide_ict_shells(&mut mesh);
+    let want = Strings::read(puppet_dir().join("ict-facekit.strings")).unwrap();
+    let mut editor = StringEditor::new(mesh.clone(), Scheme::builtin("facecap-sparse").unwrap());
+    editor.skip_eyes_and_teeth();
+    let app = App::new(editor, PathBuf::from("unused"), None, Vec::new());
+    let mut h = Harness::builder()
+        .with_size(egui::vec2(1000.0, 700.0))
+        .build_ui_state(|ui, app: &mut App| app.show(ui), app);
+    h.run();
+    // Framed on the whole head: frame on the face (as F does once strings exist).
+    for (i, &v) in want.vertices.iter().enumerate() {
+        h.state_mut().editor.tie(i, v).unwrap();
+    }
+    h.state_mut().frame_view();
+    h.run();
+    for i in 0..want.vertices.len() {
+        h.state_mut().editor.clear(i).unwrap();
+    }
+    h.state_mut().editor.select(0).unwrap();
+    h.run();
+    let mut same = 0;
+    for (i, &v) in want.vertices.iter().enumerate() {
+        assert_eq!(h.state().editor.current(), i);
+        click_vertex(&mut h, v);
+        let got = h.state().editor.tied()[i].expect("tied");
+        let d = (mesh.positions[got as usize] - mesh.positions[v as usize]).norm();
+        assert!(
+            d < 0.1,
+            "{}: vertex {v} wanted, {got} tied, {d} mm apart",
+            h.state().editor.name(i)
+        );
+        if got != v {
+            eprintln!(
+                "{}: {got} for {v}, {d:.3} mm apart",
+                h.state().editor.name(i)
+            );
+        }
+        same += usize::from(got == v);
+    }
+    eprintln!(
+        "ICT head through the window: {same} of 36 the file's vertex, the rest within 0.1 mm"
+    );
+    // The vertex of the back of the head nearest the face's middle, clicked where it
+    // projects: the face in front wins.
+    let pts: Vec<_> = want
+        .vertices
+        .iter()
+        .map(|&v| mesh.positions[v as usize])
+        .collect();
+    let centre = pts.iter().sum::<nalgebra::Vector3<f64>>() / pts.len() as f64;
+    let (zmin, zmax) = mesh
+        .positions
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p.z), b.max(p.z))
+        });
+    let back = mesh
+        .positions
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| p.z < zmin + 0.1 * (zmax - zmin))
+        .min_by(|a, b| {
+            let d =
+                |p: &nalgebra::Vector3<f64>| (p.x - centre.x).powi(2) + (p.y - centre.y).powi(2);
+            d(a.1).total_cmp(&d(b.1))
+        })
+        .map(|(i, _)| i as u32)
+        .unwrap();
+    h.state_mut().editor.select(0).unwrap();
+    click_vertex(&mut h, back);
+    let got = h.state().editor.tied()[0].unwrap();
+    assert_ne!(got, back);
+    assert!(
+        mesh.positions[got as usize].z > centre.z - 0.1 * (zmax - zmin),
+        "tied {got} at z {} for the back vertex {back} at z {}",
+        mesh.positions[got as usize].z,
+        mesh.positions[back as usize].z
+    );
 }
