@@ -122,6 +122,11 @@ fn colour(p: &Placed) -> egui::Color32 {
     }
 }
 
+/// The first landmark not placed (the first when all are).
+fn first_unplaced(s: &PairSession) -> usize {
+    s.points().iter().position(Option::is_none).unwrap_or(0)
+}
+
 /// Whether a landmark wants review: not set by hand and not a reliable match.
 pub fn flagged(p: &Placed) -> bool {
     let reliable = p.matched.is_accepted() && p.matched.confidence >= RELIABLE_CONFIDENCE;
@@ -206,12 +211,7 @@ impl App {
         self.saved = 0;
         match self.load_pair(i) {
             Ok((open, note)) => {
-                self.current = open
-                    .session
-                    .points()
-                    .iter()
-                    .position(Option::is_none)
-                    .unwrap_or(0);
+                self.current = first_unplaced(&open.session);
                 self.open = Some(open);
                 self.message = note;
                 let auto = self.folder.file(i, "autosave.json");
@@ -339,12 +339,7 @@ impl App {
                     let _ = s.set_outline(&outline);
                 }
                 o.session = s;
-                self.current = o
-                    .session
-                    .points()
-                    .iter()
-                    .position(Option::is_none)
-                    .unwrap_or(0);
+                self.current = first_unplaced(&o.session);
                 self.edits += 1;
                 self.autosaved = self.edits;
                 self.message = "unsaved changes recovered".into();

@@ -81,6 +81,70 @@ pub fn write_atomic_unsynced(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     write_atomic_inner(path, false, |w| w.write_all(bytes))
 }
 
+/// Writes several files as one: every file's content is written (and flushed to the
+/// disk) to its temporary file first, and only when all are written are they renamed
+/// into place, so that a failure while writing (a full disk, a folder that cannot be
+/// written) changes none of them. The renames themselves follow one another; a device,
+/// FIFO or socket destination is written through in that second step.
+pub fn write_atomic_all(files: &[(&Path, &[u8])]) -> std::io::Result<()> {
+    let mut staged: Vec<(PathBuf, Option<PathBuf>, &[u8])> = Vec::new();
+    let cleanup = |staged: &[(PathBuf, Option<PathBuf>, &[u8])]| {
+        for (_, tmp, _) in staged {
+            if let Some(t) = tmp {
+                let _ = std::fs::remove_file(t);
+            }
+        }
+    };
+    for &(path, bytes) in files {
+        let result = (|| match destination(path)? {
+            Destination::Special(p) => Ok((p, None)),
+            Destination::File(p) => {
+                clean_stale_temp_files(p.parent());
+                let tmp = temp_path_for(&p);
+                let written = (|| {
+                    let mut file = std::fs::File::create(&tmp)?;
+                    file.write_all(bytes)?;
+                    file.sync_all()
+                })();
+                match written {
+                    Ok(()) => Ok((p, Some(tmp))),
+                    Err(e) => {
+                        let _ = std::fs::remove_file(&tmp);
+                        Err(e)
+                    }
+                }
+            }
+        })();
+        match result {
+            Ok((p, tmp)) => staged.push((p, tmp, bytes)),
+            Err(e) => {
+                cleanup(&staged);
+                return Err(std::io::Error::new(
+                    e.kind(),
+                    format!("{}: {e}", path.display()),
+                ));
+            }
+        }
+    }
+    for (k, (p, tmp, bytes)) in staged.iter().enumerate() {
+        let done = match tmp {
+            Some(t) => std::fs::rename(t, p),
+            None => std::fs::OpenOptions::new()
+                .write(true)
+                .open(p)
+                .and_then(|mut f| f.write_all(bytes)),
+        };
+        if let Err(e) = done {
+            cleanup(&staged[k..]);
+            return Err(std::io::Error::new(
+                e.kind(),
+                format!("{}: {e}", p.display()),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Writes a file atomically through a writer callback.
 ///
 /// The callback writes the whole content; if it fails, the temporary file is removed and
@@ -254,6 +318,27 @@ fn clean_stale_temp_files(dir: Option<&Path>) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn several_files_are_written_all_or_none() {
+        let dir = tempfile::tempdir().unwrap();
+        let (a, b) = (dir.path().join("a.txt"), dir.path().join("b.txt"));
+        std::fs::write(&a, b"old a").unwrap();
+        std::fs::write(&b, b"old b").unwrap();
+        // The second destination cannot be written (a folder stands there): neither
+        // file changes and no temporary file is left.
+        let blocked = dir.path().join("c");
+        std::fs::create_dir(&blocked).unwrap();
+        let r = write_atomic_all(&[(&a, b"new a"), (&blocked, b"x"), (&b, b"new b")]);
+        assert!(r.unwrap_err().to_string().contains("c"));
+        assert_eq!(std::fs::read(&a).unwrap(), b"old a");
+        assert_eq!(std::fs::read(&b).unwrap(), b"old b");
+        let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+        assert_eq!(left.len(), 3, "{left:?}");
+        write_atomic_all(&[(&a, b"new a"), (&b, b"new b")]).unwrap();
+        assert_eq!(std::fs::read(&a).unwrap(), b"new a");
+        assert_eq!(std::fs::read(&b).unwrap(), b"new b");
+    }
 
     #[test]
     fn failed_write_leaves_nothing() {

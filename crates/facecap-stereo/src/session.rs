@@ -397,8 +397,7 @@ impl<'a> PairSession<'a> {
     /// Writes `<stem>.asf` (the left landmarks, relative, host image `left_image`),
     /// `<stem>.asf3d` (the training shape, host image relative to its folder, as the batch
     /// tool writes it) and `<stem>.matches.json` (per landmark its match, confidence and
-    /// whether it was set by hand) into `dir`, each atomically; nothing when the shape
-    /// cannot be made.
+    /// whether it was set by hand) into `dir`, all three or none.
     pub fn save(&self, dir: &Path, stem: &str, left_image: &Path) -> Result<(), SessionError> {
         let mut s3 = self.training_shape()?;
         let s = self.annotator.rig.image_size;
@@ -415,8 +414,9 @@ impl<'a> PairSession<'a> {
         let s2 = s2
             .lift(None)
             .map_err(|e| SessionError::Invalid(e.to_string()))?;
-        // Every text made before any file is written: a shape that cannot be written
-        // leaves no file changed.
+        // Every text made before any file is written, and the three written as one
+        // (`write_atomic_all`): a shape that cannot be made or a file that cannot be
+        // written leaves all three as they were.
         let files = [
             (
                 dir.join(format!("{stem}.asf3d")),
@@ -431,10 +431,12 @@ impl<'a> PairSession<'a> {
                 format!("{matches:#}\n"),
             ),
         ];
-        for (path, text) in &files {
-            facecap_core::fsutil::write_atomic(path, text.as_bytes())
-                .map_err(facecap_core::fsutil::FileError::at(path))?;
-        }
+        let all: Vec<(&Path, &[u8])> = files
+            .iter()
+            .map(|(p, t)| (p.as_path(), t.as_bytes()))
+            .collect();
+        facecap_core::fsutil::write_atomic_all(&all)
+            .map_err(facecap_core::fsutil::FileError::at(dir))?;
         Ok(())
     }
 
