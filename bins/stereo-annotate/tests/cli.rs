@@ -228,3 +228,42 @@ fn fill_from_prior_completes_a_pair_with_an_unmatched_landmark() {
     );
     assert!(!r.success());
 }
+
+/// `gui` says in one line what is missing before it opens a window: the calibration, the
+/// pairs, the display (on a machine without one: use xvfb-run).
+#[test]
+fn gui_says_what_is_missing_before_opening_a_window() {
+    let d = tempfile::tempdir().unwrap();
+    let dir = d.path().join("pairs");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut cmd = bin();
+    cmd.current_dir(d.path())
+        .args(["gui", "pairs"])
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY");
+    let r = ran(&mut cmd);
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert!(
+        r.stderr.contains("no calibration") && r.stderr.contains("--calib"),
+        "{}",
+        r.stderr
+    );
+    facecap_camera::write_rig(&dir.join("rig.ini"), &unrectified_rig()).unwrap();
+    let r = ran(&mut cmd);
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert!(r.stderr.contains("no stereo pairs"), "{}", r.stderr);
+    make_pair(&dir, "face", 600.0, true);
+    let r = ran(&mut cmd);
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert!(
+        r.stderr.contains("no display") && r.stderr.contains("xvfb-run"),
+        "{}",
+        r.stderr
+    );
+    assert_eq!(r.stderr.lines().count(), 1, "{}", r.stderr);
+    let r = ran(bin()
+        .current_dir(d.path())
+        .args(["gui", "pairs", "--scheme", "nope"]));
+    assert_eq!(r.code, Some(2));
+    assert!(r.stderr.contains("nope"), "{}", r.stderr);
+}
