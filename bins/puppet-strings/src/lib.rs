@@ -105,6 +105,10 @@ pub struct App {
     /// frame, and the strings it was bound with: made once per set of strings, not per
     /// frame shown.
     bound: Option<(Vec<Option<u32>>, Puppet, Animator)>,
+    /// The panels are not filled: the window's clear colour is their background (set by
+    /// the binary, which clears with `visuals.panel_fill`; a software renderer pays for
+    /// every filled pixel, the clear is nearly free).
+    pub cleared_background: bool,
 }
 
 impl App {
@@ -136,6 +140,7 @@ impl App {
             preview_index: None,
             posed: None,
             bound: None,
+            cleared_background: false,
         };
         app.frame_view();
         app
@@ -158,6 +163,13 @@ impl App {
         }
         self.pan = Vector3::zeros();
         self.zoom = 1.0;
+        self.stale = true;
+    }
+
+    /// Turns the orbit camera by `yaw` and `pitch` degrees (pitch kept within 85).
+    pub fn orbit(&mut self, yaw: f64, pitch: f64) {
+        self.yaw -= yaw;
+        self.pitch = (self.pitch + pitch).clamp(-85.0, 85.0);
         self.stale = true;
     }
 
@@ -254,8 +266,12 @@ impl App {
         }
     }
 
+    /// After an edit of the strings: the mesh image is made again only when it shows a
+    /// pose the strings make (the markers are painted over it every frame).
     fn edited(&mut self) {
-        self.stale = true;
+        if self.preview_index.is_some() {
+            self.stale = true;
+        }
         self.posed = None;
     }
 
@@ -534,10 +550,17 @@ impl App {
     pub fn show(&mut self, ui: &mut egui::Ui) {
         let ctx = ui.ctx().clone();
         self.keys(&ctx);
+        let mut side = egui::Frame::side_top_panel(ui.style());
+        let mut central = egui::Frame::central_panel(ui.style());
+        if self.cleared_background {
+            side = side.fill(egui::Color32::TRANSPARENT);
+            central = central.fill(egui::Color32::TRANSPARENT);
+        }
         egui::Panel::left("strings")
             .default_size(260.0)
+            .frame(side)
             .show(ui, |ui| self.side_panel(ui));
-        egui::CentralPanel::default().show(ui, |ui| {
+        egui::CentralPanel::default().frame(central).show(ui, |ui| {
             let size = ui.available_size();
             let (rect, response) = ui.allocate_exact_size(size, egui::Sense::click_and_drag());
             self.view_rect = Some(rect);
@@ -554,9 +577,7 @@ impl App {
             }
             if response.dragged_by(egui::PointerButton::Primary) {
                 let d = response.drag_delta();
-                self.yaw -= 0.4 * d.x as f64;
-                self.pitch = (self.pitch + 0.4 * d.y as f64).clamp(-85.0, 85.0);
-                self.stale = true;
+                self.orbit(0.4 * d.x as f64, 0.4 * d.y as f64);
             }
             if response.dragged_by(egui::PointerButton::Secondary)
                 || response.dragged_by(egui::PointerButton::Middle)

@@ -51,6 +51,14 @@ struct Cli {
     /// Window size, WxH.
     #[arg(long, default_value = "1200x800")]
     size: String,
+    /// What draws the window: wgpu on a GPU, OpenGL (Mesa's llvmpipe) without one
+    /// (auto), or as chosen.
+    #[arg(long, default_value = "auto", value_name = "auto|wgpu|gl")]
+    renderer: facecap_render::WindowRenderer,
+    /// Benchmark: redraw this many frames as fast as possible (the mesh turning), print
+    /// the time a frame took and close (BENCHMARKS.md).
+    #[arg(long, value_name = "N", hide = true)]
+    bench_frames: Option<u32>,
 }
 
 fn main() -> std::process::ExitCode {
@@ -128,29 +136,96 @@ fn run(cli: Cli) -> Result<()> {
         .mesh
         .file_name()
         .map(|n| n.to_string_lossy().into_owned());
-    let app = puppet_strings::App::new(editor, out, mesh_name, preview);
-    let options = eframe::NativeOptions {
-        viewport: egui::ViewportBuilder::default()
-            .with_inner_size([ww as f32, wh as f32])
-            .with_title(format!("puppet-strings: {}", cli.mesh.display())),
-        ..Default::default()
+    let renderer = cli.renderer.resolve();
+    let bench_frames = cli.bench_frames;
+    let title = format!("puppet-strings: {}", cli.mesh.display());
+    let run = |renderer: facecap_render::WindowRenderer,
+               app: puppet_strings::App|
+     -> std::result::Result<(), eframe::Error> {
+        let options = eframe::NativeOptions {
+            viewport: egui::ViewportBuilder::default()
+                .with_inner_size([ww as f32, wh as f32])
+                .with_title(title.clone()),
+            renderer: match renderer {
+                facecap_render::WindowRenderer::Gl => eframe::Renderer::Glow,
+                _ => eframe::Renderer::Wgpu,
+            },
+            // No gradients to band: dithering only costs a software renderer.
+            dithering: false,
+            ..Default::default()
+        };
+        eframe::run_native(
+            "puppet-strings",
+            options,
+            Box::new(move |_cc| {
+                let mut app = app;
+                app.cleared_background = true;
+                Ok(Box::new(Window {
+                    app,
+                    bench: bench_frames.map(|n| (n, 0, None)),
+                }))
+            }),
+        )
     };
-    eframe::run_native(
-        "puppet-strings",
-        options,
-        Box::new(move |_cc| Ok(Box::new(Window(app)))),
-    )
-    .map_err(|e| {
+    let app = puppet_strings::App::new(
+        editor.clone(),
+        out.clone(),
+        mesh_name.clone(),
+        preview.clone(),
+    );
+    let result = match run(renderer, app) {
+        // Without OpenGL (auto chose it), wgpu: slow on lavapipe, but it draws.
+        Err(e)
+            if cli.renderer == facecap_render::WindowRenderer::Auto
+                && renderer == facecap_render::WindowRenderer::Gl =>
+        {
+            eprintln!("OpenGL did not start ({e}); drawing with wgpu");
+            run(
+                facecap_render::WindowRenderer::Wgpu,
+                puppet_strings::App::new(editor, out, mesh_name, preview),
+            )
+        }
+        r => r,
+    };
+    result.map_err(|e| {
         anyhow::anyhow!(
-            "cannot open the window: {e} (a Vulkan driver is needed: on Linux without a GPU, Mesa's lavapipe: apt-get install mesa-vulkan-drivers libvulkan1)"
+            "cannot open the window: {e} (a graphics driver is needed: on Linux without a GPU, Mesa's llvmpipe and lavapipe: apt-get install libgl1-mesa-dri libegl1 mesa-vulkan-drivers libvulkan1)"
         )
     })
 }
 
-struct Window(puppet_strings::App);
+struct Window {
+    app: puppet_strings::App,
+    /// `--bench-frames`: frames wanted, frames drawn, when the timing started.
+    bench: Option<(u32, u32, Option<std::time::Instant>)>,
+}
 
 impl eframe::App for Window {
+    fn clear_color(&self, visuals: &egui::Visuals) -> [f32; 4] {
+        visuals.panel_fill.to_normalized_gamma_f32()
+    }
+
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
-        self.0.show(ui);
+        self.app.show(ui);
+        if let Some((n, done, start)) = &mut self.bench {
+            // The first frames (fonts, the renderer) are not timed; then the mesh turns a
+            // degree a frame, so that every frame is rendered anew, as while orbiting.
+            if *done == 10 {
+                *start = Some(std::time::Instant::now());
+            }
+            *done += 1;
+            self.app.orbit(1.0, 0.0);
+            if let Some(t) = start
+                && *done == *n + 10
+            {
+                let ms = t.elapsed().as_secs_f64() * 1e3 / *n as f64;
+                println!(
+                    "{n} frames: {ms:.2} ms a frame ({:.0} frames a second)",
+                    1e3 / ms
+                );
+                ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
+            }
+            ui.ctx().request_repaint();
+        }
     }
 }

@@ -118,6 +118,11 @@ pub struct GuiArgs {
     #[arg(long, default_value = "1400x800")]
     pub size: String,
 
+    /// What draws the window: wgpu on a GPU, OpenGL (Mesa's llvmpipe) without one
+    /// (auto), or as chosen.
+    #[arg(long, default_value = "auto", value_name = "auto|wgpu|gl")]
+    pub renderer: facecap_render::WindowRenderer,
+
     /// Benchmark: redraw this many frames as fast as possible (the 3D view turning),
     /// print the time a frame took and close (BENCHMARKS.md).
     #[arg(long, value_name = "N", hide = true)]

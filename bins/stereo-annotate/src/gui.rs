@@ -104,6 +104,9 @@ pub struct App {
     template: Option<Option<Template>>,
     /// The left points (original pixels) of the last pair closed with points.
     previous: Option<Vec<Option<Vector2<f64>>>>,
+    /// The panels are not filled: the window's clear colour is their background (set
+    /// by the binary, which clears with `visuals.panel_fill`).
+    pub cleared_background: bool,
 }
 
 /// A landmark's colour: set by hand (blue), reliable (green), accepted but weak (yellow),
@@ -167,6 +170,7 @@ impl App {
             zoom3d: 1.0,
             template: None,
             previous: None,
+            cleared_background: false,
         };
         app.open_pair(0);
         app
@@ -1344,7 +1348,6 @@ impl App {
         }
         // Drawing.
         let painter = ui.painter_at(rect);
-        painter.rect_filled(rect, 0.0, egui::Color32::from_gray(12));
         let Some(o) = &self.open else {
             painter.text(
                 rect.center(),
@@ -1436,17 +1439,32 @@ impl App {
         let ctx = ui.ctx().clone();
         self.keys(&ctx);
         self.ensure_textures(&ctx);
+        // With `cleared_background` the panels' fill is the window's clear colour (a
+        // software renderer pays for every filled pixel; the clear is nearly free).
+        let side = |ui: &egui::Ui, cleared: bool| {
+            let f = egui::Frame::side_top_panel(ui.style());
+            if cleared {
+                f.fill(egui::Color32::TRANSPARENT)
+            } else {
+                f
+            }
+        };
+        let cleared = self.cleared_background;
         egui::Panel::left("pairs")
             .default_size(200.0)
+            .frame(side(ui, cleared))
             .show(ui, |ui| self.pair_list(ui));
         egui::Panel::right("tools")
             .default_size(300.0)
+            .frame(side(ui, cleared))
             .show(ui, |ui| {
                 egui::ScrollArea::vertical().show(ui, |ui| self.tools(ui));
             });
-        egui::Panel::bottom("message").show(ui, |ui| {
-            ui.label(&self.message);
-        });
+        egui::Panel::bottom("message")
+            .frame(side(ui, cleared))
+            .show(ui, |ui| {
+                ui.label(&self.message);
+            });
         if self.recover.is_some() {
             egui::Panel::top("recover").show(ui, |ui| {
                 ui.horizontal(|ui| {
@@ -1460,7 +1478,13 @@ impl App {
                 });
             });
         }
-        egui::CentralPanel::default().show(ui, |ui| {
+        // The views' dark background is the panel's fill (drawn once, not per view).
+        let central = egui::Frame::central_panel(ui.style()).fill(if cleared {
+            egui::Color32::TRANSPARENT
+        } else {
+            egui::Color32::from_gray(12)
+        });
+        egui::CentralPanel::default().frame(central).show(ui, |ui| {
             let full = ui.available_rect_before_wrap();
             let gap = 6.0;
             let w = (full.width() - gap) * 0.5;

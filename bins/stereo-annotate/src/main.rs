@@ -86,26 +86,55 @@ fn gui(a: &GuiArgs) -> Result<()> {
         );
     }
     let title = format!("stereo-annotate: {}", a.folder.display());
-    let app = stereo_annotate::gui::App::new(folder, ann, scheme, model);
-    let options = eframe::NativeOptions {
-        viewport: egui::ViewportBuilder::default()
-            .with_inner_size([ww as f32, wh as f32])
-            .with_title(title),
-        ..Default::default()
+    let renderer = a.renderer.resolve();
+    let run = |renderer: facecap_render::WindowRenderer,
+               app: stereo_annotate::gui::App|
+     -> std::result::Result<(), eframe::Error> {
+        let options = eframe::NativeOptions {
+            viewport: egui::ViewportBuilder::default()
+                .with_inner_size([ww as f32, wh as f32])
+                .with_title(title.clone()),
+            renderer: match renderer {
+                facecap_render::WindowRenderer::Gl => eframe::Renderer::Glow,
+                _ => eframe::Renderer::Wgpu,
+            },
+            // No gradients to band: dithering only costs a software renderer.
+            dithering: false,
+            ..Default::default()
+        };
+        let bench = a.bench_frames.map(|n| (n, 0, None));
+        eframe::run_native(
+            "stereo-annotate",
+            options,
+            Box::new(move |_cc| {
+                let mut app = app;
+                app.cleared_background = true;
+                Ok(Box::new(Window { app, bench }))
+            }),
+        )
     };
-    eframe::run_native(
-        "stereo-annotate",
-        options,
-        Box::new(move |_cc| {
-            Ok(Box::new(Window {
-                app,
-                bench: a.bench_frames.map(|n| (n, 0, None)),
-            }))
-        }),
-    )
-    .map_err(|e| {
+    let app = stereo_annotate::gui::App::new(folder.clone(), ann.clone(), scheme.clone(), model);
+    let result = match run(renderer, app) {
+        // Without OpenGL (auto chose it), wgpu: slow on lavapipe, but it draws.
+        Err(e)
+            if a.renderer == facecap_render::WindowRenderer::Auto
+                && renderer == facecap_render::WindowRenderer::Gl =>
+        {
+            eprintln!("OpenGL did not start ({e}); drawing with wgpu");
+            let model = match &a.model {
+                Some(m) => Some(facecap_aam::AamModel::load(m)?),
+                None => None,
+            };
+            run(
+                facecap_render::WindowRenderer::Wgpu,
+                stereo_annotate::gui::App::new(folder, ann, scheme, model),
+            )
+        }
+        r => r,
+    };
+    result.map_err(|e| {
         anyhow::anyhow!(
-            "cannot open the window: {e} (a Vulkan driver is needed: on Linux without a GPU, Mesa's lavapipe: apt-get install mesa-vulkan-drivers libvulkan1)"
+            "cannot open the window: {e} (a graphics driver is needed: on Linux without a GPU, Mesa's llvmpipe and lavapipe: apt-get install libgl1-mesa-dri libegl1 mesa-vulkan-drivers libvulkan1)"
         )
     })
 }
@@ -117,6 +146,10 @@ struct Window {
 }
 
 impl eframe::App for Window {
+    fn clear_color(&self, visuals: &eframe::egui::Visuals) -> [f32; 4] {
+        visuals.panel_fill.to_normalized_gamma_f32()
+    }
+
     fn ui(&mut self, ui: &mut eframe::egui::Ui, _frame: &mut eframe::Frame) {
         self.app.show(ui);
         if let Some((n, done, start)) = &mut self.bench {

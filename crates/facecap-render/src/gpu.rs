@@ -196,6 +196,23 @@ pub fn vulkan_instance() -> wgpu::Instance {
     wgpu::Instance::new(desc)
 }
 
+/// The Vulkan adapter wgpu would use, when it is a hardware one (a GPU): its name;
+/// `None` with no adapter or with a software one (Mesa's lavapipe). A window chooses its
+/// renderer by this: egui's wgpu pipeline is slow on lavapipe (BENCHMARKS.md), its OpenGL
+/// one on Mesa's llvmpipe is not.
+pub fn hardware_adapter() -> Option<String> {
+    let instance = vulkan_instance();
+    let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+        power_preference: wgpu::PowerPreference::HighPerformance,
+        force_fallback_adapter: false,
+        compatible_surface: None,
+        apply_limit_buckets: false,
+    }))
+    .ok()?;
+    let info = adapter.get_info();
+    (info.device_type != wgpu::DeviceType::Cpu).then_some(info.name)
+}
+
 fn request_device(
     instance: &wgpu::Instance,
     surface: Option<&wgpu::Surface<'_>>,

@@ -76,7 +76,7 @@ pub const COLOUR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSr
 /// Multisampling of the offscreen frames.
 pub const SAMPLES: u32 = 4;
 
-pub use gpu::vulkan_instance;
+pub use gpu::{hardware_adapter, vulkan_instance};
 
 pub(crate) fn check_samples_and_size(
     samples: u32,
@@ -113,6 +113,40 @@ pub enum BackendChoice {
     Auto,
     Gpu,
     Cpu,
+}
+
+/// What draws an egui window (`--renderer` of the GUIs): egui's wgpu renderer, its OpenGL
+/// one, or `Auto`: wgpu on a hardware adapter, OpenGL without one (egui's wgpu pipeline
+/// fills about 7 million pixels a second on lavapipe, a tenth of a second for a
+/// 1400x800 window, where its OpenGL one on Mesa's llvmpipe takes 10 ms; BENCHMARKS.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WindowRenderer {
+    Auto,
+    Wgpu,
+    Gl,
+}
+
+impl WindowRenderer {
+    /// `Auto` decided (the Vulkan adapter is looked at); the others as they are.
+    pub fn resolve(self) -> WindowRenderer {
+        match self {
+            WindowRenderer::Auto if hardware_adapter().is_some() => WindowRenderer::Wgpu,
+            WindowRenderer::Auto => WindowRenderer::Gl,
+            other => other,
+        }
+    }
+}
+
+impl std::str::FromStr for WindowRenderer {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "auto" => Ok(WindowRenderer::Auto),
+            "wgpu" => Ok(WindowRenderer::Wgpu),
+            "gl" => Ok(WindowRenderer::Gl),
+            _ => Err(format!("'{s}': expected auto, wgpu or gl")),
+        }
+    }
 }
 
 impl std::str::FromStr for BackendChoice {
