@@ -42,6 +42,16 @@ pub enum Progress {
 }
 
 impl Progress {
+    /// Its place in [`AnnotationFolder::summary`]'s counts.
+    pub fn index(self) -> usize {
+        match self {
+            Progress::Annotated => 0,
+            Progress::Partly => 1,
+            Progress::NotStarted => 2,
+            Progress::Broken => 3,
+        }
+    }
+
     /// The mark the pair list shows.
     pub fn mark(self) -> &'static str {
         match self {
@@ -195,12 +205,7 @@ impl AnnotationFolder {
     pub fn summary(&self) -> [usize; 4] {
         let mut n = [0; 4];
         for i in 0..self.pairs.len() {
-            n[match self.progress(i) {
-                Progress::Annotated => 0,
-                Progress::Partly => 1,
-                Progress::NotStarted => 2,
-                Progress::Broken => 3,
-            }] += 1;
+            n[self.progress(i).index()] += 1;
         }
         n
     }

@@ -31,7 +31,7 @@ use facecap_stereo::session::{PairSession, Placed};
 use nalgebra::{Vector2, Vector3};
 
 use crate::assist::{Template, aam_start};
-use crate::folder::AnnotationFolder;
+use crate::folder::{AnnotationFolder, Progress};
 
 /// Which image a point is in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -107,6 +107,8 @@ pub struct App {
     /// The panels are not filled: the window's clear colour is their background (set
     /// by the binary, which clears with `visuals.panel_fill`).
     pub cleared_background: bool,
+    /// Each pair's progress, as last looked at.
+    progress: Vec<Progress>,
 }
 
 /// A landmark's colour: set by hand (blue), reliable (green), accepted but weak (yellow),
@@ -171,7 +173,9 @@ impl App {
             template: None,
             previous: None,
             cleared_background: false,
+            progress: Vec::new(),
         };
+        app.refresh_progress(None);
         app.open_pair(0);
         app
     }
@@ -207,6 +211,7 @@ impl App {
             return;
         }
         self.close_pair();
+        self.refresh_progress(Some(i));
         self.selected = i;
         self.fit_pending = true;
         self.recover = None;
@@ -362,6 +367,8 @@ impl App {
                 Ok(()) => "unsaved changes discarded".into(),
                 Err(e) => format!("{}: {e}", f.display()),
             };
+            let i = o.index;
+            self.refresh_progress(Some(i));
         }
     }
 
@@ -396,8 +403,12 @@ impl App {
                 )
             })
         };
+        let index = o.index;
         match res {
-            Ok(()) => self.autosaved = self.edits,
+            Ok(()) => {
+                self.autosaved = self.edits;
+                self.refresh_progress(Some(index));
+            }
             Err(e) => {
                 self.message = format!(
                     "{} (autosave failed: {}: {e}; the changes are kept while the window is open)",
@@ -604,6 +615,8 @@ impl App {
                 let _ = std::fs::remove_file(f);
                 self.autosaved = self.edits;
                 self.template = None;
+                let i = o.index;
+                self.refresh_progress(Some(i));
             }
             Err(e) => self.message = format!("not saved: {e}"),
         }
@@ -910,8 +923,33 @@ impl App {
         }
     }
 
+    /// Pair `i`'s progress as last looked at (the files are looked at again when the
+    /// pair is opened, saved or autosaved, not every frame: 500 pairs are 2500 file
+    /// lookups).
+    pub fn progress(&self, i: usize) -> Progress {
+        self.progress
+            .get(i)
+            .copied()
+            .unwrap_or(Progress::NotStarted)
+    }
+
+    fn refresh_progress(&mut self, i: Option<usize>) {
+        match i {
+            Some(i) if i < self.progress.len() => self.progress[i] = self.folder.progress(i),
+            _ => {
+                self.progress = (0..self.folder.pairs.len())
+                    .map(|k| self.folder.progress(k))
+                    .collect()
+            }
+        }
+    }
+
     fn pair_list(&mut self, ui: &mut egui::Ui) {
-        let [a, p, n, b] = self.folder.summary();
+        let mut counts = [0; 4];
+        for p in &self.progress {
+            counts[p.index()] += 1;
+        }
+        let [a, p, n, b] = counts;
         ui.heading("Pairs");
         ui.label(format!(
             "{} pairs: {a} annotated, {p} partly, {n} not started{}",
@@ -930,11 +968,7 @@ impl App {
             self.folder.pairs.len(),
             |ui, rows| {
                 for i in rows {
-                    let text = format!(
-                        "{} {}",
-                        self.folder.progress(i).mark(),
-                        self.folder.pairs[i].stem
-                    );
+                    let text = format!("{} {}", self.progress(i).mark(), self.folder.pairs[i].stem);
                     if ui.selectable_label(i == self.selected, text).clicked() {
                         open = Some(i);
                     }

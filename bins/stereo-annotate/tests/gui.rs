@@ -276,6 +276,10 @@ fn an_autosave_is_offered_and_recovered_and_pairs_start_from_earlier_ones() {
         h.state().folder.progress(0),
         stereo_annotate::folder::Progress::Partly
     );
+    assert_eq!(
+        h.state().progress(0),
+        stereo_annotate::folder::Progress::Partly
+    );
     button(&mut h, "Recover");
     let session = |h: &Harness<'_, App>| h.state().open.as_ref().unwrap().session.clone();
     assert_eq!(session(&h).points(), &placed[..]);
@@ -300,6 +304,15 @@ fn an_autosave_is_offered_and_recovered_and_pairs_start_from_earlier_ones() {
     );
     assert!(!out.join(format!("{}.autosave.json", stems[0])).exists());
     assert_eq!(h.state().folder.summary(), [1, 0, 1, 0]);
+    // The pair list's marks follow (looked at on save, autosave and open, not per frame).
+    assert_eq!(
+        h.state().progress(0),
+        stereo_annotate::folder::Progress::Annotated
+    );
+    assert_eq!(
+        h.state().progress(1),
+        stereo_annotate::folder::Progress::NotStarted
+    );
 
     // The second pair (another expression): two clicks on the outer eye corners and the
     // folder's template places the rest near the truth.
