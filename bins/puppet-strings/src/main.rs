@@ -127,105 +127,40 @@ fn run(cli: Cli) -> Result<()> {
             .collect::<Result<Vec<_>>>()?;
         preview = puppet_strings::synthetic_frames(editor.scheme(), &exprs)?;
     }
-    if std::env::var_os("DISPLAY").is_none() && std::env::var_os("WAYLAND_DISPLAY").is_none() {
-        bail!(
-            "no display: puppet-strings opens a window (on a headless machine run it under Xvfb: xvfb-run puppet-strings ...)"
-        );
-    }
+    facecap_gui::check_display("puppet-strings")?;
     let mesh_name = cli
         .mesh
         .file_name()
         .map(|n| n.to_string_lossy().into_owned());
-    let renderer = cli.renderer.resolve();
-    let bench_frames = cli.bench_frames;
-    let title = format!("puppet-strings: {}", cli.mesh.display());
-    let run = |renderer: facecap_render::WindowRenderer,
-               app: puppet_strings::App|
-     -> std::result::Result<(), eframe::Error> {
-        let options = eframe::NativeOptions {
-            viewport: egui::ViewportBuilder::default()
-                .with_inner_size([ww as f32, wh as f32])
-                .with_title(title.clone()),
-            renderer: match renderer {
-                facecap_render::WindowRenderer::Gl => eframe::Renderer::Glow,
-                _ => eframe::Renderer::Wgpu,
-            },
-            // No gradients to band: dithering only costs a software renderer.
-            dithering: false,
-            ..Default::default()
-        };
-        eframe::run_native(
-            "puppet-strings",
-            options,
-            Box::new(move |_cc| {
-                let mut app = app;
-                app.cleared_background = true;
-                Ok(Box::new(Window {
-                    app,
-                    bench: bench_frames.map(|n| (n, 0, None)),
-                }))
-            }),
-        )
+    let spec = facecap_gui::Spec {
+        name: "puppet-strings",
+        title: format!("puppet-strings: {}", cli.mesh.display()),
+        size: (ww, wh),
+        renderer: cli.renderer,
+        bench_frames: cli.bench_frames,
     };
-    let app = puppet_strings::App::new(
-        editor.clone(),
-        out.clone(),
-        mesh_name.clone(),
-        preview.clone(),
-    );
-    let result = match run(renderer, app) {
-        // Without OpenGL (auto chose it), wgpu: slow on lavapipe, but it draws.
-        Err(e)
-            if cli.renderer == facecap_render::WindowRenderer::Auto
-                && renderer == facecap_render::WindowRenderer::Gl =>
-        {
-            eprintln!("OpenGL did not start ({e}); drawing with wgpu");
-            run(
-                facecap_render::WindowRenderer::Wgpu,
-                puppet_strings::App::new(editor, out, mesh_name, preview),
-            )
-        }
-        r => r,
-    };
-    result.map_err(|e| {
-        anyhow::anyhow!(
-            "cannot open the window: {e} (a graphics driver is needed: on Linux without a GPU, Mesa's llvmpipe and lavapipe: apt-get install libgl1-mesa-dri libegl1 mesa-vulkan-drivers libvulkan1)"
-        )
+    facecap_gui::run(spec, || {
+        Ok(Window(puppet_strings::App::new(
+            editor.clone(),
+            out.clone(),
+            mesh_name.clone(),
+            preview.clone(),
+        )))
     })
 }
 
-struct Window {
-    app: puppet_strings::App,
-    /// `--bench-frames`: frames wanted, frames drawn, when the timing started.
-    bench: Option<(u32, u32, Option<std::time::Instant>)>,
-}
+struct Window(puppet_strings::App);
 
-impl eframe::App for Window {
-    fn clear_color(&self, visuals: &egui::Visuals) -> [f32; 4] {
-        visuals.panel_fill.to_normalized_gamma_f32()
+impl facecap_gui::Window for Window {
+    fn show(&mut self, ui: &mut egui::Ui) {
+        self.0.show(ui);
     }
-
-    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
-        self.app.show(ui);
-        if let Some((n, done, start)) = &mut self.bench {
-            // The first frames (fonts, the renderer) are not timed; then the mesh turns a
-            // degree a frame, so that every frame is rendered anew, as while orbiting.
-            if *done == 10 {
-                *start = Some(std::time::Instant::now());
-            }
-            *done += 1;
-            self.app.orbit(1.0, 0.0);
-            if let Some(t) = start
-                && *done == *n + 10
-            {
-                let ms = t.elapsed().as_secs_f64() * 1e3 / *n as f64;
-                println!(
-                    "{n} frames: {ms:.2} ms a frame ({:.0} frames a second)",
-                    1e3 / ms
-                );
-                ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
-            }
-            ui.ctx().request_repaint();
-        }
+    fn set_cleared_background(&mut self, on: bool) {
+        self.0.cleared_background = on;
+    }
+    fn bench_step(&mut self) {
+        // The mesh turns a degree a frame: every frame is rendered anew, as while
+        // orbiting.
+        self.0.orbit(1.0, 0.0);
     }
 }

@@ -29,7 +29,6 @@ fn main() -> ExitCode {
 }
 
 fn gui(a: &GuiArgs) -> Result<()> {
-    use eframe::egui;
     let scheme = facecap_core::scheme::Scheme::builtin_or_file(&a.scheme)
         .with_context(|| format!("--scheme {}", a.scheme))?;
     let calib_path = match &a.calib {
@@ -80,98 +79,44 @@ fn gui(a: &GuiArgs) -> Result<()> {
         None => None,
     };
     let (ww, wh) = facecap_cli::parse_size(&a.size, "--size")?;
-    if std::env::var_os("DISPLAY").is_none() && std::env::var_os("WAYLAND_DISPLAY").is_none() {
-        bail!(
-            "no display: stereo-annotate gui opens a window (on a headless machine run it under Xvfb: xvfb-run stereo-annotate gui ...)"
-        );
-    }
-    let title = format!("stereo-annotate: {}", a.folder.display());
-    let renderer = a.renderer.resolve();
-    let run = |renderer: facecap_render::WindowRenderer,
-               app: stereo_annotate::gui::App|
-     -> std::result::Result<(), eframe::Error> {
-        let options = eframe::NativeOptions {
-            viewport: egui::ViewportBuilder::default()
-                .with_inner_size([ww as f32, wh as f32])
-                .with_title(title.clone()),
-            renderer: match renderer {
-                facecap_render::WindowRenderer::Gl => eframe::Renderer::Glow,
-                _ => eframe::Renderer::Wgpu,
-            },
-            // No gradients to band: dithering only costs a software renderer.
-            dithering: false,
-            ..Default::default()
-        };
-        let bench = a.bench_frames.map(|n| (n, 0, None));
-        eframe::run_native(
-            "stereo-annotate",
-            options,
-            Box::new(move |_cc| {
-                let mut app = app;
-                app.cleared_background = true;
-                Ok(Box::new(Window { app, bench }))
-            }),
-        )
+    facecap_gui::check_display("stereo-annotate gui")?;
+    let spec = facecap_gui::Spec {
+        name: "stereo-annotate",
+        title: format!("stereo-annotate: {}", a.folder.display()),
+        size: (ww, wh),
+        renderer: a.renderer,
+        bench_frames: a.bench_frames,
     };
-    let app = stereo_annotate::gui::App::new(folder.clone(), ann.clone(), scheme.clone(), model);
-    let result = match run(renderer, app) {
-        // Without OpenGL (auto chose it), wgpu: slow on lavapipe, but it draws.
-        Err(e)
-            if a.renderer == facecap_render::WindowRenderer::Auto
-                && renderer == facecap_render::WindowRenderer::Gl =>
-        {
-            eprintln!("OpenGL did not start ({e}); drawing with wgpu");
-            let model = match &a.model {
+    let mut model = model;
+    facecap_gui::run(spec, || {
+        // The model is loaded again only for the fallback's second window.
+        let model = match model.take() {
+            Some(m) => Some(m),
+            None => match &a.model {
                 Some(m) => Some(facecap_aam::AamModel::load(m)?),
                 None => None,
-            };
-            run(
-                facecap_render::WindowRenderer::Wgpu,
-                stereo_annotate::gui::App::new(folder, ann, scheme, model),
-            )
-        }
-        r => r,
-    };
-    result.map_err(|e| {
-        anyhow::anyhow!(
-            "cannot open the window: {e} (a graphics driver is needed: on Linux without a GPU, Mesa's llvmpipe and lavapipe: apt-get install libgl1-mesa-dri libegl1 mesa-vulkan-drivers libvulkan1)"
-        )
+            },
+        };
+        Ok(Window(stereo_annotate::gui::App::new(
+            folder.clone(),
+            ann.clone(),
+            scheme.clone(),
+            model,
+        )))
     })
 }
 
-struct Window {
-    app: stereo_annotate::gui::App,
-    /// `--bench-frames`: frames wanted, frames drawn, when the timing started.
-    bench: Option<(u32, u32, Option<std::time::Instant>)>,
-}
+struct Window(stereo_annotate::gui::App);
 
-impl eframe::App for Window {
-    fn clear_color(&self, visuals: &eframe::egui::Visuals) -> [f32; 4] {
-        visuals.panel_fill.to_normalized_gamma_f32()
+impl facecap_gui::Window for Window {
+    fn show(&mut self, ui: &mut eframe::egui::Ui) {
+        self.0.show(ui);
     }
-
-    fn ui(&mut self, ui: &mut eframe::egui::Ui, _frame: &mut eframe::Frame) {
-        self.app.show(ui);
-        if let Some((n, done, start)) = &mut self.bench {
-            // The first frames (fonts, textures) are not timed.
-            if *done == 10 {
-                *start = Some(std::time::Instant::now());
-            }
-            *done += 1;
-            self.app.yaw += 1.0;
-            if let Some(t) = start
-                && *done == *n + 10
-            {
-                let ms = t.elapsed().as_secs_f64() * 1e3 / *n as f64;
-                println!(
-                    "{n} frames: {ms:.2} ms a frame ({:.0} frames a second)",
-                    1e3 / ms
-                );
-                ui.ctx()
-                    .send_viewport_cmd(eframe::egui::ViewportCommand::Close);
-            }
-            ui.ctx().request_repaint();
-        }
+    fn set_cleared_background(&mut self, on: bool) {
+        self.0.cleared_background = on;
+    }
+    fn bench_step(&mut self) {
+        self.0.yaw += 1.0;
     }
 }
 
