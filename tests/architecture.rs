@@ -3,16 +3,17 @@
 //! the crates its "Architecture invariant" names (the table below mirrors them). A new
 //! library crate fails this test until it is added here and to ARCHITECTURE.md.
 //! Binaries (`bins/*`) and this test package may use any crate; only they may use
-//! `facecap-cli`. Dev-dependencies (test data from face-synth) are not checked.
+//! `facecap-cli` and `facecap-gui`. Dev-dependencies (test data from face-synth) are not checked.
 
 use std::collections::{BTreeMap, BTreeSet};
 
 /// Each library crate and the facecap crates it may depend on.
-const ALLOWED: [(&str, &[&str]); 13] = [
+const ALLOWED: [(&str, &[&str]); 14] = [
     ("facecap-core", &[]),
     ("facecap-raster", &[]),
     ("facecap-capture", &["facecap-core"]),
     ("facecap-cli", &[]),
+    ("facecap-gui", &["facecap-render"]),
     ("facecap-mesh", &["facecap-core"]),
     ("facecap-camera", &["facecap-core"]),
     (
@@ -118,8 +119,10 @@ fn library_crates_depend_only_on_what_architecture_md_allows() {
         }
     }
     for ((name, is_bin), deps) in &g {
-        if deps.contains("facecap-cli") && !is_bin {
-            problems.push(format!("{name} depends on facecap-cli (binaries only)"));
+        for only_bins in ["facecap-cli", "facecap-gui"] {
+            if deps.contains(only_bins) && !is_bin {
+                problems.push(format!("{name} depends on {only_bins} (binaries only)"));
+            }
         }
     }
     assert!(problems.is_empty(), "{}", problems.join("\n"));
