@@ -146,58 +146,14 @@ impl<'a> PairSession<'a> {
         Ok(())
     }
 
-    /// The annotator (rig, rectification, matching options).
-    pub fn annotator(&self) -> &StereoAnnotator {
-        &self.annotator
-    }
-
     /// The left and right images (original, grey).
     pub fn images(&self) -> (&ImageF32, &ImageF32) {
         (&self.left, &self.right)
     }
 
-    /// Number of edits made (undo and redo count too): a window autosaves when it
-    /// changes.
-    pub fn history_len(&self) -> (usize, usize) {
-        (self.undo.len(), self.redo.len())
-    }
-
-    fn matcher_match(&self, left_pixel: Vector2<f64>) -> PointMatch {
-        let (rig, rect) = (&self.annotator.rig, &self.annotator.rectification);
-        let lv = RectifiedView::left(rig, rect, &self.left);
-        let rv = RectifiedView::right(rig, rect, &self.right);
-        let matcher = Matcher::new(&lv, &rv, self.annotator.options.matching);
-        matcher.match_point(rect.rectify_left_point(rig, left_pixel))
-    }
-
-    fn apply(&mut self, edit: Edit) {
-        for &(i, _, after) in &edit {
-            self.points[i] = after;
-        }
-        self.undo.push(edit);
-        self.redo.clear();
-    }
-
-    /// Places landmark `i` at `left_pixel` (original left image) and matches it.
-    pub fn place(&mut self, i: usize, left_pixel: Vector2<f64>) -> Result<Placed, SessionError> {
-        self.check(i)?;
-        if !left_pixel.iter().all(|c| c.is_finite()) {
-            return Err(SessionError::Invalid(format!(
-                "landmark {i}: position {left_pixel:?} is not finite"
-            )));
-        }
-        let p = Placed {
-            left_pixel,
-            matched: self.matcher_match(left_pixel),
-            manual: false,
-        };
-        self.apply(vec![(i, self.points[i], Some(p))]);
-        Ok(p)
-    }
-
-    /// Places several landmarks (original left pixels) and matches them, as one edit (a
-    /// group moved together, a pair started from another's points).
-    pub fn place_many(&mut self, points: &[(usize, Vector2<f64>)]) -> Result<(), SessionError> {
+    /// The placements of landmarks at left pixels (original image), each matched along
+    /// its row by one matcher, as the edit that makes them (positions checked first).
+    fn placements(&self, points: &[(usize, Vector2<f64>)]) -> Result<Edit, SessionError> {
         for &(i, p) in points {
             self.check(i)?;
             if !p.iter().all(|c| c.is_finite()) {
@@ -210,7 +166,7 @@ impl<'a> PairSession<'a> {
         let lv = RectifiedView::left(rig, rect, &self.left);
         let rv = RectifiedView::right(rig, rect, &self.right);
         let matcher = Matcher::new(&lv, &rv, self.annotator.options.matching);
-        let edit: Edit = points
+        Ok(points
             .iter()
             .map(|&(i, p)| {
                 let placed = Placed {
@@ -220,7 +176,29 @@ impl<'a> PairSession<'a> {
                 };
                 (i, self.points[i], Some(placed))
             })
-            .collect();
+            .collect())
+    }
+
+    fn apply(&mut self, edit: Edit) {
+        for &(i, _, after) in &edit {
+            self.points[i] = after;
+        }
+        self.undo.push(edit);
+        self.redo.clear();
+    }
+
+    /// Places landmark `i` at `left_pixel` (original left image) and matches it.
+    pub fn place(&mut self, i: usize, left_pixel: Vector2<f64>) -> Result<Placed, SessionError> {
+        let edit = self.placements(&[(i, left_pixel)])?;
+        let placed = edit[0].2.ok_or(SessionError::NotPlaced(i))?;
+        self.apply(edit);
+        Ok(placed)
+    }
+
+    /// Places several landmarks (original left pixels) and matches them, as one edit (a
+    /// group moved together, a pair started from another's points).
+    pub fn place_many(&mut self, points: &[(usize, Vector2<f64>)]) -> Result<(), SessionError> {
+        let edit = self.placements(points)?;
         if !edit.is_empty() {
             self.apply(edit);
         }
@@ -266,22 +244,16 @@ impl<'a> PairSession<'a> {
 
     /// Matches every placed landmark again, as one edit.
     pub fn rematch_all(&mut self) {
-        let edit: Edit = self
+        let placed: Vec<(usize, Vector2<f64>)> = self
             .points
             .iter()
             .enumerate()
-            .filter_map(|(i, p)| {
-                p.map(|p| {
-                    let again = Placed {
-                        left_pixel: p.left_pixel,
-                        matched: self.matcher_match(p.left_pixel),
-                        manual: false,
-                    };
-                    (i, Some(p), Some(again))
-                })
-            })
+            .filter_map(|(i, p)| p.map(|p| (i, p.left_pixel)))
             .collect();
-        if !edit.is_empty() {
+        // Placed points are in range and finite, so this cannot fail.
+        if let Ok(edit) = self.placements(&placed)
+            && !edit.is_empty()
+        {
             self.apply(edit);
         }
     }
