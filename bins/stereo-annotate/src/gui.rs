@@ -210,7 +210,7 @@ impl App {
         if i >= self.folder.pairs.len() {
             return;
         }
-        self.close_pair();
+        let kept = self.close_pair();
         self.refresh_progress(Some(i));
         self.selected = i;
         self.fit_pending = true;
@@ -222,7 +222,10 @@ impl App {
             Ok((open, note)) => {
                 self.current = first_unplaced(&open.session);
                 self.open = Some(open);
-                self.message = note;
+                self.message = match kept {
+                    Some(k) => format!("{k}; {note}"),
+                    None => note,
+                };
                 let auto = self.folder.file(i, "autosave.json");
                 if let Ok(text) = std::fs::read_to_string(&auto) {
                     self.recover = Some(text);
@@ -230,7 +233,11 @@ impl App {
             }
             Err(e) => {
                 self.open = None;
-                self.message = format!("{}: {e:#}", self.folder.pairs[i].stem);
+                let err = format!("{}: {e:#}", self.folder.pairs[i].stem);
+                self.message = match kept {
+                    Some(k) => format!("{k}; {err}"),
+                    None => err,
+                };
             }
         }
     }
@@ -309,8 +316,10 @@ impl App {
         ))
     }
 
-    /// Remembers the open pair's points for the next pair's start.
-    fn close_pair(&mut self) {
+    /// Remembers the open pair's points for the next pair's start; says where its unsaved
+    /// changes are kept, if it has any.
+    fn close_pair(&mut self) -> Option<String> {
+        let mut kept = None;
         if let Some(o) = &self.open {
             let pts: Vec<Option<Vector2<f64>>> = o
                 .session
@@ -322,15 +331,16 @@ impl App {
                 self.previous = Some(pts);
             }
             if self.is_dirty() {
-                self.message = format!(
+                kept = Some(format!(
                     "{}: unsaved changes kept in {}",
                     self.folder.pairs[o.index].stem,
                     self.folder.file(o.index, "autosave.json").display()
-                );
+                ));
             }
         }
         self.open = None;
         self.drag = None;
+        kept
     }
 
     /// Takes the autosave offered back.
