@@ -12,6 +12,11 @@
 //! frames done, and the exit code is 0. `summary.csv` grows a row as each frame is done:
 //! a run that stops early (killed, or on a frame it cannot read) leaves the rows of the
 //! frames it did, and a previous run's summary is replaced when the run starts.
+//!
+//! Sources: image files, a video file (through `ffmpeg`), a recording folder (its
+//! manifest's times), or a live camera (`--camera /dev/video0`, with the `v4l2` build
+//! feature). Ctrl-C ends the run after the frame in hand, its outputs complete: exit code
+//! 0 for a camera (Ctrl-C is how a live run ends), 130 for a finite source stopped early.
 
 use facecap_cli::{finite, positive};
 use std::path::PathBuf;
@@ -34,11 +39,36 @@ use facecap_core::fsutil::{write_atomic, write_atomic_unsynced};
 #[command(name = "aam-track", version, about)]
 struct Cli {
     /// The model (.amf from aam-build).
-    model: PathBuf,
+    #[arg(required_unless_present = "list_cameras")]
+    model: Option<PathBuf>,
     /// Frames: image folders, files or globs, fitted in the order given (each folder or
-    /// glob in sorted order); or one video file (.mp4, .mov, .avi, .mkv, .webm, ...).
-    #[arg(required_unless_present = "video")]
+    /// glob in sorted order); one video file (.mp4, .mov, .avi, .mkv, .webm, ...); or one
+    /// recording folder (with a manifest.csv, from --record), replayed at its times.
+    #[arg(required_unless_present_any = ["video", "camera", "list_cameras"])]
     frames: Vec<String>,
+    /// Track live from a camera (a V4L2 device, e.g. /dev/video0; --list-cameras shows
+    /// them). Needs a build with the v4l2 feature (libclang-dev at build time).
+    #[arg(long, value_name = "DEVICE", conflicts_with_all = ["frames", "video"])]
+    camera: Option<String>,
+    /// --camera: the frame size to ask for, WxH (default 640x480; the nearest the camera
+    /// offers is taken, and a difference is reported).
+    #[arg(long, value_name = "WxH", value_parser = |s: &str| facecap_cli::parse_size(s, "--size").map_err(|e| e.to_string()))]
+    size: Option<(u32, u32)>,
+    /// --camera: the pixel format, YUYV, MJPG or GREY (default: the one that gives the
+    /// size and rate asked for, YUYV where both do).
+    #[arg(long, value_name = "CODE", value_parser = parse_fourcc)]
+    fourcc: Option<facecap_capture::PixelFormat>,
+    /// --camera: set a control, NAME=VALUE or NAME=auto: exposure (100 us units), gain,
+    /// white-balance (kelvin), or any control --list-cameras lists; repeatable, in order.
+    #[arg(long = "camera-control", value_name = "NAME=VALUE")]
+    camera_controls: Vec<facecap_capture::ControlSpec>,
+    /// List the cameras with their formats, sizes, rates and controls, and exit.
+    #[arg(long)]
+    list_cameras: bool,
+    /// Also keep every frame tracked as a recording in this folder (PNGs plus
+    /// manifest.csv with their times), which aam-track replays exactly as its input.
+    #[arg(long, value_name = "DIR")]
+    record: Option<PathBuf>,
     /// A video file to track, decoded by the `ffmpeg` program (which must be
     /// installed); frames are named by their index and timed by the file's frame rate.
     #[arg(long, value_name = "FILE", conflicts_with = "frames")]
@@ -62,8 +92,8 @@ struct Cli {
     #[arg(long, value_name = "HZ", default_value_t = 1.0, value_parser = positive)]
     smooth_d_cutoff: f64,
     /// Output folder for one .asf3d per frame and summary.csv.
-    #[arg(long, value_name = "DIR")]
-    out: PathBuf,
+    #[arg(long, value_name = "DIR", required_unless_present = "list_cameras")]
+    out: Option<PathBuf>,
     /// Start of the first frame: a shape file (.asf/.asf3d/.pts) or a box x,y,w,h in
     /// pixels; without it, the automatic initialiser finds the face.
     #[arg(long, value_name = "SHAPE|BOX")]
@@ -77,7 +107,7 @@ struct Cli {
     stdout: bool,
     /// Frame rate of the input frames: frame i's time is i / FPS, and the stream gets
     /// the rate in its header (`#% fps`) and each frame's time (for players such as
-    /// `puppet-render --stdin --window`).
+    /// `puppet-render --stdin --window`). With --camera: the rate to ask for (default 30).
     #[arg(long, value_parser = positive)]
     fps: Option<f64>,
     /// Maximum search iterations per level.
@@ -158,37 +188,117 @@ fn main() -> ExitCode {
     facecap_cli::main("aam-track", || run(&Cli::parse()))
 }
 
-fn run(cli: &Cli) -> Result<()> {
+fn parse_fourcc(s: &str) -> Result<facecap_capture::PixelFormat, String> {
+    facecap_capture::PixelFormat::from_fourcc(s)
+        .ok_or_else(|| format!("'{s}' is not a pixel format facecap reads: YUYV, MJPG or GREY"))
+}
+
+/// Where the frames come from.
+enum Source {
+    Camera(Box<facecap_capture::SystemCamera>),
+    Finite(Box<dyn FrameSource>),
+}
+
+impl Source {
+    fn frames(&mut self) -> &mut dyn FrameSource {
+        match self {
+            Source::Camera(c) => c.as_mut(),
+            Source::Finite(s) => s.as_mut(),
+        }
+    }
+}
+
+fn open_source(cli: &Cli, channels: facecap_core::frame_image::Channels) -> Result<Source> {
+    if let Some(dev) = &cli.camera {
+        let req = facecap_capture::CameraRequest {
+            size: cli.size,
+            fps: cli.fps,
+            format: cli.fourcc,
+            channels,
+            controls: cli.camera_controls.clone(),
+            ..Default::default()
+        };
+        let cam = facecap_capture::open_camera(dev, &req)?;
+        if !cli.quiet {
+            eprintln!("aam-track: {dev}: {}", cam.negotiated().actual);
+            for d in cam.negotiated().differences() {
+                eprintln!("aam-track: {dev}: {d}");
+            }
+        }
+        return Ok(Source::Camera(Box::new(cam)));
+    }
+    let video = cli.video.clone().or_else(|| match cli.frames.as_slice() {
+        [one] if facecap_capture::is_video(std::path::Path::new(one)) => Some(PathBuf::from(one)),
+        _ => None,
+    });
+    if let Some(v) = &video {
+        if cli.fps.is_some() {
+            anyhow::bail!("--fps is for image files: a video is timed by its own frame rate");
+        }
+        return Ok(Source::Finite(Box::new(VideoFile::open(
+            v,
+            channels,
+            cli.max_frames,
+        )?)));
+    }
+    if let [one] = cli.frames.as_slice()
+        && facecap_capture::is_recording(std::path::Path::new(one))
+    {
+        if cli.fps.is_some() {
+            anyhow::bail!("--fps is for image files: a recording is timed by its manifest");
+        }
+        return Ok(Source::Finite(Box::new(facecap_capture::Recording::open(
+            std::path::Path::new(one),
+            channels,
+        )?)));
+    }
+    let mut s = ImageFiles::new(&cli.frames)?.with_channels(channels);
+    if let Some(f) = cli.fps {
+        s = s.with_fps(f).context("--fps")?;
+    }
+    Ok(Source::Finite(Box::new(s)))
+}
+
+fn run(cli: &Cli) -> Result<facecap_cli::Outcome> {
     if cli.lost_factor.is_some() {
         anyhow::bail!(
             "--lost-factor was replaced by the model's cross-validated loss test; use --threshold SCORE to override it (aam-build describe prints the model's)"
         );
     }
-    let model = AamModel::load(&cli.model)?;
+    if cli.camera.is_none()
+        && (cli.size.is_some() || cli.fourcc.is_some() || !cli.camera_controls.is_empty())
+    {
+        anyhow::bail!("--size, --fourcc and --camera-control are for --camera");
+    }
+    if cli.list_cameras {
+        print!("{}", facecap_capture::list_cameras()?);
+        return Ok(facecap_cli::Outcome::Done);
+    }
+    let model_path = cli
+        .model
+        .as_ref()
+        .context("no model given (aam-track MODEL.amf ...)")?;
+    let out = cli.out.as_ref().context("no --out DIR given")?;
+    let model = AamModel::load(model_path)?;
     let channels = model.settings.channels.frame_channels();
-    let video = cli.video.clone().or_else(|| match cli.frames.as_slice() {
-        [one] if facecap_capture::is_video(std::path::Path::new(one)) => Some(PathBuf::from(one)),
-        _ => None,
-    });
-    let mut source: Box<dyn FrameSource> = match &video {
-        Some(v) => {
-            if cli.fps.is_some() {
-                anyhow::bail!("--fps is for image files: a video is timed by its own frame rate");
-            }
-            Box::new(VideoFile::open(v, channels, cli.max_frames)?)
-        }
-        None => {
-            let mut s = ImageFiles::new(&cli.frames)?.with_channels(channels);
-            if let Some(f) = cli.fps {
-                s = s.with_fps(f).context("--fps")?;
-            }
-            Box::new(s)
-        }
+    let mut opened = open_source(cli, channels)?;
+    let live = matches!(opened, Source::Camera(_));
+    let source = opened.frames();
+    let mut recorder = cli
+        .record
+        .as_deref()
+        .map(facecap_capture::Recorder::mono)
+        .transpose()?;
+    facecap_cli::interrupt::catch();
+    // The stream's rate: --fps for image files, the file's own for a video, the
+    // camera's for a camera.
+    let fps = if live {
+        source.fps()
+    } else {
+        cli.fps.or_else(|| source.fps())
     };
-    // The stream's rate: --fps for image files, the file's own for a video.
-    let fps = cli.fps.or_else(|| source.fps());
     let limit = cli.max_frames.unwrap_or(usize::MAX);
-    std::fs::create_dir_all(&cli.out).with_context(|| format!("{}", cli.out.display()))?;
+    std::fs::create_dir_all(out).with_context(|| format!("{}", out.display()))?;
     if let Some(o) = &cli.overlay {
         std::fs::create_dir_all(o).with_context(|| format!("{}", o.display()))?;
     }
@@ -219,7 +329,7 @@ fn run(cli: &Cli) -> Result<()> {
     // summary.csv grows a row per frame as the frame is done (a row is one write), so
     // that a run that stops early, killed or on a bad frame, leaves a summary of exactly
     // the frames it did, never the previous run's.
-    let summary_path = cli.out.join("summary.csv");
+    let summary_path = out.join("summary.csv");
     write_atomic(
         &summary_path,
         format!("{}\n", facecap_core::formats::summary::HEADER).as_bytes(),
@@ -263,11 +373,31 @@ fn run(cli: &Cli) -> Result<()> {
     });
     let mut last_time: Option<f64> = None;
     let mut first = true;
-    for frame in source.by_ref().take(limit) {
+    let mut interrupted = false;
+    let mut dropped = 0u64;
+    for frame in (&mut *source).take(limit) {
         if gone {
             break;
         }
-        let frame = frame?;
+        if facecap_cli::interrupt::requested() {
+            interrupted = true;
+            break;
+        }
+        let frame = match frame {
+            Ok(f) => f,
+            // A live camera's damaged frame: reported, and tracking goes on.
+            Err(e) if e.is_dropped_frame() => {
+                dropped += 1;
+                if !cli.quiet {
+                    bar.println(format!("aam-track: {e}"));
+                }
+                continue;
+            }
+            Err(e) => return Err(e.into()),
+        };
+        if let Some(r) = recorder.as_mut() {
+            r.add(&frame)?;
+        }
         let (w, h) = frame.image.size();
         if first {
             if let Some(arg) = &cli.init {
@@ -304,7 +434,7 @@ fn run(cli: &Cli) -> Result<()> {
         rel.host_image = frame.path().map(std::path::Path::to_path_buf);
         let ext = if cli.flat { "asf" } else { "asf3d" };
         // One file per frame: atomic, without a disk sync each (see write_atomic_unsynced).
-        let p = cli.out.join(format!("{}.{ext}", frame.name));
+        let p = out.join(format!("{}.{ext}", frame.name));
         write_atomic_unsynced(&p, format_shape(&p, &rel)?.as_bytes())
             .with_context(|| format!("{}", p.display()))?;
         if let Some(o) = &cli.overlay {
@@ -349,5 +479,19 @@ fn run(cli: &Cli) -> Result<()> {
         bar.set_message(format!("{} {}", frame.name, status.as_str()));
     }
     bar.finish_and_clear();
-    Ok(())
+    if let Source::Camera(cam) = &opened
+        && !cli.quiet
+    {
+        eprintln!(
+            "aam-track: {}: {} frames skipped by the driver (tracking slower than the camera), {} damaged",
+            cam.info().path,
+            cam.skipped(),
+            cam.damaged().max(dropped)
+        );
+    }
+    Ok(if interrupted && !live {
+        facecap_cli::Outcome::Interrupted
+    } else {
+        facecap_cli::Outcome::Done
+    })
 }

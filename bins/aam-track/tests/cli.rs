@@ -44,9 +44,8 @@ fn frame_error(fitted: &std::path::Path, truth: &std::path::Path) -> f64 {
         / truth.len() as f64
 }
 
-#[test]
-fn tracks_frames_and_streams() {
-    let d = tempfile::tempdir().unwrap();
+/// The small synthetic model of these tests, saved in `dir`, and its spec.
+fn small_model(dir: &std::path::Path) -> (AamModel, std::path::PathBuf, SyntheticSpec) {
     let spec = SyntheticSpec {
         images: 20,
         levels: 2,
@@ -66,8 +65,15 @@ fn tracks_frames_and_streams() {
         &mut |_, _, _| {},
     )
     .unwrap();
-    let mp = d.path().join("m.amf");
+    let mp = dir.join("m.amf");
     model.save(&mp).unwrap();
+    (model, mp, spec)
+}
+
+#[test]
+fn tracks_frames_and_streams() {
+    let d = tempfile::tempdir().unwrap();
+    let (model, mp, spec) = small_model(d.path());
     // Frames: a second synthetic set (other seed) written as images + truth shapes.
     let frames = d.path().join("frames");
     let truth_files = write_training_folder(
@@ -304,4 +310,184 @@ fn tracks_frames_and_streams() {
         .map(|r| r.split(',').next().unwrap())
         .collect();
     assert_eq!(names, ["000", "001"], "{summary}");
+}
+
+#[test]
+fn cameras_missing_or_unsupported_are_one_line_errors_and_listing_works_without_any() {
+    let d = tempfile::tempdir().unwrap();
+    let (_, mp, _) = small_model(d.path());
+    let out = d.path().join("out");
+    let r = ran(bin().arg("--list-cameras"));
+    // These machines have no cameras (no V4L2 modules can be loaded here).
+    if !std::path::Path::new("/dev/video0").exists() {
+        let r = r.ok();
+        assert!(
+            r.stdout.starts_with("no cameras: no /dev/video* devices"),
+            "{}",
+            r.stdout
+        );
+    }
+    let args = |dev: &str| {
+        vec![
+            mp.to_str().unwrap().to_string(),
+            "--camera".into(),
+            dev.into(),
+            "--out".into(),
+            out.to_str().unwrap().into(),
+        ]
+    };
+    ran(bin().args(args("/dev/video-none"))).fails_with(2, "no camera /dev/video-none (");
+    // A path that is no camera: the build without the v4l2 feature says how to get it,
+    // the build with it asks the device and is told it is none.
+    let r = ran(bin().args(args("/dev/null")));
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert_eq!(r.stderr.lines().count(), 1, "{}", r.stderr);
+    assert!(
+        r.stderr.contains(
+            "built without camera support: install libclang-dev and build with the v4l2 feature"
+        ) || r
+            .stderr
+            .contains("camera /dev/null is not a V4L2 capture device"),
+        "{}",
+        r.stderr
+    );
+    assert!(!out.join("summary.csv").exists());
+    ran(bin().args(args("/dev/null")).args(["--fourcc", "H264"]))
+        .fails_with(2, "not a pixel format facecap reads");
+    ran(bin()
+        .args(args("/dev/null"))
+        .args(["--camera-control", "exposure"]))
+    .fails_with(2, "NAME=VALUE");
+    ran(bin().args([
+        mp.to_str().unwrap(),
+        "--size",
+        "640x480",
+        "x.png",
+        "--out",
+        "o",
+    ]))
+    .fails_with(2, "--camera");
+}
+
+/// Writes `n` synthetic frames of another seed than the model's into `dir`.
+fn frames(dir: &std::path::Path, spec: &SyntheticSpec, n: usize) {
+    write_training_folder(
+        &SyntheticSpec {
+            images: n,
+            seed: 99,
+            ..spec.clone()
+        },
+        dir,
+        false,
+    )
+    .unwrap();
+}
+
+#[test]
+fn a_recorded_run_replays_to_the_same_track_at_the_same_times() {
+    let d = tempfile::tempdir().unwrap();
+    let (_, mp, spec) = small_model(d.path());
+    let src = d.path().join("frames");
+    frames(&src, &spec, 4);
+    let rec = d.path().join("rec");
+    let (a, b) = (d.path().join("a"), d.path().join("b"));
+    let pattern = format!("{}/*.png", src.display());
+    let first = track(
+        &mp,
+        std::path::Path::new(&pattern),
+        &a,
+        &[
+            "--fps",
+            "25",
+            "--record",
+            rec.to_str().unwrap(),
+            "--stdout",
+            "-q",
+        ],
+    )
+    .ok();
+    assert!(rec.join("manifest.csv").is_file());
+    // Recording into a folder that holds one is refused before anything is tracked.
+    track(
+        &mp,
+        std::path::Path::new(&pattern),
+        &d.path().join("c"),
+        &["--record", rec.to_str().unwrap()],
+    )
+    .fails_with(2, "already holds a recording");
+    let again = track(&mp, &rec, &b, &["--stdout", "-q"]).ok();
+    let frames_of = |text: &str| {
+        StreamReader::new(text.as_bytes())
+            .collect::<Result<Vec<_>, _>>()
+            .unwrap()
+    };
+    let (s1, s2) = (frames_of(&first.stdout), frames_of(&again.stdout));
+    assert_eq!(s1.len(), 4);
+    for (x, y) in s1.iter().zip(&s2) {
+        assert_eq!((&x.name, x.time, &x.status), (&y.name, y.time, &y.status));
+        // The same points (the files differ in the host image they name).
+        let name = format!("{}.asf3d", x.name);
+        let (p, q) = (
+            read_shape(&a.join(&name)).unwrap(),
+            read_shape(&b.join(&name)).unwrap(),
+        );
+        assert_eq!(p.points, q.points, "{name}");
+        assert_eq!(q.host_image, Some(rec.join(format!("{}.png", x.name))));
+    }
+    // The recording's times are the source's: frame k at k / 25 s.
+    assert_eq!(s2[3].time, Some(0.12));
+    track(&mp, &rec, &b, &["--fps", "30"]).fails_with(2, "timed by its manifest");
+}
+
+#[test]
+fn ctrl_c_ends_the_run_after_the_frame_in_hand_with_complete_outputs() {
+    let d = tempfile::tempdir().unwrap();
+    let (_, mp, spec) = small_model(d.path());
+    let src = d.path().join("frames");
+    frames(&src, &spec, 300);
+    let out = d.path().join("out");
+    // --independent: every frame searched afresh, slow enough to be stopped midway.
+    let child = bin()
+        .args([
+            mp.to_str().unwrap(),
+            src.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .args(["--independent", "-q", "--stdout"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let summary = out.join("summary.csv");
+    let t0 = std::time::Instant::now();
+    while std::fs::read_to_string(&summary).map_or(0, |s| s.lines().count()) < 4 {
+        assert!(t0.elapsed().as_secs() < 120, "no frames tracked in 120 s");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let kill = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let output = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(130), "{stderr}");
+    let rows = std::fs::read_to_string(&summary).unwrap().lines().count() - 1;
+    let shapes: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .flatten()
+        .filter(|e| e.path().extension().is_some_and(|x| x == "asf3d"))
+        .collect();
+    assert!((3..300).contains(&rows), "{rows} rows");
+    assert_eq!(shapes.len(), rows);
+    for e in &shapes {
+        read_shape(&e.path()).unwrap();
+    }
+    // The stream holds whole lines, one a frame.
+    let stream: Vec<_> = StreamReader::new(&output.stdout[..])
+        .collect::<Result<_, _>>()
+        .unwrap();
+    assert_eq!(stream.len(), rows);
+    assert!(stderr.is_empty(), "{stderr}");
 }

@@ -142,6 +142,12 @@ pub fn decode(
             Ok(yuyv(w, h, bytes, channels))
         }
         PixelFormat::Mjpeg => {
+            // A frame cut short decodes with its missing part grey, without a word.
+            if let Some(what) = facecap_core::imageops::jpeg_damage(bytes) {
+                return Err(DecodeError::Jpeg(
+                    what.replace("the file ends", "the frame ends"),
+                ));
+            }
             let jpeg = insert_standard_huffman_tables(bytes)?;
             let img = image::load_from_memory_with_format(&jpeg, image::ImageFormat::Jpeg)
                 .map_err(|e| DecodeError::Jpeg(e.to_string()))?;

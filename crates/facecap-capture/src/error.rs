@@ -72,4 +72,79 @@ pub enum CaptureError {
         /// The names tried.
         tried: Vec<String>,
     },
+    /// A camera that cannot be used as asked (the message says why).
+    #[error("camera {device} {message}")]
+    Camera {
+        /// The device.
+        device: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// No device at the path.
+    #[error("no camera {device} ({})", cameras_here(found))]
+    NoCamera {
+        /// The path asked for.
+        device: String,
+        /// The devices there are.
+        found: Vec<String>,
+    },
+    /// A camera stopped delivering frames (the source ends).
+    #[error("camera {device} stopped: {reason}")]
+    CameraStopped {
+        /// The device.
+        device: String,
+        /// Why.
+        reason: String,
+    },
+    /// One frame was dropped (damaged or undecodable); the source goes on.
+    #[error("camera {device}: frame {index} dropped: {reason}")]
+    DroppedFrame {
+        /// The device.
+        device: String,
+        /// The frame's index.
+        index: u64,
+        /// Why.
+        reason: String,
+    },
+    /// The program was built without a camera library.
+    #[error(
+        "this program was built without camera support: install libclang-dev and build with the v4l2 feature (cargo install --path bins/aam-track --features v4l2)"
+    )]
+    NoCameraSupport,
+    /// A frame of a side-by-side stereo camera that cannot be split.
+    #[error(
+        "frame {index} is {width} pixels wide: a side-by-side stereo frame needs an even width"
+    )]
+    OddSideBySide {
+        /// The frame.
+        index: u64,
+        /// Its width.
+        width: usize,
+    },
+    /// A recording's manifest that cannot be read (the message names the line).
+    #[error("{}: {message}", path.display())]
+    Manifest {
+        /// The manifest.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+impl CaptureError {
+    /// Whether this error is one dropped frame of a source that goes on (a live camera's
+    /// damaged frame), rather than the end of the source.
+    pub fn is_dropped_frame(&self) -> bool {
+        matches!(self, CaptureError::DroppedFrame { .. })
+    }
+}
+
+fn cameras_here(found: &[String]) -> String {
+    if found.is_empty() {
+        crate::camera::no_cameras_message()
+            .trim_start_matches("no cameras: ")
+            .to_string()
+    } else {
+        format!("cameras here: {}", found.join(", "))
+    }
 }

@@ -89,6 +89,46 @@ pub trait FrameSource: Iterator<Item = Result<Frame, CaptureError>> {
     }
 }
 
+/// Frames (or errors) held in memory, yielded in order: generated sequences, and the
+/// scripted streams of tests.
+#[derive(Debug, Default)]
+pub struct FrameList {
+    items: std::collections::VecDeque<Result<Frame, CaptureError>>,
+    fps: Option<f64>,
+}
+
+impl FrameList {
+    /// The frames, in order.
+    pub fn new(items: impl IntoIterator<Item = Result<Frame, CaptureError>>) -> Self {
+        FrameList {
+            items: items.into_iter().collect(),
+            fps: None,
+        }
+    }
+
+    /// With a nominal rate.
+    pub fn with_fps(mut self, fps: f64) -> Result<Self, CaptureError> {
+        self.fps = Some(check_fps(fps)?);
+        Ok(self)
+    }
+}
+
+impl Iterator for FrameList {
+    type Item = Result<Frame, CaptureError>;
+    fn next(&mut self) -> Option<Self::Item> {
+        self.items.pop_front()
+    }
+}
+
+impl FrameSource for FrameList {
+    fn len_hint(&self) -> Option<usize> {
+        Some(self.items.len())
+    }
+    fn fps(&self) -> Option<f64> {
+        self.fps
+    }
+}
+
 /// The checked frame rate: finite and positive.
 pub(crate) fn check_fps(fps: f64) -> Result<f64, CaptureError> {
     if fps.is_finite() && fps > 0.0 {

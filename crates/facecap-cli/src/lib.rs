@@ -11,9 +11,11 @@
 //! | 0 | done (also when standard output was closed by its reader: `tool | head`) |
 //! | 1 | done, but some inputs failed and were reported (e.g. `stereo-annotate batch` pairs without a depth) |
 //! | 2 | an error: bad arguments (clap's own exit code), a missing or malformed input file, a failed write |
+//! | 130 | stopped by Ctrl-C before the input ended, outputs complete for the frames done ([`interrupt`]) |
 //!
 //! Errors are printed as one line, `TOOL: error: CONTEXT: CAUSE ...` ([`error_line`]).
 
+pub mod interrupt;
 pub mod testing;
 
 use std::io::{self, Write};
@@ -29,6 +31,9 @@ pub enum Outcome {
     Done,
     /// Done, but some inputs failed and were reported (exit code 1).
     Partial,
+    /// Stopped by Ctrl-C before the input ended, outputs complete for what was done
+    /// (exit code 130).
+    Interrupted,
 }
 
 impl From<()> for Outcome {
@@ -49,6 +54,7 @@ pub fn main<R: Into<Outcome>>(name: &str, run: impl FnOnce() -> anyhow::Result<R
         Ok(r) => match r.into() {
             Outcome::Done => ExitCode::SUCCESS,
             Outcome::Partial => ExitCode::from(EXIT_PARTIAL),
+            Outcome::Interrupted => ExitCode::from(interrupt::EXIT_INTERRUPTED),
         },
         Err(e) if is_broken_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => {

@@ -973,7 +973,7 @@ fn read_checked(path: &Path) -> Result<(Vec<u8>, image::ImageFormat), ImageOpsEr
 /// by `00` or a restart marker, so neither marker can occur there by chance; a file cut
 /// short (the decoders fill the missing part with grey without a word) has no end marker
 /// after its last scan.
-fn jpeg_damage(bytes: &[u8]) -> Option<String> {
+pub fn jpeg_damage(bytes: &[u8]) -> Option<String> {
     let last = |m: u8| bytes.windows(2).rposition(|w| w == [0xFF, m]);
     let Some(sos) = last(0xDA) else {
         return Some("no image data (no start-of-scan marker)".into());
