@@ -172,14 +172,16 @@ fn yuyv(w: usize, h: usize, bytes: &[u8], channels: Channels) -> FrameImage {
             FrameImage::Grey(ImageF32::from_vec(w, h, data).unwrap_or_else(|_| ImageF32::new(w, h)))
         }
         Channels::Rgb => {
-            let mut raw = Vec::with_capacity(w * h * 3);
-            for q in bytes.chunks_exact(4) {
+            // Written in place, two pixels (six values) per four bytes.
+            let mut raw = vec![0.0f32; w * h * 3];
+            for (q, out) in bytes.chunks_exact(4).zip(raw.chunks_exact_mut(6)) {
                 let (cb, cr) = (f32::from(q[1]) - 128.0, f32::from(q[3]) - 128.0);
-                for y in [q[0], q[2]] {
+                let (dr, dg, db) = (1.596 * cr, -0.392 * cb - 0.813 * cr, 2.017 * cb);
+                for (k, y) in [q[0], q[2]].into_iter().enumerate() {
                     let c = 1.164 * (f32::from(y) - 16.0);
-                    raw.push((c + 1.596 * cr).clamp(0.0, 255.0));
-                    raw.push((c - 0.392 * cb - 0.813 * cr).clamp(0.0, 255.0));
-                    raw.push((c + 2.017 * cb).clamp(0.0, 255.0));
+                    out[3 * k] = (c + dr).clamp(0.0, 255.0);
+                    out[3 * k + 1] = (c + dg).clamp(0.0, 255.0);
+                    out[3 * k + 2] = (c + db).clamp(0.0, 255.0);
                 }
             }
             let (wu, hu) = (w as u32, h as u32);
