@@ -77,11 +77,14 @@ struct Cli {
     #[arg(long, value_name = "N")]
     max_frames: Option<usize>,
     /// Smooth the landmarks over time with the One Euro filter (Casiez et al. 2012), on
-    /// coordinates in units of the face's size, as MediaPipe does; off by default (each
-    /// frame's fit as it is). Frame times come from the source (a video's rate, --fps),
-    /// else 30 a second.
-    #[arg(long)]
+    /// coordinates in units of the face's size, as MediaPipe does; off by default for
+    /// files (each frame's fit as it is), on for --camera (live). Frame times come from
+    /// the source (a camera's driver, a video's rate, --fps), else 30 a second.
+    #[arg(long, conflicts_with = "no_smooth")]
     smooth: bool,
+    /// No smoothing, also for --camera.
+    #[arg(long)]
+    no_smooth: bool,
     /// --smooth: the cutoff at rest, Hz (lower: smoother when still).
     #[arg(long, value_name = "HZ", default_value_t = 0.05, value_parser = positive)]
     smooth_min_cutoff: f64,
@@ -364,7 +367,8 @@ fn run(cli: &Cli) -> Result<facecap_cli::Outcome> {
     } else {
         None
     };
-    let mut smoother = cli.smooth.then(|| {
+    let smooth = if live { !cli.no_smooth } else { cli.smooth };
+    let mut smoother = smooth.then(|| {
         facecap_core::smooth::LandmarkSmoother::new(facecap_core::smooth::OneEuroSettings {
             min_cutoff: cli.smooth_min_cutoff,
             beta: cli.smooth_beta,

@@ -6,8 +6,9 @@
 //! DIR/000000.png      (8-bit grey or RGB, as the frames were)
 //! ```
 //!
-//! A stereo recording keeps `left/NAME.png` and `right/NAME.png` (the layout
-//! `stereo-calibrate` and `stereo-annotate` read) with
+//! A stereo recording keeps `NAME.left.png` and `NAME.right.png` side by side (face-synth's
+//! layout, which `stereo-annotate` pairs by its `.left:.right` naming rule and
+//! `stereo-calibrate` reads as `--left 'DIR/*.left.png' --right 'DIR/*.right.png'`) with
 //! `index,name,left_timestamp_us,right_timestamp_us,left_file,right_file`.
 //!
 //! Times are whole microseconds, so a replay gives the recorded times exactly; camera
@@ -85,12 +86,6 @@ impl Recorder {
             });
         }
         std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
-        if stereo {
-            for side in ["left", "right"] {
-                let d = dir.join(side);
-                std::fs::create_dir_all(&d).map_err(|e| io_err(&d, e))?;
-            }
-        }
         let mut manifest = std::fs::OpenOptions::new()
             .create_new(true)
             .append(true)
@@ -113,7 +108,7 @@ impl Recorder {
         Self::create(dir, false)
     }
 
-    /// A new recording of stereo pairs in `dir` (`left/`, `right/`).
+    /// A new recording of stereo pairs in `dir` (`NAME.left.png`, `NAME.right.png`).
     pub fn stereo(dir: &Path) -> Result<Self, CaptureError> {
         Self::create(dir, true)
     }
@@ -146,14 +141,14 @@ impl Recorder {
         Ok(())
     }
 
-    fn file_name(name: &str) -> Result<String, CaptureError> {
+    fn file_name(name: &str, ext: &str) -> Result<String, CaptureError> {
         if name.is_empty() || name.contains(['/', '\\', '\n', '\r']) || name.starts_with('.') {
             return Err(CaptureError::Video {
                 path: PathBuf::from(name),
                 message: "a frame name that cannot be a file name".into(),
             });
         }
-        Ok(format!("{name}.png"))
+        Ok(format!("{name}.{ext}"))
     }
 
     /// Adds a frame.
@@ -161,7 +156,7 @@ impl Recorder {
         if self.stereo {
             return Err(CaptureError::NoFrames);
         }
-        let file = Self::file_name(&frame.name)?;
+        let file = Self::file_name(&frame.name, "png")?;
         self.write_png(&file, &frame.image)?;
         self.row(format!(
             "{},{},{},{}\n",
@@ -177,8 +172,8 @@ impl Recorder {
         if !self.stereo {
             return Err(CaptureError::NoFrames);
         }
-        let file = Self::file_name(&pair.left.name)?;
-        let (l, r) = (format!("left/{file}"), format!("right/{file}"));
+        let l = Self::file_name(&pair.left.name, "left.png")?;
+        let r = Self::file_name(&pair.left.name, "right.png")?;
         self.write_png(&l, &pair.left.image)?;
         self.write_png(&r, &pair.right.image)?;
         self.row(format!(
@@ -437,7 +432,7 @@ mod tests {
     }
 
     #[test]
-    fn a_stereo_recording_keeps_left_and_right_folders_and_both_times() {
+    fn a_stereo_recording_keeps_left_and_right_images_and_both_times() {
         let dir = tempfile::tempdir().unwrap();
         let mut r = Recorder::stereo(dir.path()).unwrap();
         let pair = StereoFrame {
@@ -447,8 +442,13 @@ mod tests {
         };
         r.add_pair(&pair).unwrap();
         assert!(r.add(&pair.left).is_err());
-        assert!(dir.path().join("left/000000.png").is_file());
-        assert!(dir.path().join("right/000000.png").is_file());
+        // Named as face-synth names its pairs (stereo-annotate's `.left:.right` rule).
+        let left = dir.path().join("000000.left.png");
+        assert!(left.is_file());
+        assert_eq!(
+            crate::stereo::find_right_file(&left, &crate::stereo::NamingRule::defaults()).ok(),
+            Some(dir.path().join("000000.right.png"))
+        );
         let rec = Recording::open(dir.path(), Channels::Grey).unwrap();
         assert!(rec.is_stereo());
         let back: Vec<StereoFrame> = rec.pairs().map(|p| p.unwrap()).collect();
