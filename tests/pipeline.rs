@@ -373,6 +373,17 @@ fn pipeline_end_to_end() {
     run_tool(&binary("puppet-render"), &puppet_args);
     failures.extend(check_puppet(&obj, &strings_file, &pc2, &tracked_frames));
 
+    // 4c. The live path: the sequence played as a camera delivers it (`aam-track
+    // --realtime`), its stream piped into puppet-render as it is tracked.
+    failures.extend(check_live(
+        &model,
+        &seq_glob,
+        &obj,
+        &strings_file,
+        &pc2,
+        root,
+    ));
+
     // 4b. The head's rotation solved with the ARKit weights (blendshape-solve) from the
     // tracked sequence, against face-synth's true pose, both relative to the first frame.
     failures.extend(check_head_pose(root, &sequence, &tracked_frames));
@@ -459,6 +470,81 @@ fn check_head_pose(root: &Path, sequence: &Path, frames: &[PathBuf]) -> Vec<Stri
         ));
     }
     out
+}
+
+/// `aam-track --realtime --stdout | puppet-render --stdin`: every frame comes through
+/// the pipe as it is tracked, in real time (10 frames a second: at least 0.7 s for the 8),
+/// and, where none was skipped, the live take poses the puppet as the batch take from the
+/// files does (the stream's coordinates are rounded to its decimals: within 0.01 mm).
+fn check_live(
+    model: &Path,
+    seq_glob: &str,
+    obj: &Path,
+    strings_file: &Path,
+    batch_pc2: &Path,
+    root: &Path,
+) -> Vec<String> {
+    use std::process::Stdio;
+    let mut failures = Vec::new();
+    let live_pc2 = root.join("live.pc2");
+    let live_track = root.join("live-track");
+    let start = std::time::Instant::now();
+    let mut tracker = std::process::Command::new(binary("aam-track"))
+        .args([s(model), "--out", s(&live_track), seq_glob])
+        .args(["--realtime", "--fps", "10", "--stdout", "-q"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("aam-track starts");
+    let stream = tracker.stdout.take().expect("a pipe");
+    let puppet = std::process::Command::new(binary("puppet-render"))
+        .args(["--puppet", s(obj), "--strings", s(strings_file), "--stdin"])
+        .args(["--pc2", s(&live_pc2)])
+        .stdin(Stdio::from(stream))
+        .output()
+        .expect("puppet-render runs");
+    let tracked = tracker.wait_with_output().expect("aam-track ends");
+    let elapsed = start.elapsed().as_secs_f64();
+    let err = String::from_utf8_lossy(&tracked.stderr);
+    assert!(tracked.status.success(), "aam-track --realtime: {err}");
+    assert!(
+        puppet.status.success(),
+        "puppet-render --stdin: {}",
+        String::from_utf8_lossy(&puppet.stderr)
+    );
+    eprintln!("live: {FRAMES} frames through the pipe in {elapsed:.2} s");
+    if elapsed < 0.69 {
+        failures.push(format!(
+            "live: {FRAMES} frames at 10 a second took only {elapsed:.2} s"
+        ));
+    }
+    let live = facecap_puppet::pc2::read_pc2(&live_pc2)
+        .unwrap_or_else(|e| panic!("{}: {e}", live_pc2.display()));
+    let batch = facecap_puppet::pc2::read_pc2(batch_pc2)
+        .unwrap_or_else(|e| panic!("{}: {e}", batch_pc2.display()));
+    if live.frames.len() == batch.frames.len() {
+        let worst = live
+            .frames
+            .iter()
+            .zip(&batch.frames)
+            .flat_map(|(a, b)| a.iter().zip(b))
+            .map(|(p, q)| (0..3).map(|k| (p[k] - q[k]).abs()).fold(0.0f32, f32::max))
+            .fold(0.0f32, f32::max);
+        eprintln!("live: posed as the batch take within {worst:.5} mm");
+        if worst > 0.01 {
+            failures.push(format!("live take off the batch take by {worst} mm"));
+        }
+    } else {
+        // Frames were skipped (a loaded machine): each one said so.
+        eprintln!(
+            "live: {} of {FRAMES} frames (the rest skipped: {err})",
+            live.frames.len()
+        );
+        if !err.contains("skipped in real time") {
+            failures.push(format!("live: frames missing without a word: {err}"));
+        }
+    }
+    failures
 }
 
 fn check_puppet(obj: &Path, strings_file: &Path, pc2: &Path, frames: &[PathBuf]) -> Vec<String> {

@@ -65,6 +65,11 @@ struct Cli {
     /// List the cameras with their formats, sizes, rates and controls, and exit.
     #[arg(long)]
     list_cameras: bool,
+    /// Play the frames as a camera delivers them: each at its time in real time (a
+    /// video's or recording's times, or --fps), frames missed while tracking was busy
+    /// skipped; the live path for a recorded or generated sequence.
+    #[arg(long, conflicts_with = "camera")]
+    realtime: bool,
     /// Also keep every frame tracked as a recording in this folder (PNGs plus
     /// manifest.csv with their times), which aam-track replays exactly as its input.
     #[arg(long, value_name = "DIR")]
@@ -199,6 +204,7 @@ fn parse_fourcc(s: &str) -> Result<facecap_capture::PixelFormat, String> {
 /// Where the frames come from.
 enum Source {
     Camera(Box<facecap_capture::SystemCamera>),
+    Paced(Box<facecap_capture::Paced<Box<dyn FrameSource>>>),
     Finite(Box<dyn FrameSource>),
 }
 
@@ -206,6 +212,7 @@ impl Source {
     fn frames(&mut self) -> &mut dyn FrameSource {
         match self {
             Source::Camera(c) => c.as_mut(),
+            Source::Paced(p) => p.as_mut(),
             Source::Finite(s) => s.as_mut(),
         }
     }
@@ -285,6 +292,15 @@ fn run(cli: &Cli) -> Result<facecap_cli::Outcome> {
     let model = AamModel::load(model_path)?;
     let channels = model.settings.channels.frame_channels();
     let mut opened = open_source(cli, channels)?;
+    if cli.realtime {
+        let Source::Finite(s) = opened else {
+            anyhow::bail!("--realtime is for files, videos and recordings");
+        };
+        if s.fps().is_none() {
+            anyhow::bail!("--realtime needs timed frames: give image files a rate with --fps");
+        }
+        opened = Source::Paced(Box::new(facecap_capture::Paced::new(s)));
+    }
     let live = matches!(opened, Source::Camera(_));
     let source = opened.frames();
     let mut recorder = cli
@@ -483,6 +499,15 @@ fn run(cli: &Cli) -> Result<facecap_cli::Outcome> {
         bar.set_message(format!("{} {}", frame.name, status.as_str()));
     }
     bar.finish_and_clear();
+    // Said also with --quiet when frames were lost to it.
+    if let Source::Paced(p) = &opened
+        && (!cli.quiet || p.skipped() > 0)
+    {
+        eprintln!(
+            "aam-track: {} frames skipped in real time (tracking slower than the frames came)",
+            p.skipped()
+        );
+    }
     if let Source::Camera(cam) = &opened
         && !cli.quiet
     {

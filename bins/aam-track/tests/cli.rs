@@ -491,3 +491,78 @@ fn ctrl_c_ends_the_run_after_the_frame_in_hand_with_complete_outputs() {
     assert_eq!(stream.len(), rows);
     assert!(stderr.is_empty(), "{stderr}");
 }
+
+/// `--realtime`: frames are played as a camera delivers them (at their times), each
+/// frame's stream line is written as it is tracked, and the frames missed while tracking
+/// was busy are skipped and counted.
+#[test]
+fn realtime_plays_frames_at_their_times_and_streams_each_as_it_is_tracked() {
+    use std::io::BufRead;
+    let d = tempfile::tempdir().unwrap();
+    let (_, mp, spec) = small_model(d.path());
+    let src = d.path().join("frames");
+    frames(&src, &spec, 30);
+    let out = d.path().join("out");
+    let start = std::time::Instant::now();
+    let mut child = bin()
+        .args([
+            mp.to_str().unwrap(),
+            src.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .args(["--realtime", "--fps", "20", "--stdout"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stdout = child.stdout.take().unwrap();
+    // Each frame line's arrival, against its frame time.
+    let mut arrivals = Vec::new();
+    let mut text = String::new();
+    for line in std::io::BufReader::new(stdout).lines() {
+        let line = line.unwrap();
+        if !line.starts_with('#') && !line.is_empty() {
+            arrivals.push(start.elapsed().as_secs_f64());
+        }
+        text.push_str(&line);
+        text.push('\n');
+    }
+    let status = child.wait().unwrap();
+    let mut err = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
+    assert!(status.success(), "{err}");
+    let stream: Vec<_> = StreamReader::new(text.as_bytes())
+        .collect::<Result<_, _>>()
+        .unwrap();
+    let skipped: usize = err
+        .split("aam-track: ")
+        .find_map(|s| {
+            s.strip_suffix(" frames skipped in real time (tracking slower than the frames came)\n")
+        })
+        .and_then(|n| n.trim().parse().ok())
+        .unwrap_or_else(|| panic!("no skip count in: {err}"));
+    assert_eq!(stream.len() + skipped, 30, "{err}");
+    // At 20 frames a second, the 30 frames span 1.45 s from the first one's arrival.
+    let (first, last) = (arrivals[0], arrivals[arrivals.len() - 1]);
+    assert!(last - first >= 1.35, "{first} .. {last}");
+    // Each line comes out no sooner than its frame's time allows (past the first
+    // frames, whose search takes longer, nothing can come early), and the tracker keeps
+    // up (the small model takes a few ms a frame): under 0.3 s behind the first line.
+    let (t5, a5) = (stream[5].time.unwrap(), arrivals[5]);
+    for (f, a) in stream.iter().zip(&arrivals).skip(6) {
+        let t = f.time.unwrap();
+        assert!(
+            a - a5 >= t - t5 - 0.02,
+            "frame {} at {t} s came after {a} s",
+            f.name
+        );
+        assert!(
+            a - first <= t + 0.3,
+            "frame {} at {t} s came after {a} s",
+            f.name
+        );
+    }
+    track(&mp, &src, &d.path().join("o2"), &["--realtime"])
+        .fails_with(2, "--realtime needs timed frames");
+}

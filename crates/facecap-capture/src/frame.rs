@@ -129,6 +129,15 @@ impl FrameSource for FrameList {
     }
 }
 
+impl<S: FrameSource + ?Sized> FrameSource for Box<S> {
+    fn len_hint(&self) -> Option<usize> {
+        (**self).len_hint()
+    }
+    fn fps(&self) -> Option<f64> {
+        (**self).fps()
+    }
+}
+
 /// The checked frame rate: finite and positive.
 pub(crate) fn check_fps(fps: f64) -> Result<f64, CaptureError> {
     if fps.is_finite() && fps > 0.0 {

@@ -7,6 +7,7 @@
 //! | [`decode`] | camera pixel formats (YUYV, MJPG with or without Huffman tables, GREY) to frame images |
 //! | [`camera`] | cameras as frame sources: mode negotiation, controls, buffers to frames, errors, over the [`camera::Device`] trait |
 //! | [`system`] | this machine's cameras ([`open_camera`], [`list_cameras`]): V4L2 with the `v4l2` feature |
+//! | [`pace`] | a finished source played as a camera delivers ([`Paced`]: frames at their times, missed ones skipped) |
 //! | [`pairing`] | two cameras paired by their timestamps ([`TimePaired`]), one side-by-side camera split ([`SideBySide`]) |
 //! | [`record`] | recordings: a source kept as PNGs plus a manifest of times ([`Recorder`]), replayed exactly ([`Recording`]) |
 //! | [`stereo`] | [`StereoFrame`], the [`StereoSource`] trait, [`StereoFiles`] (sorted lists or [`NamingRule`]s), [`Paired`] |
@@ -21,6 +22,7 @@ pub mod decode;
 pub mod error;
 pub mod frame;
 pub mod inputs;
+pub mod pace;
 pub mod pairing;
 pub mod record;
 pub mod stereo;
@@ -34,6 +36,7 @@ pub use decode::{DecodeError, PixelFormat, decode};
 pub use error::CaptureError;
 pub use frame::{Frame, FrameList, FrameOrigin, FrameSource, ImageFiles};
 pub use inputs::{FileKind, InputError, expand, expand_one};
+pub use pace::Paced;
 pub use pairing::{PairingStats, SideBySide, TimePaired};
 pub use record::{Recorder, Recording, is_recording};
 pub use stereo::{NamingRule, Paired, StereoFiles, StereoFrame, StereoSource, find_right_file};
