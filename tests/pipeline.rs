@@ -544,6 +544,97 @@ fn check_live(
             failures.push(format!("live: frames missing without a word: {err}"));
         }
     }
+    failures.extend(check_live_window(model, seq_glob, obj, strings_file, root));
+    failures
+}
+
+/// `facecap-live`: the sequence through the one-process pipeline (frames in real time,
+/// tracked on a thread, the puppet posed and drawn in the window) under Xvfb, closing
+/// after the take: every frame tracked is shown or counted as not shown, with its latency.
+fn check_live_window(
+    model: &Path,
+    seq_glob: &str,
+    obj: &Path,
+    strings_file: &Path,
+    root: &Path,
+) -> Vec<String> {
+    let on_path = |name: &str| {
+        std::env::var_os("PATH").and_then(|p| {
+            std::env::split_paths(&p)
+                .map(|d| d.join(name))
+                .find(|f| f.is_file())
+        })
+    };
+    let Some(xvfb_run) = on_path("xvfb-run") else {
+        eprintln!("live window: skipped (no xvfb-run: apt-get install xvfb)");
+        return Vec::new();
+    };
+    let runtime = root.join("xdg");
+    std::fs::create_dir_all(&runtime).unwrap();
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&runtime, std::fs::Permissions::from_mode(0o700)).unwrap();
+    }
+    let mut child = std::process::Command::new(xvfb_run)
+        .args(["-a", "-s", "-screen 0 1400x800x24"])
+        .arg(binary("facecap-live"))
+        .args([
+            s(model),
+            "--puppet",
+            s(obj),
+            "--strings",
+            s(strings_file),
+            seq_glob,
+        ])
+        .args(["--fps", "10", "--exit-after-frames", &FRAMES.to_string()])
+        .env("XDG_RUNTIME_DIR", &runtime)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("xvfb-run starts");
+    let start = std::time::Instant::now();
+    while child.try_wait().ok().flatten().is_none() {
+        if start.elapsed().as_secs() > 180 {
+            let _ = child.kill();
+            return vec!["live window: still open after 180 s".to_string()];
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let out = child.wait_with_output().expect("facecap-live ends");
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    );
+    if stderr.contains("cannot open the window") {
+        eprintln!("live window: skipped ({stderr})");
+        return Vec::new();
+    }
+    eprintln!("live window: {}", stdout.trim());
+    if !out.status.success() {
+        return vec![format!("facecap-live failed: {stderr}")];
+    }
+    let number_before = |text: &str, what: &str| -> Option<f64> {
+        let i = text.find(what)?;
+        text[..i].split_whitespace().last()?.parse().ok()
+    };
+    let shown = number_before(&stdout, " frames shown").unwrap_or(-1.0);
+    let not_shown = number_before(&stdout, " tracked frames not shown").unwrap_or(-1.0);
+    let latency = stdout
+        .split("mean ")
+        .nth(1)
+        .and_then(|t| t.split(' ').next())
+        .and_then(|v| v.parse::<f64>().ok())
+        .unwrap_or(f64::NAN);
+    let mut failures = Vec::new();
+    if shown < 1.0 || shown + not_shown != FRAMES as f64 {
+        failures.push(format!(
+            "live window: {shown} shown + {not_shown} not shown of {FRAMES}: {stdout}"
+        ));
+    }
+    if !(latency.is_finite() && latency > 0.0) {
+        failures.push(format!("live window: no latency in {stdout}"));
+    }
     failures
 }
 

@@ -54,6 +54,7 @@ pub mod avatar;
 pub mod editor;
 pub mod gltf;
 pub mod ict;
+pub mod live;
 pub mod pc2;
 pub mod rbf;
 pub mod strings;
