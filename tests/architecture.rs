@@ -13,7 +13,7 @@ const ALLOWED: [(&str, &[&str]); 14] = [
     ("facecap-raster", &[]),
     ("facecap-capture", &["facecap-core"]),
     ("facecap-cli", &[]),
-    ("facecap-gui", &["facecap-render"]),
+    ("facecap-gui", &["facecap-core", "facecap-render"]),
     ("facecap-mesh", &["facecap-core"]),
     ("facecap-camera", &["facecap-core"]),
     (

@@ -230,9 +230,8 @@ fn open_source(cli: &Cli, channels: facecap_core::frame_image::Channels) -> Resu
         };
         let cam = facecap_capture::open_camera(dev, &req)?;
         if !cli.quiet {
-            eprintln!("aam-track: {dev}: {}", cam.negotiated().actual);
-            for d in cam.negotiated().differences() {
-                eprintln!("aam-track: {dev}: {d}");
+            for line in cam.negotiated().report(dev) {
+                eprintln!("aam-track: {line}");
             }
         }
         return Ok(Source::Camera(Box::new(cam)));

@@ -10,7 +10,6 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use eframe::egui;
-use facecap_core::frame_image::FrameImage;
 use facecap_puppet::live::{LivePuppet, Shown};
 use facecap_render::{BackendChoice, Camera, Overlay, RenderOptions, Renderer};
 
@@ -40,14 +39,6 @@ pub struct App {
 impl std::fmt::Debug for App {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("App").finish_non_exhaustive()
-    }
-}
-
-fn color_image(img: &FrameImage) -> egui::ColorImage {
-    let (w, h) = img.size();
-    match img {
-        FrameImage::Grey(g) => egui::ColorImage::from_gray([w, h], g.to_gray().as_raw()),
-        FrameImage::Rgb(_) => egui::ColorImage::from_rgb([w, h], img.to_rgb8().as_raw()),
     }
 }
 
@@ -136,7 +127,7 @@ impl App {
                 Err(e) => self.renderer_error = Some(e.to_string()),
             }
         }
-        let img = color_image(&t.image);
+        let img = facecap_gui::color_image(&t.image);
         match &mut self.frame_tex {
             Some(tex) => tex.set(img, egui::TextureOptions::LINEAR),
             None => {

@@ -105,9 +105,8 @@ fn open_source(
             ..Default::default()
         };
         let cam = facecap_capture::open_camera(dev, &req)?;
-        eprintln!("facecap-live: {dev}: {}", cam.negotiated().actual);
-        for d in cam.negotiated().differences() {
-            eprintln!("facecap-live: {dev}: {d}");
+        for line in cam.negotiated().report(dev) {
+            eprintln!("facecap-live: {line}");
         }
         return Ok(Box::new(cam));
     }

@@ -47,14 +47,6 @@ impl std::fmt::Debug for App {
     }
 }
 
-fn to_color(img: &FrameImage) -> egui::ColorImage {
-    let (w, h) = img.size();
-    match img {
-        FrameImage::Grey(g) => egui::ColorImage::from_gray([w, h], g.to_gray().as_raw()),
-        FrameImage::Rgb(_) => egui::ColorImage::from_rgb([w, h], img.to_rgb8().as_raw()),
-    }
-}
-
 impl App {
     /// A window over `source`, taking pairs into `session`.
     pub fn new(source: PairSource, session: Session, preview: Option<Preview>) -> Self {
@@ -171,9 +163,9 @@ impl App {
                     } else {
                         p.rectification.rectify_right_image(&p.rig, &g, 0.0)
                     };
-                    to_color(&FrameImage::Grey(r))
+                    facecap_gui::color_image(&FrameImage::Grey(r))
                 }
-                None => to_color(img),
+                None => facecap_gui::color_image(img),
             }
         };
         let (l, r) = (view(&pair.left.image, true), view(&pair.right.image, false));

@@ -132,9 +132,8 @@ fn open_source(cli: &Cli, channels: Channels) -> Result<PairSource> {
     let camera = |dev: &str| -> Result<facecap_capture::SystemCamera> {
         let cam = facecap_capture::open_camera(dev, &req)?;
         if !cli.quiet {
-            eprintln!("stereo-capture: {dev}: {}", cam.negotiated().actual);
-            for d in cam.negotiated().differences() {
-                eprintln!("stereo-capture: {dev}: {d}");
+            for line in cam.negotiated().report(dev) {
+                eprintln!("stereo-capture: {line}");
             }
         }
         Ok(cam)

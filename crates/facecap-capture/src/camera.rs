@@ -457,6 +457,18 @@ pub struct Negotiated {
 }
 
 impl Negotiated {
+    /// The lines a program prints when it opens the camera `device`: the mode, then each
+    /// difference from the request.
+    pub fn report(&self, device: &str) -> Vec<String> {
+        std::iter::once(format!("{device}: {}", self.actual))
+            .chain(
+                self.differences()
+                    .into_iter()
+                    .map(|d| format!("{device}: {d}")),
+            )
+            .collect()
+    }
+
     /// A sentence for each way the mode differs from the request, empty when it does not.
     pub fn differences(&self) -> Vec<String> {
         let (w, h, fps, format) = self.asked;
@@ -1339,6 +1351,13 @@ mod tests {
             ]
         );
         assert_eq!(cam.fps(), Some(15.0));
+        assert_eq!(
+            cam.negotiated().report("/dev/video0")[..2],
+            [
+                "/dev/video0: YUYV 640x480 at 15 fps",
+                "/dev/video0: asked for 1280x720, the camera gives 640x480"
+            ]
+        );
         let a = cam.next().unwrap().unwrap();
         let b = cam.next().unwrap().unwrap();
         assert_eq!(

@@ -28,6 +28,16 @@ pub trait Window {
     fn bench_step(&mut self);
 }
 
+/// A frame image as an egui image (8-bit grey or RGB), for a texture.
+pub fn color_image(img: &facecap_core::frame_image::FrameImage) -> egui::ColorImage {
+    use facecap_core::frame_image::FrameImage;
+    let (w, h) = img.size();
+    match img {
+        FrameImage::Grey(g) => egui::ColorImage::from_gray([w, h], g.to_gray().as_raw()),
+        FrameImage::Rgb(_) => egui::ColorImage::from_rgb([w, h], img.to_rgb8().as_raw()),
+    }
+}
+
 /// How to open a window.
 #[derive(Debug, Clone)]
 pub struct Spec {
