@@ -170,11 +170,7 @@ impl facecap_gui::Window for App {
             self.shared.smoothing.store(!on, Ordering::SeqCst);
         }
         self.update_frame(&ctx);
-        let frame = if self.cleared {
-            egui::Frame::NONE.inner_margin(8.0)
-        } else {
-            egui::Frame::central_panel(ui.style())
-        };
+        let frame = facecap_gui::central_frame(ui.style(), self.cleared);
         egui::CentralPanel::default().frame(frame).show(ui, |ui| {
             ui.horizontal(|ui| {
                 if ui.button("Re-initialise (R)").clicked() {

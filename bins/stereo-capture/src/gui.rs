@@ -234,11 +234,7 @@ impl facecap_gui::Window for App {
             self.step();
         }
         self.upload(&ctx);
-        let frame = if self.cleared {
-            egui::Frame::NONE.inner_margin(8.0)
-        } else {
-            egui::Frame::central_panel(ui.style())
-        };
+        let frame = facecap_gui::central_frame(ui.style(), self.cleared);
         egui::CentralPanel::default().frame(frame).show(ui, |ui| {
             ui.horizontal(|ui| {
                 if ui.button("Take pair (Space)").clicked() {

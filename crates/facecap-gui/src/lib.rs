@@ -28,6 +28,17 @@ pub trait Window {
     fn bench_step(&mut self);
 }
 
+/// The central panel's frame: egui's, left unfilled over the clear colour when `cleared`
+/// ([`Window::set_cleared_background`]).
+pub fn central_frame(style: &egui::Style, cleared: bool) -> egui::Frame {
+    let frame = egui::Frame::central_panel(style);
+    if cleared {
+        frame.fill(egui::Color32::TRANSPARENT)
+    } else {
+        frame
+    }
+}
+
 /// A frame image as an egui image (8-bit grey or RGB), for a texture.
 pub fn color_image(img: &facecap_core::frame_image::FrameImage) -> egui::ColorImage {
     use facecap_core::frame_image::FrameImage;
