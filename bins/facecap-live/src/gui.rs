@@ -10,25 +10,17 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use eframe::egui;
-use facecap_puppet::live::{LivePuppet, Shown};
-use facecap_render::{BackendChoice, Camera, Overlay, RenderOptions, Renderer};
+use facecap_puppet::live::Shown;
 
-use crate::pipeline::{Figures, Shared, Tracked};
+use crate::pipeline::{Figures, Posed, Shared};
 
 /// The window's state.
 pub struct App {
     shared: Arc<Shared>,
-    puppet: LivePuppet,
     triangles: Vec<[usize; 3]>,
-    camera: Camera,
-    renderer: Option<Renderer>,
-    renderer_error: Option<String>,
-    puppet_size: (u32, u32),
     frame_tex: Option<egui::TextureHandle>,
     puppet_tex: Option<egui::TextureHandle>,
-    current: Option<Tracked>,
-    shown_how: Option<Shown>,
-    error: Option<String>,
+    current: Option<Posed>,
     figures: Arc<Mutex<Figures>>,
     first_shown: Option<Instant>,
     recent: VecDeque<Instant>,
@@ -43,32 +35,20 @@ impl std::fmt::Debug for App {
 }
 
 impl App {
-    /// The window over the tracking thread's `shared` slot, posing `puppet`; the model's
-    /// `triangles` are drawn over the frames; `figures` receives the take's figures.
+    /// The window over the worker threads' `shared` slots; the model's `triangles` are
+    /// drawn over the frames; `figures` receives the take's figures.
     pub fn new(
         shared: Arc<Shared>,
-        puppet: LivePuppet,
         triangles: Vec<[usize; 3]>,
         figures: Arc<Mutex<Figures>>,
         exit_after: Option<u64>,
     ) -> Self {
-        let lb = facecap_mesh::Aabb::of_points(&puppet.puppet().l_base);
-        let (center, radius) = lb.map_or((nalgebra::Vector3::zeros(), 1.0), |b| {
-            (b.center(), 0.75 * b.diagonal())
-        });
         App {
             shared,
-            puppet,
             triangles,
-            camera: Camera::frontal(center, radius),
-            renderer: None,
-            renderer_error: None,
-            puppet_size: (480, 480),
             frame_tex: None,
             puppet_tex: None,
             current: None,
-            shown_how: None,
-            error: None,
             figures,
             first_shown: None,
             recent: VecDeque::new(),
@@ -82,63 +62,38 @@ impl App {
         self.figures.lock().map(|f| f.shown).unwrap_or(0)
     }
 
-    /// Shows the latest tracked frame, if there is a new one: poses and draws the puppet.
+    /// Shows the latest posed frame, if there is a new one: hands its two pictures to
+    /// the window.
     fn update_frame(&mut self, ctx: &egui::Context) {
-        let Some(t) = self.shared.take() else {
+        let Some(mut p) = self.shared.take() else {
             return;
         };
-        let (w, h) = (t.size.0 as f64, t.size.1 as f64);
-        let posed = match self.puppet.frame(&t.relative, w, h, t.lost) {
-            Ok(p) => p,
-            Err(e) => {
-                self.error = Some(format!("frame {}: {e}", t.name));
-                return;
-            }
-        };
-        self.shown_how = Some(posed.1);
-        if self.renderer.is_none() && self.renderer_error.is_none() {
-            let (pw, ph) = self.puppet_size;
-            match Renderer::offscreen(pw, ph, 1, BackendChoice::Auto) {
-                Ok(mut r) => {
-                    r.set_mesh(&self.puppet.puppet().mesh);
-                    self.renderer = Some(r);
-                }
-                Err(e) => self.renderer_error = Some(e.to_string()),
-            }
+        let upload =
+            |tex: &mut Option<egui::TextureHandle>, name: &str, img: egui::ColorImage| match tex {
+                Some(t) => t.set(img, egui::TextureOptions::LINEAR),
+                None => *tex = Some(ctx.load_texture(name, img, egui::TextureOptions::LINEAR)),
+            };
+        if let Some(img) = p.puppet.take() {
+            let img = egui::ColorImage::from_rgba_unmultiplied(
+                [img.width() as usize, img.height() as usize],
+                img.as_raw(),
+            );
+            upload(&mut self.puppet_tex, "puppet", img);
         }
-        if let Some(r) = self.renderer.as_mut() {
-            let drawn = r.set_positions(&posed.0).and_then(|()| {
-                r.render(&self.camera, &RenderOptions::default(), &Overlay::default())
-            });
-            match drawn {
-                Ok(img) => {
-                    let img = egui::ColorImage::from_rgba_unmultiplied(
-                        [img.width() as usize, img.height() as usize],
-                        img.as_raw(),
-                    );
-                    match &mut self.puppet_tex {
-                        Some(tex) => tex.set(img, egui::TextureOptions::LINEAR),
-                        None => {
-                            self.puppet_tex =
-                                Some(ctx.load_texture("puppet", img, egui::TextureOptions::LINEAR))
-                        }
-                    }
-                }
-                Err(e) => self.renderer_error = Some(e.to_string()),
-            }
-        }
-        let img = facecap_gui::color_image(&t.image);
-        match &mut self.frame_tex {
-            Some(tex) => tex.set(img, egui::TextureOptions::LINEAR),
-            None => {
-                self.frame_tex = Some(ctx.load_texture("frame", img, egui::TextureOptions::LINEAR))
-            }
-        }
+        upload(
+            &mut self.frame_tex,
+            "frame",
+            facecap_gui::color_image(&p.tracked.image),
+        );
         let now = Instant::now();
         if let Ok(mut f) = self.figures.lock() {
             f.shown += 1;
-            f.latency_ms.push((now - t.arrived).as_secs_f64() * 1e3);
-            f.track_ms.push(t.track_ms);
+            f.latency_ms
+                .push((p.ready - p.tracked.arrived).as_secs_f64() * 1e3);
+            f.shown_ms
+                .push((now - p.tracked.arrived).as_secs_f64() * 1e3);
+            f.track_ms.push(p.tracked.track_ms);
+            f.puppet_ms.push(p.puppet_ms);
             let first = *self.first_shown.get_or_insert(now);
             f.span_s = (now - first).as_secs_f64();
         }
@@ -146,7 +101,7 @@ impl App {
         while self.recent.len() > 30 {
             self.recent.pop_front();
         }
-        self.current = Some(t);
+        self.current = Some(p);
     }
 
     fn rate(&self) -> Option<f64> {
@@ -159,11 +114,15 @@ impl App {
 impl facecap_gui::Window for App {
     fn show(&mut self, ui: &mut egui::Ui) {
         let ctx = ui.ctx().clone();
+        if self.shared.wake.get().is_none() {
+            let c = ctx.clone();
+            let _ = self.shared.wake.set(Box::new(move || c.request_repaint()));
+        }
         if ctx.input(|i| i.key_pressed(egui::Key::R)) {
             self.shared.reinit.store(true, Ordering::SeqCst);
         }
         if ctx.input(|i| i.key_pressed(egui::Key::N)) {
-            self.puppet.reset_neutral();
+            self.shared.reset_neutral.store(true, Ordering::SeqCst);
         }
         if ctx.input(|i| i.key_pressed(egui::Key::S)) {
             let on = self.shared.smoothing.load(Ordering::SeqCst);
@@ -177,7 +136,7 @@ impl facecap_gui::Window for App {
                     self.shared.reinit.store(true, Ordering::SeqCst);
                 }
                 if ui.button("Neutral (N)").clicked() {
-                    self.puppet.reset_neutral();
+                    self.shared.reset_neutral.store(true, Ordering::SeqCst);
                 }
                 let on = self.shared.smoothing.load(Ordering::SeqCst);
                 if ui.button(if on { "Smoothing on (S)" } else { "Smoothing off (S)" }).clicked() {
@@ -186,34 +145,38 @@ impl facecap_gui::Window for App {
             });
             let figures = self.figures.lock().map(|f| f.clone()).unwrap_or_default();
             let last = |v: &[f64]| v.last().copied().unwrap_or(f64::NAN);
-            let status = match &self.current {
-                Some(t) if t.lost => format!("{}: lost ({})", t.name, t.why.unwrap_or("?")),
-                Some(t) => format!(
+            let status = match self.current.as_ref() {
+                Some(p) if p.tracked.lost => {
+                    format!("{}: lost ({})", p.tracked.name, p.tracked.why.unwrap_or("?"))
+                }
+                Some(p) => format!(
                     "{}: found{}",
-                    t.name,
-                    if self.shown_how == Some(Shown::Easing) { ", easing back" } else { "" }
+                    p.tracked.name,
+                    if p.how == Shown::Easing { ", easing back" } else { "" }
                 ),
                 None => "waiting for the first frame".to_string(),
             };
             ui.label(format!(
-                "{status} · shown {} ({}) · latency {:.1} ms · tracking {:.1} ms · not shown {} · damaged {}",
+                "{status} · shown {} ({}) · latency {:.1} ms to the puppet, {:.1} ms to the window · tracking {:.1} ms · puppet {:.1} ms · not shown {} · damaged {}",
                 figures.shown,
                 self.rate().map_or("-".to_string(), |r| format!("{r:.1} fps")),
                 last(&figures.latency_ms),
+                last(&figures.shown_ms),
                 last(&figures.track_ms),
-                self.shared.replaced.load(Ordering::SeqCst),
+                last(&figures.puppet_ms),
+                self.shared.not_shown(),
                 self.shared.damaged.load(Ordering::SeqCst),
             ));
             if let Some(e) = self.shared.ended() {
                 ui.colored_label(egui::Color32::from_rgb(230, 120, 60), e);
             }
-            for e in [&self.error, &self.renderer_error].into_iter().flatten() {
+            if let Some(e) = self.shared.puppet_error() {
                 ui.colored_label(egui::Color32::from_rgb(230, 80, 60), e);
             }
             let avail = ui.available_size();
             let half = (avail.x - 12.0) / 2.0;
             ui.horizontal(|ui| {
-                if let (Some(tex), Some(t)) = (&self.frame_tex, &self.current) {
+                if let (Some(tex), Some(t)) = (&self.frame_tex, self.current.as_ref().map(|p| &p.tracked)) {
                     let [w, h] = tex.size();
                     let scale = (half / w as f32).min((avail.y - 10.0) / h as f32).max(0.05);
                     let size = egui::vec2(w as f32 * scale, h as f32 * scale);
@@ -248,18 +211,14 @@ impl facecap_gui::Window for App {
             });
         });
         let done = self.exit_after.is_some_and(|n| self.shown() >= n)
-            || (self.exit_after.is_some()
-                && self.shared.ended().is_some()
-                && self
-                    .shared
-                    .latest
-                    .lock()
-                    .map(|s| s.is_none())
-                    .unwrap_or(true));
+            || (self.exit_after.is_some() && self.shared.finished());
         if done {
             ctx.send_viewport_cmd(egui::ViewportCommand::Close);
         }
-        ctx.request_repaint();
+        // Drawn again when the puppet thread has a new frame (it wakes the window), and
+        // a few times a second for the figures: not as fast as it can, which would take
+        // the CPU the tracker and the puppet need.
+        ctx.request_repaint_after(std::time::Duration::from_millis(250));
     }
 
     fn set_cleared_background(&mut self, on: bool) {

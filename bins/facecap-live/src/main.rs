@@ -19,10 +19,11 @@ use facecap_capture::{
     CameraRequest, ControlSpec, FrameSource, ImageFiles, Paced, PixelFormat, VideoFile,
 };
 use facecap_core::smooth::OneEuroSettings;
-use facecap_live::pipeline::{Figures, Shared};
+use facecap_live::pipeline::{Figures, PuppetStage, Shared};
 use facecap_mesh::TriMesh;
 use facecap_puppet::live::LivePuppet;
 use facecap_puppet::{DeformKind, Puppet, Strings};
+use facecap_render::BackendChoice;
 
 /// Camera -> tracker -> smoothing -> puppet in one process: the camera image with the
 /// fitted mesh beside the posed puppet, with the frame rate and latency.
@@ -75,6 +76,13 @@ struct Cli {
     /// The window's size, WxH.
     #[arg(long, value_name = "WxH", default_value = "1300x560", value_parser = |s: &str| facecap_cli::parse_size(s, "--window").map_err(|e| e.to_string()))]
     window: (u32, u32),
+    /// The size the puppet is drawn at, WxH (smaller draws faster without a GPU).
+    #[arg(long, value_name = "WxH", default_value = "480x480", value_parser = |s: &str| facecap_cli::parse_size(s, "--puppet-size").map_err(|e| e.to_string()))]
+    puppet_size: (u32, u32),
+    /// What draws the puppet: auto (a graphics adapter, Vulkan's lavapipe on the CPU
+    /// included, else facecap's CPU rasterizer), gpu or cpu.
+    #[arg(long, default_value = "auto", value_name = "auto|gpu|cpu")]
+    puppet_renderer: BackendChoice,
     /// What draws the window: wgpu on a GPU, OpenGL (Mesa's llvmpipe) without one.
     #[arg(long, default_value = "auto", value_name = "auto|wgpu|gl")]
     renderer: facecap_gui::WindowRenderer,
@@ -167,7 +175,11 @@ fn run(cli: &Cli) -> Result<()> {
     let scheme = facecap_core::scheme::Scheme::builtin_or_file(&strings.scheme).ok();
     let puppet = Puppet::bind(mesh, strings, scheme.as_ref(), DeformKind::default())
         .context("cannot bind the puppet")?;
-    let live_puppet = LivePuppet::new(puppet, None, cli.ease_frames);
+    let stage = PuppetStage::new(
+        LivePuppet::new(puppet, None, cli.ease_frames),
+        cli.puppet_size,
+        cli.puppet_renderer,
+    );
     let channels = model.settings.channels.frame_channels();
     let source = open_source(cli, channels)?;
     let triangles = model.shape.triangulation.triangles.clone();
@@ -198,8 +210,12 @@ fn run(cli: &Cli) -> Result<()> {
             }
         })
     };
+    let poser = {
+        let shared = shared.clone();
+        std::thread::spawn(move || facecap_live::pipeline::pose(stage, &shared))
+    };
     let figures = Arc::new(Mutex::new(Figures::default()));
-    let mut parts = Some((live_puppet, triangles));
+    let mut parts = Some(triangles);
     let result = facecap_gui::run(
         facecap_gui::Spec {
             name: "facecap-live",
@@ -209,10 +225,9 @@ fn run(cli: &Cli) -> Result<()> {
             bench_frames: None,
         },
         || {
-            let (p, t) = parts.take().context("the window can open once")?;
+            let t = parts.take().context("the window can open once")?;
             Ok(facecap_live::gui::App::new(
                 shared.clone(),
-                p,
                 t,
                 figures.clone(),
                 cli.exit_after_frames,
@@ -223,16 +238,24 @@ fn run(cli: &Cli) -> Result<()> {
     result?;
     let f = figures.lock().map(|f| f.clone()).unwrap_or_default();
     let (lat, lat95) = Figures::mean_p95(&f.latency_ms);
+    let (win, win95) = Figures::mean_p95(&f.shown_ms);
     let (trk, trk95) = Figures::mean_p95(&f.track_ms);
+    let (pup, pup95) = Figures::mean_p95(&f.puppet_ms);
     println!(
-        "{} frames shown in {:.2} s; latency from the source to the puppet drawn: mean {lat:.1} ms, 95th percentile {lat95:.1} ms; tracking mean {trk:.1} ms (95th {trk95:.1} ms); {} tracked frames not shown, {} damaged",
+        "{} frames shown in {:.2} s; latency from the source to the puppet ready: mean {lat:.1} ms, 95th percentile {lat95:.1} ms; to the window: mean {win:.1} ms, 95th percentile {win95:.1} ms; tracking mean {trk:.1} ms (95th {trk95:.1} ms); puppet mean {pup:.1} ms (95th {pup95:.1} ms); {} tracked frames not shown, {} damaged",
         f.shown,
         f.span_s,
-        shared.replaced.load(Ordering::SeqCst),
+        shared.not_shown(),
         shared.damaged.load(Ordering::SeqCst)
     );
     if let Some(e) = shared.ended() {
         println!("{e}");
+    }
+    if let Some(e) = shared.puppet_error() {
+        println!("the puppet: {e}");
+    }
+    if poser.is_finished() {
+        let _ = poser.join();
     }
     // A camera may be waiting for its next frame: the thread ends when it comes.
     if worker.is_finished() {
