@@ -3,11 +3,16 @@
 //! ```text
 //! puppet-strings --mesh head.obj [--scheme facecap-sparse] [--strings head.strings] [-o out.strings]
 //!                [--preview FRAMES...]
+//! puppet-strings --mesh head.obj --scheme imm-73 --carry head.strings --template model.amf \
+//!                -o head-imm.strings [--no-window]
 //! ```
 //!
 //! Opens a window (X11; under Xvfb on a headless machine) with the mesh and the scheme's
 //! landmarks; see the `puppet_strings` library for the mouse and keys. `--strings` starts
 //! from an existing file (and is where Save writes unless `-o` says otherwise).
+//! `--carry` ties the landmarks another scheme's strings share by name, `--template`
+//! places the rest where a frontal picture of the scheme's points (a model's mean shape)
+//! puts them; `--no-window` saves that and exits.
 
 use std::path::PathBuf;
 
@@ -36,6 +41,19 @@ struct Cli {
     /// Where Save writes [default: --strings, else the mesh's name with .strings].
     #[arg(short, long)]
     out: Option<PathBuf>,
+    /// Strings of another scheme for the same mesh: each landmark of --scheme with the
+    /// same name (eye and mouth corners, brow ends...) gets the same vertex.
+    #[arg(long, value_name = "STRINGS")]
+    carry: Option<PathBuf>,
+    /// A frontal picture of the scheme's points (an .amf model's mean shape, or a shape
+    /// file: .asf, .asf3d, .pts): the landmarks without a string are placed where it puts
+    /// them, aligned on those that have one (at least three).
+    #[arg(long, value_name = "AMF|SHAPE")]
+    template: Option<PathBuf>,
+    /// Save the strings --carry and --template make (all landmarks must have one) and
+    /// exit without a window.
+    #[arg(long, requires = "template")]
+    no_window: bool,
     /// Control shapes (.asf3d) to preview on the puppet with the current strings (the
     /// first is the neutral).
     #[arg(long, num_args = 1..)]
@@ -95,6 +113,31 @@ fn run(cli: Cli) -> Result<()> {
         None => StringEditor::new(mesh, scheme),
     };
     editor.skip_eyes_and_teeth();
+    if let Some(p) = &cli.carry {
+        let other = Strings::read(p).context("--carry")?;
+        let other_scheme = Scheme::builtin_or_file(&other.scheme)
+            .with_context(|| format!("--carry {}: the scheme '{}'", p.display(), other.scheme))?;
+        let n = editor
+            .tie_by_name(&other, &other_scheme)
+            .with_context(|| format!("--carry {}", p.display()))?;
+        eprintln!(
+            "puppet-strings: {n} landmarks carried over by name from {} ({})",
+            p.display(),
+            other.scheme
+        );
+    }
+    if let Some(p) = &cli.template {
+        let template = read_template(p, (iw, ih))?;
+        let n = editor
+            .place_from_template(&template)
+            .with_context(|| format!("--template {}", p.display()))?;
+        eprintln!(
+            "puppet-strings: {n} landmarks placed from {}; {} of {} have a string",
+            p.display(),
+            editor.done(),
+            editor.scheme().points()
+        );
+    }
     let out = cli
         .out
         .clone()
@@ -127,11 +170,18 @@ fn run(cli: Cli) -> Result<()> {
             .collect::<Result<Vec<_>>>()?;
         preview = puppet_strings::synthetic_frames(editor.scheme(), &exprs)?;
     }
-    facecap_gui::check_display("puppet-strings")?;
     let mesh_name = cli
         .mesh
         .file_name()
         .map(|n| n.to_string_lossy().into_owned());
+    if cli.no_window {
+        editor
+            .save(&out, mesh_name.as_deref())
+            .with_context(|| format!("cannot save {}", out.display()))?;
+        eprintln!("puppet-strings: wrote {}", out.display());
+        return Ok(());
+    }
+    facecap_gui::check_display("puppet-strings")?;
     let spec = facecap_gui::Spec {
         name: "puppet-strings",
         title: format!("puppet-strings: {}", cli.mesh.display()),
@@ -147,6 +197,28 @@ fn run(cli: Cli) -> Result<()> {
             preview.clone(),
         )))
     })
+}
+
+/// The template's points in pixels (image coordinates, y down): an `.amf` model's mean
+/// shape, or a shape file (relative coordinates taken as a `size` picture's).
+fn read_template(path: &std::path::Path, size: (u32, u32)) -> Result<Vec<nalgebra::Vector2<f64>>> {
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("amf"))
+    {
+        let model = facecap_aam::AamModel::load(path).context("--template")?;
+        return Ok(model.shape.mean_xy());
+    }
+    let shape = facecap_core::formats::read_shape(path)
+        .with_context(|| format!("--template {}", path.display()))?;
+    let shape = shape
+        .to_pixels(size.0, size.1)
+        .with_context(|| format!("--template {}", path.display()))?;
+    Ok(shape
+        .points
+        .iter()
+        .map(|p| nalgebra::Vector2::new(p.x, p.y))
+        .collect())
 }
 
 struct Window(puppet_strings::App);

@@ -102,6 +102,28 @@ mod cpu_time {
     }
 }
 
+/// `ImageF32::scaled_region`'s shrink as it was before 2026-12-25: every grid point
+/// sampled on its own (the comparison for the separable version).
+fn shrink_point_by_point(img: &ImageF32, rect: [f64; 4], factor: f64) -> ImageF32 {
+    let [x, y, w, h] = rect;
+    let (ow, oh) = ((w * factor).round() as usize, (h * factor).round() as usize);
+    let inv = 1.0 / factor;
+    let n = inv.ceil() as usize;
+    let step = inv / n as f64;
+    let norm = 1.0 / (n * n) as f32;
+    ImageF32::from_fn(ow, oh, |i, j| {
+        let x0 = x + i as f64 * inv + 0.5 * step - 0.5;
+        let y0 = y + j as f64 * inv + 0.5 * step - 0.5;
+        let mut acc = 0.0f32;
+        for b in 0..n {
+            for a in 0..n {
+                acc += img.sample(x0 + a as f64 * step, y0 + b as f64 * step);
+            }
+        }
+        acc * norm
+    })
+}
+
 fn bench_warp(c: &mut Criterion) {
     bench_cases(c, "wall");
 }
@@ -157,6 +179,16 @@ fn bench_cases<M: criterion::measurement::Measurement + 'static>(
                     .expect("samples")
             })
         },
+    );
+    // The tracker's view of a large face (aam-track --rescale-beyond): a 640-pixel
+    // square around a 214-pixel face shrunk to the model's 90 pixels.
+    c.bench_function(
+        &format!("{clock}/scaled_region 640x640 by 0.42 (separable)"),
+        |b| b.iter(|| grayf.scaled_region(black_box([0.0, -80.0, 640.0, 640.0]), 0.42)),
+    );
+    c.bench_function(
+        &format!("{clock}/scaled_region 640x640 by 0.42 (point by point, before)"),
+        |b| b.iter(|| shrink_point_by_point(&grayf, black_box([0.0, -80.0, 640.0, 640.0]), 0.42)),
     );
     c.bench_function(&format!("{clock}/ReferenceFrame::new 10k px"), |b| {
         let shape = frame.reference_shape();

@@ -737,23 +737,64 @@ impl ImageF32 {
                     out.data[j * ow + i] = self.sample(sx, sy);
                 }
             }
-        } else {
-            // Box filter: the mean of the bilinear image over a grid of points covering
-            // the footprint (at most 1 input pixel apart).
+        } else if !self.is_empty() {
+            // Box filter: the mean of the bilinear image over a grid of n × n points
+            // covering the footprint (at most 1 input pixel apart). Bilinear sampling on
+            // a grid is a product of two linear interpolations, so the mean is taken in
+            // two passes: along each needed row at the output columns' points, then down
+            // those row means at the output rows' points (the same sum, in 2n instead of
+            // 4n² reads per output pixel).
             let n = inv.ceil() as usize;
             let step = inv / n as f64;
-            let norm = 1.0 / (n * n) as f32;
-            for j in 0..oh {
-                let y0 = y + j as f64 * inv + 0.5 * step - 0.5;
-                for i in 0..ow {
+            let norm = 1.0 / n as f32;
+            let (w, h) = (self.width, self.height);
+            // One linear-interpolation tap: the two indices and the weight of the second,
+            // the coordinate clamped to the image as `sample` does.
+            let tap = |c: f64, len: usize| -> (usize, usize, f32) {
+                let c = c.clamp(0.0, (len - 1) as f64);
+                let c0 = c as usize;
+                (c0, (c0 + 1).min(len - 1), (c - c0 as f64) as f32)
+            };
+            let xs: Vec<(usize, usize, f32)> = (0..ow)
+                .flat_map(|i| {
                     let x0 = x + i as f64 * inv + 0.5 * step - 0.5;
+                    (0..n).map(move |a| x0 + a as f64 * step)
+                })
+                .map(|c| tap(c, w))
+                .collect();
+            let ys: Vec<(usize, usize, f32)> = (0..oh)
+                .flat_map(|j| {
+                    let y0 = y + j as f64 * inv + 0.5 * step - 0.5;
+                    (0..n).map(move |b| y0 + b as f64 * step)
+                })
+                .map(|c| tap(c, h))
+                .collect();
+            let lo = ys.iter().map(|t| t.0).min().unwrap_or(0);
+            let hi = ys.iter().map(|t| t.1).max().unwrap_or(0);
+            // Row means at the output columns, for the rows lo..=hi.
+            let mut rows = vec![0.0f32; (hi - lo + 1) * ow];
+            for r in lo..=hi {
+                let src = &self.data[r * w..(r + 1) * w];
+                let dst = &mut rows[(r - lo) * ow..(r - lo + 1) * ow];
+                for (i, d) in dst.iter_mut().enumerate() {
                     let mut acc = 0.0f32;
-                    for b in 0..n {
-                        for a in 0..n {
-                            acc += self.sample(x0 + a as f64 * step, y0 + b as f64 * step);
-                        }
+                    for &(x0, x1, fx) in &xs[i * n..(i + 1) * n] {
+                        acc += src[x0] + fx * (src[x1] - src[x0]);
                     }
-                    out.data[j * ow + i] = acc * norm;
+                    *d = acc * norm;
+                }
+            }
+            for j in 0..oh {
+                let dst = &mut out.data[j * ow..(j + 1) * ow];
+                for &(y0, y1, fy) in &ys[j * n..(j + 1) * n] {
+                    let top = &rows[(y0 - lo) * ow..(y0 - lo + 1) * ow];
+                    let bottom = &rows[(y1 - lo) * ow..(y1 - lo + 1) * ow];
+                    for ((d, t), b) in dst.iter_mut().zip(top).zip(bottom) {
+                        *d += t + fy * (b - t);
+                    }
+                }
+                for d in dst.iter_mut() {
+                    *d *= norm;
                 }
             }
         }
@@ -1253,6 +1294,38 @@ mod tests {
                     (got - want).abs() < 1e-3,
                     "factor {factor} ({i}, {j}): {got} vs {want}"
                 );
+            }
+        }
+        // Shrinking is the mean of the bilinear image over each footprint's n × n grid,
+        // as sampled point by point (within float rounding), at the edges too.
+        let noise = ImageF32::from_fn(53, 41, |x, y| ((x * 7919 + y * 104729) % 251) as f32);
+        for (rect, factor) in [
+            ([3.0, 2.0, 40.0, 30.0], 0.42),
+            ([-6.5, -4.0, 70.0, 50.0], 0.3),
+            ([10.0, 7.0, 30.0, 20.0], 0.77),
+            ([0.0, 0.0, 53.0, 41.0], 0.5),
+        ] {
+            let s = noise.scaled_region(rect, factor).unwrap();
+            let inv = 1.0 / factor;
+            let n = inv.ceil() as usize;
+            let step = inv / n as f64;
+            for j in 0..s.height() {
+                for i in 0..s.width() {
+                    let x0 = rect[0] + i as f64 * inv + 0.5 * step - 0.5;
+                    let y0 = rect[1] + j as f64 * inv + 0.5 * step - 0.5;
+                    let mut acc = 0.0f64;
+                    for b in 0..n {
+                        for a in 0..n {
+                            acc += noise.sample(x0 + a as f64 * step, y0 + b as f64 * step) as f64;
+                        }
+                    }
+                    let want = acc / (n * n) as f64;
+                    let got = s.get(i, j).unwrap() as f64;
+                    assert!(
+                        (got - want).abs() < 1e-3,
+                        "factor {factor} ({i}, {j}): {got} vs {want}"
+                    );
+                }
             }
         }
         // Shrinking a stripe pattern averages it (no aliasing).

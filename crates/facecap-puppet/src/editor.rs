@@ -473,6 +473,175 @@ impl StringEditor {
         Ok(nearest)
     }
 
+    /// Ties every untied landmark whose name a landmark of `other_scheme` has to the
+    /// vertex `other` ties that landmark to (e.g. the eye and mouth corners of an
+    /// `imm-73` puppet from its `facecap-sparse` strings). Returns how many were tied; a
+    /// vertex already holding a string is skipped.
+    pub fn tie_by_name(
+        &mut self,
+        other: &Strings,
+        other_scheme: &Scheme,
+    ) -> Result<usize, PuppetError> {
+        other.check_mesh(&self.mesh)?;
+        if other.len() != other_scheme.points() {
+            return Err(PuppetError::Invalid(format!(
+                "the strings have {} landmarks, their scheme '{}' {}",
+                other.len(),
+                other_scheme.name(),
+                other_scheme.points()
+            )));
+        }
+        let mut n = 0;
+        for i in 0..self.tied.len() {
+            if self.tied[i].is_some() {
+                continue;
+            }
+            let Some(j) = self
+                .scheme
+                .point_name(i)
+                .and_then(|name| other_scheme.index_of(name))
+            else {
+                continue;
+            };
+            let v = other.vertices[j];
+            if self.tied.contains(&Some(v)) {
+                continue;
+            }
+            self.apply(i, Some(v));
+            n += 1;
+        }
+        Ok(n)
+    }
+
+    /// Places every untied landmark from a template: `template` holds the scheme's
+    /// points in a frontal picture of a face (image coordinates, y down; e.g. an AAM's
+    /// mean shape). The template is aligned by a similarity on the landmarks tied
+    /// already (at least three, not on one line), seen from the front (the puppet faces
+    /// +z with +y up); each other landmark is then tied to the vertex a click at its
+    /// aligned position would pick, or where that vertex holds a string, to the free
+    /// vertex nearest the point hit; a landmark whose line of sight misses the mesh (a
+    /// jaw point beyond a face mask's edge) gets the free vertex nearest that line, on the
+    /// mesh's outline. Returns how many were placed; each is an edit
+    /// ([`StringEditor::undo`] takes it back).
+    ///
+    /// Errors: a template of another length or with non-finite points, fewer than three
+    /// tied landmarks, or a template that does not match them (aligned, the tied points
+    /// are on average more than a tenth of their spread away: another scheme, or a mirrored
+    /// or turned puppet).
+    pub fn place_from_template(
+        &mut self,
+        template: &[nalgebra::Vector2<f64>],
+    ) -> Result<usize, PuppetError> {
+        use facecap_core::procrustes::{FitKind, align_points};
+        use nalgebra::Vector2;
+        if template.len() != self.tied.len() {
+            return Err(PuppetError::Invalid(format!(
+                "the template has {} points, the scheme '{}' {}",
+                template.len(),
+                self.scheme.name(),
+                self.tied.len()
+            )));
+        }
+        if let Some(i) = template
+            .iter()
+            .position(|p| !(p.x.is_finite() && p.y.is_finite()))
+        {
+            return Err(PuppetError::Invalid(format!(
+                "template point {i} is not a finite number"
+            )));
+        }
+        let p = &self.mesh.positions;
+        let (src, dst): (Vec<Vector2<f64>>, Vec<Vector2<f64>>) = self
+            .tied
+            .iter()
+            .enumerate()
+            .filter_map(|(i, t)| {
+                t.map(|v| {
+                    let q = p[v as usize];
+                    (
+                        Vector2::new(template[i].x, -template[i].y),
+                        Vector2::new(q.x, q.y),
+                    )
+                })
+            })
+            .unzip();
+        if src.len() < 3 {
+            return Err(PuppetError::Invalid(format!(
+                "{} landmarks have a string: placing from a template needs at least 3",
+                src.len()
+            )));
+        }
+        let fit = align_points(&src, &dst, FitKind::Similarity).map_err(|e| {
+            PuppetError::Invalid(format!(
+                "cannot align the template on the tied landmarks: {e}"
+            ))
+        })?;
+        let centre = dst.iter().sum::<Vector2<f64>>() / dst.len() as f64;
+        let spread = (dst.iter().map(|q| (q - centre).norm_squared()).sum::<f64>()
+            / dst.len() as f64)
+            .sqrt();
+        if fit.rms.is_nan() || fit.rms > 0.1 * spread {
+            return Err(PuppetError::Invalid(format!(
+                "the template does not match the {} tied landmarks seen from the front: \
+                 aligned, they are {:.3} apart on average, {:.0}% of their spread (another \
+                 scheme, or a puppet that does not face +z with +y up?)",
+                src.len(),
+                fit.rms,
+                100.0 * fit.rms / spread
+            )));
+        }
+        let z_front = p.iter().map(|q| q.z).fold(f64::NEG_INFINITY, f64::max);
+        let extent = facecap_mesh::Aabb::of_points(p).map_or(1.0, |b| b.diagonal().max(1e-9));
+        let untied: Vec<usize> = (0..self.tied.len())
+            .filter(|&i| self.tied[i].is_none())
+            .collect();
+        let mut placed = 0;
+        for i in untied {
+            let at = fit
+                .transform
+                .apply_point(&Vector2::new(template[i].x, -template[i].y));
+            let ray = Ray {
+                origin: Vector3::new(at.x, at.y, z_front + extent),
+                direction: Vector3::new(0.0, 0.0, -1.0),
+            };
+            let before = self.current;
+            self.current = i;
+            let v = match self.first_hit(&ray) {
+                Some(hit) => self
+                    .candidate(&ray)
+                    .filter(|v| !self.tied.contains(&Some(*v)))
+                    .or_else(|| self.nearest_free(|q| (q - hit.point).norm_squared())),
+                // Beyond the mesh's outline (a jaw point past a face mask's edge): the
+                // free vertex nearest the line of sight.
+                None => self.nearest_free(|q| ray.distance_to_point(q)),
+            };
+            self.current = before;
+            if let Some(v) = v {
+                self.apply(i, Some(v));
+                placed += 1;
+            }
+        }
+        Ok(placed)
+    }
+
+    /// The pickable vertex without a string with the smallest `distance`.
+    fn nearest_free(&self, distance: impl Fn(&Vector3<f64>) -> f64) -> Option<u32> {
+        let p = &self.pick_mesh.positions;
+        let mut used = vec![false; p.len()];
+        for t in &self.pick_mesh.triangles {
+            for &v in t {
+                used[v as usize] = true;
+            }
+        }
+        for v in self.tied.iter().flatten() {
+            used[*v as usize] = false;
+        }
+        (0..p.len())
+            .filter(|&v| used[v])
+            .min_by(|&a, &b| distance(&p[a]).total_cmp(&distance(&p[b])))
+            .map(|v| v as u32)
+    }
+
     /// Undoes the last edit; false when there is none.
     pub fn undo(&mut self) -> bool {
         let Some(e) = self.undo.pop() else {

@@ -251,3 +251,134 @@ fn clicking_the_ict_heads_strings_picks_their_vertices_and_never_the_back() {
         mesh.positions[back].z
     );
 }
+
+/// The sample puppet's strings, their frontal picture (x right, y down, scaled, turned
+/// and moved as a camera would see them) and the editor.
+fn sample_template() -> (StringEditor, Strings, Vec<nalgebra::Vector2<f64>>) {
+    let mesh = TriMesh::load_obj(puppet_dir().join("head.obj")).unwrap();
+    let strings = Strings::read(puppet_dir().join("head.strings")).unwrap();
+    let scheme = Scheme::builtin(&strings.scheme).unwrap();
+    let (a, s) = (0.2_f64, 37.0);
+    let template = strings
+        .vertices
+        .iter()
+        .map(|&v| {
+            let p = mesh.positions[v as usize];
+            let (x, y) = (p.x, -p.y);
+            nalgebra::Vector2::new(
+                s * (a.cos() * x - a.sin() * y) + 320.0,
+                s * (a.sin() * x + a.cos() * y) + 240.0,
+            )
+        })
+        .collect();
+    let mut e = StringEditor::new(mesh, scheme);
+    e.skip_eyes_and_teeth();
+    (e, strings, template)
+}
+
+#[test]
+fn a_template_aligned_on_four_tied_landmarks_places_the_rest_where_they_project() {
+    let (mut e, strings, template) = sample_template();
+    let scheme = e.scheme().clone();
+    let corners = [
+        "right_eye_outer",
+        "left_eye_outer",
+        "mouth_right_corner",
+        "mouth_left_corner",
+    ];
+    for name in corners {
+        let i = scheme.index_of(name).unwrap();
+        e.tie(i, strings.vertices[i]).unwrap();
+    }
+    let placed = e.place_from_template(&template).unwrap();
+    assert_eq!(placed, strings.len() - corners.len());
+    let got = e.strings().unwrap();
+    let eyes = (e.mesh().positions
+        [strings.vertices[scheme.index_of("right_eye_outer").unwrap()] as usize]
+        - e.mesh().positions
+            [strings.vertices[scheme.index_of("left_eye_outer").unwrap()] as usize])
+        .norm();
+    let mut same = 0;
+    for (i, (&g, &w)) in got.vertices.iter().zip(&strings.vertices).enumerate() {
+        let d = (e.mesh().positions[g as usize] - e.mesh().positions[w as usize]).norm();
+        assert!(
+            d < 0.03 * eyes,
+            "{}: vertex {g} is {:.3} of the eye-corner distance from {w}",
+            e.name(i),
+            d / eyes
+        );
+        same += usize::from(g == w);
+    }
+    assert!(
+        same * 10 >= strings.len() * 8,
+        "only {same} of {} strings on the very vertex",
+        strings.len()
+    );
+    // One edit per placed landmark: undo takes the placement back.
+    for _ in 0..placed {
+        assert!(e.undo());
+    }
+    assert_eq!(e.done(), corners.len());
+}
+
+#[test]
+fn strings_of_another_scheme_carry_over_by_landmark_name() {
+    let (mut e, strings, _) = sample_template();
+    let sparse = e.scheme().clone();
+    let mesh = e.mesh().clone();
+    let mut imm = StringEditor::new(mesh, Scheme::builtin("imm-73").unwrap());
+    let n = imm.tie_by_name(&strings, &sparse).unwrap();
+    let shared: Vec<usize> = (0..73)
+        .filter(|&i| {
+            imm.scheme()
+                .point_name(i)
+                .is_some_and(|name| sparse.index_of(name).is_some())
+        })
+        .collect();
+    assert!(n >= 8, "only {n} names shared");
+    assert_eq!(n, shared.len());
+    for i in shared {
+        let name = imm.scheme().point_name(i).unwrap().to_string();
+        assert_eq!(
+            imm.tied()[i],
+            Some(strings.vertices[sparse.index_of(&name).unwrap()]),
+            "{name}"
+        );
+    }
+    // The same strings again add nothing; the wrong scheme for them is refused.
+    assert_eq!(imm.tie_by_name(&strings, &sparse).unwrap(), 0);
+    assert!(
+        e.tie_by_name(&strings, &Scheme::builtin("imm-73").unwrap())
+            .is_err()
+    );
+}
+
+#[test]
+fn a_template_that_does_not_fit_is_refused_with_the_reason() {
+    let (mut e, strings, template) = sample_template();
+    let err = e
+        .place_from_template(&template[1..])
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("the template has 35 points"), "{err}");
+    let err = e.place_from_template(&template).unwrap_err().to_string();
+    assert!(err.contains("0 landmarks have a string"), "{err}");
+    for i in [10, 19, 22, 26] {
+        e.tie(i, strings.vertices[i]).unwrap();
+    }
+    // A mirrored picture: the tied points cannot be matched by a turn and a scale.
+    let mirrored: Vec<_> = template
+        .iter()
+        .map(|p| nalgebra::Vector2::new(-p.x, p.y))
+        .collect();
+    let err = e.place_from_template(&mirrored).unwrap_err().to_string();
+    assert!(err.contains("does not match the 4 tied landmarks"), "{err}");
+    let mut nan = template.clone();
+    nan[3].x = f64::NAN;
+    let err = e.place_from_template(&nan).unwrap_err().to_string();
+    assert!(
+        err.contains("template point 3 is not a finite number"),
+        "{err}"
+    );
+    assert_eq!(e.done(), 4, "nothing placed by a refused template");
+}
