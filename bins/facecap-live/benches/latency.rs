@@ -7,9 +7,14 @@
 //! rate. The window's own cost (and the CPU it takes from the two stages on a machine
 //! without a GPU) is measured by `facecap-live --exit-after-frames` (BENCHMARKS.md).
 //!
+//! With `FACECAP_LIVE_IMM_MODEL` naming a model of the IMM faces (73 points), the same
+//! for it on a real face: the first 150 frames of `../shared/data/franck/frames`, scaled
+//! to 600x480 and centred in 640x480 frames, with the puppets' imm-73 strings.
+//!
 //! ```text
 //! make -C data demo            # the model (data/demo/model.amf)
-//! cargo bench -p facecap-live --bench latency
+//! target/release/aam-build ../shared/data/imm-frontal -o imm.amf
+//! FACECAP_LIVE_IMM_MODEL=imm.amf cargo bench -p facecap-live --bench latency
 //! ```
 
 use std::path::{Path, PathBuf};
@@ -54,7 +59,28 @@ fn sequence() -> PathBuf {
     seq
 }
 
+/// franck's first frames in 640x480 frames, written once into the target folder.
+fn franck_640() -> Option<PathBuf> {
+    let src = root().join("../shared/data/franck/frames");
+    let dir = root().join("target/facecap-live-bench/franck640");
+    if dir.join(format!("{:05}.png", FRAMES - 1)).exists() {
+        return Some(dir);
+    }
+    std::fs::create_dir_all(&dir).ok()?;
+    for k in 0..FRAMES {
+        let img = image::open(src.join(format!("{k:05}.jpg")))
+            .ok()?
+            .to_luma8();
+        let small = image::imageops::resize(&img, 600, 480, image::imageops::FilterType::Triangle);
+        let mut frame = image::GrayImage::from_pixel(640, 480, image::Luma([128]));
+        image::imageops::overlay(&mut frame, &small, 20, 0);
+        frame.save(dir.join(format!("{k:05}.png"))).ok()?;
+    }
+    Some(dir)
+}
+
 struct Row {
+    model: &'static str,
     puppet: &'static str,
     size: (u32, u32),
     figures: Figures,
@@ -83,7 +109,7 @@ fn run(
         },
         Err(e) => format!("none: {e}"),
     };
-    let pattern = seq.join("frame_*.png").display().to_string();
+    let pattern = seq.join("*.png").display().to_string();
     let source = Paced::new(
         ImageFiles::new(&[pattern])
             .expect("frames")
@@ -151,73 +177,88 @@ fn main() {
             unsafe { std::env::set_var("XDG_RUNTIME_DIR", &dir) };
         }
     }
-    let model_path = std::env::var_os("FACECAP_LIVE_MODEL")
+    let demo_path = std::env::var_os("FACECAP_LIVE_MODEL")
         .map_or_else(|| root().join("data/demo/model.amf"), PathBuf::from);
-    let Ok(model) = AamModel::load(&model_path) else {
-        eprintln!(
-            "no model at {}: run `make -C data demo` first (or set FACECAP_LIVE_MODEL)",
-            model_path.display()
-        );
-        return;
-    };
-    let model: &'static AamModel = Box::leak(Box::new(model));
-    let seq = sequence();
     let puppet_dir = root().join("data/puppet");
     let ict = root().join("../shared/data/ict-facekit/generic_neutral_mesh.obj");
-    let mut cases: Vec<(&'static str, PathBuf, PathBuf, (u32, u32))> = vec![
-        (
-            "head.obj",
-            puppet_dir.join("head.obj"),
-            puppet_dir.join("head.strings"),
-            (480, 480),
-        ),
-        (
-            "head.obj",
-            puppet_dir.join("head.obj"),
-            puppet_dir.join("head.strings"),
-            (320, 320),
-        ),
-    ];
-    if ict.exists() {
-        for size in [(480, 480), (320, 320)] {
-            cases.push((
-                "ICT head",
-                ict.clone(),
-                puppet_dir.join("ict-facekit.strings"),
-                size,
-            ));
-        }
-    } else {
+    if !ict.exists() {
         eprintln!("the ICT head: skipped ({} is missing)", ict.display());
     }
     let mut rows = Vec::new();
-    for (name, obj, strings, size) in cases {
-        let (figures, not_posed, tracked, wall_s, backend) = run(model, &seq, &obj, &strings, size);
-        rows.push(Row {
-            puppet: name,
-            size,
-            figures,
-            not_posed,
-            tracked,
-            wall_s,
-            backend,
-        });
+    let mut models: Vec<(&'static str, PathBuf, &'static str)> =
+        vec![("demo (facecap-sparse)", demo_path, "")];
+    if let Some(p) = std::env::var_os("FACECAP_LIVE_IMM_MODEL") {
+        models.push(("IMM (imm-73)", PathBuf::from(p), "-imm73"));
+    }
+    for (label, path, suffix) in models {
+        let Ok(model) = AamModel::load(&path) else {
+            eprintln!(
+                "no model at {}: run `make -C data demo` first (or set FACECAP_LIVE_MODEL)",
+                path.display()
+            );
+            continue;
+        };
+        let model: &'static AamModel = Box::leak(Box::new(model));
+        let frames = if suffix.is_empty() {
+            sequence()
+        } else {
+            match franck_640() {
+                Some(d) => d,
+                None => {
+                    eprintln!("{label}: skipped (../shared/data/franck/frames is missing)");
+                    continue;
+                }
+            }
+        };
+        let mut cases: Vec<(&'static str, PathBuf, PathBuf, (u32, u32))> = Vec::new();
+        for size in [(480, 480), (320, 320)] {
+            cases.push((
+                "head.obj",
+                puppet_dir.join("head.obj"),
+                puppet_dir.join(format!("head{suffix}.strings")),
+                size,
+            ));
+        }
+        if ict.exists() {
+            for size in [(480, 480), (320, 320)] {
+                cases.push((
+                    "ICT head",
+                    ict.clone(),
+                    puppet_dir.join(format!("ict-facekit{suffix}.strings")),
+                    size,
+                ));
+            }
+        }
+        for (name, obj, strings, size) in cases {
+            let (figures, not_posed, tracked, wall_s, backend) =
+                run(model, &frames, &obj, &strings, size);
+            rows.push(Row {
+                model: label,
+                puppet: name,
+                size,
+                figures,
+                not_posed,
+                tracked,
+                wall_s,
+                backend,
+            });
+        }
     }
     println!(
-        "\n{FRAMES} frames of 640x480 at {FPS} fps, model {}, {} cores\n",
-        model_path.display(),
+        "\n{FRAMES} frames of 640x480 at {FPS} fps, {} cores\n",
         std::thread::available_parallelism().map_or(0, |n| n.get())
     );
     println!(
         "| puppet | picture | drawn by | latency to the puppet ready, mean / p95 | tracking, mean | puppet, mean | not posed | sustained rate |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|");
     for r in &rows {
         let (lat, lat95) = Figures::mean_p95(&r.figures.latency_ms);
         let (trk, _) = Figures::mean_p95(&r.figures.track_ms);
         let (pup, _) = Figures::mean_p95(&r.figures.puppet_ms);
         println!(
-            "| {} | {}x{} | {} | {lat:.1} / {lat95:.1} ms | {trk:.1} ms | {pup:.1} ms | {} of {} | {:.1} fps |",
+            "| {} | {} | {}x{} | {} | {lat:.1} / {lat95:.1} ms | {trk:.1} ms | {pup:.1} ms | {} of {} | {:.1} fps |",
+            r.model,
             r.puppet,
             r.size.0,
             r.size.1,

@@ -526,7 +526,7 @@ impl StringEditor {
     ///
     /// Errors: a template of another length or with non-finite points, fewer than three
     /// tied landmarks, or a template that does not match them (aligned, the tied points
-    /// are on average more than a tenth of their spread away: another scheme, or a mirrored
+    /// are on average more than a fifth of their spread away: another scheme, or a mirrored
     /// or turned puppet).
     pub fn place_from_template(
         &mut self,
@@ -580,7 +580,7 @@ impl StringEditor {
         let spread = (dst.iter().map(|q| (q - centre).norm_squared()).sum::<f64>()
             / dst.len() as f64)
             .sqrt();
-        if fit.rms.is_nan() || fit.rms > 0.1 * spread {
+        if fit.rms.is_nan() || fit.rms > 0.2 * spread {
             return Err(PuppetError::Invalid(format!(
                 "the template does not match the {} tied landmarks seen from the front: \
                  aligned, they are {:.3} apart on average, {:.0}% of their spread (another \

@@ -83,3 +83,42 @@ fn ict_strings_files_are_face_synths_landmark_map() {
     let expressive = facecap_puppet::arkit::ict_strings(dir, "facecap-expressive").unwrap();
     assert_eq!(expressive.vertices[..36], sparse.vertices[..]);
 }
+
+/// The ICT head's imm-73 strings (for models of the IMM faces) fit the head, one vertex
+/// a landmark, and agree with the facecap-sparse strings on the 30 landmarks the two
+/// schemes share by name; the jaw points lie below the mouth corners.
+#[test]
+fn ict_imm_strings_agree_with_its_sparse_strings() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/puppet");
+    let imm = Strings::read(format!("{dir}/ict-facekit-imm73.strings")).unwrap();
+    let sparse = Strings::read(STRINGS).unwrap();
+    let (si, ss) = (
+        Scheme::builtin("imm-73").unwrap(),
+        Scheme::builtin("facecap-sparse").unwrap(),
+    );
+    assert_eq!((imm.scheme.as_str(), imm.len()), ("imm-73", si.points()));
+    let mut shared = 0;
+    for (i, n) in si.names().unwrap().iter().enumerate() {
+        if let Some(j) = ss.index_of(n) {
+            assert_eq!(imm.vertices[i], sparse.vertices[j], "{n}");
+            shared += 1;
+        }
+    }
+    assert_eq!(shared, 30);
+    let Some(obj) = need("ict-facekit/generic_neutral_mesh.obj") else {
+        return;
+    };
+    let mesh = TriMesh::load_obj(obj).unwrap();
+    imm.check_mesh(&mesh).unwrap();
+    let l = imm.l_base(&mesh).unwrap();
+    let mouth = l[si.index_of("mouth_right_corner").unwrap()].y;
+    for n in [
+        "jaw_right_2",
+        "jaw_right_1",
+        "chin",
+        "jaw_left_1",
+        "jaw_left_2",
+    ] {
+        assert!(l[si.index_of(n).unwrap()].y < mouth, "{n}");
+    }
+}

@@ -516,6 +516,31 @@ fn sample_puppet_is_the_closed_procedural_head_with_its_landmarks() {
     }
 }
 
+/// The sample puppet's imm-73 strings (for models of the IMM faces): they fit the mesh,
+/// one vertex a landmark, and the landmarks facecap-sparse shares by name are tied where
+/// head.strings ties them.
+#[test]
+fn sample_puppet_imm_strings_agree_with_its_sparse_strings() {
+    let root = std::path::PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/puppet"));
+    let mesh = TriMesh::load_obj(root.join("head.obj")).unwrap();
+    let imm = Strings::read(root.join("head-imm73.strings")).unwrap();
+    let sparse = Strings::read(root.join("head.strings")).unwrap();
+    let (si, ss) = (
+        Scheme::builtin("imm-73").unwrap(),
+        Scheme::builtin("facecap-sparse").unwrap(),
+    );
+    assert_eq!((imm.scheme.as_str(), imm.len()), ("imm-73", si.points()));
+    imm.check_mesh(&mesh).unwrap();
+    let mut shared = 0;
+    for (i, n) in si.names().unwrap().iter().enumerate() {
+        if let Some(j) = ss.index_of(n) {
+            assert_eq!(imm.vertices[i], sparse.vertices[j], "{n}");
+            shared += 1;
+        }
+    }
+    assert_eq!(shared, 30);
+}
+
 /// The project's sample puppet (data/puppet): a lip pull stays local and bounded.
 #[test]
 fn sample_puppet_lip_pull_is_local() {
