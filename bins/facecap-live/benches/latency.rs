@@ -249,7 +249,7 @@ fn main() {
         std::thread::available_parallelism().map_or(0, |n| n.get())
     );
     println!(
-        "| puppet | picture | drawn by | latency to the puppet ready, mean / p95 | tracking, mean | puppet, mean | not posed | sustained rate |"
+        "| model | puppet | picture | drawn by | latency to the puppet ready, mean / p95 | tracking, mean | puppet, mean | not posed | sustained rate |"
     );
     println!("|---|---|---|---|---|---|---|---|---|");
     for r in &rows {
