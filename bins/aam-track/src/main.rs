@@ -14,8 +14,10 @@
 //! frames it did, and a previous run's summary is replaced when the run starts.
 //!
 //! Sources: image files, a video file (through `ffmpeg`), a recording folder (its
-//! manifest's times), or a live camera (`--camera /dev/video0`, with the `v4l2` build
-//! feature). Ctrl-C ends the run after the frame in hand, its outputs complete: exit code
+//! manifest's times; a stereo recording: its left views), a live camera (`--camera
+//! /dev/video0`, with the `v4l2` build feature), or the left view of a stereo camera
+//! (`--stereo-camera /dev/video0` side by side, or `--stereo-camera LEFT,RIGHT`; with
+//! `--record`, the pairs are kept). Ctrl-C ends the run after the frame in hand, its outputs complete: exit code
 //! 0 for a camera (Ctrl-C is how a live run ends), 130 for a finite source stopped early.
 
 use facecap_cli::{finite, positive};
@@ -44,12 +46,25 @@ struct Cli {
     /// Frames: image folders, files or globs, fitted in the order given (each folder or
     /// glob in sorted order); one video file (.mp4, .mov, .avi, .mkv, .webm, ...); or one
     /// recording folder (with a manifest.csv, from --record), replayed at its times.
-    #[arg(required_unless_present_any = ["video", "camera", "list_cameras"])]
+    #[arg(required_unless_present_any = ["video", "camera", "stereo_camera", "list_cameras"])]
     frames: Vec<String>,
     /// Track live from a camera (a V4L2 device, e.g. /dev/video0; --list-cameras shows
     /// them). Needs a build with the v4l2 feature (libclang-dev at build time).
     #[arg(long, value_name = "DEVICE", conflicts_with_all = ["frames", "video"])]
     camera: Option<String>,
+    /// Track the left view of a stereo camera live: one device that sends both views
+    /// side by side in each frame (e.g. 2560x720), or LEFT,RIGHT: two devices whose frames
+    /// are paired by their times. With --record, the pairs are kept (NNNN.left.png /
+    /// NNNN.right.png, for stereo-annotate). The camera options apply to each device.
+    #[arg(long, value_name = "DEVICE[,DEVICE]", conflicts_with_all = ["frames", "video", "camera"])]
+    stereo_camera: Option<String>,
+    /// --stereo-camera with one device: the left view is the frame's right half.
+    #[arg(long, requires = "stereo_camera")]
+    swap: bool,
+    /// --stereo-camera with two devices: the largest time between a pair's frames, ms;
+    /// frames without a partner that near are dropped.
+    #[arg(long, value_name = "MS", default_value_t = 20.0, value_parser = facecap_cli::positive, requires = "stereo_camera")]
+    max_skew: f64,
     /// --camera: the frame size to ask for, WxH (default 640x480; the nearest the camera
     /// offers is taken, and a difference is reported).
     #[arg(long, value_name = "WxH", value_parser = |s: &str| facecap_cli::parse_size(s, "--size").map_err(|e| e.to_string()))]
@@ -201,9 +216,14 @@ fn parse_fourcc(s: &str) -> Result<facecap_capture::PixelFormat, String> {
         .ok_or_else(|| format!("'{s}' is not a pixel format facecap reads: YUYV, MJPG or GREY"))
 }
 
+/// The left views of a stereo source (a stereo camera, or a stereo recording).
+type LeftViews = facecap_capture::LeftView<Box<dyn facecap_capture::StereoSource>>;
+
 /// Where the frames come from.
 enum Source {
     Camera(Box<facecap_capture::SystemCamera>),
+    /// A stereo camera (live) or a stereo recording: its left views.
+    Stereo(Box<LeftViews>, bool),
     Paced(Box<facecap_capture::Paced<Box<dyn FrameSource>>>),
     Finite(Box<dyn FrameSource>),
 }
@@ -212,6 +232,7 @@ impl Source {
     fn frames(&mut self) -> &mut dyn FrameSource {
         match self {
             Source::Camera(c) => c.as_mut(),
+            Source::Stereo(s, _) => s.as_mut(),
             Source::Paced(p) => p.as_mut(),
             Source::Finite(s) => s.as_mut(),
         }
@@ -219,22 +240,47 @@ impl Source {
 }
 
 fn open_source(cli: &Cli, channels: facecap_core::frame_image::Channels) -> Result<Source> {
-    if let Some(dev) = &cli.camera {
-        let req = facecap_capture::CameraRequest {
-            size: cli.size,
-            fps: cli.fps,
-            format: cli.fourcc,
-            channels,
-            controls: cli.camera_controls.clone(),
-            ..Default::default()
-        };
+    let req = facecap_capture::CameraRequest {
+        size: cli.size,
+        fps: cli.fps,
+        format: cli.fourcc,
+        channels,
+        controls: cli.camera_controls.clone(),
+        ..Default::default()
+    };
+    let camera = |dev: &str| -> Result<facecap_capture::SystemCamera> {
         let cam = facecap_capture::open_camera(dev, &req)?;
         if !cli.quiet {
             for line in cam.negotiated().report(dev) {
                 eprintln!("aam-track: {line}");
             }
         }
-        return Ok(Source::Camera(Box::new(cam)));
+        Ok(cam)
+    };
+    if let Some(dev) = &cli.camera {
+        return Ok(Source::Camera(Box::new(camera(dev)?)));
+    }
+    if let Some(devs) = &cli.stereo_camera {
+        let pairs: Box<dyn facecap_capture::StereoSource> = match devs.split_once(',') {
+            Some((l, r)) => {
+                let (mut left, mut right) = (camera(l)?, camera(r)?);
+                // Both timed from one epoch, so that their frames pair by time.
+                let epoch = left.clock_now();
+                left.set_epoch(epoch);
+                right.set_epoch(epoch);
+                Box::new(facecap_capture::TimePaired::new(
+                    left,
+                    right,
+                    std::time::Duration::from_secs_f64(cli.max_skew / 1e3),
+                ))
+            }
+            None => Box::new(facecap_capture::SideBySide::new(camera(devs)?).swapped(cli.swap)),
+        };
+        let mut view = facecap_capture::LeftView::new(pairs);
+        if let Some(dir) = &cli.record {
+            view = view.recording_to(facecap_capture::Recorder::stereo(dir)?);
+        }
+        return Ok(Source::Stereo(Box::new(view), true));
     }
     let video = cli.video.clone().or_else(|| match cli.frames.as_slice() {
         [one] if facecap_capture::is_video(std::path::Path::new(one)) => Some(PathBuf::from(one)),
@@ -256,10 +302,18 @@ fn open_source(cli: &Cli, channels: facecap_core::frame_image::Channels) -> Resu
         if cli.fps.is_some() {
             anyhow::bail!("--fps is for image files: a recording is timed by its manifest");
         }
-        return Ok(Source::Finite(Box::new(facecap_capture::Recording::open(
-            std::path::Path::new(one),
-            channels,
-        )?)));
+        let rec = facecap_capture::Recording::open(std::path::Path::new(one), channels)?;
+        if rec.is_stereo() {
+            // Its left views; --record keeps the pairs.
+            let mut view = facecap_capture::LeftView::new(
+                Box::new(rec.pairs()) as Box<dyn facecap_capture::StereoSource>
+            );
+            if let Some(dir) = &cli.record {
+                view = view.recording_to(facecap_capture::Recorder::stereo(dir)?);
+            }
+            return Ok(Source::Stereo(Box::new(view), false));
+        }
+        return Ok(Source::Finite(Box::new(rec)));
     }
     let mut s = ImageFiles::new(&cli.frames)?.with_channels(channels);
     if let Some(f) = cli.fps {
@@ -275,9 +329,10 @@ fn run(cli: &Cli) -> Result<facecap_cli::Outcome> {
         );
     }
     if cli.camera.is_none()
+        && cli.stereo_camera.is_none()
         && (cli.size.is_some() || cli.fourcc.is_some() || !cli.camera_controls.is_empty())
     {
-        anyhow::bail!("--size, --fourcc and --camera-control are for --camera");
+        anyhow::bail!("--size, --fourcc and --camera-control are for --camera and --stereo-camera");
     }
     if cli.list_cameras {
         print!("{}", facecap_capture::list_cameras()?);
@@ -291,20 +346,25 @@ fn run(cli: &Cli) -> Result<facecap_cli::Outcome> {
     let model = AamModel::load(model_path)?;
     let channels = model.settings.channels.frame_channels();
     let mut opened = open_source(cli, channels)?;
+    // A stereo source records its pairs itself (facecap_capture::LeftView).
+    let stereo = matches!(opened, Source::Stereo(..));
     if cli.realtime {
-        let Source::Finite(s) = opened else {
-            anyhow::bail!("--realtime is for files, videos and recordings");
+        let s: Box<dyn FrameSource> = match opened {
+            Source::Finite(s) => s,
+            Source::Stereo(s, false) => s,
+            _ => anyhow::bail!("--realtime is for files, videos and recordings"),
         };
         if s.fps().is_none() {
             anyhow::bail!("--realtime needs timed frames: give image files a rate with --fps");
         }
         opened = Source::Paced(Box::new(facecap_capture::Paced::new(s)));
     }
-    let live = matches!(opened, Source::Camera(_));
+    let live = matches!(opened, Source::Camera(_) | Source::Stereo(_, true));
     let source = opened.frames();
     let mut recorder = cli
         .record
         .as_deref()
+        .filter(|_| !stereo)
         .map(facecap_capture::Recorder::mono)
         .transpose()?;
     facecap_cli::interrupt::catch();
@@ -515,6 +575,18 @@ fn run(cli: &Cli) -> Result<facecap_cli::Outcome> {
             cam.info().path,
             cam.skipped(),
             cam.damaged().max(dropped)
+        );
+    }
+    if let Source::Stereo(v, true) = &opened
+        && !cli.quiet
+    {
+        eprintln!(
+            "aam-track: {} stereo pairs, their left views tracked{}",
+            v.pairs(),
+            v.recorder().map_or(String::new(), |r| format!(
+                "; recorded in {}",
+                r.dir().display()
+            ))
         );
     }
     Ok(if interrupted && !live {

@@ -566,3 +566,107 @@ fn realtime_plays_frames_at_their_times_and_streams_each_as_it_is_tracked() {
     track(&mp, &src, &d.path().join("o2"), &["--realtime"])
         .fails_with(2, "--realtime needs timed frames");
 }
+
+/// A stereo recording is tracked by its left views, the same track as the left frames
+/// alone; `--record` keeps the pairs whole; a stereo camera that is not there is a
+/// one-line error.
+#[test]
+fn a_stereo_recording_is_tracked_by_its_left_views_and_recorded_in_pairs() {
+    let d = tempfile::tempdir().unwrap();
+    let (_, mp, spec) = small_model(d.path());
+    let src = d.path().join("frames");
+    frames(&src, &spec, 3);
+    // The pairs: each frame as the left view, the same frame mirrored as the right.
+    let take = d.path().join("take");
+    let mut rec = facecap_capture::Recorder::stereo(&take).unwrap();
+    let mut files: Vec<_> = std::fs::read_dir(&src)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "png"))
+        .collect();
+    files.sort();
+    for (i, f) in files.iter().enumerate() {
+        let img = facecap_core::frame_image::FrameImage::load(
+            f,
+            facecap_core::frame_image::Channels::Grey,
+        )
+        .unwrap();
+        let right = match &img {
+            facecap_core::frame_image::FrameImage::Grey(g) => {
+                let (w, h) = (g.width(), g.height());
+                facecap_core::frame_image::FrameImage::Grey(
+                    facecap_core::imageops::ImageF32::from_fn(w, h, |x, y| {
+                        g.get(w - 1 - x, y).unwrap()
+                    }),
+                )
+            }
+            other => other.clone(),
+        };
+        let mut left = facecap_capture::Frame::new(img, i as u64);
+        left.timestamp = Some(std::time::Duration::from_millis(40 * i as u64));
+        let mut r = facecap_capture::Frame::new(right, i as u64);
+        r.timestamp = Some(std::time::Duration::from_millis(40 * i as u64 + 3));
+        rec.add_pair(&facecap_capture::StereoFrame {
+            index: i as u64,
+            left,
+            right: r,
+        })
+        .unwrap();
+    }
+    drop(rec);
+    let (a, b, kept) = (
+        d.path().join("a"),
+        d.path().join("b"),
+        d.path().join("kept"),
+    );
+    let pattern = format!("{}/*.png", src.display());
+    let shapes = |dir: &std::path::Path| -> Vec<Vec<u8>> {
+        let mut v: Vec<_> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|e| e == "asf3d"))
+            .collect();
+        v.sort();
+        v.iter().map(|p| std::fs::read(p).unwrap()).collect()
+    };
+    track(&mp, std::path::Path::new(&pattern), &a, &["-q"]).ok();
+    track(&mp, &take, &b, &["--record", kept.to_str().unwrap(), "-q"]).ok();
+    let (sa, sb) = (shapes(&a), shapes(&b));
+    assert_eq!(sb.len(), 3);
+    // The shapes' host image names differ (file names against recorded frame names):
+    // compare the points.
+    let points = |bytes: &[u8]| -> Vec<String> {
+        String::from_utf8_lossy(bytes)
+            .lines()
+            .filter(|l| !l.starts_with('#') && l.split_whitespace().count() >= 7)
+            .map(str::to_string)
+            .collect()
+    };
+    for (x, y) in sa.iter().zip(&sb) {
+        assert!(!points(x).is_empty());
+        assert_eq!(points(x), points(y), "the left views track as the frames");
+    }
+    let replay =
+        facecap_capture::Recording::open(&kept, facecap_core::frame_image::Channels::Grey).unwrap();
+    assert!(replay.is_stereo());
+    let orig =
+        facecap_capture::Recording::open(&take, facecap_core::frame_image::Channels::Grey).unwrap();
+    for (p, q) in replay.pairs().zip(orig.pairs()) {
+        let (p, q) = (p.unwrap(), q.unwrap());
+        assert!(p.left.image == q.left.image && p.right.image == q.right.image);
+        assert_eq!(
+            (p.left.timestamp, p.right.timestamp),
+            (q.left.timestamp, q.right.timestamp)
+        );
+    }
+    // No such stereo camera.
+    ran(bin()
+        .arg(&mp)
+        .args([
+            "--stereo-camera",
+            "/dev/video-none,/dev/video-none2",
+            "--out",
+        ])
+        .arg(d.path().join("c")))
+    .fails_with(2, "/dev/video-none");
+}

@@ -39,6 +39,8 @@ pub use inputs::{FileKind, InputError, expand, expand_one};
 pub use pace::Paced;
 pub use pairing::{PairingStats, SideBySide, TimePaired};
 pub use record::{Recorder, Recording, is_recording};
-pub use stereo::{NamingRule, Paired, StereoFiles, StereoFrame, StereoSource, find_right_file};
+pub use stereo::{
+    LeftView, NamingRule, Paired, StereoFiles, StereoFrame, StereoSource, find_right_file,
+};
 pub use system::{CAMERA_SUPPORT, SystemCamera, list_cameras, open_camera};
 pub use video::{VideoFile, VideoInfo, is_video, write_grey_video};

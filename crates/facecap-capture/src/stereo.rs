@@ -68,6 +68,15 @@ pub trait StereoSource: Iterator<Item = Result<StereoFrame, CaptureError>> {
     }
 }
 
+impl<S: StereoSource + ?Sized> StereoSource for Box<S> {
+    fn len_hint(&self) -> Option<usize> {
+        (**self).len_hint()
+    }
+    fn fps(&self) -> Option<f64> {
+        (**self).fps()
+    }
+}
+
 /// A left/right file-name token pair.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct NamingRule {
@@ -309,6 +318,93 @@ impl<L: FrameSource, R: FrameSource> StereoSource for Paired<L, R> {
     }
 }
 
+/// The left views of a stereo source as a frame source, for a tracker that follows one
+/// view of a stereo camera: each pair can be kept whole in a stereo recording on the way
+/// ([`LeftView::recording_to`]), so a live take can be annotated in stereo later. A pair
+/// the source drops (a damaged frame) is passed on as its error; a recording that fails
+/// ends the source with that error.
+pub struct LeftView<S> {
+    source: S,
+    recorder: Option<crate::record::Recorder>,
+    pairs: u64,
+    failed: bool,
+}
+
+impl<S> std::fmt::Debug for LeftView<S> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LeftView")
+            .field("pairs", &self.pairs)
+            .field(
+                "recording",
+                &self.recorder.as_ref().map(|r| r.dir().to_path_buf()),
+            )
+            .finish_non_exhaustive()
+    }
+}
+
+impl<S: StereoSource> LeftView<S> {
+    /// The left views of `source`.
+    pub fn new(source: S) -> Self {
+        LeftView {
+            source,
+            recorder: None,
+            pairs: 0,
+            failed: false,
+        }
+    }
+
+    /// Also writes every pair to `recorder` (made with [`crate::Recorder::stereo`]).
+    pub fn recording_to(mut self, recorder: crate::record::Recorder) -> Self {
+        self.recorder = Some(recorder);
+        self
+    }
+
+    /// The stereo source.
+    pub fn source(&self) -> &S {
+        &self.source
+    }
+
+    /// Pairs passed on so far.
+    pub fn pairs(&self) -> u64 {
+        self.pairs
+    }
+
+    /// The recording, when there is one.
+    pub fn recorder(&self) -> Option<&crate::record::Recorder> {
+        self.recorder.as_ref()
+    }
+}
+
+impl<S: StereoSource> Iterator for LeftView<S> {
+    type Item = Result<Frame, CaptureError>;
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.failed {
+            return None;
+        }
+        let pair = match self.source.next()? {
+            Ok(p) => p,
+            Err(e) => return Some(Err(e)),
+        };
+        if let Some(r) = self.recorder.as_mut()
+            && let Err(e) = r.add_pair(&pair)
+        {
+            self.failed = true;
+            return Some(Err(e));
+        }
+        self.pairs += 1;
+        Some(Ok(pair.left))
+    }
+}
+
+impl<S: StereoSource> FrameSource for LeftView<S> {
+    fn len_hint(&self) -> Option<usize> {
+        self.source.len_hint()
+    }
+    fn fps(&self) -> Option<f64> {
+        self.source.fps()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -325,6 +421,56 @@ mod tests {
             FrameImage::Grey(g) => g.data()[0],
             FrameImage::Rgb(c) => c.as_raw()[0],
         }
+    }
+
+    /// Timed grey frames of value `v + i`.
+    fn timed(v: f32, n: u64) -> crate::frame::FrameList {
+        crate::frame::FrameList::new((0..n).map(|i| {
+            let img =
+                facecap_core::imageops::ImageF32::from_vec(4, 3, vec![v + i as f32; 12]).unwrap();
+            let mut f = Frame::new(FrameImage::Grey(img), i);
+            f.timestamp = Some(Duration::from_micros(1_000 + 33_333 * i));
+            Ok(f)
+        }))
+    }
+
+    #[test]
+    fn the_left_view_yields_left_frames_and_records_whole_pairs() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("take");
+        let rec = crate::record::Recorder::stereo(&dir).unwrap();
+        let view = LeftView::new(Paired::new(timed(10.0, 4), timed(100.0, 4))).recording_to(rec);
+        let lefts: Vec<f32> = view.map(|f| value(&f.unwrap())).collect();
+        assert_eq!(lefts, vec![10.0, 11.0, 12.0, 13.0]);
+        let replay = crate::record::Recording::open(&dir, Channels::Grey).unwrap();
+        assert!(replay.is_stereo());
+        let pairs: Vec<(f32, f32)> = replay
+            .pairs()
+            .map(|p| {
+                let p = p.unwrap();
+                (value(&p.left), value(&p.right))
+            })
+            .collect();
+        assert_eq!(
+            pairs,
+            vec![(10.0, 100.0), (11.0, 101.0), (12.0, 102.0), (13.0, 103.0)]
+        );
+        // A side's error is passed on as the pair's; the view goes on after it.
+        let mut right: Vec<Result<Frame, CaptureError>> = timed(100.0, 3).collect();
+        right[1] = Err(CaptureError::DroppedFrame {
+            device: "/dev/video2".into(),
+            index: 1,
+            reason: "truncated MJPEG".into(),
+        });
+        let mut view = LeftView::new(Paired::new(
+            timed(10.0, 3),
+            crate::frame::FrameList::new(right),
+        ));
+        assert_eq!(value(&view.next().unwrap().unwrap()), 10.0);
+        assert!(view.next().unwrap().unwrap_err().is_dropped_frame());
+        assert_eq!(value(&view.next().unwrap().unwrap()), 12.0);
+        assert!(view.next().is_none());
+        assert_eq!(view.pairs(), 2);
     }
 
     #[test]
