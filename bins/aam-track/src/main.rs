@@ -580,8 +580,19 @@ fn run(cli: &Cli) -> Result<facecap_cli::Outcome> {
     if let Source::Stereo(v, true) = &opened
         && !cli.quiet
     {
+        use facecap_capture::StereoSource as _;
+        let paired = v.source().pairing_stats().map_or(String::new(), |p| {
+            format!(
+                " (frames without a partner within --max-skew dropped: {} left, {} right; \
+                 skew mean {:.1} ms, largest {:.1} ms)",
+                p.dropped_left,
+                p.dropped_right,
+                p.mean_skew().as_secs_f64() * 1e3,
+                p.max_skew.as_secs_f64() * 1e3
+            )
+        });
         eprintln!(
-            "aam-track: {} stereo pairs, their left views tracked{}",
+            "aam-track: {} stereo pairs, their left views tracked{paired}{}",
             v.pairs(),
             v.recorder().map_or(String::new(), |r| format!(
                 "; recorded in {}",

@@ -180,6 +180,9 @@ impl<L: FrameSource, R: FrameSource> StereoSource for TimePaired<L, R> {
             _ => None,
         }
     }
+    fn pairing_stats(&self) -> Option<PairingStats> {
+        Some(self.stats())
+    }
 }
 
 /// One camera whose frames hold the left view in their left half and the right view in
@@ -356,6 +359,9 @@ mod tests {
         assert_eq!(got, want);
         // Left frame 29 waits for a right frame that never comes: not counted as dropped.
         assert_eq!((p.stats().dropped_left, p.stats().dropped_right), (14, 0));
+        // The same figures through a boxed stereo source (how a binary holds one).
+        let boxed: Box<dyn StereoSource> = Box::new(p);
+        assert_eq!(boxed.pairing_stats().map(|s| s.dropped_left), Some(14));
     }
 
     #[test]

@@ -66,6 +66,12 @@ pub trait StereoSource: Iterator<Item = Result<StereoFrame, CaptureError>> {
     fn fps(&self) -> Option<f64> {
         None
     }
+
+    /// What pairing by time did so far, for sources that pair two cameras
+    /// ([`crate::TimePaired`]); `None` for the others.
+    fn pairing_stats(&self) -> Option<crate::PairingStats> {
+        None
+    }
 }
 
 impl<S: StereoSource + ?Sized> StereoSource for Box<S> {
@@ -74,6 +80,9 @@ impl<S: StereoSource + ?Sized> StereoSource for Box<S> {
     }
     fn fps(&self) -> Option<f64> {
         (**self).fps()
+    }
+    fn pairing_stats(&self) -> Option<crate::PairingStats> {
+        (**self).pairing_stats()
     }
 }
 
