@@ -240,22 +240,20 @@ impl Source {
 }
 
 fn open_source(cli: &Cli, channels: facecap_core::frame_image::Channels) -> Result<Source> {
-    let req = facecap_capture::CameraRequest {
-        size: cli.size,
-        fps: cli.fps,
-        format: cli.fourcc,
+    let req = facecap_capture::CameraRequest::asked(
+        cli.size,
+        cli.fps,
+        cli.fourcc,
         channels,
-        controls: cli.camera_controls.clone(),
-        ..Default::default()
-    };
+        cli.camera_controls.clone(),
+    );
     let camera = |dev: &str| -> Result<facecap_capture::SystemCamera> {
-        let cam = facecap_capture::open_camera(dev, &req)?;
-        if !cli.quiet {
-            for line in cam.negotiated().report(dev) {
-                eprintln!("aam-track: {line}");
-            }
-        }
-        Ok(cam)
+        Ok(facecap_capture::open_camera_reported(
+            dev,
+            &req,
+            "aam-track",
+            cli.quiet,
+        )?)
     };
     if let Some(dev) = &cli.camera {
         return Ok(Source::Camera(Box::new(camera(dev)?)));

@@ -104,18 +104,14 @@ fn open_source(
     channels: facecap_core::frame_image::Channels,
 ) -> Result<Box<dyn FrameSource + Send>> {
     if let Some(dev) = &cli.camera {
-        let req = CameraRequest {
-            size: cli.size,
-            fps: cli.fps,
-            format: cli.fourcc,
+        let req = CameraRequest::asked(
+            cli.size,
+            cli.fps,
+            cli.fourcc,
             channels,
-            controls: cli.camera_controls.clone(),
-            ..Default::default()
-        };
-        let cam = facecap_capture::open_camera(dev, &req)?;
-        for line in cam.negotiated().report(dev) {
-            eprintln!("facecap-live: {line}");
-        }
+            cli.camera_controls.clone(),
+        );
+        let cam = facecap_capture::open_camera_reported(dev, &req, "facecap-live", false)?;
         return Ok(Box::new(cam));
     }
     if cli.size.is_some() || cli.fourcc.is_some() || !cli.camera_controls.is_empty() {

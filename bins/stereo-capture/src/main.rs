@@ -121,22 +121,20 @@ fn main() -> ExitCode {
 }
 
 fn open_source(cli: &Cli, channels: Channels) -> Result<PairSource> {
-    let req = CameraRequest {
-        size: cli.size,
-        fps: cli.fps,
-        format: cli.fourcc,
+    let req = CameraRequest::asked(
+        cli.size,
+        cli.fps,
+        cli.fourcc,
         channels,
-        controls: cli.camera_controls.clone(),
-        ..Default::default()
-    };
+        cli.camera_controls.clone(),
+    );
     let camera = |dev: &str| -> Result<facecap_capture::SystemCamera> {
-        let cam = facecap_capture::open_camera(dev, &req)?;
-        if !cli.quiet {
-            for line in cam.negotiated().report(dev) {
-                eprintln!("stereo-capture: {line}");
-            }
-        }
-        Ok(cam)
+        Ok(facecap_capture::open_camera_reported(
+            dev,
+            &req,
+            "stereo-capture",
+            cli.quiet,
+        )?)
     };
     let camera_options =
         cli.size.is_some() || cli.fourcc.is_some() || !cli.camera_controls.is_empty();

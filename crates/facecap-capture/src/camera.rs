@@ -308,6 +308,28 @@ impl Default for CameraRequest {
     }
 }
 
+impl CameraRequest {
+    /// What a user asks for on the command line (`--size`, `--fps`, `--fourcc`,
+    /// `--camera-control`; `None`: the camera's choice), in these channels; buffers and
+    /// timeout at their defaults.
+    pub fn asked(
+        size: Option<(u32, u32)>,
+        fps: Option<f64>,
+        format: Option<PixelFormat>,
+        channels: Channels,
+        controls: Vec<ControlSpec>,
+    ) -> Self {
+        CameraRequest {
+            size,
+            fps,
+            format,
+            channels,
+            controls,
+            ..Default::default()
+        }
+    }
+}
+
 /// The size asked for when none is: the AAM tracker's design point.
 pub const DEFAULT_SIZE: (u32, u32) = (640, 480);
 /// The rate asked for when none is.

@@ -6,7 +6,7 @@
 //! | [`frame`] | [`Frame`] (image, name, index, timestamp, origin), the [`FrameSource`] trait, [`ImageFiles`] |
 //! | [`decode`] | camera pixel formats (YUYV, MJPG with or without Huffman tables, GREY) to frame images |
 //! | [`camera`] | cameras as frame sources: mode negotiation, controls, buffers to frames, errors, over the [`camera::Device`] trait |
-//! | [`system`] | this machine's cameras ([`open_camera`], [`list_cameras`]): V4L2 with the `v4l2` feature |
+//! | [`system`] | this machine's cameras ([`open_camera`], [`open_camera_reported`], [`list_cameras`]): V4L2 with the `v4l2` feature |
 //! | [`pace`] | a finished source played as a camera delivers ([`Paced`]: frames at their times, missed ones skipped) |
 //! | [`pairing`] | two cameras paired by their timestamps ([`TimePaired`]), one side-by-side camera split ([`SideBySide`]) |
 //! | [`record`] | recordings: a source kept as PNGs plus a manifest of times ([`Recorder`]), replayed exactly ([`Recording`]) |
@@ -42,5 +42,5 @@ pub use record::{Recorder, Recording, is_recording};
 pub use stereo::{
     LeftView, NamingRule, Paired, StereoFiles, StereoFrame, StereoSource, find_right_file,
 };
-pub use system::{CAMERA_SUPPORT, SystemCamera, list_cameras, open_camera};
+pub use system::{CAMERA_SUPPORT, SystemCamera, list_cameras, open_camera, open_camera_reported};
 pub use video::{VideoFile, VideoInfo, is_video, write_grey_video};

@@ -43,6 +43,23 @@ pub fn open_camera(path: &str, req: &CameraRequest) -> Result<SystemCamera, Capt
     }
 }
 
+/// [`open_camera`], then (unless `quiet`) what the driver gave instead of what was asked
+/// on standard error, each line prefixed by `tool` (the binary's name).
+pub fn open_camera_reported(
+    path: &str,
+    req: &CameraRequest,
+    tool: &str,
+    quiet: bool,
+) -> Result<SystemCamera, CaptureError> {
+    let cam = open_camera(path, req)?;
+    if !quiet {
+        for line in cam.negotiated().report(path) {
+            eprintln!("{tool}: {line}");
+        }
+    }
+    Ok(cam)
+}
+
 /// The listing of `--list-cameras`: each device with its formats, sizes, rates and
 /// controls ([`crate::camera::describe`]).
 pub fn list_cameras() -> Result<String, CaptureError> {
