@@ -134,14 +134,7 @@ fn run(
     let start = Instant::now();
     loop {
         if let Some(p) = shared.take() {
-            let now = Instant::now();
-            f.shown += 1;
-            f.latency_ms
-                .push((p.ready - p.tracked.arrived).as_secs_f64() * 1e3);
-            f.shown_ms
-                .push((now - p.tracked.arrived).as_secs_f64() * 1e3);
-            f.track_ms.push(p.tracked.track_ms);
-            f.puppet_ms.push(p.puppet_ms);
+            f.record(&p, Instant::now());
         } else if shared.finished() {
             break;
         } else {

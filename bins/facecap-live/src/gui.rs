@@ -87,13 +87,7 @@ impl App {
         );
         let now = Instant::now();
         if let Ok(mut f) = self.figures.lock() {
-            f.shown += 1;
-            f.latency_ms
-                .push((p.ready - p.tracked.arrived).as_secs_f64() * 1e3);
-            f.shown_ms
-                .push((now - p.tracked.arrived).as_secs_f64() * 1e3);
-            f.track_ms.push(p.tracked.track_ms);
-            f.puppet_ms.push(p.puppet_ms);
+            f.record(&p, now);
             let first = *self.first_shown.get_or_insert(now);
             f.span_s = (now - first).as_secs_f64();
         }

@@ -369,6 +369,17 @@ pub struct Figures {
 }
 
 impl Figures {
+    /// Counts a posed frame handed to the window (or taken by a benchmark) at `now`.
+    pub fn record(&mut self, p: &Posed, now: Instant) {
+        self.shown += 1;
+        self.latency_ms
+            .push((p.ready - p.tracked.arrived).as_secs_f64() * 1e3);
+        self.shown_ms
+            .push((now - p.tracked.arrived).as_secs_f64() * 1e3);
+        self.track_ms.push(p.tracked.track_ms);
+        self.puppet_ms.push(p.puppet_ms);
+    }
+
     /// The mean and the 95th percentile of a list.
     pub fn mean_p95(v: &[f64]) -> (f64, f64) {
         if v.is_empty() {

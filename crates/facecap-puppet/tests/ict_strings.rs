@@ -92,19 +92,8 @@ fn ict_imm_strings_agree_with_its_sparse_strings() {
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/puppet");
     let imm = Strings::read(format!("{dir}/ict-facekit-imm73.strings")).unwrap();
     let sparse = Strings::read(STRINGS).unwrap();
-    let (si, ss) = (
-        Scheme::builtin("imm-73").unwrap(),
-        Scheme::builtin("facecap-sparse").unwrap(),
-    );
-    assert_eq!((imm.scheme.as_str(), imm.len()), ("imm-73", si.points()));
-    let mut shared = 0;
-    for (i, n) in si.names().unwrap().iter().enumerate() {
-        if let Some(j) = ss.index_of(n) {
-            assert_eq!(imm.vertices[i], sparse.vertices[j], "{n}");
-            shared += 1;
-        }
-    }
-    assert_eq!(shared, 30);
+    common::assert_imm_strings_carry_sparse(&imm, &sparse);
+    let si = Scheme::builtin("imm-73").unwrap();
     let Some(obj) = need("ict-facekit/generic_neutral_mesh.obj") else {
         return;
     };

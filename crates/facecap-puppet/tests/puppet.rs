@@ -525,20 +525,8 @@ fn sample_puppet_imm_strings_agree_with_its_sparse_strings() {
     let mesh = TriMesh::load_obj(root.join("head.obj")).unwrap();
     let imm = Strings::read(root.join("head-imm73.strings")).unwrap();
     let sparse = Strings::read(root.join("head.strings")).unwrap();
-    let (si, ss) = (
-        Scheme::builtin("imm-73").unwrap(),
-        Scheme::builtin("facecap-sparse").unwrap(),
-    );
-    assert_eq!((imm.scheme.as_str(), imm.len()), ("imm-73", si.points()));
+    assert_imm_strings_carry_sparse(&imm, &sparse);
     imm.check_mesh(&mesh).unwrap();
-    let mut shared = 0;
-    for (i, n) in si.names().unwrap().iter().enumerate() {
-        if let Some(j) = ss.index_of(n) {
-            assert_eq!(imm.vertices[i], sparse.vertices[j], "{n}");
-            shared += 1;
-        }
-    }
-    assert_eq!(shared, 30);
 }
 
 /// The project's sample puppet (data/puppet): a lip pull stays local and bounded.

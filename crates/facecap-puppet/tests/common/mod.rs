@@ -100,3 +100,22 @@ pub fn ict_bases(
         .collect();
     Some((dir, bases))
 }
+
+/// Asserts that `imm` holds the imm-73 scheme's points and ties each of the 30 landmarks
+/// imm-73 shares by name with facecap-sparse to the vertex `sparse` ties it to.
+pub fn assert_imm_strings_carry_sparse(imm: &Strings, sparse: &Strings) {
+    use facecap_core::scheme::Scheme;
+    let (si, ss) = (
+        Scheme::builtin("imm-73").unwrap(),
+        Scheme::builtin("facecap-sparse").unwrap(),
+    );
+    assert_eq!((imm.scheme.as_str(), imm.len()), ("imm-73", si.points()));
+    let mut shared = 0;
+    for (i, n) in si.names().unwrap().iter().enumerate() {
+        if let Some(j) = ss.index_of(n) {
+            assert_eq!(imm.vertices[i], sparse.vertices[j], "{n}");
+            shared += 1;
+        }
+    }
+    assert_eq!(shared, 30);
+}
