@@ -255,6 +255,14 @@ fn open_source(cli: &Cli, channels: facecap_core::frame_image::Channels) -> Resu
             cli.quiet,
         )?)
     };
+    // A stereo source is tracked by its left views; --record keeps the whole pairs.
+    let left_views = |pairs: Box<dyn facecap_capture::StereoSource>| -> Result<_> {
+        let view = facecap_capture::LeftView::new(pairs);
+        Ok(match &cli.record {
+            Some(dir) => view.recording_to(facecap_capture::Recorder::stereo(dir)?),
+            None => view,
+        })
+    };
     if let Some(dev) = &cli.camera {
         return Ok(Source::Camera(Box::new(camera(dev)?)));
     }
@@ -274,11 +282,7 @@ fn open_source(cli: &Cli, channels: facecap_core::frame_image::Channels) -> Resu
             }
             None => Box::new(facecap_capture::SideBySide::new(camera(devs)?).swapped(cli.swap)),
         };
-        let mut view = facecap_capture::LeftView::new(pairs);
-        if let Some(dir) = &cli.record {
-            view = view.recording_to(facecap_capture::Recorder::stereo(dir)?);
-        }
-        return Ok(Source::Stereo(Box::new(view), true));
+        return Ok(Source::Stereo(Box::new(left_views(pairs)?), true));
     }
     let video = cli.video.clone().or_else(|| match cli.frames.as_slice() {
         [one] if facecap_capture::is_video(std::path::Path::new(one)) => Some(PathBuf::from(one)),
@@ -302,14 +306,10 @@ fn open_source(cli: &Cli, channels: facecap_core::frame_image::Channels) -> Resu
         }
         let rec = facecap_capture::Recording::open(std::path::Path::new(one), channels)?;
         if rec.is_stereo() {
-            // Its left views; --record keeps the pairs.
-            let mut view = facecap_capture::LeftView::new(
-                Box::new(rec.pairs()) as Box<dyn facecap_capture::StereoSource>
-            );
-            if let Some(dir) = &cli.record {
-                view = view.recording_to(facecap_capture::Recorder::stereo(dir)?);
-            }
-            return Ok(Source::Stereo(Box::new(view), false));
+            return Ok(Source::Stereo(
+                Box::new(left_views(Box::new(rec.pairs()))?),
+                false,
+            ));
         }
         return Ok(Source::Finite(Box::new(rec)));
     }
